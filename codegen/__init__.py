@@ -1,0 +1,1 @@
+"""Model, laws, simulation and C emission (the symbolic core of quadgen)."""

@@ -1,0 +1,111 @@
+"""The quadcopter model of the chapter (eq. 9-12), written once in CasADi.
+
+Everything else (the laws' inversions, the simulator plant, the emitted mixer) is derived from
+the functions here. Functions accept a parameter mapping whose values are floats or CasADi
+symbols, so the same expressions serve the controller (numeric constants baked in) and the
+simulated "true" plant (parameters as inputs, for Monte Carlo mismatch without recompiling).
+
+Deviations from the printed equations are listed in docs/errata.md (E1-E3 concern this file).
+"""
+from __future__ import annotations
+
+from typing import Mapping, Union
+
+import casadi as ca
+
+Scalar = Union[float, ca.SX, ca.MX]
+
+STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "dphi", "dtheta", "dpsi")
+INPUT_NAMES = ("U1", "U2", "U3", "U4")
+NX = len(STATE_NAMES)
+IDX = {name: i for i, name in enumerate(STATE_NAMES)}
+
+
+def rotation_body_to_inertial(phi: Scalar, theta: Scalar, psi: Scalar) -> ca.SX:
+    """Eq. 9: the Z-Y-X rotation from the body frame to the inertial frame."""
+    cf, sf = ca.cos(phi), ca.sin(phi)
+    ct, st = ca.cos(theta), ca.sin(theta)
+    cp, sp = ca.cos(psi), ca.sin(psi)
+    return ca.vertcat(
+        ca.horzcat(cp * ct, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
+        ca.horzcat(sp * ct, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
+        ca.horzcat(-st, sf * ct, cf * ct),
+    )
+
+
+def allocation_matrix(p: Mapping[str, Scalar]):
+    """Eq. 12: U = A w^2 (thrust, roll torque, pitch torque, yaw torque)."""
+    b, d, l = p["b"], p["d"], p["l"]
+    return ca.vertcat(
+        ca.horzcat(b, b, b, b),
+        ca.horzcat(0, -b * l, 0, b * l),
+        ca.horzcat(-b * l, 0, b * l, 0),
+        ca.horzcat(d, -d, d, -d),
+    )
+
+
+def inputs_from_rotor_speeds(w, p: Mapping[str, Scalar]):
+    """Eq. 11/12: U1..U4 from the four rotor speeds (rad/s)."""
+    return ca.mtimes(allocation_matrix(p), w**2)
+
+
+def gyro_speed(w) -> Scalar:
+    """Omega_r = w1 - w2 + w3 - w4: the signed sum of the counter-rotating pairs."""
+    return w[0] - w[1] + w[2] - w[3]
+
+
+def mixer_unsaturated(U, p: Mapping[str, Scalar]):
+    """Inverse of eq. 12: squared rotor speeds that produce U exactly (may be out of range)."""
+    b, d, l = p["b"], p["d"], p["l"]
+    thrust = U[0] / (4 * b)
+    roll = U[1] / (2 * b * l)
+    pitch = U[2] / (2 * b * l)
+    yaw = U[3] / (4 * d)
+    return ca.vertcat(thrust - pitch + yaw, thrust - roll - yaw, thrust + pitch + yaw, thrust + roll - yaw)
+
+
+def mixer(U, p: Mapping[str, Scalar]):
+    """Squared rotor speeds for U, saturated to [omega_min^2, omega_max^2] (what is flown)."""
+    w2 = mixer_unsaturated(U, p)
+    return ca.fmin(ca.fmax(w2, p["omega_min"] ** 2), p["omega_max"] ** 2)
+
+
+def inertia_coefficients(p: Mapping[str, Scalar]) -> dict[str, Scalar]:
+    """a1..a5 and b1..b3 of the chapter, with a1 and a5 as the model gives them (errata E1, E2)."""
+    Ixx, Iyy, Izz, Jr = p["Ixx"], p["Iyy"], p["Izz"], p["Jr"]
+    return {
+        "a1": (Iyy - Izz) / Ixx,
+        "a2": Jr / Ixx,
+        "a3": (Izz - Ixx) / Iyy,
+        "a4": Jr / Iyy,
+        "a5": (Ixx - Iyy) / Izz,
+        "b1": 1 / Ixx,
+        "b2": 1 / Iyy,
+        "b3": 1 / Izz,
+    }
+
+
+def dynamics(X, U, omega_r: Scalar, p: Mapping[str, Scalar], force=None, torque=None):
+    """Eq. 10: dX/dt for the 12-state model, with optional external force (N) and torque (N m)."""
+    _, _, _, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi = ca.vertsplit(X)
+    m, g = p["m"], p["g"]
+    c = inertia_coefficients(p)
+    R = rotation_body_to_inertial(phi, theta, psi)
+    thrust_dir = R[:, 2]
+    force = ca.DM.zeros(3) if force is None else force
+    torque = ca.DM.zeros(3) if torque is None else torque
+    acc = thrust_dir * U[0] / m + force / m - ca.vertcat(0, 0, g)
+    ddphi = c["a1"] * dtheta * dpsi + c["a2"] * omega_r * dtheta + c["b1"] * (U[1] + torque[0])
+    ddtheta = c["a3"] * dphi * dpsi - c["a4"] * omega_r * dphi + c["b2"] * (U[2] + torque[1])
+    ddpsi = c["a5"] * dphi * dtheta + c["b3"] * (U[3] + torque[2])
+    return ca.vertcat(vx, vy, vz, acc, dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi)
+
+
+def hover_rotor_speed(p: Mapping[str, float]) -> float:
+    return float((p["m"] * p["g"] / (4 * p["b"])) ** 0.5)
+
+
+def symbolic_params(names=("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")):
+    """A parameter mapping of SX symbols plus the vector that stacks them (for Function inputs)."""
+    syms = {name: ca.SX.sym(name) for name in names}
+    return syms, ca.vertcat(*syms.values())

@@ -1,0 +1,231 @@
+"""Load and validate the TOML configuration: vehicle parameters, controller settings, gains.
+
+One schema describes every section and key; anything outside it is refused with one line
+naming the key. A user file's [quad] must be complete (a vehicle is described whole); every
+other section overlays the defaults of the bundled os4.toml key by key.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable
+
+from quadgen.errors import ConfigError
+
+QUAD_KEYS = ("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")
+CHANNELS = ("z", "xy", "phi", "theta", "psi")
+LAWS = ("backstepping", "fl-lqi", "smc")
+
+
+def default_config_path() -> Path:
+    return Path(str(resources.files("quadgen.data").joinpath("os4.toml")))
+
+
+def bundled_config_path(name: str) -> Path:
+    return Path(str(resources.files("quadgen.data").joinpath(f"{name}.toml")))
+
+
+# --- validators: each takes (where, value) and returns the clean value or raises ConfigError
+
+
+def _number(where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: must be finite, got {value}")
+    return value
+
+
+def positive(where: str, value: Any) -> float:
+    value = _number(where, value)
+    if value <= 0.0:
+        raise ConfigError(f"{where}: must be > 0, got {value:g}")
+    return value
+
+
+def non_negative(where: str, value: Any) -> float:
+    value = _number(where, value)
+    if value < 0.0:
+        raise ConfigError(f"{where}: must be >= 0, got {value:g}")
+    return value
+
+
+def unit_interval(where: str, value: Any) -> float:
+    value = _number(where, value)
+    if not 0.0 < value < 1.0:
+        raise ConfigError(f"{where}: must be between 0 and 1 (exclusive), got {value:g}")
+    return value
+
+
+def tilt_degrees(where: str, value: Any) -> float:
+    value = positive(where, value)
+    if value >= 80.0:
+        raise ConfigError(f"{where}: must be below 80 degrees, got {value:g}")
+    return value
+
+
+def positive_triple(where: str, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ConfigError(f"{where}: expected a list of 3 positive numbers, got {value!r}")
+    return tuple(positive(f"{where}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+
+
+def non_negative_triple(where: str, value: Any) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise ConfigError(f"{where}: expected a list of 3 numbers >= 0, got {value!r}")
+    return tuple(non_negative(f"{where}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
+
+
+def smc_switch(where: str, value: Any) -> str:
+    if value not in ("sat", "sgn"):
+        raise ConfigError(f"{where}: must be \"sat\" or \"sgn\", got {value!r}")
+    return value
+
+
+def lqi_weights(where: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: expected a table {{ Q = [q_e, q_de, q_int], R = r }}, got {value!r}")
+    unknown = set(value) - {"Q", "R"}
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {sorted(unknown)[0]!r} (allowed: Q, R)")
+    for key in ("Q", "R"):
+        if key not in value:
+            raise ConfigError(f"{where}.{key}: missing; give Q = [q_e, q_de, q_int] and R = r")
+    return {"Q": non_negative_triple(f"{where}.Q", value["Q"]), "R": positive(f"{where}.R", value["R"])}
+
+
+Validator = Callable[[str, Any], Any]
+
+# section -> key -> validator. Nested gain tables are "gains.<law>".
+SCHEMA: dict[str, dict[str, Validator]] = {
+    "quad": {key: positive for key in QUAD_KEYS},
+    "controller": {
+        "ctrl_rate": positive,
+        "max_tilt_deg": tilt_degrees,
+        "integrator_limit": positive,
+        "min_thrust_ratio": unit_interval,
+        "min_cos_tilt": unit_interval,
+    },
+    "gains.backstepping": {ch: positive_triple for ch in CHANNELS},
+    "gains.smc": {"switch": smc_switch, "boundary": positive, **{ch: non_negative_triple for ch in CHANNELS}},
+    "gains.fl_lqi": {ch: lqi_weights for ch in CHANNELS},
+    "envelope": {
+        "max_rate": positive,
+        "max_pos_error": positive,
+        "max_vel_error": positive,
+        "max_ref_accel": positive,
+        "max_yaw": positive,
+    },
+}
+
+
+@dataclass
+class Config:
+    """A validated configuration. `source` names the file it came from (for generated headers)."""
+
+    quad: dict[str, float]
+    controller: dict[str, float]
+    gains: dict[str, dict[str, Any]]
+    envelope: dict[str, float]
+    source: str = "os4.toml (default)"
+
+    def law_gains(self, law: str) -> dict[str, Any]:
+        return self.gains[law_key(law)]
+
+    def with_quad(self, **changes: float) -> "Config":
+        new = copy.deepcopy(self)
+        new.quad.update(changes)
+        return new
+
+
+def law_key(law: str) -> str:
+    """The config section name of a law ("fl-lqi" -> "fl_lqi")."""
+    if law not in LAWS:
+        raise ConfigError(f"unknown law {law!r}: choose one of {', '.join(LAWS)}")
+    return law.replace("-", "_")
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file; give an existing TOML file to --params") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot read ({exc}); give a readable UTF-8 TOML file") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+
+
+def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, Any]]:
+    """{"quad": {...}, "gains": {"smc": {...}}} -> {"quad": {...}, "gains.smc": {...}}."""
+    sections: dict[str, dict[str, Any]] = {}
+    for name, body in raw.items():
+        if name == "gains" and isinstance(body, dict):
+            for law, table in body.items():
+                sections[f"gains.{law}"] = table
+        else:
+            sections[name] = body
+    for name, body in sections.items():
+        if name not in SCHEMA:
+            allowed = ", ".join(f"[{s}]" for s in SCHEMA)
+            raise ConfigError(f"{origin}: unknown section [{name}] (allowed: {allowed})")
+        if not isinstance(body, dict):
+            raise ConfigError(f"{origin}: [{name}] must be a table of keys")
+    return sections
+
+
+def _validate_section(name: str, body: dict[str, Any], origin: str) -> dict[str, Any]:
+    schema = SCHEMA[name]
+    clean = {}
+    for key, value in body.items():
+        if key not in schema:
+            raise ConfigError(f"{origin}: unknown key {key!r} in [{name}] (allowed: {', '.join(schema)})")
+        clean[key] = schema[key](f"{origin}: [{name}] {key}", value)
+    return clean
+
+
+def _check_consistency(cfg: dict[str, dict[str, Any]], origin: str) -> None:
+    quad = cfg["quad"]
+    if quad["omega_min"] >= quad["omega_max"]:
+        raise ConfigError(f"{origin}: [quad] omega_min ({quad['omega_min']:g}) must be below omega_max ({quad['omega_max']:g})")
+    hover = math.sqrt(quad["m"] * quad["g"] / (4.0 * quad["b"]))
+    if hover >= quad["omega_max"]:
+        raise ConfigError(
+            f"{origin}: [quad] omega_max ({quad['omega_max']:g} rad/s) cannot lift the vehicle "
+            f"(hover needs {hover:.1f} rad/s); raise omega_max or b, or lower m"
+        )
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
+    default_path = default_config_path()
+    merged = {name: _validate_section(name, body, default_path.name)
+              for name, body in _flatten_sections(_read_toml(default_path), default_path.name).items()}
+    origin = "os4.toml (default)"
+    if path is not None:
+        path = Path(path)
+        origin = path.name
+        user = _flatten_sections(_read_toml(path), origin)
+        if "quad" not in user:
+            raise ConfigError(f"{origin}: missing section [quad] (keys {', '.join(QUAD_KEYS)})")
+        for key in QUAD_KEYS:
+            if key not in user["quad"]:
+                raise ConfigError(f"{origin}: [quad] is missing key {key!r}; every vehicle needs {', '.join(QUAD_KEYS)}")
+        for name, body in user.items():
+            merged.setdefault(name, {}).update(_validate_section(name, body, origin))
+    _check_consistency(merged, origin)
+    gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
+    return Config(
+        quad=merged["quad"],
+        controller=merged["controller"],
+        gains=gains,
+        envelope=merged["envelope"],
+        source=str(path) if path is not None else origin,
+    )

@@ -1,0 +1,1 @@
+"""Host tools: flash the board, record telemetry, plot runs."""
