@@ -1,0 +1,57 @@
+"""The `quadgen` console script: one subcommand per module in quadgen.commands.
+
+Each module `quadgen/commands/<name>.py` defines `register(subparsers)`, which adds its parser
+and sets `func` to a callable taking the parsed args and returning an exit code. Library errors
+(QuadgenError) become one line on stderr and exit code 2 here, at the edge, and nowhere else.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from quadgen import __version__
+from quadgen.errors import QuadgenError
+
+# Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
+COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "plot", "robust", "bench")
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="quadgen",
+        description="Nonlinear quadcopter control: CasADi laws -> simulation -> C -> Arduino MEGA 2560.",
+    )
+    parser.add_argument("--version", action="version", version=f"quadgen {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"quadgen.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"quadgen.commands.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = make_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except QuadgenError as exc:
+        print(f"quadgen {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"quadgen {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""One module per `quadgen` subcommand (see quadgen.cli)."""
