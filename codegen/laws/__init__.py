@@ -1,0 +1,89 @@
+"""The three laws of the chapter as CasADi Functions with one interface (docs/c_api.md).
+
+    law = build_law("smc", load_config())
+    command, memory_next = law.step(state, reference, memory)
+
+A Law carries its step functions, the names of every vector element, its numeric gains and its
+declared input envelope (for range analysis and random tests). Laws differ only in the channel
+design (channels.py); the cascade (cascade.py) is common.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from quadgen.codegen import model
+from quadgen.codegen.laws import channels, lqi
+from quadgen.codegen.laws.cascade import (ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES,
+                                          REFERENCE_NAMES, Cascade, Limits)
+from quadgen.codegen.params import LAWS, Config, law_key
+
+__all__ = ["LAWS", "Law", "build_law", "REFERENCE_NAMES", "ATTITUDE_REFERENCE_NAMES", "MEMORY_NAMES",
+           "COMMAND_NAMES"]
+
+
+@dataclass
+class Law:
+    name: str
+    config: Config
+    ctrl_rate: float
+    step: ca.Function           # (state, reference, memory) -> (command, memory_next)
+    attitude_step: ca.Function  # (state, attitude_reference, memory) -> (command, memory_next)
+    channel_gains: dict[str, tuple[float, ...]]  # the numbers the law flies, per channel
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    state_names = model.STATE_NAMES
+    reference_names = REFERENCE_NAMES
+    attitude_reference_names = ATTITUDE_REFERENCE_NAMES
+    memory_names = MEMORY_NAMES
+    command_names = COMMAND_NAMES
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.ctrl_rate
+
+    def initial_memory(self) -> np.ndarray:
+        return np.zeros(len(MEMORY_NAMES))
+
+    def envelope(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Declared input ranges [lo, hi] of state, reference and memory (config [envelope])."""
+        env, ctl, quad = self.config.envelope, self.config.controller, self.config.quad
+        tilt = math.radians(ctl["max_tilt_deg"])
+        p, v, w, a, yaw = (env["max_pos_error"], env["max_vel_error"], env["max_rate"],
+                           env["max_ref_accel"], env["max_yaw"])
+        state_hi = np.array([p, p, p, v, v, v, tilt, tilt, yaw, w, w, w])
+        ref_hi = np.array([p, p, p, yaw, v, v, v, w, a, a, a, w])
+        lim = ctl["integrator_limit"]
+        omega_sum = 2 * (quad["omega_max"] - quad["omega_min"])
+        mem_hi = np.array([lim] * 6 + [omega_sum])
+        return {"state": (-state_hi, state_hi), "reference": (-ref_hi, ref_hi), "memory": (-mem_hi, mem_hi)}
+
+
+def _design(name: str, cfg: Config, dt: float):
+    gains = cfg.law_gains(name)
+    if name == "backstepping":
+        return channels.backstepping(gains), {ch: tuple(g) for ch, g in gains.items()}, {}
+    if name == "smc":
+        return channels.sliding_mode(gains), {ch: tuple(gains[ch]) for ch in ("z", "xy", "phi", "theta", "psi")}, {}
+    designs = lqi.design_all(gains, dt)
+    flown = {ch: d.nu_gains for ch, d in designs.items()}
+    return channels.lqi(flown), flown, {"lqi": designs}
+
+
+def build_law(name: str, cfg: Config, ctrl_rate: float | None = None) -> Law:
+    """Derive law `name` for the vehicle and gains of `cfg` at `ctrl_rate` Hz (default: config)."""
+    law_key(name)  # raises ConfigError for an unknown law
+    rate = float(ctrl_rate if ctrl_rate is not None else cfg.controller["ctrl_rate"])
+    ctl = cfg.controller
+    limits = Limits(dt=1.0 / rate, max_tilt=math.radians(ctl["max_tilt_deg"]),
+                    integrator_limit=ctl["integrator_limit"], min_thrust_ratio=ctl["min_thrust_ratio"],
+                    min_cos_tilt=ctl["min_cos_tilt"])
+    design, flown, extra = _design(name, cfg, limits.dt)
+    cascade = Cascade(design, cfg.quad, limits)
+    return Law(name=name, config=cfg, ctrl_rate=rate, step=cascade.step_function(),
+               attitude_step=cascade.attitude_step_function(), channel_gains=flown,
+               extra={"limits": limits, **extra})
