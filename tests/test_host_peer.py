@@ -1,0 +1,155 @@
+"""Shared helpers for the host tests (no tests here): frames made with the real pymavlink,
+and a pty peer that speaks the firmware's telemetry contract (docs/telemetry.md).
+
+The peer stands in for the board only where the real firmware cannot run in these tests; the
+PIL end-to-end test (tests/test_host_e2e.py, when the PIL harness exists) uses the real .elf.
+"""
+from __future__ import annotations
+
+import math
+import os
+import random
+import select
+import threading
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+
+def encoder(sysid: int = 1, compid: int = 1) -> mavlink.MAVLink:
+    return mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+
+
+def quat(phi: float, theta: float, psi: float) -> list[float]:
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+def random_message(mav: mavlink.MAVLink, rng: random.Random):
+    k = rng.randrange(7)
+    t = rng.randrange(1 << 31)
+    f = lambda: rng.uniform(-3, 3)  # noqa: E731
+    if k == 0:
+        return mavlink.MAVLink_heartbeat_message(2, 12, rng.choice([0, 128]), rng.randrange(512), 3, 3)
+    if k == 1:
+        return mavlink.MAVLink_attitude_message(t, f(), f(), f(), f(), f(), f())
+    if k == 2:
+        return mavlink.MAVLink_attitude_target_message(t, 7, quat(f(), f(), f()), 0, 0, 0, 0.5)
+    if k == 3:
+        return mavlink.MAVLink_servo_output_raw_message(t, 0, *[rng.randrange(1000, 2001) for _ in range(4)],
+                                                        0, 0, 0, 0)
+    if k == 4:
+        return mavlink.MAVLink_debug_vect_message(b"U234", t, f(), f(), f())
+    if k == 5:
+        return mavlink.MAVLink_named_value_float_message(t, rng.choice([b"U1", b"loop_us", b"ovr"]), f())
+    return mavlink.MAVLink_statustext_message(4, b"tilt limit", 0, 0)
+
+
+def pack(mav: mavlink.MAVLink, msg, v1: bool = False) -> bytes:
+    """Encode like MAVLink.send does (which also advances the sequence number)."""
+    raw = bytes(msg.pack(mav, force_mavlink1=v1))
+    mav.seq = (mav.seq + 1) % 256
+    return raw
+
+
+class PtyPeer:
+    """The board's end of a real pty: writes frames to the master, reads what the host sends.
+
+    ``script(peer)`` runs in a thread; ``peer.received`` collects decoded host messages.
+    """
+
+    def __init__(self):
+        self.master, self.slave = os.openpty()
+        self.port = os.ttyname(self.slave)
+        self.mav = encoder(1, 1)
+        self.received: list = []
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self.stop = threading.Event()
+        self.armed = False
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            _, w, _ = select.select([], [self.master], [], 1.0)
+            if not w:
+                raise TimeoutError("pty peer: host is not reading")
+            n = os.write(self.master, view)
+            view = view[n:]
+
+    def send(self, msg) -> None:
+        self.write(pack(self.mav, msg))
+
+    def poll(self, timeout: float = 0.0) -> list:
+        r, _, _ = select.select([self.master], [], [], timeout)
+        if not r:
+            return []
+        try:
+            data = os.read(self.master, 4096)
+        except OSError:
+            return []
+        msgs = [m for m in (self._parser.parse_buffer(data) or []) if m.get_type() != "BAD_DATA"]
+        self.received.extend(msgs)
+        return msgs
+
+    def close(self) -> None:
+        self.stop.set()
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, boot_delay: float = 0.3,
+                 tau: float = 0.08) -> None:
+    """A bench that behaves like the firmware's contract: heartbeat 1 Hz with the armed flag,
+    ATTITUDE at rate_hz tracking the SET_ATTITUDE_TARGET setpoint with a first-order lag while
+    armed, ATTITUDE_TARGET / SERVO_OUTPUT_RAW / U234 / U1 at half rate, loop_us at 5 Hz."""
+    time.sleep(boot_delay)  # the DTR reset: nothing on the wire for a while
+    phi = theta = 0.0
+    phi_d = theta_d = psi_d = 0.0
+    t0 = time.monotonic()
+    k = 0
+    next_hb = 0.0
+    dt = 1.0 / rate_hz
+    while not peer.stop.is_set() and time.monotonic() - t0 < duration:
+        now = time.monotonic() - t0
+        for m in peer.poll(0.0):
+            if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                peer.armed = m.param1 > 0.5
+                peer.send(mavlink.MAVLink_command_ack_message(m.command, 0))
+            elif m.get_type() == "SET_ATTITUDE_TARGET":
+                w, x, y, z = m.q
+                phi_d = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+                theta_d = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+                psi_d = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        if not peer.armed:
+            phi_d = theta_d = 0.0
+        a = dt / tau
+        dphi, dtheta = a * (phi_d - phi) / dt, a * (theta_d - theta) / dt
+        phi += a * (phi_d - phi)
+        theta += a * (theta_d - theta)
+        tb = int(now * 1000)
+        try:
+            if now >= next_hb:
+                base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if peer.armed else 0
+                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base, 0, 4 if peer.armed else 3, 3))
+                next_hb += 1.0
+            peer.send(mavlink.MAVLink_attitude_message(tb, phi, theta, 0.0, dphi, dtheta, 0.0))
+            if k % 2 == 0:
+                peer.send(mavlink.MAVLink_attitude_target_message(tb, 7, quat(phi_d, theta_d, psi_d), 0, 0, 0, 0.5))
+                pw = 1000 if not peer.armed else 1400
+                peer.send(mavlink.MAVLink_servo_output_raw_message(tb * 1000, 0, pw, pw + 1, pw + 2, pw + 3,
+                                                                   0, 0, 0, 0))
+                peer.send(mavlink.MAVLink_debug_vect_message(b"U234", tb * 1000, 0.1 * phi, 0.1 * theta, 0.0))
+                peer.send(mavlink.MAVLink_named_value_float_message(tb, b"U1", 9.81 if peer.armed else 0.0))
+            if k % 10 == 0:
+                peer.send(mavlink.MAVLink_named_value_float_message(tb, b"loop_us", 812.0))
+        except (OSError, TimeoutError):
+            return
+        k += 1
+        time.sleep(max(0.0, t0 + (k * dt) - time.monotonic()))
