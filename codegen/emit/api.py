@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quadgen.codegen.laws import ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES, REFERENCE_NAMES
 from quadgen.codegen.model import STATE_NAMES
 
 
@@ -22,11 +23,10 @@ class Vector:
 
 
 STATE = Vector("state", "QG_NX", STATE_NAMES)
-REFERENCE = Vector("reference", "QG_NR", ("x_d", "y_d", "z_d", "psi_d", "dx_d", "dy_d", "dz_d", "dpsi_d",
-                                           "ddx_d", "ddy_d", "ddz_d", "ddpsi_d"))
-ATTITUDE_REFERENCE = Vector("attitude_reference", "QG_NA", ("phi_d", "theta_d", "psi_d", "U1"))
-MEMORY = Vector("memory", "QG_NM", ("int_ex", "int_ey", "int_ez", "int_ephi", "int_etheta", "int_epsi", "omega_r"))
-COMMAND = Vector("command", "QG_NU", ("U1", "U2", "U3", "U4", "phi_d", "theta_d", "w2_1", "w2_2", "w2_3", "w2_4"))
+REFERENCE = Vector("reference", "QG_NR", REFERENCE_NAMES)
+ATTITUDE_REFERENCE = Vector("attitude_reference", "QG_NA", ATTITUDE_REFERENCE_NAMES)
+MEMORY = Vector("memory", "QG_NM", MEMORY_NAMES)
+COMMAND = Vector("command", "QG_NU", COMMAND_NAMES)
 VECTORS = (STATE, REFERENCE, ATTITUDE_REFERENCE, MEMORY, COMMAND)
 
 # The two law functions: (C name, input vectors, output vectors); outputs are (command, memory_next).

@@ -6,7 +6,7 @@ from typing import Any
 import casadi as ca
 
 from quadgen import __version__
-from quadgen.codegen.params import Config, law_key
+from quadgen.codegen.params import Config
 from quadgen.errors import EmitError
 
 from . import api, cfloat
@@ -41,21 +41,21 @@ def _flat_gains(prefix: str, value: Any, what: str) -> list[tuple[str, str]]:
     return [(prefix, float_literal(value, f"{what} {prefix}"))]
 
 
-def params_header(law: str, numeric: str, config: Config) -> str:
-    rate = float(config.controller["ctrl_rate"])
+def params_header(law, numeric: str) -> str:
+    """qg_params.h of a Law: its rate, the config's vehicle and controller keys, the gains it flies."""
+    config, rate = law.config, float(law.ctrl_rate)
     quad = [(c_identifier(k, "[quad] key"), float_literal(v, f"[quad] {k}")) for k, v in config.quad.items()]
     ctrl = [(c_identifier(k.upper(), "[controller] key"), float_literal(v, f"[controller] {k}"))
-            for k, v in config.controller.items()]
-    gains = [item for ch, v in config.law_gains(law).items()
-             for item in _flat_gains(ch.upper(), v, f"[gains.{law_key(law)}]")]
+            for k, v in config.controller.items() if k != "ctrl_rate"]  # the law's rate is QG_CTRL_RATE_HZ
+    gains = [item for ch, v in law.channel_gains.items() for item in _flat_gains(ch.upper(), v, f"{law.name} gain")]
     rate_hz = f"{rate:.0f}UL" if rate == int(rate) else float_literal(rate, "ctrl_rate")
-    return render("qg_params.h.j2", banner=banner(law, numeric, config), ctrl_rate_hz=rate_hz,
+    return render("qg_params.h.j2", banner=banner(law.name, numeric, config), ctrl_rate_hz=rate_hz,
                   ctrl_dt=float_literal(1.0 / rate, "1/ctrl_rate"), quad=quad, controller=ctrl, gains=gains)
 
 
-def law_sources(law: str, step: ca.Function, attitude: ca.Function, config: Config,
-                numeric: str = "float") -> dict[str, str]:
-    """{file name: text} of the law's C; byte-identical for identical inputs."""
+def law_sources(law, numeric: str = "float") -> dict[str, str]:
+    """{file name: text} of a Law's C (quadgen.codegen.laws.Law); byte-identical for identical inputs."""
+    name, step, attitude, config = law.name, law.step, law.attitude_step, law.config
     if numeric not in NUMERICS:
         raise EmitError(f"unknown numeric back end {numeric!r}: choose float or fixed")
     _check_signature(step, api.STEP_SIGNATURE)
@@ -65,17 +65,17 @@ def law_sources(law: str, step: ca.Function, attitude: ca.Function, config: Conf
         ctx = cfloat.context(step_prog, att_prog)
     else:
         from . import cfixed
-        ctx = cfixed.context(step_prog, att_prog, config, banner(law, numeric, config, ".cfixed"))
-    vectors = [{"key": v.key, "macro": v.macro, "size": v.size, "names": v.names, "struct": v.struct,
+        ctx = cfixed.context(law, step_prog, att_prog, banner(name, numeric, config, ".cfixed"))
+    vectors = [{"key": v.key, "macro": v.macro, "size": v.size, "names": getattr(law, f"{v.key}_names"), "struct": v.struct,
                 "ctype": ctx["ctypes"].get(v.key, "qg_real_t"), "frac_bits": ctx["frac_bits"].get(v.key, [])}
                for v in api.VECTORS]
-    common = {"banner": banner(law, numeric, config), "law": law, "numeric": numeric}
+    common = {"banner": banner(name, numeric, config), "law": name, "numeric": numeric}
     files = {
         "qg_law.h": render("qg_law.h.j2", vectors=vectors, **common),
         "qg_law.c": render("qg_law.c.j2", law_functions=[step.name(), attitude.name()],
                            functions=ctx["functions"], converters=ctx["converters"],
                            valid_body=ctx["valid_body"], **common),
-        "qg_params.h": params_header(law, numeric, config),
+        "qg_params.h": params_header(law, numeric),
     }
     files.update(ctx["extra_files"])
     return files
