@@ -12,6 +12,7 @@ import random
 import select
 import threading
 import time
+import tty
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -63,6 +64,7 @@ class PtyPeer:
 
     def __init__(self):
         self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)  # no echo, no CR/LF translation: a clean 8-bit line like a UART
         self.port = os.ttyname(self.slave)
         self.mav = encoder(1, 1)
         self.received: list = []
