@@ -1,0 +1,62 @@
+"""Write the arduino-cli sketch folder of a law: DIR/<name>/<name>.ino, sketch.yaml, law C, platform sources."""
+from __future__ import annotations
+
+import shutil
+from importlib import resources
+from pathlib import Path
+
+from quadgen.codegen.params import law_key
+
+from quadgen.errors import EmitError
+
+from .cnames import float_literal
+from .render import render
+from .sources import banner, law_sources
+
+FQBN = "arduino:avr:mega:cpu=atmega2560"
+PLATFORM_SUFFIXES = (".c", ".h", ".cpp")
+
+
+def sketch_name(law: str, numeric: str) -> str:
+    return f"qg_{law_key(law)}_{numeric}"
+
+
+def platform_dir() -> Path:
+    return Path(str(resources.files("quadgen.firmware.arduino_mega")))
+
+
+def platform_sources() -> list[Path]:
+    """The firmware platform's sources, or [] while it has no qg_platform.h."""
+    root = platform_dir()
+    if not (root / "qg_platform.h").exists():
+        return []
+    return sorted(p for p in root.iterdir() if p.suffix in PLATFORM_SUFFIXES)
+
+
+def test_input(law) -> tuple[list[str], list[str]]:
+    """The pre-platform sketch's fixed input: at rest at the origin, reference 10 cm higher."""
+    state = [0.0] * len(law.state_names)
+    ref = [0.0] * len(law.reference_names)
+    ref[law.reference_names.index("z_d")] = 0.1
+    return [float_literal(v) for v in state], [float_literal(v) for v in ref]
+
+
+def write_sketch(law, numeric: str, out: Path) -> Path:
+    """Render the sketch folder under `out`; returns the folder. Existing generated files are replaced."""
+    name = sketch_name(law.name, numeric)
+    folder = Path(out) / name
+    folder.mkdir(parents=True, exist_ok=True)
+    files = law_sources(law, numeric)
+    platform = platform_sources()
+    state, ref = test_input(law)
+    files[f"{name}.ino"] = render("sketch.ino.j2", banner=banner(law.name, numeric, law.config), law=law.name,
+                                  platform=bool(platform), test_state=state, test_reference=ref)
+    files["sketch.yaml"] = render("sketch.yaml.j2", banner=banner(law.name, numeric, law.config), fqbn=FQBN)
+    for src in platform:
+        if src.name in files:
+            raise EmitError(f"firmware platform file {src.name} clashes with a generated file")
+    for fname, text in files.items():
+        (folder / fname).write_text(text, encoding="utf-8")
+    for src in platform:
+        shutil.copyfile(src, folder / src.name)
+    return folder
