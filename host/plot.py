@@ -1,0 +1,252 @@
+"""Pitch/roll step responses against their setpoints (the chapter's figures 8-9), U2/U3 below,
+with overshoot, rise time and steady-state error annotated; any number of run CSVs overlaid
+(sim, sil, pil or board telemetry: the shared run-log columns, radians)."""
+from __future__ import annotations
+
+import csv
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quadgen.errors import QuadgenError
+
+
+class PlotError(QuadgenError):
+    """A run CSV that cannot be plotted (missing, empty, without t/phi/theta)."""
+
+
+REQUIRED = ("t", "phi", "theta")
+
+
+# --------------------------------------------------------------------------- metrics
+@dataclass
+class StepMetrics:
+    t_step: float
+    start: float          # value before the step
+    target: float         # setpoint after the step
+    final: float          # steady-state value of the response (mean over the last tail)
+    overshoot_pct: float  # (peak - final) / (final - start), in %, 0 if no overshoot
+    rise_time: float      # first crossing of lo..hi of the way from start to final (s); nan if never
+    ss_error: float       # target - final
+    peak: float
+    t_peak: float
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """First time y reaches ``level`` going from below (y already normalised: rising), linearly
+    interpolated between samples; nan if it never does."""
+    above = np.nonzero(y >= level)[0]
+    if above.size == 0:
+        return math.nan
+    k = int(above[0])
+    if k == 0:
+        return float(t[0])
+    y0, y1 = y[k - 1], y[k]
+    return float(t[k - 1] + (level - y0) * (t[k] - t[k - 1]) / (y1 - y0))
+
+
+def step_metrics(t, y, target: float, t_step: float | None = None, start: float | None = None,
+                 tail: float = 0.1, rise: tuple[float, float] = (0.1, 0.9)) -> StepMetrics:
+    """Metrics of one step response ``y(t)`` towards ``target``.
+
+    The step happens at ``t_step`` (default t[0]); ``start`` is the value before it (default y at
+    t_step). The steady state is the mean of the last ``tail`` fraction of the window. Overshoot
+    and rise time are relative to the travel start -> steady state (the usual control-textbook
+    definitions); the steady-state error is target - steady state.
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    if t.size < 3 or t.size != y.size:
+        raise PlotError("a step response needs at least 3 samples of t and y")
+    if t_step is None:
+        t_step = float(t[0])
+    sel = t >= t_step
+    ts, ys = t[sel], y[sel]
+    if ts.size < 3:
+        raise PlotError(f"fewer than 3 samples after the step at t={t_step:g}")
+    if start is None:
+        start = float(ys[0])
+    n_tail = max(1, int(round(tail * ts.size)))
+    final = float(np.mean(ys[-n_tail:]))
+    travel = final - start
+    if abs(travel) < 1e-12:
+        return StepMetrics(t_step, start, target, final, math.nan, math.nan, target - final,
+                           float(ys[0]), float(ts[0]))
+    z = (ys - start) / travel  # 0 -> 1, rising, whatever the step's sign
+    kp = int(np.argmax(z))
+    over = max(0.0, float(z[kp]) - 1.0) * 100.0
+    r_lo, r_hi = _crossing(ts, z, rise[0]), _crossing(ts, z, rise[1])
+    return StepMetrics(t_step, start, target, final, over, r_hi - r_lo, target - final,
+                       float(ys[kp]), float(ts[kp]))
+
+
+def find_steps(t, ref, min_step: float = math.radians(0.5)) -> list[int]:
+    """Indices where the setpoint jumps by at least ``min_step``."""
+    ref = np.asarray(ref, float)
+    if ref.size < 2:
+        return []
+    d = np.abs(np.diff(np.nan_to_num(ref, nan=0.0)))
+    return [int(i) + 1 for i in np.nonzero(d >= min_step)[0]]
+
+
+def axis_metrics(run: dict, axis: str, min_step: float = math.radians(0.5)) -> StepMetrics | None:
+    """Metrics of the largest setpoint step of ``axis`` ('theta' or 'phi'), over the window until
+    the next step (or the end of the run)."""
+    ref = run.get(f"{axis}_d")
+    if ref is None:
+        return None
+    t, y = run["t"], run[axis]
+    steps = find_steps(t, ref, min_step)
+    if not steps:
+        return None
+    sizes = [abs(ref[i] - ref[i - 1]) for i in steps]
+    j = int(np.argmax(sizes))
+    i0 = steps[j]
+    i1 = steps[j + 1] if j + 1 < len(steps) else len(t)
+    if i1 - i0 < 3:
+        return None
+    return step_metrics(t[i0 - 1 : i1], y[i0 - 1 : i1], float(ref[i0]), t_step=float(t[i0 - 1]),
+                        start=float(y[i0 - 1]))
+
+
+# --------------------------------------------------------------------------- reading
+def read_run(path: str | os.PathLike) -> dict:
+    """A run CSV as {column: float array}; "nan" and empty cells become NaN."""
+    path = Path(path)
+    try:
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            rows = list(reader)
+    except OSError as exc:
+        raise PlotError(f"cannot read {path}: {exc.strerror}") from None
+    except (csv.Error, UnicodeDecodeError) as exc:
+        raise PlotError(f"{path} is not a CSV file ({exc})") from None
+    if not header:
+        raise PlotError(f"{path} is empty: record or simulate a run first")
+    header = [h.strip() for h in header]
+    missing = [c for c in REQUIRED if c not in header]
+    if missing:
+        raise PlotError(f"{path} has no column {', '.join(missing)}: not a quadgen run CSV "
+                        f"(sim/sil/pil/telemetry)")
+    rows = [r for r in rows if len(r) == len(header)]  # a last line cut short while recording
+    if not rows:
+        raise PlotError(f"{path} has a header but no rows")
+
+    def num(s: str) -> float:
+        try:
+            return float(s)
+        except ValueError:
+            return math.nan
+
+    cols = list(zip(*rows))
+    run = {h: np.array([num(v) for v in col]) for h, col in zip(header, cols)}
+    run["_name"] = path.stem
+    return run
+
+
+# --------------------------------------------------------------------------- plotting
+AXES = (("theta", "pitch", "U3"), ("phi", "roll", "U2"))
+
+
+def _fmt_metrics(m: StepMetrics | None) -> str:
+    if m is None:
+        return "no step"
+    rt = "n/a" if math.isnan(m.rise_time) else f"{m.rise_time * 1000:.0f} ms"
+    os_ = "n/a" if math.isnan(m.overshoot_pct) else f"{m.overshoot_pct:.1f}%"
+    return f"OS {os_}  tr {rt}  ess {math.degrees(m.ss_error):+.2f}°"
+
+
+def plot_runs(paths, out: str | os.PathLike, labels=None, title: str | None = None) -> dict:
+    """Write the figure to ``out`` (PNG via a temporary name). Returns {label: {axis: metrics}}."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [read_run(p) for p in paths]
+    labels = list(labels) if labels else [r["_name"] for r in runs]
+    fig, axs = plt.subplots(2, 2, figsize=(12, 7), sharex="col", gridspec_kw={"height_ratios": [2, 1]})
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    result: dict = {}
+    for k, (run, label) in enumerate(zip(runs, labels)):
+        c = colors[k % len(colors)]
+        result[label] = {}
+        for col, (axis, name, torque) in enumerate(AXES):
+            ax, axu = axs[0, col], axs[1, col]
+            t = run["t"]
+            ax.plot(t, np.degrees(run[axis]), color=c, lw=1.3, label=f"{label} {name}")
+            ref = run.get(f"{axis}_d")
+            if ref is not None and np.isfinite(ref).any():
+                ax.plot(t, np.degrees(ref), color=c, lw=1.0, ls="--", label=f"{label} {name} setpoint")
+            m = axis_metrics(run, axis)
+            result[label][axis] = m
+            ax.text(0.01, 0.97 - 0.07 * k, f"{label}: {_fmt_metrics(m)}", transform=ax.transAxes,
+                    va="top", fontsize=8, color=c,
+                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=c, alpha=0.8))
+            if m is not None and not math.isnan(m.overshoot_pct):
+                ax.plot([m.t_peak], [math.degrees(m.peak)], marker="v", color=c, ms=6)
+            u = run.get(torque)
+            if u is not None and np.isfinite(u).any():
+                axu.plot(t, u, color=c, lw=1.0, label=f"{label} {torque}")
+            ax.set_ylabel(f"{name} {'θ' if axis == 'theta' else 'φ'} (deg)")
+            ax.grid(True, alpha=0.3)
+            axu.set_ylabel(f"{torque} (N·m)")
+            axu.set_xlabel("t (s)")
+            axu.grid(True, alpha=0.3)
+            ax.set_title(f"{name} response")
+    for ax in axs.flat:
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="lower right", fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".part.png")
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, out)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+    return result
+
+
+def live(paths, out, every_s: float = 1.0, timeout_s: float | None = None, log=None) -> int:
+    """Re-render ``out`` every ``every_s`` while `quadgen telemetry` records: reads ``X.part``
+    when the run is still being written, and stops once every run is complete (its .part gone
+    and the final file there), or after ``timeout_s``. Returns the number of renders."""
+    paths = [Path(p) for p in paths]
+    t_end = None if timeout_s is None else time.monotonic() + timeout_s
+    renders = 0
+    while True:
+        current, done = [], True
+        for p in paths:
+            part = p.with_name(p.name + ".part")
+            if part.exists():
+                current.append(part)
+                done = False
+            elif p.exists():
+                current.append(p)
+            else:
+                done = False
+        if current:
+            try:
+                plot_runs(current, out, labels=[p.stem for p in paths if
+                                                p.exists() or p.with_name(p.name + ".part").exists()])
+                renders += 1
+                if log:
+                    log(f"rendered {out} from {', '.join(str(c) for c in current)}")
+            except PlotError:
+                pass  # only a header so far: wait for rows
+        if done and renders:
+            return renders
+        if t_end is not None and time.monotonic() >= t_end:
+            if not renders:
+                raise PlotError(f"--live: nothing to plot in {', '.join(map(str, paths))} after {timeout_s:g} s")
+            return renders
+        time.sleep(every_s)
