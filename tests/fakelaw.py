@@ -35,3 +35,12 @@ def fake_functions(config):
     ua, mna = attitude(a[0], a[1], a[2], a[3], m)
     att = ca.Function("fake_attitude_step", [x, a, m], [ua, mna])
     return step, att
+
+
+def fake_law(config, name="smc"):
+    """A quadgen.codegen.laws.Law around fake_functions (stable input for golden files)."""
+    from quadgen.codegen.laws import Law
+
+    step, att = fake_functions(config)
+    return Law(name=name, config=config, ctrl_rate=config.controller["ctrl_rate"], step=step, attitude_step=att,
+               channel_gains={"z": (1.0, 2.0, 0.5), "xy": (0.5, 0.8, 0.1)})

@@ -33,9 +33,9 @@ def finite(value: float, what: str) -> float:
 def float_literal(value: float, what: str = "constant") -> str:
     """A C float literal with the shortest digits that round-trip to the same float32 value."""
     value = finite(value, what)
-    f32 = np.float32(value)
-    if not math.isfinite(float(f32)):
+    if abs(value) > float(np.finfo(np.float32).max):
         raise EmitError(f"{what} is {value!r}, which overflows float32: refusing to emit it")
+    f32 = np.float32(value)
     text = np.format_float_scientific(f32, unique=True, trim="0") if f32 != 0 and (abs(f32) >= 1e7 or abs(f32) < 1e-4) \
         else np.format_float_positional(f32, unique=True, trim="0")
     assert np.float32(text) == f32

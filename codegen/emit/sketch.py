@@ -41,6 +41,13 @@ def test_input(law) -> tuple[list[str], list[str]]:
     return [float_literal(v) for v in state], [float_literal(v) for v in ref]
 
 
+def sketch_ino(law, numeric: str, platform: bool) -> str:
+    """The .ino: the firmware platform's setup/loop, or (no platform yet) the law on a fixed test input."""
+    state, ref = test_input(law)
+    return render("sketch.ino.j2", banner=banner(law.name, numeric, law.config), law=law.name,
+                  platform=platform, test_state=state, test_reference=ref)
+
+
 def write_sketch(law, numeric: str, out: Path) -> Path:
     """Render the sketch folder under `out`; returns the folder. Existing generated files are replaced."""
     name = sketch_name(law.name, numeric)
@@ -48,9 +55,7 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     files = law_sources(law, numeric)
     platform = platform_sources()
-    state, ref = test_input(law)
-    files[f"{name}.ino"] = render("sketch.ino.j2", banner=banner(law.name, numeric, law.config), law=law.name,
-                                  platform=bool(platform), test_state=state, test_reference=ref)
+    files[f"{name}.ino"] = sketch_ino(law, numeric, bool(platform))
     files["sketch.yaml"] = render("sketch.yaml.j2", banner=banner(law.name, numeric, law.config), fqbn=FQBN)
     for src in platform:
         if src.name in files:

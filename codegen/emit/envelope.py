@@ -1,0 +1,32 @@
+"""Declared input ranges of a law's two step functions (for range analysis and random tests).
+
+State, reference and memory come from the Law (config [envelope], [controller]); the attitude
+reference (bench mode) is the tilt limit, the yaw range and the thrust range of the vehicle.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def thrust_range(law) -> tuple[float, float]:
+    q, c = law.config.quad, law.config.controller
+    return c["min_thrust_ratio"] * q["m"] * q["g"], 4.0 * q["b"] * q["omega_max"] ** 2
+
+
+def input_ranges(law) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{vector key: (lo, hi)} for state, reference, attitude_reference, memory."""
+    env = dict(law.envelope())
+    tilt = math.radians(law.config.controller["max_tilt_deg"])
+    yaw = law.config.envelope["max_yaw"]
+    t_lo, t_hi = thrust_range(law)
+    env["attitude_reference"] = (np.array([-tilt, -tilt, -yaw, t_lo]), np.array([tilt, tilt, yaw, t_hi]))
+    return {k: (np.asarray(lo, float), np.asarray(hi, float)) for k, (lo, hi) in env.items()}
+
+
+def sample(law, n: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """n uniform random points (rows) inside the declared ranges, rounded to float32."""
+    rng = np.random.default_rng(seed)
+    return {k: rng.uniform(lo, hi, size=(n, lo.size)).astype(np.float32).astype(float)
+            for k, (lo, hi) in input_ranges(law).items()}
