@@ -1,0 +1,26 @@
+import os
+import sys
+
+import pytest
+
+# Native builds of the simulator are cached per test session unless the user set a cache.
+os.environ.setdefault("QUADGEN_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "quadgen-tests"))
+
+
+@pytest.fixture(scope="session")
+def config():
+    from quadgen.codegen.params import load_config
+    return load_config()
+
+
+@pytest.fixture(scope="session")
+def laws(config):
+    from quadgen.codegen.laws import LAWS, build_law
+    return {name: build_law(name, config) for name in LAWS}
+
+
+def run_cli(*args, cwd=None):
+    """Run the installed console script as a user would; returns CompletedProcess."""
+    import subprocess
+    return subprocess.run([sys.executable, "-m", "quadgen.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)

@@ -1,0 +1,97 @@
+"""Configuration errors: one line naming the key, exit code 2, no traceback."""
+import math
+
+import pytest
+
+from quadgen.codegen.params import QUAD_KEYS, load_config
+from quadgen.errors import ConfigError
+from conftest import run_cli
+
+GOOD_QUAD = """[quad]
+m = 0.52
+l = 0.232
+Ixx = 6.228e-3
+Iyy = 6.225e-3
+Izz = 1.121e-2
+Jr = 6.01e-5
+b = 3.13e-5
+d = 7.5e-7
+g = 9.81
+omega_min = 30.0
+omega_max = 350.0
+"""
+
+
+def write(tmp_path, text):
+    path = tmp_path / "params.toml"
+    path.write_text(text)
+    return path
+
+
+def test_bundled_configs_load():
+    from quadgen.codegen.params import bundled_config_path
+    heavy = load_config(bundled_config_path("heavy450"))
+    assert heavy.quad["m"] == 1.2
+    assert heavy.gains["smc"]["switch"] == "sat"  # sections it lacks come from the defaults
+
+
+@pytest.mark.parametrize("key", QUAD_KEYS)
+def test_missing_quad_key_is_named(tmp_path, key):
+    text = "\n".join(line for line in GOOD_QUAD.splitlines() if not line.startswith(f"{key} "))
+    with pytest.raises(ConfigError, match=f"missing key '{key}'"):
+        load_config(write(tmp_path, text))
+
+
+@pytest.mark.parametrize("key,value,message", [
+    ("m", "0.0", r"\[quad\] m: must be > 0, got 0"),
+    ("m", "-1.0", r"\[quad\] m: must be > 0, got -1"),
+    ("Ixx", "nan", r"\[quad\] Ixx: must be finite, got nan"),
+    ("Izz", "inf", r"\[quad\] Izz: must be finite"),
+    ("b", '"fast"', r"\[quad\] b: expected a number, got str"),
+    ("omega_max", "100.0", r"omega_max \(100 rad/s\) cannot lift the vehicle"),
+    ("omega_min", "400.0", r"omega_min \(400\) must be below omega_max"),
+])
+def test_bad_quad_value_is_refused(tmp_path, key, value, message):
+    text = GOOD_QUAD.replace(f"\n{key} = ", f"\n{key} = {value} #", 1)
+    with pytest.raises(ConfigError, match=message):
+        load_config(write(tmp_path, text))
+
+
+def test_unknown_key_and_section(tmp_path):
+    with pytest.raises(ConfigError, match=r"unknown key 'mass' in \[quad\]"):
+        load_config(write(tmp_path, GOOD_QUAD + "mass = 1.0\n"))
+    with pytest.raises(ConfigError, match=r"unknown section \[motors\]"):
+        load_config(write(tmp_path, GOOD_QUAD + "[motors]\nkv = 900\n"))
+
+
+def test_bad_gains(tmp_path):
+    with pytest.raises(ConfigError, match=r"\[gains.smc\] switch: must be \"sat\" or \"sgn\""):
+        load_config(write(tmp_path, GOOD_QUAD + '[gains.smc]\nswitch = "tanh"\n'))
+    with pytest.raises(ConfigError, match=r"\[gains.backstepping\] z: expected a list of 3"):
+        load_config(write(tmp_path, GOOD_QUAD + "[gains.backstepping]\nz = [1.0, 2.0]\n"))
+    with pytest.raises(ConfigError, match=r"\[gains.backstepping\] z\[1\]: must be > 0"):
+        load_config(write(tmp_path, GOOD_QUAD + "[gains.backstepping]\nz = [1.0, -2.0, 1.0]\n"))
+
+
+def test_not_toml_and_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(write(tmp_path, "[quad\nm = 1"))
+    with pytest.raises(ConfigError, match="no such file"):
+        load_config(tmp_path / "absent.toml")
+
+
+def test_cli_refuses_bad_file_in_one_line(tmp_path):
+    path = write(tmp_path, GOOD_QUAD.replace("m = 0.52", "m = -0.52"))
+    out = tmp_path / "out"
+    result = run_cli("sim", "--law", "smc", "--params", str(path), "--out", str(out))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "[quad] m: must be > 0" in lines[0]
+    assert "Traceback" not in result.stderr
+    assert not out.exists()  # nothing half-written
+
+
+def test_cli_unstabilisable_lqi_weights(tmp_path):
+    path = write(tmp_path, GOOD_QUAD + "[gains.fl_lqi]\nz = { Q = [100.0, 10.0, 0.0], R = 1.0 }\n")
+    result = run_cli("sim", "--law", "fl-lqi", "--params", str(path), "--out", str(tmp_path / "o"))
+    assert result.returncode == 2 and "LQI design" in result.stderr and "Traceback" not in result.stderr

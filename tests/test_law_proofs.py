@@ -1,0 +1,103 @@
+"""Proof by substitution: each law put into the model gives exactly its designed error dynamics.
+
+For every law and channel, the law's CasADi step (symbolic) is substituted into the model's
+symbolic accelerations; the residual against the designed closed loop is a CasADi expression that
+must vanish identically. It is evaluated at random points of the envelope where no guard (tilt
+clamp, thrust floor, integrator clamp) is active: a residual that is not identically zero shows up
+far above the 1e-9 tolerance at almost every such point.
+    - backstepping: V = c1/2 chi^2 + e1^2/2 + e2^2/2 has dV/dt = -k1 e1^2 - k2 e2^2
+    - sliding mode: V = s^2/2 has dV/dt = -K s^2 - Q s sat(s/boundary)
+    - FL + LQI: the channel is the double integrator xi'' = v with v = -K [xi - xi_d, dxi - dxi_d, z]
+Attitude references are held constant between ticks (their derivatives are zero in the law);
+the position channels assume the attitude loop has reached its references (phi = phi_d, theta = theta_d).
+"""
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from quadgen.codegen import model
+
+ATTITUDE = {"phi": (6, 3), "theta": (7, 4), "psi": (8, 5)}  # state index, memory index
+POSITION = {"x": (0, 0, "xy"), "y": (1, 1, "xy"), "z": (2, 2, "z")}  # state, memory, gain key
+N_POINTS = 300
+
+
+def designed_residual(law, ch_key, e, de, ddref, chi, acc):
+    """Residual of the designed closed loop for one channel (zero when the proof holds)."""
+    if law.name == "backstepping":
+        k1, k2, c1 = law.channel_gains[ch_key]
+        e2 = de + k1 * e + c1 * chi
+        de2 = ddref + k1 * de + c1 * e - acc
+        vdot = c1 * chi * e + e * de + e2 * de2
+        return vdot - (-k1 * e**2 - k2 * e2**2)
+    if law.name == "smc":
+        c, K, Q = law.channel_gains[ch_key]
+        b = law.config.law_gains("smc")["boundary"]
+        s = c * e + de
+        sdot = c * de + ddref - acc
+        return s * sdot - (-K * s**2 - Q * s * ca.fmin(ca.fmax(s / b, -1), 1))
+    K = law.extra["lqi"][ch_key].K_discrete
+    v = ddref - (K[0] * (-e) + K[1] * (-de) + K[2] * chi)
+    return acc - v
+
+
+def random_points(law, rng, n):
+    X = np.zeros((n, 12))
+    X[:, 0:3] = rng.uniform(-0.5, 0.5, (n, 3))
+    X[:, 3:6] = rng.uniform(-0.5, 0.5, (n, 3))
+    X[:, 6:9] = rng.uniform(-0.3, 0.3, (n, 3))
+    X[:, 9:12] = rng.uniform(-1.0, 1.0, (n, 3))
+    ref = rng.uniform(-0.5, 0.5, (n, 12))
+    mem = np.column_stack([rng.uniform(-0.2, 0.2, (n, 6)), rng.uniform(-60, 60, n)])
+    return X, ref, mem
+
+
+def evaluate(fn, X, ref, mem):
+    outs = fn.map(len(X))(X.T, ref.T, mem.T)
+    return np.column_stack([np.asarray(o).ravel() for o in outs])
+
+
+@pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
+@pytest.mark.parametrize("channel", list(ATTITUDE))
+def test_attitude_channel_closed_loop(laws, law_name, channel):
+    law = laws[law_name]
+    X, ref, mem = ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    cmd, _ = law.step(X, ref, mem)
+    acc = model.dynamics(X, cmd[:4], mem[6], law.config.quad)
+    i_state, i_mem = ATTITUDE[channel]
+    angle_ref = {"phi": cmd[4], "theta": cmd[5], "psi": ref[3]}[channel]
+    e, de = angle_ref - X[i_state], -X[i_state + 3]
+    res = designed_residual(law, channel, e, de, 0.0, mem[i_mem], acc[i_state + 3])
+    fn = ca.Function("res", [X, ref, mem], [res, cmd[4], cmd[5]])
+    vals = evaluate(fn, *random_points(law, np.random.default_rng(1), N_POINTS))
+    tilt = math.radians(law.config.controller["max_tilt_deg"])
+    free = (np.abs(vals[:, 1]) < tilt * 0.99) & (np.abs(vals[:, 2]) < tilt * 0.99)
+    assert free.sum() > N_POINTS // 2
+    assert np.max(np.abs(vals[free, 0])) < 1e-9
+
+
+@pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
+@pytest.mark.parametrize("axis", list(POSITION))
+def test_position_channel_closed_loop(laws, law_name, axis):
+    law = laws[law_name]
+    X, ref, mem = ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    cmd, _ = law.step(X, ref, mem)
+    # The attitude loop has converged: fly the model at the commanded attitude.
+    X_at = ca.vertcat(X[:6], cmd[4], cmd[5], X[8:])
+    cmd_at, _ = law.step(X_at, ref, mem)
+    acc = model.dynamics(X_at, cmd_at[:4], mem[6], law.config.quad)
+    i_state, i_mem, key = POSITION[axis]
+    e = ref[i_state] - X[i_state]
+    de = ref[4 + i_state] - X[3 + i_state]
+    res = designed_residual(law, key, e, de, ref[8 + i_state], mem[i_mem], acc[3 + i_state])
+    fn = ca.Function("res", [X, ref, mem], [res, cmd[4], cmd[5], acc[5]])
+    vals = evaluate(fn, *random_points(law, np.random.default_rng(2), N_POINTS))
+    tilt = math.radians(law.config.controller["max_tilt_deg"])
+    q, ctl = law.config.quad, law.config.controller
+    thrust_floor = -q["g"] * (1 - ctl["min_thrust_ratio"])  # z'' when the 1/U1 guard is active
+    free = ((np.abs(vals[:, 1]) < tilt * 0.99) & (np.abs(vals[:, 2]) < tilt * 0.99)
+            & (vals[:, 3] > thrust_floor + 1e-6))
+    assert free.sum() > N_POINTS // 2
+    assert np.max(np.abs(vals[free, 0])) < 1e-9
