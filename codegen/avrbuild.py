@@ -97,6 +97,21 @@ def size_of(elf: Path) -> Size:
                 ram=sec.get(".data", 0) + sec.get(".bss", 0) + sec.get(".noinit", 0))
 
 
+def object_size(obj: Path) -> Size:
+    """Code and static data of one object file (-ffunction-sections splits them by symbol)."""
+    out = _run([tool("avr-size"), "-A", str(obj)], "avr-size")
+    flash = ram = 0
+    for name, size in re.findall(r"^(\.\S+)\s+(\d+)\s+\d+", out, re.M):
+        size = int(size)
+        if name.startswith((".text", ".progmem")):
+            flash += size
+        elif name.startswith((".data", ".rodata")):
+            flash, ram = flash + size, ram + size
+        elif name.startswith(".bss"):
+            ram += size
+    return Size(flash=flash, ram=ram)
+
+
 def link(objs: list[Path], elf: Path, libs: list[Path] = ()) -> Firmware:
     _run([tool("avr-gcc"), f"-mmcu={MCU}", "-Os", "-Wl,--gc-sections", *map(str, objs), *map(str, libs), "-lm",
           "-o", str(elf)], f"link of {elf.name}")

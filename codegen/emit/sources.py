@@ -12,6 +12,7 @@ from quadgen.errors import EmitError
 from . import api, cfloat
 from .cnames import c_identifier, float_literal
 from .render import render
+from .rewrite import strength_reduce
 from .walk import walk
 
 NUMERICS = ("float", "fixed")
@@ -60,7 +61,7 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
         raise EmitError(f"unknown numeric back end {numeric!r}: choose float or fixed")
     _check_signature(step, api.STEP_SIGNATURE)
     _check_signature(attitude, api.ATTITUDE_SIGNATURE)
-    step_prog, att_prog = walk(step), walk(attitude)
+    step_prog, att_prog = strength_reduce(walk(step)), strength_reduce(walk(attitude))
     if numeric == "float":
         ctx = cfloat.context(step_prog, att_prog)
     else:

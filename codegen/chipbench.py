@@ -1,0 +1,120 @@
+"""Cycles per law step on the ATmega2560 in simavr: the generated C (float, fixed) beside CasADi's
+own `Function.generate` C of the same law (casadi_real float, casadi_int int16_t) as the peer."""
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from quadgen.codegen import avrbuild
+from quadgen.codegen.emit import law_sources
+from quadgen.codegen.emit.cnames import float_literal
+from quadgen.codegen.emit.envelope import sample
+from quadgen.codegen.emit.render import render
+from quadgen.errors import ToolchainError
+
+F_HZ = 16e6
+N_POINTS = 8
+MAX_CYCLES = 50_000_000
+
+
+@dataclass
+class Row:
+    law: str
+    numeric: str
+    cycles: int        # mean over N_POINTS envelope points, marker overhead removed
+    flash: int         # bytes of code + constants of the law's object (qg_law.c.o; libgcc/libm not counted)
+    ram: int           # static RAM of the law's object
+    casadi_cycles: int
+
+    @property
+    def us(self) -> float:
+        return self.cycles / F_HZ * 1e6
+
+    @property
+    def ratio(self) -> float:
+        return self.cycles / self.casadi_cycles
+
+    def as_json(self) -> dict:
+        return asdict(self)
+
+
+def runner(work: Path) -> Path:
+    """Build the libsimavr cycle counter (host gcc + libsimavr-dev)."""
+    exe = work / "qg_cycles"
+    if exe.exists():
+        return exe
+    src = work / "cycles_runner.c"
+    src.write_text(render("cycles_runner.c.j2", banner="quadgen chip benchmark: simavr cycle counter"))
+    cc = shutil.which("gcc")
+    if cc is None or not Path("/usr/include/simavr/sim_avr.h").exists():
+        raise ToolchainError("the chip benchmark needs gcc and libsimavr (Debian: apt-get install gcc libsimavr-dev simavr)")
+    done = subprocess.run([cc, "-O2", "-Wall", str(src), "-o", str(exe), "-lsimavr"], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise ToolchainError(f"building the simavr cycle counter failed:\n{done.stderr.strip()}")
+    return exe
+
+
+def count_cycles(runner_exe: Path, elf: Path) -> list[int]:
+    done = subprocess.run([str(runner_exe), str(elf), str(MAX_CYCLES)], capture_output=True, text=True, timeout=600)
+    if done.returncode != 0:
+        raise ToolchainError(f"simavr run of {elf.name} failed (exit {done.returncode}): {done.stderr.strip()[-500:]}")
+    return [int(v) for v in re.findall(r"^cycles (\d+)$", done.stdout, re.M)]
+
+
+def _points(law) -> list[dict]:
+    pts = sample(law, N_POINTS, seed=7)
+    return [{"state": [float_literal(v) for v in pts["state"][k]],
+             "reference": [float_literal(v) for v in pts["reference"][k]]} for k in range(N_POINTS)]
+
+
+def _measure(run: Path, work: Path, sources: list[Path], elf_name: str, werror: set[str]) -> tuple[int, avrbuild.Size]:
+    """Mean cycles per step, and the size of the law's object (the last source)."""
+    fw = avrbuild.compile_program(sources, work / elf_name, [work], werror=werror)
+    pulses = count_cycles(run, fw.elf)
+    if len(pulses) != N_POINTS + 1:
+        raise ToolchainError(f"{elf_name}: expected {N_POINTS + 1} marker pulses in simavr, got {len(pulses)}")
+    overhead = pulses[0]
+    return (round(sum(p - overhead for p in pulses[1:]) / N_POINTS),
+            avrbuild.object_size(work / "obj" / f"{sources[-1].name}.o"))
+
+
+def casadi_peer(law, work: Path) -> tuple[int, avrbuild.Size]:
+    """Cycles of CasADi's own generated C of law.step on the chip."""
+    work.mkdir(parents=True, exist_ok=True)
+    cg = ca.CodeGenerator("casadi_peer.c", {"casadi_real": "float", "casadi_int": "int16_t", "with_header": True})
+    cg.add(law.step)
+    cg.generate(str(work) + "/")
+    peer_c = work / "casadi_peer.c"
+    peer_c.write_text("#include <stdint.h>\n" + peer_c.read_text())
+    main = work / "bench_peer.c"
+    f = law.step
+    main.write_text(render("bench_main.c.j2", banner=f"quadgen chip benchmark, CasADi peer of {f.name()}",
+                           peer=True, fname=f.name(), points=_points(law), sz_w=max(1, f.sz_w()),
+                           sz_iw=max(1, f.sz_iw())))
+    return _measure(runner(work), work, [main, peer_c], "bench_peer.elf", werror=set())
+
+
+def generated(law, numeric: str, work: Path) -> tuple[int, avrbuild.Size]:
+    """Cycles of quadgen's generated C (`numeric` back end) of law.step on the chip."""
+    work.mkdir(parents=True, exist_ok=True)
+    for name, text in law_sources(law, numeric).items():
+        (work / name).write_text(text)
+    main = work / "bench_main.c"
+    main.write_text(render("bench_main.c.j2", banner=f"quadgen chip benchmark of {law.name} ({numeric})",
+                           peer=False, fname="qg_law_step", points=_points(law), sz_w=1, sz_iw=1))
+    return _measure(runner(work), work, [main, work / "qg_law.c"], "bench.elf", werror={"qg_law.c", "bench_main.c"})
+
+
+def bench(laws: list, numerics: list[str], work: Path) -> list[Row]:
+    rows = []
+    for law in laws:
+        peer, _ = casadi_peer(law, Path(work) / law.name / "casadi")
+        for numeric in numerics:
+            cycles, size = generated(law, numeric, Path(work) / law.name / numeric)
+            rows.append(Row(law.name, numeric, cycles, size.flash, size.ram, peer))
+    return rows
