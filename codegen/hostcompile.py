@@ -13,7 +13,10 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+import ctypes
+
 import casadi as ca
+import numpy as np
 
 from quadgen.errors import ToolchainError
 
@@ -29,6 +32,11 @@ def cache_dir() -> Path:
 
 def compile_function(fn: ca.Function) -> ca.Function:
     """Return a native (external) version of `fn`, building it once per distinct C source."""
+    return ca.external(fn.name(), str(build_library(fn)))
+
+
+def build_library(fn: ca.Function) -> Path:
+    """Generate C for `fn` with CasADi, build it with gcc once per distinct source; the path."""
     compiler = shutil.which("gcc") or shutil.which("cc")
     if compiler is None:
         raise ToolchainError("no C compiler found for the simulator; install gcc (apt-get install gcc)")
@@ -50,4 +58,48 @@ def compile_function(fn: ca.Function) -> ca.Function:
             if result.returncode != 0:
                 raise ToolchainError(f"gcc failed on the simulator code: {result.stderr.strip()[-400:]}")
             os.replace(partial, library)  # atomic: a concurrent build never sees half a library
-    return ca.external(fn.name(), str(library))
+    return library
+
+
+class NativeFunction:
+    """Call a compiled CasADi Function through its C entry point with numpy buffers.
+
+    Going through casadi.DM costs more than the flight itself for long outputs; here inputs and
+    outputs are numpy arrays in CasADi's column-major layout (a (n, N) CasADi matrix is an
+    (N, n) C-ordered numpy array), so nothing is converted or copied. Dense inputs only.
+    """
+
+    def __init__(self, fn: ca.Function):
+        self.name = fn.name()
+        self.lib = ctypes.CDLL(str(build_library(fn)))
+        self.in_shapes = [(fn.size1_in(i), fn.size2_in(i)) for i in range(fn.n_in())]
+        self.out_shapes = [(fn.size1_out(i), fn.size2_out(i)) for i in range(fn.n_out())]
+        for i in range(fn.n_in()):
+            if not fn.sparsity_in(i).is_dense():
+                raise ValueError(f"{self.name}: input {i} is sparse; NativeFunction takes dense inputs")
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        getattr(self.lib, f"{self.name}_work")(*[ctypes.byref(v) for v in sizes])
+        n_arg, n_res, n_iw, n_w = (v.value for v in sizes)
+        self.iw = np.zeros(max(n_iw, 1), dtype=np.int64)
+        self.w = np.zeros(max(n_w, 1), dtype=np.float64)
+        self.arg = (ctypes.c_void_p * max(n_arg, 1))()
+        self.res = (ctypes.c_void_p * max(n_res, 1))()
+        self.entry = getattr(self.lib, self.name)
+        self.entry.restype = ctypes.c_int
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        keep = []
+        for i, (value, (rows, cols)) in enumerate(zip(inputs, self.in_shapes)):
+            buf = np.ascontiguousarray(value, dtype=np.float64)
+            if buf.size != rows * cols:
+                raise ValueError(f"{self.name}: input {i} has {buf.size} elements, expected {rows}x{cols}")
+            keep.append(buf)
+            self.arg[i] = buf.ctypes.data
+        outputs = [np.empty((cols, rows)) for rows, cols in self.out_shapes]  # column-major view
+        for i, out in enumerate(outputs):
+            self.res[i] = out.ctypes.data
+        status = self.entry(self.arg, self.res, self.iw.ctypes.data_as(ctypes.c_void_p),
+                            self.w.ctypes.data_as(ctypes.c_void_p), 0)
+        if status != 0:
+            raise RuntimeError(f"{self.name}: native evaluation failed (status {status})")
+        return outputs

@@ -22,7 +22,7 @@ import casadi as ca
 import numpy as np
 
 from quadgen.codegen import model
-from quadgen.codegen.hostcompile import compile_function
+from quadgen.codegen.hostcompile import NativeFunction, compile_function
 from quadgen.codegen.laws import Law
 from quadgen.codegen.params import QUAD_KEYS
 from quadgen.codegen.scenarios import Scenario
@@ -150,14 +150,14 @@ def flight_inputs(law: Law, scenario: Scenario, duration: float | None = None,
                   noise=np.zeros((n, model.NX)) if noise is None else noise, xp0=xp0)
 
 
-_COMPILED: dict[tuple, ca.Function] = {}
+_COMPILED: dict[tuple, NativeFunction] = {}
 
 
-def _compiled_flight(law: Law, n: int, bench: bool) -> ca.Function:
+def _compiled_flight(law: Law, n: int, bench: bool) -> NativeFunction:
     key = (id(law.step), n, bench)
     if key not in _COMPILED:
         tick = closed_loop_tick_function(law, bench)
-        _COMPILED[key] = compile_function(tick.mapaccum("flight", n, 2))
+        _COMPILED[key] = NativeFunction(tick.mapaccum("flight", n, 2))
     return _COMPILED[key]
 
 
@@ -168,12 +168,12 @@ def simulate(law: Law, scenario: Scenario, duration: float | None = None, *,
     inp = flight_inputs(law, scenario, duration, noise)
     pv = plant_param_vector(law.config.quad) if plant_params is None else plant_params
     flight = _compiled_flight(law, len(inp.t), bench)
-    xs, _, cmds = flight(inp.xp0, law.initial_memory(), inp.reference.T, inp.command_disturbance.T,
-                         inp.external_disturbance.T, inp.noise.T, pv)
-    xs = np.asarray(xs).T
+    # (N, n) C-ordered arrays are the (n, N) column-major matrices the native code expects.
+    xs, _, cmds = flight(inp.xp0, law.initial_memory(), inp.reference, inp.command_disturbance,
+                         inp.external_disturbance, inp.noise, np.broadcast_to(pv, (len(inp.t), len(pv))))
     states = np.vstack([inp.xp0, xs[:-1]])[:, :model.NX]  # state at the start of each tick
     return Flight(law=law.name, scenario=scenario.name, t=inp.t, state=states, reference=inp.reference,
-                  command=np.asarray(cmds).T, params=dict(zip(PLANT_PARAM_NAMES, map(float, pv))),
+                  command=cmds, params=dict(zip(PLANT_PARAM_NAMES, map(float, pv))),
                   settle_time=scenario.settle_time, ctrl_rate=law.ctrl_rate)
 
 
