@@ -113,3 +113,13 @@ def test_sim_cli_rejects_a_rate_that_does_not_divide_the_plant_rate(tmp_path):
     result = run_cli("sim", "--law", "smc", "--ctrl-rate", "333", "--out", str(tmp_path / "o"))
     assert result.returncode == 2 and "must divide the plant rate" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
+def test_heavier_frame_flies_the_seed_with_the_default_gains(law_name):
+    from quadgen.codegen.laws import build_law
+    from quadgen.codegen.params import bundled_config_path, load_config
+    cfg = load_config(bundled_config_path("heavy450"))
+    flight = simulate(build_law(law_name, cfg), make_scenario("seed"))
+    assert flight.params["m"] == 1.2
+    assert goal_failures(compute_metrics(flight)) == []
