@@ -56,13 +56,13 @@ def rotorpy_seconds(sim_s: float = 10.0) -> float | None:
     try:
         from rotorpy.controllers.quadrotor_control import SE3Control
         from rotorpy.environments import Environment
-        from rotorpy.trajectories.circular_traj import CircularTraj
+        from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
         from rotorpy.vehicles.crazyflie_params import quad_params
         from rotorpy.vehicles.multirotor import Multirotor
-    except Exception:  # not installed (optional peer)
+    except ImportError:  # not installed (optional peer)
         return None
     env = Environment(vehicle=Multirotor(quad_params), controller=SE3Control(quad_params),
-                      trajectory=CircularTraj(radius=2), sim_rate=1000)
+                      trajectory=ThreeDCircularTraj(radius=np.array([2.0, 2.0, 0.0])), sim_rate=1000)
     t0 = time.perf_counter()
     env.run(t_final=sim_s, use_mocap=False, terminate=False, plot=False, animate_bool=False, verbose=False)
     return time.perf_counter() - t0
