@@ -54,35 +54,44 @@ def random_points(law, rng, n):
     return X, ref, mem
 
 
-def evaluate(fn, X, ref, mem):
-    outs = fn.map(len(X))(X.T, ref.T, mem.T)
-    return np.column_stack([np.asarray(o).ravel() for o in outs])
+def symbols():
+    return ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+
+
+def assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed):
+    """Evaluate the residual at random points; keep those where no guard is active (tilt clamp
+    on phi_d/theta_d, thrust floor on z''), require most points kept and the residual ~ 0."""
+    fn = ca.Function("res", [X, ref, mem], [res, cmd[4], cmd[5], acc[5]])
+    outs = fn.map(N_POINTS)(*(v.T for v in random_points(law, np.random.default_rng(seed), N_POINTS)))
+    vals = np.column_stack([np.asarray(o).ravel() for o in outs])
+    tilt = math.radians(law.config.controller["max_tilt_deg"])
+    q, ctl = law.config.quad, law.config.controller
+    thrust_floor = -q["g"] * (1 - ctl["min_thrust_ratio"])  # z'' when the 1/U1 guard is active
+    free = ((np.abs(vals[:, 1]) < tilt * 0.99) & (np.abs(vals[:, 2]) < tilt * 0.99)
+            & (vals[:, 3] > thrust_floor + 1e-6))
+    assert free.sum() > N_POINTS // 2
+    assert np.max(np.abs(vals[free, 0])) < 1e-9
 
 
 @pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
 @pytest.mark.parametrize("channel", list(ATTITUDE))
 def test_attitude_channel_closed_loop(laws, law_name, channel):
     law = laws[law_name]
-    X, ref, mem = ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    X, ref, mem = symbols()
     cmd, _ = law.step(X, ref, mem)
     acc = model.dynamics(X, cmd[:4], mem[6], law.config.quad)
     i_state, i_mem = ATTITUDE[channel]
     angle_ref = {"phi": cmd[4], "theta": cmd[5], "psi": ref[3]}[channel]
     e, de = angle_ref - X[i_state], -X[i_state + 3]
     res = designed_residual(law, channel, e, de, 0.0, mem[i_mem], acc[i_state + 3])
-    fn = ca.Function("res", [X, ref, mem], [res, cmd[4], cmd[5]])
-    vals = evaluate(fn, *random_points(law, np.random.default_rng(1), N_POINTS))
-    tilt = math.radians(law.config.controller["max_tilt_deg"])
-    free = (np.abs(vals[:, 1]) < tilt * 0.99) & (np.abs(vals[:, 2]) < tilt * 0.99)
-    assert free.sum() > N_POINTS // 2
-    assert np.max(np.abs(vals[free, 0])) < 1e-9
+    assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed=1)
 
 
 @pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
 @pytest.mark.parametrize("axis", list(POSITION))
 def test_position_channel_closed_loop(laws, law_name, axis):
     law = laws[law_name]
-    X, ref, mem = ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    X, ref, mem = symbols()
     cmd, _ = law.step(X, ref, mem)
     # The attitude loop has converged: fly the model at the commanded attitude.
     X_at = ca.vertcat(X[:6], cmd[4], cmd[5], X[8:])
@@ -92,12 +101,4 @@ def test_position_channel_closed_loop(laws, law_name, axis):
     e = ref[i_state] - X[i_state]
     de = ref[4 + i_state] - X[3 + i_state]
     res = designed_residual(law, key, e, de, ref[8 + i_state], mem[i_mem], acc[3 + i_state])
-    fn = ca.Function("res", [X, ref, mem], [res, cmd[4], cmd[5], acc[5]])
-    vals = evaluate(fn, *random_points(law, np.random.default_rng(2), N_POINTS))
-    tilt = math.radians(law.config.controller["max_tilt_deg"])
-    q, ctl = law.config.quad, law.config.controller
-    thrust_floor = -q["g"] * (1 - ctl["min_thrust_ratio"])  # z'' when the 1/U1 guard is active
-    free = ((np.abs(vals[:, 1]) < tilt * 0.99) & (np.abs(vals[:, 2]) < tilt * 0.99)
-            & (vals[:, 3] > thrust_floor + 1e-6))
-    assert free.sum() > N_POINTS // 2
-    assert np.max(np.abs(vals[free, 0])) < 1e-9
+    assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed=2)
