@@ -94,8 +94,13 @@ def find_steps(t, ref, min_step: float = math.radians(0.5)) -> list[int]:
 
 
 def axis_metrics(run: dict, axis: str, min_step: float = math.radians(0.5)) -> StepMetrics | None:
-    """Metrics of the largest setpoint step of ``axis`` ('theta' or 'phi'), over the window until
-    the next step (or the end of the run)."""
+    """Metrics of the largest setpoint step of ``axis`` ('theta' or 'phi').
+
+    Telemetry logs the setpoint as the board echoes it (ATTITUDE_TARGET at half the ATTITUDE
+    rate), so the logged step can trail the response by a frame or two. The window therefore
+    opens a margin (50 ms, at least 3 samples) before the logged step and closes the same margin
+    before the next one; the start value is the steady state before the step (mean of the last
+    10 % of the previous segment)."""
     ref = run.get(f"{axis}_d")
     if ref is None:
         return None
@@ -107,10 +112,16 @@ def axis_metrics(run: dict, axis: str, min_step: float = math.radians(0.5)) -> S
     j = int(np.argmax(sizes))
     i0 = steps[j]
     i1 = steps[j + 1] if j + 1 < len(steps) else len(t)
-    if i1 - i0 < 3:
-        return None
-    return step_metrics(t[i0 - 1 : i1], y[i0 - 1 : i1], float(ref[i0]), t_step=float(t[i0 - 1]),
-                        start=float(y[i0 - 1]))
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    m = max(3, int(math.ceil(0.05 / dt))) if dt > 0 else 3
+    prev = steps[j - 1] if j > 0 else 0
+    a, b = i0 - m, i1 - m if i1 < len(t) else i1
+    if a <= prev or b - a < 3:
+        a, b = i0 - 1, i1
+    seg = y[prev + (m if j > 0 else 0) : a]
+    seg = seg[np.isfinite(seg)]
+    start = float(np.mean(seg[-max(1, int(0.1 * seg.size)):])) if seg.size else float(y[a])
+    return step_metrics(t[a:b], y[a:b], float(ref[i0]), t_step=float(t[a]), start=start)
 
 
 # --------------------------------------------------------------------------- reading

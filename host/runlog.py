@@ -66,6 +66,7 @@ class Decoder:
     faults: int = 0
     statustext: list = field(default_factory=list)
     last_boot_ms: int | None = None
+    acks: list = field(default_factory=list)  # (command, result) of every COMMAND_ACK
 
     def on_frame(self, frame) -> dict | None:
         m = frame.msg
@@ -99,6 +100,8 @@ class Decoder:
             n = _name(m)
             if n in ("U1", "loop_us", "ovr"):
                 h[n] = m.value
+        elif t == "COMMAND_ACK":
+            self.acks.append((int(m.command), int(m.result)))
         elif t == "STATUSTEXT":
             txt = m.text.decode("ascii", "replace") if isinstance(m.text, bytes) else m.text
             self.statustext.append(txt.rstrip("\x00"))

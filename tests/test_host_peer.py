@@ -107,7 +107,7 @@ class PtyPeer:
 
 
 def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, boot_delay: float = 0.3,
-                 tau: float = 0.08) -> None:
+                 tau: float = 0.08, refuse_arm: bool = False, failsafe_after: float | None = None) -> None:
     """A bench that behaves like the firmware's contract: heartbeat 1 Hz with the armed flag,
     ATTITUDE at rate_hz tracking the SET_ATTITUDE_TARGET setpoint with a first-order lag while
     armed, ATTITUDE_TARGET / SERVO_OUTPUT_RAW / U234 / U1 at half rate, loop_us at 5 Hz."""
@@ -118,17 +118,30 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
     k = 0
     next_hb = 0.0
     dt = 1.0 / rate_hz
+    faults = 0
+    t_armed = None
+    peer.arm_log = []
     while not peer.stop.is_set() and time.monotonic() - t0 < duration:
         now = time.monotonic() - t0
         for m in peer.poll(0.0):
             if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-                peer.armed = m.param1 > 0.5
+                peer.arm_log.append((now, m.param1))
+                want = m.param1 == 1.0
+                if want and (refuse_arm or faults):
+                    peer.send(mavlink.MAVLink_command_ack_message(m.command, mavlink.MAV_RESULT_DENIED))
+                    continue
+                if want and not peer.armed:
+                    t_armed = now
+                peer.armed = want
                 peer.send(mavlink.MAVLink_command_ack_message(m.command, 0))
             elif m.get_type() == "SET_ATTITUDE_TARGET":
                 w, x, y, z = m.q
                 phi_d = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
                 theta_d = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
                 psi_d = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        if failsafe_after is not None and peer.armed and now - t_armed >= failsafe_after:
+            peer.armed, faults = False, 16
+            peer.send(mavlink.MAVLink_statustext_message(2, b"tilt limit: disarmed", 0, 0))
         if not peer.armed:
             phi_d = theta_d = 0.0
         a = dt / tau
@@ -139,7 +152,7 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
         try:
             if now >= next_hb:
                 base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if peer.armed else 0
-                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base, 0, 4 if peer.armed else 3, 3))
+                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base, faults, 4 if peer.armed else 3, 3))
                 next_hb += 1.0
             peer.send(mavlink.MAVLink_attitude_message(tb, phi, theta, 0.0, dphi, dtheta, 0.0))
             if k % 2 == 0:

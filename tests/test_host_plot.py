@@ -83,7 +83,8 @@ def test_axis_metrics_on_a_run_csv(tmp_path):
     run = read_run(p)
     assert find_steps(run["t"], run["theta_d"]) == [250]
     m = axis_metrics(run, "theta")
-    assert m.t_step == pytest.approx(0.996)
+    assert 0.9 < m.t_step < 1.0 and m.start == 0.0 and m.target == pytest.approx(math.radians(10))
+    assert m.final == pytest.approx(math.radians(10), abs=1e-5)
     assert m.overshoot_pct == pytest.approx(100 * math.exp(-math.pi * 0.5 / math.sqrt(0.75)), abs=0.05)
     assert axis_metrics(run, "phi") is None  # no roll step in this run
 

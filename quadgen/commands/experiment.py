@@ -1,0 +1,61 @@
+"""`quadgen experiment`: the chapter's bench experiment (arm, step, record, disarm, plot) in one command."""
+from __future__ import annotations
+
+import signal
+import sys
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "experiment", help="bench pitch/roll step: arm, send setpoint steps, record, disarm, plot",
+        description="Arms the bench (COMMAND_LONG ARM_DISARM), sends SET_ATTITUDE_TARGET steps: SETTLE s at 0, "
+                    "AMPLITUDE for HOLD s, back to 0 for HOLD s; records telemetry (CSV + .tlog); disarms at the "
+                    "end, on Ctrl-C or on error; plots the response.")
+    p.add_argument("kind", choices=("pitch-step", "roll-step"))
+    p.add_argument("--amplitude", type=float, required=True, metavar="DEG", help="step size in degrees")
+    p.add_argument("--hold", type=float, required=True, metavar="S", help="seconds at the step (and back at 0)")
+    p.add_argument("--settle", type=float, default=1.0, metavar="S", help="seconds at 0 before the step")
+    p.add_argument("--repeat", type=int, default=1, help="number of step/return cycles")
+    p.add_argument("--port", default="auto")
+    p.add_argument("--baud", type=int, default=115200)
+    p.add_argument("--wait", type=float, default=10.0, help="seconds to wait for the first HEARTBEAT")
+    p.add_argument("--rate", type=float, default=25.0, help="setpoint message rate (Hz)")
+    p.add_argument("--thrust", type=float, default=0.0, help="thrust field of SET_ATTITUDE_TARGET (0..1)")
+    p.add_argument("--out", default=None, help="CSV (default: KIND.csv; .tlog and .png next to it)")
+    p.add_argument("--no-plot", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import math
+    from pathlib import Path
+
+    from quadgen.host.experiment import ExperimentError, Profile, run_experiment
+    from quadgen.host.ports import resolve_port
+
+    if not (0 < abs(args.amplitude) <= 45):
+        raise ExperimentError("--amplitude must be non-zero and at most 45 degrees (the bench's travel)")
+    if args.hold <= 0 or args.settle < 0 or args.repeat < 1:
+        raise ExperimentError("--hold must be positive, --settle not negative, --repeat at least 1")
+    if not (0.0 <= args.thrust <= 1.0):
+        raise ExperimentError("--thrust must be within 0..1")
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:
+        pass
+    out = Path(args.out) if args.out else Path(f"{args.kind}.csv")
+    prof = Profile(args.kind, math.radians(args.amplitude), args.hold, args.settle, args.repeat)
+    port = resolve_port(args.port)
+    print(f"{args.kind} {args.amplitude:g} deg, hold {args.hold:g} s on {port}: {prof.duration:g} s armed",
+          file=sys.stderr)
+    res, metrics = run_experiment(port, prof, out, None if args.no_plot else out.with_suffix(".png"),
+                                  baud=args.baud, wait_s=args.wait, rate_hz=args.rate, thrust=args.thrust)
+    if metrics:
+        from quadgen.host.plot import _fmt_metrics
+        axis = "theta" if args.kind == "pitch-step" else "phi"
+        for label, m in metrics.items():
+            print(f"{label}: {_fmt_metrics(m.get(axis))}")
+    return 130 if res.reason == "Ctrl-C" else 0
