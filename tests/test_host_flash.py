@@ -266,3 +266,41 @@ def test_a_larger_image_across_the_64k_boundary(harness, tmp_path):
     h = write_hex(tmp_path / "big.hex", data)
     _, _, dt = _flash_and_check(harness, tmp_path, h)
     assert dt < 60
+
+
+def test_flash_law_dry_run_names_the_build_and_the_upload():
+    rc, so, se = _cli(["flash", "--law", "smc", "--port", "/dev/ttyACM3", "--tool", "avrdude", "--dry-run",
+                       "--build-dir", "/tmp/x"])
+    assert rc == 0, se
+    lines = so.strip().splitlines()
+    assert lines[0] == "quadgen build --law smc --numeric float --out /tmp/x"
+    assert lines[1].startswith("avrdude -c wiring -p m2560 -P /dev/ttyACM3 -b 115200 -D -U 'flash:w:/tmp/x/build/")
+
+
+@pytest.mark.slow
+def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
+    """`quadgen build` output (another helper's firmware) through the real bootloader: the flash
+    equals the HEX and the firmware, started by the bootloader, talks on UART0."""
+    from quadgen.host.flash import FlashError, build_hex
+    try:
+        hex_path = build_hex("smc", tmp_path / "build")
+    except (FlashError, SystemExit) as exc:
+        pytest.skip(f"quadgen build does not produce a HEX right now: {exc}")
+    dump = tmp_path / "flash.bin"
+    proc, pty = start_harness(harness, dump)
+    try:
+        rc, so, se = _cli(["flash", "--hex", str(hex_path), "--port", pty, "--tool", "avrdude"])
+        assert rc == 0, se
+        import serial
+        ser = serial.Serial(pty, 115200, timeout=0.2)
+        got = b""
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and len(got) < 200:
+            got += ser.read(256)
+        ser.close()
+    finally:
+        err = stop_harness(proc)
+    assert len(got) >= 200, f"the flashed firmware said nothing on UART0 ({err.strip()[-200:]})"
+    assert "app started" in err
+    img = read_hex(hex_path)
+    assert dump.read_bytes()[:APP_BYTES] == img.to_bytes(APP_BYTES)

@@ -223,3 +223,40 @@ def test_replay_errors(tmp_path):
     rc, _, se = _cli(["telemetry", "--replay", str(junk), "--out", str(tmp_path / "x.csv")])
     assert rc == 2 and "no MAVLink frames of system 1" in se
     assert sorted(p.name for p in tmp_path.iterdir()) == ["junk.bin"]  # nothing half-written
+
+
+def test_live_progress_line_on_a_terminal(peer, tmp_path):
+    """stderr on a (real) terminal: one line rewritten in place with fps, CRC errors and drops."""
+    import pty as ptymod
+    th = run_board(peer)
+    m, s = ptymod.openpty()
+    out = tmp_path / "run.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port, "--duration", "3",
+                             "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=s)
+    os.close(s)
+    buf = b""
+    deadline = time.monotonic() + 30
+    import select as sel
+    while time.monotonic() < deadline:
+        r, _, _ = sel.select([m], [], [], 0.5)
+        if r:
+            try:
+                chunk = os.read(m, 4096)
+            except OSError:
+                break
+            if not chunk:
+                break
+            buf += chunk
+        elif proc.poll() is not None:
+            break
+    proc.wait(10)
+    os.close(m)
+    th.join(5)
+    text = buf.decode(errors="replace")
+    updates = [u for u in text.split("\r") if "frames/s" in u]
+    assert len(updates) >= 4  # refreshed in place, about twice a second
+    assert text.count("\n") <= 4  # not a log flood: "listening" line + the final newline
+    last = updates[-1]
+    fps = float(last.split("frames/s")[0].split()[-1])
+    assert 50 < fps < 400  # ~50 ATTITUDE + ~75 other frames per second from the scripted board
+    assert "CRC errors" in last and "drops 0" in last
