@@ -1,4 +1,41 @@
-"""Hand-written firmware platform sources (copied into every generated sketch)."""
+"""Firmware platforms (hand-written C copied into every generated sketch) and their build-time helpers."""
+from __future__ import annotations
+
+import subprocess
+import sys
 from pathlib import Path
 
-ARDUINO_MEGA_DIR = Path(__file__).resolve().parent / "arduino_mega"
+from quadgen.errors import ToolchainError
+
+MAVLINK_DIR = "mavlink"
+
+
+def mavlink_xml() -> Path:
+    """pymavlink's bundled common.xml (MAVLink v2 message definitions)."""
+    try:
+        import pymavlink
+    except ImportError:
+        raise ToolchainError("pymavlink is not installed: pip install pymavlink") from None
+    root = Path(pymavlink.__file__).parent
+    for rel in ("dialects/v20/common.xml", "message_definitions/v1.0/common.xml"):
+        if (root / rel).exists():
+            return root / rel
+    raise ToolchainError(f"pymavlink at {root} has no bundled common.xml: reinstall pymavlink")
+
+
+def generate_mavlink(out: Path) -> Path:
+    """Run pymavlink's mavgen (C, wire protocol 2.0) into `out`; returns `out`. Never committed."""
+    out = Path(out)
+    if (out / "common" / "mavlink.h").exists():
+        return out
+    cmd = [sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0",
+           f"--output={out}", str(mavlink_xml())]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0 or not (out / "common" / "mavlink.h").exists():
+        raise ToolchainError(f"mavgen failed: {' '.join(cmd)}\n{(done.stderr or done.stdout).strip()[-2000:]}")
+    return out
+
+
+def prepare_sketch(folder: Path) -> Path:
+    """Put what the platform needs beside the copied sources: the generated MAVLink headers."""
+    return generate_mavlink(Path(folder) / MAVLINK_DIR)

@@ -1,0 +1,68 @@
+/* ESC PWM. See qg_esc.h. */
+#include "qg_esc.h"
+#include "qg_platform_config.h"
+
+#include <avr/io.h>
+#include <util/atomic.h>
+
+#define ESC_TOP ((uint16_t)(F_CPU / 8UL / QG_ESC_HZ - 1))   /* prescaler 8: 0.5 us ticks */
+
+uint16_t qg_esc_us[4];
+
+static uint16_t clamp_us(uint16_t us)
+{
+    if (us < QG_ESC_US_MIN) return QG_ESC_US_MIN;
+    if (us > QG_ESC_US_MAX) return QG_ESC_US_MAX;
+    return us;
+}
+
+void qg_esc_write_us(const uint16_t us[4])
+{
+    uint8_t i;
+    uint16_t t[4];
+    for (i = 0; i < 4; i++) {
+        qg_esc_us[i] = clamp_us(us[i]);
+        t[i] = (uint16_t)(qg_esc_us[i] * 2U - 1U);   /* high for OCR+1 ticks */
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        OCR3A = t[0];
+        OCR3B = t[1];
+        OCR3C = t[2];
+        OCR4A = t[3];
+    }
+}
+
+void qg_esc_off(void)
+{
+    static const uint16_t off[4] = {QG_ESC_US_MIN, QG_ESC_US_MIN, QG_ESC_US_MIN, QG_ESC_US_MIN};
+    qg_esc_write_us(off);
+}
+
+void qg_esc_init(void)
+{
+    /* mode 14: fast PWM, TOP = ICRn; non-inverting on the used channels; clk/8 */
+    TCCR3B = 0;
+    TCCR4B = 0;
+    ICR3 = ESC_TOP;
+    ICR4 = ESC_TOP;
+    qg_esc_off();
+    TCNT3 = 0;
+    TCNT4 = 0;
+    TCCR3A = (1 << COM3A1) | (1 << COM3B1) | (1 << COM3C1) | (1 << WGM31);
+    TCCR4A = (1 << COM4A1) | (1 << WGM41);
+    TCCR3B = (1 << WGM33) | (1 << WGM32) | (1 << CS31);
+    TCCR4B = (1 << WGM43) | (1 << WGM42) | (1 << CS41);
+    DDRE |= (1 << PE3) | (1 << PE4) | (1 << PE5);   /* D5, D2, D3 */
+    DDRH |= (1 << PH3);                             /* D6 */
+}
+
+uint16_t qg_esc_us_from_w2(float w2)
+{
+    float us;
+    if (!(w2 > 0.0f))                 /* also catches NaN */
+        return QG_ESC_US_MIN;
+    us = (float)QG_ESC_US_MIN + (float)(QG_ESC_US_MAX - QG_ESC_US_MIN) * (w2 / (float)(QG_ESC_W2_FULL));
+    if (us >= (float)QG_ESC_US_MAX)
+        return QG_ESC_US_MAX;
+    return (uint16_t)(us + 0.5f);
+}

@@ -1,0 +1,127 @@
+/* Platform configuration: defaults for every tunable of the firmware platform.
+ * Override with -DNAME=value or by defining NAME in qg_params.h. */
+#ifndef QG_PLATFORM_CONFIG_H
+#define QG_PLATFORM_CONFIG_H
+
+#include "qg_params.h"
+
+/* Inner (attitude) loop rate: the law's controller rate. */
+#ifndef QG_INNER_RATE_HZ
+#define QG_INNER_RATE_HZ QG_CTRL_RATE_HZ   /* an integer constant expression (e.g. 1000UL) */
+#endif
+/* Outer rate: setpoints from the host are latched into the attitude reference at this rate. */
+#ifndef QG_OUTER_RATE_HZ
+#define QG_OUTER_RATE_HZ 100UL
+#endif
+/* The measured loop must fit in this fraction of the period (start-up rate check). */
+#ifndef QG_LOOP_BUDGET_PCT
+#define QG_LOOP_BUDGET_PCT 90
+#endif
+
+/* MPU-6050 */
+#ifndef QG_MPU_ADDR
+#define QG_MPU_ADDR 0x68
+#endif
+#ifndef QG_MPU_DLPF
+#define QG_MPU_DLPF 2           /* CONFIG.DLPF_CFG: 2 = 94/98 Hz, 1 kHz gyro output rate */
+#endif
+#ifndef QG_MPU_GYRO_FS
+#define QG_MPU_GYRO_FS 2        /* 0..3 = 250/500/1000/2000 deg/s */
+#endif
+#ifndef QG_MPU_ACCEL_FS
+#define QG_MPU_ACCEL_FS 2       /* 0..3 = 2/4/8/16 g */
+#endif
+#ifndef QG_TWI_HZ
+#define QG_TWI_HZ 400000UL
+#endif
+#ifndef QG_TWI_TIMEOUT_US
+#define QG_TWI_TIMEOUT_US 200   /* per bus event (start, byte, stop) */
+#endif
+#ifndef QG_IMU_FAULT_MS
+#define QG_IMU_FAULT_MS 5       /* consecutive failed reads for this long -> IMU fault */
+#endif
+#ifndef QG_IMU_FROZEN_MS
+#define QG_IMU_FROZEN_MS 10     /* bit-identical samples for this long -> frozen data */
+#endif
+#ifndef QG_WHOAMI_PERIOD_MS
+#define QG_WHOAMI_PERIOD_MS 5   /* WHO_AM_I re-read period in flight (two misses -> fault) */
+#endif
+#ifndef QG_CALIB_MS
+#define QG_CALIB_MS 1000        /* gyro bias calibration, vehicle still */
+#endif
+#ifndef QG_CALIB_MAX_GYRO_SPREAD
+#define QG_CALIB_MAX_GYRO_SPREAD 0.05f   /* rad/s max-min during calibration: else "not still" */
+#endif
+
+/* Estimator (complementary filter): accelerometer correction time constant. */
+#ifndef QG_EST_TAU_S
+#define QG_EST_TAU_S 0.5f
+#endif
+
+/* ESC outputs: w2 (rad^2/s^2) -> pulse width, linear: QG_ESC_US_MIN at 0, QG_ESC_US_MAX at QG_ESC_W2_FULL */
+#ifndef QG_ESC_US_MIN
+#define QG_ESC_US_MIN 1000
+#endif
+#ifndef QG_ESC_US_MAX
+#define QG_ESC_US_MAX 2000
+#endif
+#ifndef QG_ESC_W2_FULL
+#define QG_ESC_W2_FULL ((QG_PARAM_omega_max) * (QG_PARAM_omega_max))
+#endif
+#ifndef QG_ESC_HZ
+#define QG_ESC_HZ 400
+#endif
+
+/* Safety */
+#ifndef QG_TILT_LIMIT_DEG
+#ifdef QG_CTRL_MAX_TILT_DEG
+#define QG_TILT_LIMIT_DEG (QG_CTRL_MAX_TILT_DEG)
+#else
+#define QG_TILT_LIMIT_DEG 35.0f
+#endif
+#endif
+#ifndef QG_ARM_LEVEL_DEG
+#define QG_ARM_LEVEL_DEG 5.0f   /* arming only while |roll|, |pitch| below this */
+#endif
+#ifndef QG_HEARTBEAT_TIMEOUT_MS
+#define QG_HEARTBEAT_TIMEOUT_MS 1500   /* host (sysid 255) heartbeat loss -> disarm; 0 = off */
+#endif
+
+/* Bench mode: attitude loops only (qg_attitude_step); thrust from SET_ATTITUDE_TARGET.thrust
+ * in [0, 1] times the full thrust 4 b omega_max^2. */
+#ifndef QG_BENCH_MODE
+#define QG_BENCH_MODE 1
+#endif
+
+/* MAVLink identity */
+#ifndef QG_MAV_SYSID
+#define QG_MAV_SYSID 1
+#endif
+#ifndef QG_MAV_COMPID
+#define QG_MAV_COMPID 1
+#endif
+#ifndef QG_MAV_GCS_SYSID
+#define QG_MAV_GCS_SYSID 255
+#endif
+#ifndef QG_UART_BAUD
+#define QG_UART_BAUD 115200UL
+#endif
+#ifndef QG_TX_RING
+#define QG_TX_RING 512          /* power of two */
+#endif
+#ifndef QG_RX_RING
+#define QG_RX_RING 128          /* power of two */
+#endif
+
+/* fault bits (HEARTBEAT.custom_mode) */
+#define QG_FAULT_IMU_TIMEOUT 1u
+#define QG_FAULT_IMU_NACK 2u
+#define QG_FAULT_WHOAMI 4u
+#define QG_FAULT_IMU_FROZEN 8u
+#define QG_FAULT_TILT 16u
+#define QG_FAULT_LAW_INVALID 32u
+#define QG_FAULT_HEARTBEAT 64u
+#define QG_FAULT_RATE_REFUSED 128u
+#define QG_FAULT_WATCHDOG_RESET 256u
+
+#endif

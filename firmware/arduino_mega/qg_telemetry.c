@@ -1,0 +1,310 @@
+/* MAVLink v2 telemetry. See qg_telemetry.h and docs/telemetry.md. */
+#include "qg_telemetry.h"
+#include "qg_platform_config.h"
+#include "qg_estimator.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <math.h>
+#include <string.h>
+#include <util/atomic.h>
+
+qg_tlm_t qg_tlm;
+
+static volatile uint8_t tx_buf[QG_TX_RING];
+static volatile uint16_t tx_head, tx_tail;    /* head: next write (loop), tail: next send (ISR) */
+static volatile uint8_t rx_buf[QG_RX_RING];
+static volatile uint8_t rx_head, rx_tail;
+
+ISR(USART0_UDRE_vect)
+{
+    if (tx_tail == tx_head) {
+        UCSR0B &= (uint8_t)~(1 << UDRIE0);
+        return;
+    }
+    UDR0 = tx_buf[tx_tail];
+    tx_tail = (uint16_t)((tx_tail + 1) & (QG_TX_RING - 1));
+}
+
+ISR(USART0_RX_vect)
+{
+    uint8_t b = UDR0;
+    uint8_t next = (uint8_t)((rx_head + 1) & (QG_RX_RING - 1));
+    if (next == rx_tail) {
+        qg_tlm.rx_overflow++;
+        return;
+    }
+    rx_buf[rx_head] = b;
+    rx_head = next;
+}
+
+uint16_t qg_tlm_tx_free(void)
+{
+    uint16_t h, t;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { h = tx_head; t = tx_tail; }
+    return (uint16_t)((QG_TX_RING - 1) - ((h - t) & (QG_TX_RING - 1)));
+}
+
+/* queue a whole frame or nothing */
+static uint8_t queue_frame(const uint8_t *p, uint16_t n)
+{
+    uint16_t i, h;
+    if (qg_tlm_tx_free() < n) {
+        qg_tlm.frames_dropped++;
+        return 0;
+    }
+    h = tx_head;
+    for (i = 0; i < n; i++) {
+        tx_buf[h] = p[i];
+        h = (uint16_t)((h + 1) & (QG_TX_RING - 1));
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        tx_head = h;
+        UCSR0B |= (1 << UDRIE0);
+    }
+    return 1;
+}
+
+static void uart_init(void)
+{
+    uint16_t ubrr = (uint16_t)((F_CPU / (8UL * QG_UART_BAUD)) - 1);   /* U2X: 16 -> 2.1 % error */
+    UCSR0A = (1 << U2X0);
+    UBRR0H = (uint8_t)(ubrr >> 8);
+    UBRR0L = (uint8_t)ubrr;
+    UCSR0C = (1 << UCSZ01) | (1 << UCSZ00);   /* 8N1 */
+    UCSR0B = (1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0);
+}
+
+#if defined(__has_include)
+#if __has_include("mavlink/common/mavlink.h")
+#define QG_HAVE_MAVLINK 1
+#endif
+#endif
+
+#ifndef QG_HAVE_MAVLINK
+#warning "MAVLink headers not generated (run quadgen.firmware.prepare_sketch): no telemetry, arming impossible"
+const uint8_t qg_tlm_available = 0;
+void qg_tlm_init(void) { memset(&qg_tlm, 0, sizeof qg_tlm); uart_init(); }
+void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; rx_tail = rx_head; }
+uint8_t qg_tlm_heartbeat(uint8_t a, uint32_t f) { (void)a; (void)f; return 0; }
+uint8_t qg_tlm_attitude(uint32_t ms, const float att[6]) { (void)ms; (void)att; return 0; }
+uint8_t qg_tlm_attitude_target(uint32_t ms, float a, float b, float c, float d) { (void)ms; (void)a; (void)b; (void)c; (void)d; return 0; }
+uint8_t qg_tlm_servo(uint32_t ms, const uint16_t us[4]) { (void)ms; (void)us; return 0; }
+uint8_t qg_tlm_debug_vect(uint32_t ms, const char *n, float x, float y, float z) { (void)ms; (void)n; (void)x; (void)y; (void)z; return 0; }
+uint8_t qg_tlm_named_float(uint32_t ms, const char *n, float v) { (void)ms; (void)n; (void)v; return 0; }
+uint8_t qg_tlm_sys_status(uint16_t l, uint16_t d, uint16_t e, uint32_t f) { (void)l; (void)d; (void)e; (void)f; return 0; }
+uint8_t qg_tlm_statustext(uint8_t s, const char *t) { (void)s; (void)t; return 0; }
+uint8_t qg_tlm_command_ack(uint16_t c, uint8_t r) { (void)c; (void)r; return 0; }
+#else
+
+#define MAVLINK_COMM_NUM_BUFFERS 1
+#define MAVLINK_GET_MSG_ENTRY 1
+#define MAVLINK_NO_SIGNATURE_CHECK 1
+#define MAVLINK_NO_SIGN_PACKET 1
+#include "mavlink/mavlink_types.h"
+static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid);
+#include "mavlink/common/mavlink.h"
+
+const uint8_t qg_tlm_available = 1;
+
+/* Only the messages this firmware sends or accepts (the full common.xml table would cost
+ * about 2 kB of RAM on the AVR). Unknown ids fail their CRC check and are ignored. */
+#define QG_ENTRY(NAME, TS, TC) {MAVLINK_MSG_ID_##NAME, MAVLINK_MSG_ID_##NAME##_CRC, \
+    MAVLINK_MSG_ID_##NAME##_MIN_LEN, MAVLINK_MSG_ID_##NAME##_LEN, 0, TS, TC}
+static const mavlink_msg_entry_t entries[] = {
+    QG_ENTRY(HEARTBEAT, 0, 0),
+    QG_ENTRY(SYS_STATUS, 0, 0),
+    QG_ENTRY(ATTITUDE, 0, 0),
+    QG_ENTRY(SERVO_OUTPUT_RAW, 0, 0),
+    QG_ENTRY(COMMAND_LONG, 0, 0),
+    QG_ENTRY(COMMAND_ACK, 0, 0),
+    QG_ENTRY(SET_ATTITUDE_TARGET, 0, 0),
+    QG_ENTRY(ATTITUDE_TARGET, 0, 0),
+    QG_ENTRY(DEBUG_VECT, 0, 0),
+    QG_ENTRY(NAMED_VALUE_FLOAT, 0, 0),
+    QG_ENTRY(STATUSTEXT, 0, 0),
+};
+
+static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
+{
+    uint8_t i;
+    for (i = 0; i < sizeof entries / sizeof entries[0]; i++)
+        if (entries[i].msgid == msgid)
+            return &entries[i];
+    return 0;
+}
+
+static mavlink_message_t msg;          /* outgoing, packed then serialised */
+static mavlink_message_t rx_msg;
+static mavlink_status_t rx_status;
+static uint8_t frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + 64];
+
+static uint8_t send_msg(void)
+{
+    uint16_t n = mavlink_msg_to_send_buffer(frame, &msg);
+    return queue_frame(frame, n);
+}
+
+void qg_tlm_init(void)
+{
+    memset(&qg_tlm, 0, sizeof qg_tlm);
+    memset(&rx_status, 0, sizeof rx_status);
+    tx_head = tx_tail = 0;
+    rx_head = rx_tail = 0;
+    uart_init();
+}
+
+static void euler_from_quat(const float q[4], float *phi, float *theta, float *psi)
+{
+    float s = 2.0f * (q[0] * q[2] - q[3] * q[1]);
+    if (s > 1.0f) s = 1.0f;
+    if (s < -1.0f) s = -1.0f;
+    *phi = qg_fast_atan2(2.0f * (q[0] * q[1] + q[2] * q[3]), 1.0f - 2.0f * (q[1] * q[1] + q[2] * q[2]));
+    *theta = asinf(s);
+    *psi = qg_fast_atan2(2.0f * (q[0] * q[3] + q[1] * q[2]), 1.0f - 2.0f * (q[2] * q[2] + q[3] * q[3]));
+}
+
+static void handle(const mavlink_message_t *m, uint32_t now_ms)
+{
+    if (m->sysid != QG_MAV_GCS_SYSID) {
+        qg_tlm.rx_frames_foreign++;
+        return;
+    }
+    switch (m->msgid) {
+    case MAVLINK_MSG_ID_HEARTBEAT:
+        qg_tlm.hb_seen = 1;
+        qg_tlm.hb_last_ms = now_ms;
+        break;
+    case MAVLINK_MSG_ID_COMMAND_LONG: {
+        mavlink_command_long_t c;
+        mavlink_msg_command_long_decode(m, &c);
+        if (c.target_system != QG_MAV_SYSID || (c.target_component != QG_MAV_COMPID && c.target_component != 0)) {
+            qg_tlm.rx_frames_foreign++;
+            return;
+        }
+        if (c.command == MAV_CMD_COMPONENT_ARM_DISARM) {
+            if (c.param1 == 1.0f) qg_tlm.arm_request = 1;
+            else if (c.param1 == 0.0f) qg_tlm.arm_request = 2;
+            else qg_tlm_command_ack(c.command, MAV_RESULT_DENIED);
+        } else {
+            qg_tlm_command_ack(c.command, MAV_RESULT_UNSUPPORTED);
+        }
+        break;
+    }
+    case MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: {
+        mavlink_set_attitude_target_t s;
+        mavlink_msg_set_attitude_target_decode(m, &s);
+        if (s.target_system != QG_MAV_SYSID) {
+            qg_tlm.rx_frames_foreign++;
+            return;
+        }
+        if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)) {
+            float n2 = s.q[0] * s.q[0] + s.q[1] * s.q[1] + s.q[2] * s.q[2] + s.q[3] * s.q[3];
+            if (!(n2 > 0.9f && n2 < 1.1f))
+                return;                       /* not a unit quaternion (or NaN): ignore */
+            euler_from_quat(s.q, &qg_tlm.phi_d, &qg_tlm.theta_d, &qg_tlm.psi_d);
+        }
+        if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)) {
+            if (!(s.thrust >= 0.0f && s.thrust <= 1.0f))
+                return;
+            qg_tlm.thrust = s.thrust;
+        }
+        qg_tlm.setpoint_new = 1;
+        break;
+    }
+    default:
+        break;
+    }
+}
+
+void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms)
+{
+    while (max_bytes-- && rx_tail != rx_head) {
+        uint8_t b = rx_buf[rx_tail];
+        uint8_t r;
+        rx_tail = (uint8_t)((rx_tail + 1) & (QG_RX_RING - 1));
+        r = mavlink_frame_char_buffer(&rx_msg, &rx_status, b, 0, 0);
+        if (r == MAVLINK_FRAMING_OK) {
+            qg_tlm.rx_frames_ok++;
+            handle(&rx_msg, now_ms);
+        } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
+            qg_tlm.rx_frames_bad++;
+        }
+    }
+}
+
+uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t faults)
+{
+    mavlink_msg_heartbeat_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC,
+                               (uint8_t)(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (armed ? MAV_MODE_FLAG_SAFETY_ARMED : 0)),
+                               faults, armed ? MAV_STATE_ACTIVE : (faults & 0xFFu & ~QG_FAULT_WATCHDOG_RESET ? MAV_STATE_CRITICAL : MAV_STATE_STANDBY));
+    return send_msg();
+}
+
+uint8_t qg_tlm_attitude(uint32_t ms, const float a[6])
+{
+    mavlink_msg_attitude_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, a[0], a[1], a[2], a[3], a[4], a[5]);
+    return send_msg();
+}
+
+uint8_t qg_tlm_attitude_target(uint32_t ms, float phi, float theta, float psi, float thrust)
+{
+    static float q[4] = {1.0f, 0.0f, 0.0f, 0.0f}, last[3];
+    if (phi != last[0] || theta != last[1] || psi != last[2]) {   /* trig only on a new setpoint */
+        float cr = qg_fast_cos(0.5f * phi), sr = qg_fast_sin(0.5f * phi);
+        float cp = qg_fast_cos(0.5f * theta), sp = qg_fast_sin(0.5f * theta);
+        float cy = qg_fast_cos(0.5f * psi), sy = qg_fast_sin(0.5f * psi);
+        q[0] = cr * cp * cy + sr * sp * sy;
+        q[1] = sr * cp * cy - cr * sp * sy;
+        q[2] = cr * sp * cy + sr * cp * sy;
+        q[3] = cr * cp * sy - sr * sp * cy;
+        last[0] = phi; last[1] = theta; last[2] = psi;
+    }
+    mavlink_msg_attitude_target_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms,
+                                     ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE |
+                                     ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE |
+                                     ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE,
+                                     q, 0.0f, 0.0f, 0.0f, thrust);
+    return send_msg();
+}
+
+uint8_t qg_tlm_servo(uint32_t ms, const uint16_t us[4])
+{
+    mavlink_msg_servo_output_raw_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms * 1000UL, 0, us[0], us[1], us[2], us[3],
+                                      0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0);
+    return send_msg();
+}
+
+uint8_t qg_tlm_debug_vect(uint32_t ms, const char *name, float x, float y, float z)
+{
+    mavlink_msg_debug_vect_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, name, (uint64_t)ms * 1000ULL, x, y, z);
+    return send_msg();
+}
+
+uint8_t qg_tlm_named_float(uint32_t ms, const char *name, float value)
+{
+    mavlink_msg_named_value_float_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, name, value);
+    return send_msg();
+}
+
+uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint32_t faults)
+{
+    uint32_t sensors = MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
+    uint32_t healthy = (faults & (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN)) ? 0 : sensors;
+    mavlink_msg_sys_status_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, sensors, sensors, healthy, load_permille,
+                                0, -1, -1, drops, errors, 0, 0, 0, 0, 0, 0, 0);
+    return send_msg();
+}
+
+uint8_t qg_tlm_statustext(uint8_t severity, const char *text)
+{
+    mavlink_msg_statustext_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, severity, text, 0, 0);
+    return send_msg();
+}
+
+uint8_t qg_tlm_command_ack(uint16_t command, uint8_t result)
+{
+    mavlink_msg_command_ack_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, command, result, 0, 0, QG_MAV_GCS_SYSID, 0);
+    return send_msg();
+}
+#endif

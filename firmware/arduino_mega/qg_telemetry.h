@@ -1,0 +1,42 @@
+/* MAVLink v2 telemetry on USART0: interrupt-driven non-blocking TX ring that drops whole
+ * frames when full (counted), RX ring + parser for the host's commands. Contract:
+ * docs/telemetry.md. */
+#ifndef QG_TELEMETRY_H
+#define QG_TELEMETRY_H
+
+#include <stdint.h>
+
+typedef struct {
+    /* set by the parser, consumed by the platform */
+    uint8_t arm_request;          /* 1 arm, 2 disarm, 0 none */
+    uint8_t setpoint_new;
+    float phi_d, theta_d, psi_d;  /* rad, from SET_ATTITUDE_TARGET */
+    float thrust;                 /* 0..1 */
+    uint8_t hb_seen;
+    uint32_t hb_last_ms;
+    /* counters */
+    uint16_t frames_dropped;      /* TX frames not queued: ring full */
+    uint16_t rx_overflow;         /* RX bytes lost: ring full */
+    uint16_t rx_frames_ok, rx_frames_bad, rx_frames_foreign;
+} qg_tlm_t;
+
+extern qg_tlm_t qg_tlm;
+extern const uint8_t qg_tlm_available;   /* 0 when built without MAVLink headers */
+
+void qg_tlm_init(void);
+/* parse at most max_bytes received bytes; now_ms stamps heartbeats */
+void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms);
+uint16_t qg_tlm_tx_free(void);
+
+/* each returns 1 if the frame was queued, 0 if dropped */
+uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t faults);
+uint8_t qg_tlm_attitude(uint32_t ms, const float att[6]);
+uint8_t qg_tlm_attitude_target(uint32_t ms, float phi_d, float theta_d, float psi_d, float thrust);
+uint8_t qg_tlm_servo(uint32_t ms, const uint16_t us[4]);
+uint8_t qg_tlm_debug_vect(uint32_t ms, const char *name, float x, float y, float z);
+uint8_t qg_tlm_named_float(uint32_t ms, const char *name, float value);
+uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint32_t faults);
+uint8_t qg_tlm_statustext(uint8_t severity, const char *text);
+uint8_t qg_tlm_command_ack(uint16_t command, uint8_t result);
+
+#endif

@@ -1,0 +1,51 @@
+/* qg_mpu6050: an InvenSense MPU-6050 as a simavr TWI slave, fed with the true motion.
+ *
+ * Registers modelled: SMPLRT_DIV 0x19, CONFIG 0x1A (DLPF), GYRO_CONFIG 0x1B, ACCEL_CONFIG 0x1C,
+ * INT_STATUS 0x3A, the 14 data bytes 0x3B..0x48 (accel xyz, temp, gyro xyz, big endian),
+ * PWR_MGMT_1 0x6B (reset 0x40 = sleep; bit 7 device reset), WHO_AM_I 0x75 (0x68).
+ * Register pointer auto-increments. Samples are taken at the configured sample rate
+ * (gyro output rate 8 kHz with DLPF 0/7, else 1 kHz, divided by 1 + SMPLRT_DIV) from the last
+ * true state, with per-axis bias, Gaussian noise and a first-order low-pass at the DLPF
+ * bandwidth, scaled by the configured full-scale ranges and saturated to int16.
+ * Faults: nack (never ACKs its address), sda_low (bus stuck: no ACK, SDA pin low),
+ * freeze (data registers stop updating), glitch_nack (the next address phase is NACKed once),
+ * whoami (value returned by WHO_AM_I).
+ */
+#ifndef QG_MPU6050_H
+#define QG_MPU6050_H
+
+#include <stdint.h>
+#include "sim_avr.h"
+#include "sim_irq.h"
+
+typedef struct qg_mpu6050_t {
+    avr_t *avr;
+    avr_irq_t *irq;              /* [0] to chip (TWI input), [1] from chip (TWI output) */
+    uint8_t addr7;               /* 0x68 */
+    uint8_t reg[128];
+    uint8_t ptr;                 /* register pointer */
+    uint8_t selected;            /* 0, or the 8-bit address byte of the current transfer */
+    int first_write;             /* next written byte is the register pointer */
+    uint8_t latch[14];           /* data registers as the master sees them (latched per burst) */
+    /* true motion (SI, body frame): specific force m/s^2 and angular rate rad/s */
+    double true_acc[3], true_gyro[3];
+    double temp_c;
+    /* sensor imperfections */
+    double acc_bias[3], gyro_bias[3], acc_noise, gyro_noise;
+    double filt_acc[3], filt_gyro[3];
+    int filt_init;
+    uint64_t rng;
+    /* faults */
+    int nack, sda_low, freeze, glitch_nack;
+    uint8_t whoami;
+    int trace;                   /* QG_PIL_TRACE set: print every TWI message on stderr */
+    /* counters */
+    uint64_t samples, bursts, nacks_sent, reads, writes;
+} qg_mpu6050_t;
+
+void qg_mpu6050_init(qg_mpu6050_t *m, avr_t *avr, uint8_t addr7, uint64_t seed);
+/* hook to the chip's TWI ('0'); also holds the SCL/SDA pins (PD0/PD1) high like pull-ups */
+void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name);
+void qg_mpu6050_set_sda_low(qg_mpu6050_t *m, int on);
+
+#endif

@@ -1,0 +1,355 @@
+/* qg_pil: processor-in-the-loop harness for quadgen's Arduino MEGA 2560 firmware.
+ *
+ * Loads an .elf into simavr as an atmega2560 at 16 MHz, attaches a simulated MPU-6050 on the
+ * TWI bus (qg_mpu6050.c), bridges UART0 to a pty (qg_uart_pty.c) and measures the four ESC
+ * pulse widths (Timer3 OC3A/OC3B/OC3C = D5/D2/D3 and Timer4 OC4A = D6) from the timer
+ * registers. The plant lives on the Python side (quadgen.pil.driver); the two advance in lock
+ * step over a line protocol on a socket/pipe fd (default 3):
+ *
+ *   step <us> <ax> <ay> <az> <gx> <gy> <gz>   true specific force (m/s^2) and body rates (rad/s)
+ *        -> pwm <t_us> <pw1> <pw2> <pw3> <pw4> <period_us> <cpu_state>
+ *   set <name> <value>      acc_noise gyro_noise acc_bias_{x,y,z} gyro_bias_{x,y,z} temp
+ *        -> ok
+ *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n>,
+ *   fault wdreset                                  -> ok
+ *   stats -> stats <key=value ...>
+ *   quit  -> bye
+ * Any other line -> err <text>. Everything simavr prints goes to stderr.
+ *
+ * usage: qg_pil --elf FILE [--ctl-fd N] [--pty-file PATH] [--pty-link PATH]
+ *               [--uart-capture PATH] [--seed N]
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "sim_avr.h"
+#include "sim_elf.h"
+#include "sim_io.h"
+#include "avr_ioport.h"
+
+#include "qg_mpu6050.h"
+#include "qg_uart_pty.h"
+
+#define F_CPU_HZ 16000000UL
+
+/* atmega2560 data-space addresses */
+#define A_MCUSR 0x54
+#define A_DDRE 0x2D
+#define A_DDRH 0x101
+#define A_TCCR3A 0x90
+#define A_TCCR3B 0x91
+#define A_ICR3 0x96
+#define A_OCR3A 0x98
+#define A_TCCR4A 0xA0
+#define A_TCCR4B 0xA1
+#define A_ICR4 0xA6
+#define A_OCR4A 0xA8
+
+static avr_t *avr;
+static qg_mpu6050_t mpu;
+static qg_uart_pty_t uart;
+static FILE *ctl_in, *ctl_out;
+static uint64_t forced_resets;
+static uint32_t *prof_hist;           /* PC histogram (byte address / 2), sampled every 61 cycles */
+static int prof_on;
+
+static avr_cycle_count_t prof_timer(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)param;
+    if (!prof_on)
+        return 0;
+    if (prof_hist && a->pc / 2 < 128 * 1024)
+        prof_hist[a->pc / 2]++;
+    return when + 61;
+}
+
+static void logger(avr_t *a, const int level, const char *fmt, va_list ap)
+{
+    (void)a;
+    if (level <= LOG_WARNING)
+        vfprintf(stderr, fmt, ap);
+}
+
+static void no_sleep(avr_t *a, avr_cycle_count_t how_long)
+{
+    (void)a; (void)how_long;   /* lock step: never wait for the wall clock */
+}
+
+static uint16_t rd16(uint16_t addr)
+{
+    return (uint16_t)(avr->data[addr] | (avr->data[addr + 1] << 8));
+}
+
+static const unsigned prescale[8] = {0, 1, 8, 64, 256, 1024, 0, 0};
+
+/* Pulse width in us of output compare channel ch (0=A,1=B,2=C) of a 16-bit timer in fast
+ * PWM with ICR as TOP (WGM 14), non-inverting; 0 if the pin is not driven by the timer. */
+static double pwm_width(uint16_t tccra, uint16_t tccrb, uint16_t icr, uint16_t ocr0, int ch,
+                        uint16_t ddr, int ddr_bit, double *period_us)
+{
+    uint8_t a = avr->data[tccra], b = avr->data[tccrb];
+    unsigned ps = prescale[b & 7];
+    int wgm = (a & 3) | ((b >> 1) & 0x0C);
+    int com = (a >> (6 - 2 * ch)) & 3;
+    if (!ps || wgm != 14 || com != 2 || !(avr->data[ddr] & (1 << ddr_bit)))
+        return 0.0;
+    double tick_us = ps * 1e6 / F_CPU_HZ;
+    uint16_t top = rd16(icr), ocr = rd16(ocr0 + 2 * ch);
+    if (period_us)
+        *period_us = (top + 1) * tick_us;
+    if (ocr >= top)
+        return (top + 1) * tick_us;
+    return (ocr + 1) * tick_us;   /* high from BOTTOM through the compare match */
+}
+
+static void reply(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vfprintf(ctl_out, fmt, ap);
+    va_end(ap);
+    fputc('\n', ctl_out);
+    fflush(ctl_out);
+}
+
+static void do_step(char *args)
+{
+    double us, v[6];
+    if (sscanf(args, "%lf %lf %lf %lf %lf %lf %lf", &us, &v[0], &v[1], &v[2], &v[3], &v[4], &v[5]) != 7) {
+        reply("err step needs 7 numbers");
+        return;
+    }
+    for (int i = 0; i < 3; i++) {
+        mpu.true_acc[i] = v[i];
+        mpu.true_gyro[i] = v[3 + i];
+    }
+    avr_cycle_count_t target = avr->cycle + (avr_cycle_count_t)(us * (F_CPU_HZ / 1e6) + 0.5);
+    int state = avr->state;
+    while (avr->cycle < target) {
+        state = avr_run(avr);
+        if (state == cpu_Done || state == cpu_Crashed)
+            break;
+    }
+    qg_uart_pty_pump(&uart);
+    double period = 0.0, p4 = 0.0;
+    double w1 = pwm_width(A_TCCR3A, A_TCCR3B, A_ICR3, A_OCR3A, 0, A_DDRE, 3, &period);
+    double w2 = pwm_width(A_TCCR3A, A_TCCR3B, A_ICR3, A_OCR3A, 1, A_DDRE, 4, NULL);
+    double w3 = pwm_width(A_TCCR3A, A_TCCR3B, A_ICR3, A_OCR3A, 2, A_DDRE, 5, NULL);
+    double w4 = pwm_width(A_TCCR4A, A_TCCR4B, A_ICR4, A_OCR4A, 0, A_DDRH, 3, &p4);
+    reply("pwm %.1f %.2f %.2f %.2f %.2f %.2f %d", avr->cycle / (F_CPU_HZ / 1e6), w1, w2, w3, w4,
+          period, state);
+}
+
+static void do_set(char *args)
+{
+    char name[32];
+    double val;
+    if (sscanf(args, "%31s %lf", name, &val) != 2) {
+        reply("err set needs a name and a value");
+        return;
+    }
+    static const char *axes = "xyz";
+    if (!strcmp(name, "acc_noise")) mpu.acc_noise = val;
+    else if (!strcmp(name, "gyro_noise")) mpu.gyro_noise = val;
+    else if (!strcmp(name, "temp")) mpu.temp_c = val;
+    else if (!strncmp(name, "acc_bias_", 9) && name[9] && strchr(axes, name[9]) && !name[10])
+        mpu.acc_bias[strchr(axes, name[9]) - axes] = val;
+    else if (!strncmp(name, "gyro_bias_", 10) && name[10] && strchr(axes, name[10]) && !name[11])
+        mpu.gyro_bias[strchr(axes, name[10]) - axes] = val;
+    else {
+        reply("err unknown setting %s", name);
+        return;
+    }
+    reply("ok");
+}
+
+static void do_fault(char *args)
+{
+    char name[32];
+    long val = 0;
+    int n = sscanf(args, "%31s %li", name, &val);
+    if (n < 1) {
+        reply("err fault needs a name");
+        return;
+    }
+    if (!strcmp(name, "nack")) mpu.nack = (int)val;
+    else if (!strcmp(name, "sda")) qg_mpu6050_set_sda_low(&mpu, (int)val);
+    else if (!strcmp(name, "freeze")) mpu.freeze = (int)val;
+    else if (!strcmp(name, "glitch")) mpu.glitch_nack = 1;
+    else if (!strcmp(name, "whoami") && n == 2) mpu.whoami = (uint8_t)val;
+    else if (!strcmp(name, "rxflood") && n == 2) {
+        uint8_t buf[256];
+        long left = val;
+        uint64_t s = 0x243F6A8885A308D3ULL ^ (uint64_t)avr->cycle;
+        while (left > 0) {
+            size_t k = left > (long)sizeof buf ? sizeof buf : (size_t)left;
+            for (size_t i = 0; i < k; i++) {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                buf[i] = (uint8_t)s;
+            }
+            qg_uart_pty_inject(&uart, buf, k);
+            left -= (long)k;
+        }
+    } else if (!strcmp(name, "wdreset")) {
+        /* what the hardware does when the watchdog times out: reset, WDRF set in MCUSR */
+        avr_reset(avr);
+        avr->data[A_MCUSR] |= (1 << 3);
+        forced_resets++;
+    } else {
+        reply("err unknown fault %s", name);
+        return;
+    }
+    reply("ok");
+}
+
+int main(int argc, char **argv)
+{
+    const char *elf = NULL, *pty_file = NULL, *pty_link = NULL, *capture = NULL;
+    int ctl_fd = 3;
+    unsigned long long seed = 1;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--elf") && i + 1 < argc) elf = argv[++i];
+        else if (!strcmp(argv[i], "--ctl-fd") && i + 1 < argc) ctl_fd = atoi(argv[++i]);
+        else if (!strcmp(argv[i], "--pty-file") && i + 1 < argc) pty_file = argv[++i];
+        else if (!strcmp(argv[i], "--pty-link") && i + 1 < argc) pty_link = argv[++i];
+        else if (!strcmp(argv[i], "--uart-capture") && i + 1 < argc) capture = argv[++i];
+        else if (!strcmp(argv[i], "--seed") && i + 1 < argc) seed = strtoull(argv[++i], NULL, 0);
+        else {
+            fprintf(stderr, "usage: %s --elf FILE [--ctl-fd N] [--pty-file PATH] [--pty-link PATH] "
+                    "[--uart-capture PATH] [--seed N]\n", argv[0]);
+            return 2;
+        }
+    }
+    if (!elf) {
+        fprintf(stderr, "qg_pil: --elf is required\n");
+        return 2;
+    }
+    ctl_in = fdopen(ctl_fd, "r");
+    ctl_out = fdopen(dup(ctl_fd), "w");
+    if (!ctl_in || !ctl_out) {
+        fprintf(stderr, "qg_pil: control fd %d: %s\n", ctl_fd, strerror(errno));
+        return 2;
+    }
+    avr_global_logger_set(logger);
+
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(elf, &fw) != 0) {
+        fprintf(stderr, "qg_pil: cannot read %s\n", elf);
+        return 2;
+    }
+    avr = avr_make_mcu_by_name("atmega2560");
+    if (!avr) {
+        fprintf(stderr, "qg_pil: simavr has no atmega2560\n");
+        return 2;
+    }
+    avr_init(avr);
+    avr->frequency = F_CPU_HZ;
+    avr->log = LOG_WARNING;
+    avr_load_firmware(avr, &fw);
+    avr->frequency = F_CPU_HZ;
+    avr->sleep = no_sleep;
+
+    qg_mpu6050_init(&mpu, avr, 0x68, seed);
+    qg_mpu6050_attach(&mpu, '0');
+    if (qg_uart_pty_init(&uart, avr, '0', pty_link) != 0)
+        return 2;
+    if (capture && qg_uart_pty_set_capture(&uart, capture) != 0)
+        return 2;
+    if (pty_file) {
+        char tmp[512];
+        snprintf(tmp, sizeof tmp, "%s.tmp", pty_file);
+        FILE *f = fopen(tmp, "w");
+        if (!f || fprintf(f, "%s\n", uart.slave_path) < 0 || fclose(f) != 0 || rename(tmp, pty_file) != 0) {
+            fprintf(stderr, "qg_pil: cannot write %s: %s\n", pty_file, strerror(errno));
+            return 2;
+        }
+    }
+    reply("ready %s", uart.slave_path);
+
+    char line[512];
+    while (fgets(line, sizeof line, ctl_in)) {
+        char *nl = strchr(line, '\n');
+        if (nl) *nl = 0;
+        char *sp = strchr(line, ' ');
+        char *args = sp ? sp + 1 : line + strlen(line);
+        if (sp) *sp = 0;
+        if (!strcmp(line, "step")) do_step(args);
+        else if (!strcmp(line, "set")) do_set(args);
+        else if (!strcmp(line, "fault")) do_fault(args);
+        else if (!strcmp(line, "stats"))
+            reply("stats t_us=%.1f mpu_samples=%llu mpu_bursts=%llu mpu_nacks=%llu mpu_reads=%llu "
+                  "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_tx_dropped=%llu forced_resets=%llu "
+                  "mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
+                  avr->cycle / (F_CPU_HZ / 1e6), (unsigned long long)mpu.samples,
+                  (unsigned long long)mpu.bursts, (unsigned long long)mpu.nacks_sent,
+                  (unsigned long long)mpu.reads, (unsigned long long)mpu.writes,
+                  (unsigned long long)uart.tx_bytes, (unsigned long long)uart.rx_bytes,
+                  (unsigned long long)uart.tx_dropped, (unsigned long long)forced_resets,
+                  mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C]);
+        else if (!strcmp(line, "peek")) {
+            /* peek <data address> <n>: n bytes of SRAM as hex (a firmware variable by symbol) */
+            unsigned long addr = 0, n = 0;
+            char out[2 * 256 + 1];
+            if (sscanf(args, "%li %li", (long *)&addr, (long *)&n) != 2 || n == 0 || n > 256 ||
+                addr + n > avr->ramend + 1UL) {
+                reply("err peek ADDR N (N <= 256)");
+                continue;
+            }
+            for (unsigned long i = 0; i < n; i++)
+                sprintf(out + 2 * i, "%02x", avr->data[addr + i]);
+            reply("data %s", out);
+        } else if (!strcmp(line, "poke")) {
+            /* poke <data address> <hex bytes>: overwrite SRAM (fault injection: memory upset) */
+            unsigned long addr = 0;
+            char hex[520];
+            if (sscanf(args, "%li %519s", (long *)&addr, hex) != 2 || strlen(hex) % 2 ||
+                addr + strlen(hex) / 2 > avr->ramend + 1UL) {
+                reply("err poke ADDR HEX");
+                continue;
+            }
+            for (size_t i = 0; i < strlen(hex) / 2; i++) {
+                unsigned v;
+                sscanf(hex + 2 * i, "%2x", &v);
+                avr->data[addr + i] = (uint8_t)v;
+            }
+            reply("ok");
+        } else if (!strcmp(line, "prof")) {
+            /* prof on | prof off | prof dump PATH  (PC histogram for cycle attribution) */
+            if (!strncmp(args, "on", 2)) {
+                if (!prof_hist)
+                    prof_hist = calloc(128 * 1024, sizeof *prof_hist);
+                if (!prof_on) {
+                    prof_on = 1;
+                    avr_cycle_timer_register(avr, 61, prof_timer, NULL);
+                }
+                reply("ok");
+            } else if (!strncmp(args, "off", 3)) {
+                prof_on = 0;
+                reply("ok");
+            } else if (!strncmp(args, "dump ", 5) && prof_hist) {
+                FILE *pf = fopen(args + 5, "w");
+                if (!pf) { reply("err cannot write %s", args + 5); continue; }
+                for (uint32_t i = 0; i < 128 * 1024; i++)
+                    if (prof_hist[i])
+                        fprintf(pf, "%u %u\n", i * 2, prof_hist[i]);
+                fclose(pf);
+                reply("ok");
+            } else
+                reply("err prof on|off|dump PATH");
+        } else if (!strcmp(line, "quit")) {
+            reply("bye");
+            break;
+        } else
+            reply("err unknown command %s", line);
+    }
+    qg_uart_pty_close(&uart);
+    if (pty_file)
+        unlink(pty_file);
+    return 0;
+}

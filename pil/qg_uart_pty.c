@@ -1,0 +1,213 @@
+/* qg_uart_pty: simavr UART <-> pty bridge. See qg_uart_pty.h. */
+#define _GNU_SOURCE
+#include "qg_uart_pty.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include "avr_uart.h"
+#include "sim_io.h"
+
+enum { QG_IRQ_BYTE_OUT = 0, QG_IRQ_XON, QG_IRQ_XOFF, QG_IRQ_COUNT };
+
+static const char *irq_names[QG_IRQ_COUNT] = {
+    [QG_IRQ_BYTE_OUT] = "8<qg_uart_pty.out",
+    [QG_IRQ_XON] = "8<qg_uart_pty.xon",
+    [QG_IRQ_XOFF] = "8<qg_uart_pty.xoff",
+};
+
+static void flush_tx(qg_uart_pty_t *u)
+{
+    while (u->tx_len > 0) {
+        ssize_t w = write(u->master_fd, u->tx, u->tx_len);
+        if (w <= 0)
+            break;
+        memmove(u->tx, u->tx + w, u->tx_len - (size_t)w);
+        u->tx_len -= (size_t)w;
+    }
+}
+
+static void feed_rx(qg_uart_pty_t *u)
+{
+    /* refill from the pty if there is room */
+    if (u->rx_len < QG_UART_PTY_BUF / 2) {
+        uint8_t tmp[QG_UART_PTY_BUF / 2];
+        ssize_t r = read(u->master_fd, tmp, sizeof tmp - 0);
+        if (r > 0) {
+            u->rx_bytes += (uint64_t)r;
+            qg_uart_pty_inject(u, tmp, (size_t)r);
+        }
+    }
+    /* push into the chip while its FIFO accepts (XOFF arrives synchronously) */
+    while (u->xon && u->rx_len > 0) {
+        uint8_t b = u->rx[u->rx_head];
+        u->rx_head = (u->rx_head + 1) % QG_UART_PTY_BUF;
+        u->rx_len--;
+        avr_raise_irq(u->uart_in, b);
+    }
+}
+
+void qg_uart_pty_pump(qg_uart_pty_t *u)
+{
+    flush_tx(u);
+    feed_rx(u);
+}
+
+static avr_cycle_count_t poll_timer(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    qg_uart_pty_t *u = (qg_uart_pty_t *)param;
+    (void)avr;
+    qg_uart_pty_pump(u);
+    return when + u->poll_cycles;
+}
+
+static void byte_out_hook(avr_irq_t *irq, uint32_t value, void *param)
+{
+    qg_uart_pty_t *u = (qg_uart_pty_t *)param;
+    uint8_t b = (uint8_t)value;
+    (void)irq;
+    u->tx_bytes++;
+    if (u->capture_fd >= 0) {
+        if (write(u->capture_fd, &b, 1) != 1) { /* capture is best effort */ }
+    }
+    if (u->tx_len == QG_UART_PTY_BUF)
+        flush_tx(u);
+    if (u->tx_len < QG_UART_PTY_BUF)
+        u->tx[u->tx_len++] = b;
+    else
+        u->tx_dropped++;   /* nobody reads the pty: a real USB bridge drops too */
+    if (u->tx_len >= 64)
+        flush_tx(u);
+}
+
+static void xon_hook(avr_irq_t *irq, uint32_t value, void *param)
+{
+    qg_uart_pty_t *u = (qg_uart_pty_t *)param;
+    (void)irq; (void)value;
+    u->xon = 1;
+}
+
+static void xoff_hook(avr_irq_t *irq, uint32_t value, void *param)
+{
+    qg_uart_pty_t *u = (qg_uart_pty_t *)param;
+    (void)irq; (void)value;
+    u->xon = 0;
+}
+
+size_t qg_uart_pty_inject(qg_uart_pty_t *u, const uint8_t *data, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (u->rx_len == QG_UART_PTY_BUF) {
+            u->rx_dropped += n - i;
+            break;
+        }
+        u->rx[(u->rx_head + u->rx_len) % QG_UART_PTY_BUF] = data[i];
+        u->rx_len++;
+    }
+    return i;
+}
+
+int qg_uart_pty_set_capture(qg_uart_pty_t *u, const char *path)
+{
+    if (u->capture_fd >= 0)
+        close(u->capture_fd);
+    u->capture_fd = open(path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (u->capture_fd < 0) {
+        fprintf(stderr, "qg_uart_pty: cannot open capture %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *link_path)
+{
+    memset(u, 0, sizeof *u);
+    u->avr = avr;
+    u->capture_fd = -1;
+    u->slave_fd = -1;
+    u->master_fd = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
+    if (u->master_fd < 0 || grantpt(u->master_fd) != 0 || unlockpt(u->master_fd) != 0) {
+        fprintf(stderr, "qg_uart_pty: cannot create a pty: %s\n", strerror(errno));
+        return -1;
+    }
+    if (ptsname_r(u->master_fd, u->slave_path, sizeof u->slave_path) != 0) {
+        fprintf(stderr, "qg_uart_pty: ptsname: %s\n", strerror(errno));
+        return -1;
+    }
+    u->slave_fd = open(u->slave_path, O_RDWR | O_NOCTTY | O_CLOEXEC);
+    if (u->slave_fd < 0) {
+        fprintf(stderr, "qg_uart_pty: open %s: %s\n", u->slave_path, strerror(errno));
+        return -1;
+    }
+    struct termios t;
+    if (tcgetattr(u->slave_fd, &t) == 0) {
+        cfmakeraw(&t);
+        cfsetispeed(&t, B115200);
+        cfsetospeed(&t, B115200);
+        tcsetattr(u->slave_fd, TCSANOW, &t);
+    }
+    if (tcgetattr(u->master_fd, &t) == 0) {
+        cfmakeraw(&t);
+        tcsetattr(u->master_fd, TCSANOW, &t);
+    }
+    fcntl(u->master_fd, F_SETFL, fcntl(u->master_fd, F_GETFL) | O_NONBLOCK);
+    if (link_path && *link_path) {
+        snprintf(u->link_path, sizeof u->link_path, "%s", link_path);
+        unlink(u->link_path);
+        if (symlink(u->slave_path, u->link_path) != 0) {
+            fprintf(stderr, "qg_uart_pty: symlink %s: %s\n", u->link_path, strerror(errno));
+            u->link_path[0] = 0;
+        }
+    }
+
+    /* no console echo of the UART by simavr */
+    uint32_t flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(uart_name), &flags);
+    flags &= ~AVR_UART_FLAG_STDIO;
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(uart_name), &flags);
+
+    u->irq = avr_alloc_irq(&avr->irq_pool, 0, QG_IRQ_COUNT, irq_names);
+    avr_irq_register_notify(u->irq + QG_IRQ_BYTE_OUT, byte_out_hook, u);
+    avr_irq_register_notify(u->irq + QG_IRQ_XON, xon_hook, u);
+    avr_irq_register_notify(u->irq + QG_IRQ_XOFF, xoff_hook, u);
+    uint32_t base = AVR_IOCTL_UART_GETIRQ(uart_name);
+    avr_irq_t *src = avr_io_getirq(avr, base, UART_IRQ_OUTPUT);
+    avr_irq_t *xon = avr_io_getirq(avr, base, UART_IRQ_OUT_XON);
+    avr_irq_t *xoff = avr_io_getirq(avr, base, UART_IRQ_OUT_XOFF);
+    u->uart_in = avr_io_getirq(avr, base, UART_IRQ_INPUT);
+    if (!src || !xon || !xoff || !u->uart_in) {
+        fprintf(stderr, "qg_uart_pty: chip has no UART%c\n", uart_name);
+        return -1;
+    }
+    avr_connect_irq(src, u->irq + QG_IRQ_BYTE_OUT);
+    avr_connect_irq(xon, u->irq + QG_IRQ_XON);
+    avr_connect_irq(xoff, u->irq + QG_IRQ_XOFF);
+    u->xon = 1;
+    /* poll every ~1/4 byte time at 115200 baud */
+    u->poll_cycles = avr->frequency ? avr->frequency / 46000 : 350;
+    if (u->poll_cycles < 50)
+        u->poll_cycles = 50;
+    avr_cycle_timer_register(avr, u->poll_cycles, poll_timer, u);
+    return 0;
+}
+
+void qg_uart_pty_close(qg_uart_pty_t *u)
+{
+    flush_tx(u);
+    avr_cycle_timer_cancel(u->avr, poll_timer, u);
+    if (u->link_path[0])
+        unlink(u->link_path);
+    if (u->capture_fd >= 0)
+        close(u->capture_fd);
+    if (u->slave_fd >= 0)
+        close(u->slave_fd);
+    if (u->master_fd >= 0)
+        close(u->master_fd);
+    u->master_fd = u->slave_fd = u->capture_fd = -1;
+}
