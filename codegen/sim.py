@@ -163,9 +163,16 @@ def _compiled_flight(law: Law, n: int, bench: bool) -> NativeFunction:
 
 def simulate(law: Law, scenario: Scenario, duration: float | None = None, *,
              plant_params: np.ndarray | None = None, noise: np.ndarray | None = None,
-             bench: bool = False) -> Flight:
-    """Fly `scenario` with `law`; the true plant defaults to the controller's own parameters."""
+             external: np.ndarray | None = None, bench: bool = False) -> Flight:
+    """Fly `scenario` with `law`; the true plant defaults to the controller's own parameters.
+    `external` (N_ticks, 6), force xyz [N] and torque xyz [N m] on the plant per controller tick,
+    is added to the scenario's own external disturbance (e.g. wind from codegen/wind.py)."""
     inp = flight_inputs(law, scenario, duration, noise)
+    if external is not None:
+        external = np.asarray(external, dtype=float)
+        if external.shape != inp.external_disturbance.shape:
+            raise ValueError(f"external must be {inp.external_disturbance.shape}, got {external.shape}")
+        inp.external_disturbance = inp.external_disturbance + external
     pv = plant_param_vector(law.config.quad) if plant_params is None else plant_params
     flight = _compiled_flight(law, len(inp.t), bench)
     # (N, n) C-ordered arrays are the (n, N) column-major matrices the native code expects.

@@ -1,0 +1,164 @@
+"""Summaries of a Monte Carlo sweep: success rates, RMS percentiles, failures, the SMC offset;
+written as summary.json, robust_table.md and robust_boxplot.png (all atomically)."""
+from __future__ import annotations
+
+import io
+import json
+import math
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from quadgen.atomic import atomic_write
+
+AXES = ("x", "y", "z")
+PERCENTILES = (50, 90, 99)
+FAILURE_KINDS = (("diverged", "diverged"), ("never converged", "not converged"),
+                 ("saturated", "saturated > 1 s"), ("tilt", "tilt over limit"))
+
+
+def thrust_mismatch(record: dict) -> float:
+    """delta = (m_true/m_nom) / (b_true/b_nom) - 1: the extra thrust acceleration (in g) the
+    controller must find, since it computes U1 with the nominal m and mixes with the nominal b."""
+    f = record["draw"]["factors"]
+    return f["m"] / f["b"] - 1.0
+
+
+def smc_predicted_offset(delta: np.ndarray, gains, boundary: float, g: float) -> np.ndarray:
+    """Steady z error of the SMC z channel (no integrator) on a plant needing g*delta more
+    acceleration: K c e + Q sat(c e / boundary) = g delta (de = 0 at steady state)."""
+    c, K, Q = gains
+    need = g * np.asarray(delta, dtype=float)
+    linear = need / (c * (K + Q / boundary))
+    outside = np.abs(need) > Q + K * boundary
+    return np.where(outside, (need - Q * np.sign(need)) / (c * K), linear)
+
+
+def _percentiles(values: list[float]) -> dict:
+    vals = np.array([v for v in values if v is not None and math.isfinite(v)])
+    if len(vals) == 0:
+        return {f"p{p}": None for p in PERCENTILES}
+    return {f"p{p}": float(np.percentile(vals, p)) for p in PERCENTILES}
+
+
+def _offset_fit(records: list[dict]) -> dict:
+    pts = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in records
+           if r["metrics"].get("mean_z") is not None]
+    if len(pts) < 3:
+        return {"n": len(pts), "slope_m_per_unit": None, "abs_p50_cm": None, "abs_max_cm": None}
+    d, z = np.array(pts).T
+    if np.ptp(d) > 0:
+        slope, intercept = np.polyfit(d, z, 1)
+    else:
+        slope, intercept = math.nan, float(np.mean(z))
+    return {"n": len(pts), "slope_m_per_unit": float(slope), "intercept_m": float(intercept),
+            "per_10pct_cm": float(slope * 0.1 * 100), "abs_p50_cm": float(np.median(np.abs(z)) * 100),
+            "abs_max_cm": float(np.max(np.abs(z)) * 100)}
+
+
+def summarise(records: list[dict], laws, runs: int, settings, cfg, key: str) -> dict:
+    per_law = {}
+    for law in laws:
+        recs = sorted((r for r in records if r["law"] == law), key=lambda r: r["run"])
+        ok = [r for r in recs if r["ok"]]
+        failures = [r for r in recs if not r["ok"]]
+        kinds = {label: sum(any(k in reason for reason in r["reasons"]) for r in failures)
+                 for k, label in FAILURE_KINDS}
+        entry = {
+            "runs": len(recs),
+            "successes": len(ok),
+            "success_rate": len(ok) / len(recs) if recs else None,
+            "rms_m": {axis: _percentiles([r["metrics"][f"rms_{axis}"] for r in recs]) for axis in AXES},
+            "failure_kinds": kinds,
+            "z_offset": _offset_fit(recs),
+            "failures": [{"run": r["run"], "reasons": r["reasons"], "draw": r["draw"]} for r in failures],
+        }
+        if law == "smc" and recs:
+            g = cfg.gains["smc"]
+            measured = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in recs if r["metrics"].get("mean_z") is not None]
+            if measured:
+                d, z = np.array(measured).T
+                pred = smc_predicted_offset(d, g["z"], g["boundary"], cfg.quad["g"])
+                entry["z_offset"]["predicted"] = ("e = (g delta - Q sgn delta)/(c K) outside the boundary layer, "
+                                                  "g delta/(c (K + Q/boundary)) inside; delta = (m/m0)/(b/b0) - 1")
+                entry["z_offset"]["prediction_rms_error_cm"] = float(np.sqrt(np.mean((z - pred) ** 2)) * 100)
+        per_law[law] = entry
+    return {"key": key, "runs_requested": runs, "settings": asdict(settings), "config": cfg.source,
+            "tilt_limit_deg": _tilt_limit(cfg), "laws": per_law}
+
+
+def _tilt_limit(cfg) -> float:
+    from quadgen.codegen.robust import tilt_limit_deg
+    return tilt_limit_deg(cfg)
+
+
+def _cm(v) -> str:
+    return "-" if v is None else f"{v * 100:.2f}"
+
+
+def format_table(summary: dict) -> str:
+    s = summary["settings"]
+    head = (f"Monte Carlo on the {s['scenario']} scenario: mismatch +-{s['mismatch'] * 100:g} % on m, Ixx, Iyy, Izz, b, d; "
+            f"rotor lag 0-{s['tau_max'] * 1e3:g} ms; wind {s['wind']:g} m/s (Dryden-like + 1-cosine gusts); "
+            f"IMU noise {'on' if s['noise'] else 'off'}; seed {s['seed']}; tilt limit {summary['tilt_limit_deg']:.1f} deg")
+    cols = ["law", "runs", "success", *(f"rms {a} p50/p90/p99 cm" for a in AXES), "z offset per +10 % m/b (cm)",
+            "failures: not conv / sat / tilt / diverged"]
+    lines = [head, "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for law, e in summary["laws"].items():
+        rate = "-" if e["success_rate"] is None else f"{e['success_rate'] * 100:.1f} %"
+        rms = ["/".join(_cm(e["rms_m"][a][f"p{p}"]) for p in PERCENTILES) for a in AXES]
+        off = e["z_offset"].get("per_10pct_cm")
+        k = e["failure_kinds"]
+        lines.append("| " + " | ".join([law, str(e["runs"]), rate, *rms, "-" if off is None else f"{off:+.2f}",
+                                         f"{k['not converged']} / {k['saturated > 1 s']} / {k['tilt over limit']} / {k['diverged']}"]) + " |")
+    return "\n".join(lines)
+
+
+def _failure_lines(summary: dict, limit: int = 10) -> list[str]:
+    lines = []
+    for law, e in summary["laws"].items():
+        if not e["failures"]:
+            continue
+        lines += ["", f"### {law}: {len(e['failures'])} failed draws" + (f" (first {limit})" if len(e["failures"]) > limit else ""), ""]
+        for f in e["failures"][:limit]:
+            d = f["draw"]
+            fac = " ".join(f"{k} x{v:.3f}" for k, v in d["factors"].items())
+            lines.append(f"- run {f['run']}: {'; '.join(f['reasons'])} - {fac}, tau {d['tau_rotor_ms']:.1f} ms, "
+                         f"wind {d['wind_mps']:g} m/s")
+    return lines
+
+
+def write_boxplot(records: list[dict], laws, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4), sharey=True)
+    for ax, axis in zip(axes, AXES):
+        data = [[r["metrics"][f"rms_{axis}"] * 100 for r in records
+                 if r["law"] == law and r["metrics"].get(f"rms_{axis}") is not None] for law in laws]
+        data = [d if d else [math.nan] for d in data]
+        ax.boxplot(data, whis=(1, 99))
+        ax.set_xticks(range(1, len(laws) + 1), laws)
+        ax.set_yscale("log")
+        ax.set_title(f"RMS error {axis} after settling")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("cm (whiskers p1-p99)")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    with atomic_write(path, "wb") as handle:
+        handle.write(buf.getvalue())
+
+
+def write_reports(summary: dict, records: list[dict], out: Path) -> None:
+    from quadgen.codegen.robust import BOXPLOT_FILE, SUMMARY_FILE, TABLE_FILE
+    out = Path(out)
+    with atomic_write(out / SUMMARY_FILE) as handle:
+        json.dump(summary, handle, indent=2)
+        handle.write("\n")
+    with atomic_write(out / TABLE_FILE) as handle:
+        handle.write("\n".join([format_table(summary), *_failure_lines(summary), ""]))
+    write_boxplot(records, list(summary["laws"]), out / BOXPLOT_FILE)
