@@ -121,6 +121,12 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
         types.append((m.get_type(), m.get_srcSystem()))
     assert sum(1 for t, _ in types if t == "ATTITUDE") == N_ATT
     assert all(s == 1 for _, s in types)
+    import shutil
+    dump = shutil.which("mavlogdump.py")
+    if dump:  # pymavlink's command-line log tool reads it too
+        p = subprocess.run([sys.executable, dump, "--types", "ATTITUDE", str(tlog)], capture_output=True, text=True,
+                           timeout=60)
+        assert p.returncode == 0 and sum("ATTITUDE {" in ln for ln in p.stdout.splitlines()) == N_ATT
 
     # replaying the .tlog goes through the same path and gives the same rows
     out2 = tmp_path / "replay.csv"
