@@ -123,3 +123,15 @@ def test_heavier_frame_flies_the_seed_with_the_default_gains(law_name):
     flight = simulate(build_law(law_name, cfg), make_scenario("seed"))
     assert flight.params["m"] == 1.2
     assert goal_failures(compute_metrics(flight)) == []
+
+
+@pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
+def test_figure8_and_external_gusts_within_goal(laws, law_name):
+    law = laws[law_name]
+    figure8 = compute_metrics(simulate(law, make_scenario("figure8")))
+    assert goal_failures(figure8) == []
+    calm = compute_metrics(simulate(law, make_scenario("seed")))
+    gusty = compute_metrics(simulate(law, make_scenario("seed", external=True)))
+    assert goal_failures(gusty) == []
+    # the 0.3 N gusts along x and -y really push the vehicle off the path
+    assert gusty["max_x"] > 2 * calm["max_x"] and gusty["max_y"] > 2 * calm["max_y"]
