@@ -1,0 +1,139 @@
+"""Monte Carlo: deterministic draws, exact nominal reproduction, resume, failures with reasons,
+the SMC steady offset under mass mismatch, executor independence."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from quadgen.codegen import robust
+from quadgen.codegen.metrics import compute_metrics, position_error
+from quadgen.codegen.robust_report import smc_predicted_offset
+from quadgen.codegen.scenarios import make_scenario
+from quadgen.codegen.sim import plant_param_vector, simulate
+
+SHORT = 12.0  # s: the seed scenario's metrics start at 10 s
+
+
+def _key(s):
+    return robust.settings_key(s, robust._config(s.params))
+
+
+def test_draw_is_deterministic_and_within_bounds(config):
+    s = robust.make_settings(mismatch=0.3, wind=6.0, noise=True, seed=11)
+    for k in range(50):
+        d = robust.draw(s, k, config.quad, 60.0)
+        assert d == robust.draw(s, k, config.quad, 60.0)
+        for name in robust.MISMATCHED:
+            assert 0.7 <= d.factors[name] <= 1.3
+            assert d.plant[name] == config.quad[name] * d.factors[name]
+        for name in set(config.quad) - set(robust.MISMATCHED):
+            assert d.plant[name] == config.quad[name]  # g, l, Jr, rotor limits are not drawn
+        assert 0 <= d.tau_rotor <= robust.TAU_ROTOR_MAX
+        assert all(0 <= g.start and g.start + g.length <= 60.0 and 3.0 <= g.amplitude <= 6.0 for g in d.wind.gusts)
+        hi = np.radians([s.imu.angle_bias_deg] * 3 + [s.imu.rate_bias_dps] * 3)
+        assert np.all(np.abs(d.imu_bias) <= hi)
+    draws = [robust.draw(s, k, config.quad, 60.0) for k in range(50)]
+    assert len({d.factors["m"] for d in draws}) == 50  # runs differ
+    # the spread really uses the bounds (50 uniform draws on +-0.3: min < 0.8 and max > 1.2 w.p. > 0.99)
+    ms = [d.factors["m"] for d in draws]
+    assert min(ms) < 0.8 and max(ms) > 1.2
+    # common random numbers: the wind and noise flags do not change run k's plant
+    calm = robust.make_settings(mismatch=0.3, wind=0.0, noise=False, seed=11)
+    assert robust.draw(calm, 7, config.quad, 60.0).plant == draws[7].plant
+    other_seed = robust.make_settings(mismatch=0.3, seed=12)
+    assert robust.draw(other_seed, 7, config.quad, 60.0).plant != draws[7].plant
+
+
+@pytest.mark.parametrize("law_name", ["backstepping", "smc"])
+def test_zero_mismatch_zero_noise_reproduces_the_nominal_flight_exactly(laws, law_name):
+    s = robust.make_settings(mismatch=0.0, wind=0.0, noise=False, tau_max=0.0, duration=SHORT)
+    rec = robust.run_job(robust.Job(s, _key(s), law_name, 3))
+    nominal = compute_metrics(simulate(laws[law_name], make_scenario("seed"), SHORT))
+    for k, v in nominal.items():
+        assert rec["metrics"][k] == v or (math.isnan(v) and rec["metrics"][k] is None), k
+    assert rec["ok"] and rec["reasons"] == []
+
+
+def test_resume_skips_finished_runs(tmp_path, monkeypatch):
+    s = robust.make_settings(mismatch=0.2, duration=SHORT, seed=5)
+    executed = []
+    real = robust.run_job
+
+    def counting(job):
+        executed.append((job.law, job.run))
+        return real(job)
+
+    monkeypatch.setattr(robust, "run_job", counting)
+
+    def interrupt_after_two(rec, seen=[]):
+        seen.append(rec)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        robust.sweep(s, ("smc",), 4, tmp_path, progress=False, on_record=interrupt_after_two)
+    assert len(robust.read_records(tmp_path / robust.RUNS_FILE)) == 2
+    assert not (tmp_path / robust.SUMMARY_FILE).exists()
+    executed.clear()
+    # an interrupted write can leave half a line behind: it is ignored and not glued to the next
+    with open(tmp_path / robust.RUNS_FILE, "a") as fh:
+        fh.write('{"key": "' + _key(s) + '", "law": "smc", "ru')
+    summary = robust.sweep(s, ("smc",), 5, tmp_path, progress=False)
+    assert sorted(executed) == [("smc", 2), ("smc", 3), ("smc", 4)]
+    assert summary["laws"]["smc"]["runs"] == 5
+    assert sorted(r["run"] for r in robust.read_records(tmp_path / robust.RUNS_FILE)) == [0, 1, 2, 3, 4]
+    executed.clear()
+    robust.sweep(s, ("smc",), 5, tmp_path, progress=False)
+    assert executed == []
+    # other settings are other runs: nothing is reused
+    s2 = robust.make_settings(mismatch=0.1, duration=SHORT, seed=5)
+    robust.sweep(s2, ("smc",), 1, tmp_path, progress=False)
+    assert executed == [("smc", 0)]
+    for name in (robust.SUMMARY_FILE, robust.TABLE_FILE, robust.BOXPLOT_FILE):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_impossible_cases_are_failures_with_their_reasons(tmp_path):
+    # a 60 m/s wind pushes with 0.5 rho CdA v^2 = 110 N against at most 4 b omega_max^2 = 15 N of thrust
+    s = robust.make_settings(mismatch=0.0, wind=60.0, duration=SHORT)
+    summary = robust.sweep(s, ("backstepping",), 2, tmp_path, progress=False)
+    e = summary["laws"]["backstepping"]
+    assert e["successes"] == 0 and len(e["failures"]) == 2
+    for f in e["failures"]:
+        assert any(r.startswith("never converged within 5 cm") for r in f["reasons"])
+        assert f["draw"]["wind_mps"] == 60.0 and f["draw"]["factors"]["m"] == 1.0
+    # mismatch 0.9: a plant with a tenth of the model's thrust coefficient can't hover
+    heavy = robust.make_settings(mismatch=0.9, duration=SHORT, seed=0)
+    rec = robust.run_job(robust.Job(heavy, _key(heavy), "backstepping", 1))
+    assert rec["draw"]["factors"]["b"] < 0.25 and not rec["ok"]
+    assert any("saturated" in r and "continuously" in r for r in rec["reasons"])
+    text = (tmp_path / robust.TABLE_FILE).read_text()
+    assert "run 0: never converged" in text
+
+
+def test_smc_keeps_a_steady_offset_under_mass_mismatch(laws, config):
+    """SMC has no integrator: with a plant 20 % heavier the z error settles where the reaching law
+    K c e + Q sat(c e / boundary) supplies the missing g * 0.2; the integrating laws remove it."""
+    g = config.gains["smc"]
+    for dm in (0.2, -0.2):
+        heavier = plant_param_vector({**config.quad, "m": config.quad["m"] * (1 + dm)})
+        offsets = {}
+        for name, law in laws.items():
+            f = simulate(law, make_scenario("seed"), plant_params=heavier)
+            offsets[name] = float(np.mean(position_error(f)[f.t > f.settle_time, 2]))
+        predicted = float(smc_predicted_offset(dm, g["z"], g["boundary"], config.quad["g"]))
+        assert abs(predicted) > 0.15
+        assert offsets["smc"] == pytest.approx(predicted, rel=0.03)
+        assert abs(offsets["backstepping"]) < 1e-3 and abs(offsets["fl-lqi"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_the_pool_flies_the_same_runs_as_one_process(tmp_path):
+    s = robust.make_settings(mismatch=0.2, wind=4.0, noise=True, duration=SHORT, seed=2)
+    one = robust.sweep(s, ("fl-lqi",), 4, tmp_path / "one", workers=1, progress=False)
+    two = robust.sweep(s, ("fl-lqi",), 4, tmp_path / "two", workers=2, progress=False)
+    def by_run(d):
+        return {r["run"]: (r["metrics"], r["draw"]) for r in robust.read_records(d / robust.RUNS_FILE)}
+    assert by_run(tmp_path / "one") == by_run(tmp_path / "two")
+    assert one["laws"] == two["laws"]
