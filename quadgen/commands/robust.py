@@ -12,7 +12,8 @@ def register(sub) -> None:
                        description="Fly N random draws of the true plant (and wind, noise) with each law on the "
                                    "seed scenario; results are appended to DIR/runs.jsonl as they finish, so an "
                                    "interrupted sweep resumes.")
-    p.add_argument("--law", choices=(*LAWS, "all"), default="all", help="control law (default: all)")
+    p.add_argument("--law", default="all", metavar="{" + ",".join((*LAWS, "all")) + "}",
+                   help="control law (default: all)")
     p.add_argument("--runs", required=True, metavar="N", help="number of draws per law")
     p.add_argument("--mismatch", default="0.2", metavar="F",
                    help="true m, Ixx, Iyy, Izz, b, d uniform within +-F of the model (default 0.2)")

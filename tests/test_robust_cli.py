@@ -1,0 +1,88 @@
+"""`quadgen robust` at the edge: bad input -> one line, exit 2, no traceback, nothing written."""
+import json
+import sys
+
+import pytest
+
+from quadgen import cli
+from conftest import run_cli
+
+BAD = [
+    (["--runs", "-1"], "--runs must be >= 1, got -1"),
+    (["--runs", "0"], "--runs must be >= 1, got 0"),
+    (["--runs", "ten"], "--runs must be a whole number, got 'ten'"),
+    (["--runs", "2.5"], "--runs must be a whole number"),
+    (["--runs", "3", "--mismatch", "1"], "--mismatch must be < 1, got 1"),
+    (["--runs", "3", "--mismatch", "1.5"], "--mismatch must be < 1, got 1.5"),
+    (["--runs", "3", "--mismatch", "-0.1"], "--mismatch must be >= 0, got -0.1"),
+    (["--runs", "3", "--mismatch", "nan"], "--mismatch must be finite"),
+    (["--runs", "3", "--mismatch", "lots"], "--mismatch must be a number"),
+    (["--runs", "3", "--wind", "-2"], "--wind must be >= 0"),
+    (["--runs", "3", "--wind", "inf"], "--wind must be finite"),
+    (["--runs", "3", "--executor", "threads"], "--executor 'threads': choose local or dask://HOST:PORT"),
+    (["--runs", "3", "--executor", "dask://scheduler"], "give dask://HOST:PORT"),
+    (["--runs", "3", "--executor", "dask://:8786"], "give dask://HOST:PORT"),
+    (["--runs", "3", "--executor", "dask://h:99999"], "give dask://HOST:PORT"),
+    (["--runs", "3", "--workers", "0"], "--workers must be >= 1, got 0"),
+    (["--runs", "3", "--seed", "-4"], "--seed must be >= 0, got -4"),
+    (["--runs", "3", "--duration", "0"], "--duration must be > 0"),
+    (["--runs", "3", "--rotor-lag", "-5"], "--rotor-lag must be >= 0"),
+    (["--runs", "3", "--law", "pid"], "unknown law 'pid'"),
+    (["--runs", "3", "--params", "/nonexistent/params.toml"], "no such file"),
+]
+
+
+def _check_one_line(err: str, message: str):
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("quadgen robust: error: ") and message in lines[0]
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv,message", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    assert cli.main(["robust", *argv, "--out", str(out), "--no-progress"]) == 2
+    captured = capsys.readouterr()
+    _check_one_line(captured.err, message)
+    assert captured.out == ""
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_dask_missing_is_one_line(tmp_path, capsys, monkeypatch):
+    # whether or not dask is installed here, the import fails as it would without the extra
+    monkeypatch.setitem(sys.modules, "dask", None)
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    out = tmp_path / "out"
+    assert cli.main(["robust", "--runs", "3", "--executor", "dask://localhost:8786", "--out", str(out)]) == 2
+    _check_one_line(capsys.readouterr().err, "dask.distributed is not installed; pip install 'quadgen[dask]'")
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_is_refused(tmp_path, capsys):
+    out = tmp_path / "taken"
+    out.write_text("mine")
+    assert cli.main(["robust", "--runs", "1", "--out", str(out)]) == 2
+    _check_one_line(capsys.readouterr().err, "exists and is not a folder")
+    assert out.read_text() == "mine"
+
+
+def test_console_script_bad_input(tmp_path):
+    result = run_cli("robust", "--runs", "-3", "--out", str(tmp_path / "o"))
+    assert result.returncode == 2 and result.stdout == ""
+    _check_one_line(result.stderr, "--runs must be >= 1, got -3")
+    assert not (tmp_path / "o").exists()
+
+
+def test_console_script_sweep(tmp_path):
+    out = tmp_path / "o"
+    result = run_cli("robust", "--law", "smc", "--runs", "2", "--duration", "12", "--workers", "1",
+                     "--mismatch", "0.1", "--out", str(out), "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["laws"]["smc"]["runs"] == 2 and list(summary["laws"]) == ["smc"]
+    progress = result.stderr.strip().split("\n")  # one line, redrawn with \r
+    assert len(progress) == 1 and progress[0].split("\r")[-1].startswith("robust 2/2")
+    for name in ("runs.jsonl", "summary.json", "robust_table.md", "robust_boxplot.png"):
+        assert (out / name).stat().st_size > 0
+    assert len((out / "runs.jsonl").read_text().splitlines()) == 2
