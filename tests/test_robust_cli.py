@@ -81,8 +81,24 @@ def test_console_script_sweep(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["laws"]["smc"]["runs"] == 2 and list(summary["laws"]) == ["smc"]
-    progress = result.stderr.strip().split("\n")  # one line, redrawn with \r
-    assert len(progress) == 1 and progress[0].split("\r")[-1].startswith("robust 2/2")
+    # (text mode turns the bar's carriage returns into newlines; test_progress_is_one_line checks the \r)
+    progress = result.stderr.strip().splitlines()
+    assert all(line.startswith("robust ") for line in progress) and progress[-1].startswith("robust 2/2")
     for name in ("runs.jsonl", "summary.json", "robust_table.md", "robust_boxplot.png"):
         assert (out / name).stat().st_size > 0
     assert len((out / "runs.jsonl").read_text().splitlines()) == 2
+
+
+def test_progress_is_one_updating_line():
+    import io
+    from quadgen.codegen.robust import Progress
+    stream = io.StringIO()
+    bar = Progress(3, stream=stream, every=0.0)
+    for ok in (True, False, True):
+        bar.update({"ok": ok})
+    bar.close()
+    text = stream.getvalue()
+    assert text.count("\n") == 1 and text.endswith("\n")
+    frames = text.strip().split("\r")[1:]
+    assert [f.split()[1] for f in frames] == ["0/3", "1/3", "2/3", "3/3"]
+    assert frames[-1].rstrip().endswith("failed 1")
