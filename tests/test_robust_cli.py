@@ -99,6 +99,6 @@ def test_progress_is_one_updating_line():
     bar.close()
     text = stream.getvalue()
     assert text.count("\n") == 1 and text.endswith("\n")
-    frames = text.strip().split("\r")[1:]
+    frames = text.rstrip("\n").split("\r")[1:]
     assert [f.split()[1] for f in frames] == ["0/3", "1/3", "2/3", "3/3"]
     assert frames[-1].rstrip().endswith("failed 1")
