@@ -4,6 +4,7 @@
  * Part of quadgen's host tests (tests/test_host_flash.py); build: make -C pil -f Makefile.flash
  *
  *   flash_harness BOOTLOADER.hex [--link PATH] [--dump FLASH.bin] [--max-seconds S] [--speed X]
+ *                 [--watch-pc ADDR]
  *
  * - atmega2560 at 16 MHz, flash erased (0xFF), the bootloader HEX loaded at its own address
  *   (0x3E000 for Debian's stk500boot_v2_mega2560.hex) and the PC (and reset PC) set there: the
@@ -14,6 +15,8 @@
  *   flash (256 KiB) to --dump and prints "exit cycles=... app_entries=..." on stderr.
  * - --speed X paces simulated time to at most X times real time (default 4; 0 = unpaced), so
  *   an idle bootloader does not burn a whole core.
+ * - --watch-pc ADDR (byte address, e.g. the application's main from avr-nm): "pc reached" is
+ *   printed on stderr the first time the PC gets there.
  * - When the PC leaves the boot section for the first time after the application area was
  *   written, "app started" is printed on stderr.
  */
@@ -54,11 +57,14 @@ int main(int argc, char **argv)
 {
     const char *boot_hex = NULL, *link = NULL, *dump = NULL;
     double max_s = 60.0, speed = 4.0;
+    uint32_t watch_pc = 0xFFFFFFFF;  /* byte address, e.g. the application's main() */
+    int watch_hit = 0;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--link") && i + 1 < argc) link = argv[++i];
         else if (!strcmp(argv[i], "--dump") && i + 1 < argc) dump = argv[++i];
         else if (!strcmp(argv[i], "--max-seconds") && i + 1 < argc) max_s = atof(argv[++i]);
         else if (!strcmp(argv[i], "--speed") && i + 1 < argc) speed = atof(argv[++i]);
+        else if (!strcmp(argv[i], "--watch-pc") && i + 1 < argc) watch_pc = (uint32_t)strtoul(argv[++i], NULL, 0);
         else if (argv[i][0] != '-' && !boot_hex) boot_hex = argv[i];
         else { fprintf(stderr, "flash_harness: unknown argument %s\n", argv[i]); return 2; }
     }
@@ -120,6 +126,12 @@ int main(int argc, char **argv)
         prev_pc = avr->pc;
         state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) break;
+        /* only once the code there is written: before that, erased flash (0xFFFF, a skip
+         * instruction) runs through every address back to the bootloader */
+        if (avr->pc == watch_pc && !watch_hit && (avr->flash[watch_pc] != 0xFF || avr->flash[watch_pc + 1] != 0xFF)) {
+            watch_hit = 1;
+            fprintf(stderr, "flash_harness: pc reached 0x%05x at cycle %llu\n", watch_pc, (unsigned long long)avr->cycle);
+        }
         int now_in_app = avr->pc < boot;
         if (now_in_app && !in_app) {
             app_entries++;
@@ -156,8 +168,8 @@ int main(int argc, char **argv)
         }
         fclose(f);
     }
-    fprintf(stderr, "flash_harness: exit state=%d cycles=%llu app_entries=%lu app_started=%d\n", state,
-            (unsigned long long)avr->cycle, app_entries, app_started);
+    fprintf(stderr, "flash_harness: exit state=%d cycles=%llu app_entries=%lu app_started=%d pc=0x%05x\n", state,
+            (unsigned long long)avr->cycle, app_entries, app_started, avr->pc);
     qg_uart_pty_close(&u);
     return state == cpu_Crashed ? 1 : 0;
 }

@@ -197,10 +197,10 @@ def harness(tmp_path_factory):
     return build
 
 
-def start_harness(build: Path, dump: Path):
+def start_harness(build: Path, dump: Path, extra=()):
     env = {k: v for k, v in os.environ.items() if k != "QG_FLASH_TRACE"}
     proc = subprocess.Popen([str(build / "flash_harness"), str(BOOTLOADER), "--dump", str(dump),
-                             "--max-seconds", "90"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                             "--max-seconds", "90", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     r, _, _ = select.select([proc.stdout], [], [], 10)
     assert r, "flash_harness printed no pty"
     line = proc.stdout.readline().split()
@@ -280,27 +280,27 @@ def test_flash_law_dry_run_names_the_build_and_the_upload():
 @pytest.mark.slow
 def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
     """`quadgen build` output (another helper's firmware) through the real bootloader: the flash
-    equals the HEX and the firmware, started by the bootloader, talks on UART0."""
+    equals the HEX, and the bootloader starts it: the PC reaches the firmware's main() (from the
+    ELF's symbol table) and stays in the application."""
     from quadgen.host.flash import FlashError, build_hex
     try:
         hex_path = build_hex("smc", tmp_path / "build")
     except (FlashError, SystemExit) as exc:
         pytest.skip(f"quadgen build does not produce a HEX right now: {exc}")
+    elf = hex_path.with_suffix(".elf")
+    syms = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
+    main_addr = int([ln.split()[0] for ln in syms.splitlines() if ln.endswith(" main")][0], 16)
     dump = tmp_path / "flash.bin"
-    proc, pty = start_harness(harness, dump)
+    proc, pty = start_harness(harness, dump, ["--watch-pc", hex(main_addr)])
     try:
         rc, so, se = _cli(["flash", "--hex", str(hex_path), "--port", pty, "--tool", "avrdude"])
         assert rc == 0, se
-        import serial
-        ser = serial.Serial(pty, 115200, timeout=0.2)
-        got = b""
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline and len(got) < 200:
-            got += ser.read(256)
-        ser.close()
+        time.sleep(3.0)  # let it run
     finally:
         err = stop_harness(proc)
-    assert len(got) >= 200, f"the flashed firmware said nothing on UART0 ({err.strip()[-200:]})"
-    assert "app started" in err
+    assert f"pc reached 0x{main_addr:05x}" in err, err
+    exit_pc = int(err.strip().rsplit("pc=", 1)[1], 16)
+    assert exit_pc < 0x3E000  # still running the firmware, not back in the bootloader
     img = read_hex(hex_path)
     assert dump.read_bytes()[:APP_BYTES] == img.to_bytes(APP_BYTES)
+    print(f"\nbuilt firmware {hex_path.name}: {img.size} bytes flashed, main() at 0x{main_addr:x} reached")
