@@ -69,6 +69,15 @@ def tilt_degrees(where: str, value: Any) -> float:
     return value
 
 
+def control_rate(where: str, value: Any) -> float:
+    # the simulator unrolls plant_rate / ctrl_rate RK4 steps per tick: below 100 Hz its build
+    # runs for minutes (1e-300 Hz passed the loader and hung `quadgen sim`)
+    value = positive(where, value)
+    if not 100.0 <= value <= 10000.0:
+        raise ConfigError(f"{where}: must be between 100 and 10000 Hz, got {value:g}")
+    return value
+
+
 def positive_triple(where: str, value: Any) -> tuple[float, float, float]:
     if not isinstance(value, list) or len(value) != 3:
         raise ConfigError(f"{where}: expected a list of 3 positive numbers, got {value!r}")
@@ -105,7 +114,7 @@ Validator = Callable[[str, Any], Any]
 SCHEMA: dict[str, dict[str, Validator]] = {
     "quad": {key: positive for key in QUAD_KEYS},
     "controller": {
-        "ctrl_rate": positive,
+        "ctrl_rate": control_rate,
         "max_tilt_deg": tilt_degrees,
         "integrator_limit": positive,
         "min_thrust_ratio": unit_interval,
@@ -199,7 +208,7 @@ def _check_consistency(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     if hover >= quad["omega_max"]:
         raise ConfigError(
             f"{origin}: [quad] omega_max ({quad['omega_max']:g} rad/s) cannot lift the vehicle "
-            f"(hover needs {hover:.1f} rad/s); raise omega_max or b, or lower m"
+            f"(hover needs sqrt(m g / 4 b) = {hover:.4g} rad/s); raise omega_max or b, or lower m or g"
         )
 
 
