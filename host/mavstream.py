@@ -179,6 +179,15 @@ class MavScanner:
         self._i = start + 1
 
     def _decode(self, raw: bytes):
+        # cheap plausibility first: a payload longer than the message's full wire size is not a
+        # frame of that message (v2 may only truncate trailing zeros)
+        if raw[0] == MARKER_V2:
+            msgid = raw[7] | (raw[8] << 8) | (raw[9] << 16)
+        else:
+            msgid = raw[5]
+        mt = mavlink.mavlink_map.get(msgid)
+        if mt is None or raw[1] > mt.unpacker.size:
+            return None
         try:
             msg = self._mav.decode(bytearray(raw))
         except (mavlink.MAVError, struct.error, ValueError, TypeError, IndexError):

@@ -160,3 +160,11 @@ def test_tlog_layout_reads_stamps_and_ignores_markers_in_timestamps():
     assert [f.raw for f in frames] == raws
     assert [round(f.stamp * 1e6) for f in frames] == stamps
     assert stats.bad == 0
+
+
+def test_pure_noise_yields_no_frames():
+    """2 MB of random bytes (~15600 start markers): every candidate is rejected, none accepted."""
+    rng = random.Random(1)
+    data = rng.randbytes(2_000_000)
+    frames, stats = scan_bytes(data, sysid=None)
+    assert frames == [] and stats.bad > 10_000 and stats.foreign == 0
