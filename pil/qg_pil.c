@@ -57,6 +57,8 @@ static FILE *ctl_in, *ctl_out;
 static uint64_t forced_resets;
 static uint32_t *prof_hist;           /* PC histogram (byte address / 2), sampled every 61 cycles */
 static int prof_on;
+static long prof_byte_addr = -1;      /* prof on ADDR: also histogram the value of that SRAM byte */
+static uint64_t prof_byte_hist[256];
 
 static avr_cycle_count_t prof_timer(avr_t *a, avr_cycle_count_t when, void *param)
 {
@@ -65,6 +67,8 @@ static avr_cycle_count_t prof_timer(avr_t *a, avr_cycle_count_t when, void *para
         return 0;
     if (prof_hist && a->pc / 2 < 128 * 1024)
         prof_hist[a->pc / 2]++;
+    if (prof_byte_addr >= 0)
+        prof_byte_hist[a->data[prof_byte_addr]]++;
     return when + 61;
 }
 
@@ -324,6 +328,9 @@ int main(int argc, char **argv)
             if (!strncmp(args, "on", 2)) {
                 if (!prof_hist)
                     prof_hist = calloc(128 * 1024, sizeof *prof_hist);
+                long addr = -1;
+                if (sscanf(args + 2, "%li", &addr) == 1 && addr >= 0 && addr <= (long)avr->ramend)
+                    prof_byte_addr = addr;
                 if (!prof_on) {
                     prof_on = 1;
                     avr_cycle_timer_register(avr, 61, prof_timer, NULL);
@@ -338,6 +345,9 @@ int main(int argc, char **argv)
                 for (uint32_t i = 0; i < 128 * 1024; i++)
                     if (prof_hist[i])
                         fprintf(pf, "%u %u\n", i * 2, prof_hist[i]);
+                for (int i = 0; i < 256; i++)
+                    if (prof_byte_hist[i])
+                        fprintf(pf, "byte %d %llu\n", i, (unsigned long long)prof_byte_hist[i]);
                 fclose(pf);
                 reply("ok");
             } else

@@ -61,7 +61,7 @@ uint16_t qg_esc_us_from_w2(float w2)
     float us;
     if (!(w2 > 0.0f))                 /* also catches NaN */
         return QG_ESC_US_MIN;
-    us = (float)QG_ESC_US_MIN + (float)(QG_ESC_US_MAX - QG_ESC_US_MIN) * (w2 / (float)(QG_ESC_W2_FULL));
+    us = (float)QG_ESC_US_MIN + w2 * ((float)(QG_ESC_US_MAX - QG_ESC_US_MIN) / (float)(QG_ESC_W2_FULL));
     if (us >= (float)QG_ESC_US_MAX)
         return QG_ESC_US_MAX;
     return (uint16_t)(us + 0.5f);

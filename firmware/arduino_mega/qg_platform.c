@@ -38,9 +38,9 @@
 #define IMU_FAIL_N (ticks_for_ms(QG_IMU_FAULT_MS) ? ticks_for_ms(QG_IMU_FAULT_MS) : 1)
 #define IMU_FROZEN_N (ticks_for_ms(QG_IMU_FROZEN_MS) > 2 ? ticks_for_ms(QG_IMU_FROZEN_MS) : 3)
 #define WHOAMI_DIV (ticks_for_ms(QG_WHOAMI_PERIOD_MS) ? ticks_for_ms(QG_WHOAMI_PERIOD_MS) : 1)
-#define RX_PER_TICK ((uint8_t)(2UL * (QG_UART_BAUD / 10UL) / (QG_INNER_RATE_HZ) + 8UL))
-#define FRAMES_PER_TICK ((QG_INNER_RATE_HZ) >= 400UL ? 1 : 3)
 #define DEG2RAD 0.0174532925f
+/* accelerometer correction rate (background job): QG_EST_ACC_HZ */
+#define ACC_DIV ((QG_INNER_RATE_HZ) / (QG_EST_ACC_HZ) ? (QG_INNER_RATE_HZ) / (QG_EST_ACC_HZ) : 1)
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
@@ -78,6 +78,11 @@ static uint16_t imu_fail_n, frozen_n, whoami_bad_n, whoami_div, outer_div;
 static uint8_t imu_last_err;
 static uint16_t imu_errors;
 static uint8_t imu_fresh;
+static uint8_t whoami_due;
+/* accelerometer angles: the tick hands a sample to the background, which hands back angles */
+static float acc_copy[3], acc_phi, acc_theta;
+static uint8_t acc_state;                 /* 0 idle, 1 sample waiting, 2 angles ready */
+static uint32_t acc_tick, last_correction_tick;
 static uint32_t faults_active, faults_latched, faults_reported, faults_boot;
 static uint8_t law_valid = 1;
 static uint32_t overruns;
@@ -88,12 +93,15 @@ static float u[QG_NU];
 enum { P_IMU, P_EST, P_LAW, P_MIX, P_TLM, P_LOOP, P_N };
 static uint32_t part_max[P_N], part_report[P_N], loop_max_200ms, loop_report_200ms, calib_loop_max;
 static uint32_t calib_overruns;
+static uint16_t calib_starved;
+static uint16_t bg_starved_ticks;        /* ticks with a telemetry frame 200 ms overdue */
 
 /* telemetry schedule */
 enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_N };
 static const uint16_t m_period_ms[M_N] = {1000, 20, 40, 40, 40, 40, 200, 200, 500, 1000};
 static uint32_t m_due[M_N];
-uint32_t qg_tlm_cycles[M_N];      /* max cycles per message type (read by the PIL harness) */
+uint32_t qg_tlm_cycles[M_N];
+volatile uint8_t qg_part;          /* part now running: 0 idle, 1 imu, 2 est, 3 law, 4 mix, 5 tlm (PIL profiler) */      /* max cycles per message type (read by the PIL harness) */
 static uint8_t cyc_index;
 static uint8_t text_pending[8];
 static uint8_t text_head, text_len;
@@ -231,12 +239,12 @@ static void read_imu(void)
         if (imu_fail_n < 0xFFFF) imu_fail_n++;
     }
     if (running && ++whoami_div >= WHOAMI_DIV) {
-        uint8_t who = 0;
         whoami_div = 0;
-        if (imu_fail_n == 0 && qg_imu_whoami(&who) == QG_TWI_OK)
-            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
+        whoami_due = 1;                   /* checked in the background */
     }
 }
+
+static uint32_t bg_need(void);
 
 static void calibrate(void)
 {
@@ -252,6 +260,7 @@ static void calibrate(void)
         }
         calib_loop_max = 0;
         calib_overruns = overruns;
+        calib_starved = bg_starved_ticks;
     }
     for (i = 0; i < 3; i++) {
         gsum[i] += imu.gyro[i];
@@ -272,7 +281,8 @@ static void calibrate(void)
         est.gyro_bias[i] = gsum[i] / (float)CALIB_TICKS;
     qg_estimator_reset(&est, imu.acc);
     /* start-up rate check: the measured loop (calibration ran the whole pipeline) must fit */
-    if (calib_loop_max > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT || overruns != calib_overruns)
+    if (calib_loop_max > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT || overruns != calib_overruns ||
+        bg_starved_ticks != calib_starved || calib_loop_max + bg_need() > PERIOD_CYC)
         faults_boot |= QG_FAULT_RATE_REFUSED;
     running = 1;
     say(TX_CALIB);
@@ -281,6 +291,11 @@ static void calibrate(void)
 static void run_law(void)
 {
     float xs[QG_NX];
+    if (faults_boot & QG_FAULT_RATE_REFUSED) {   /* never armed: free the CPU for telemetry */
+        memset(u, 0, sizeof u);
+        law_valid = 1;
+        return;
+    }
     float ar[QG_NA];
     qg_state_t x;
     qg_attitude_reference_t a;
@@ -368,33 +383,112 @@ static uint8_t send_one(uint8_t m)
     return 0;
 }
 
-static void telemetry(void)
+/* ---- background: runs between ticks, each job only if it fits before the next tick ---- */
+enum { J_RX, J_TEXT, J_ACC, J_WHO, J_FRAME, J_N };
+static uint32_t job_max[J_N] = {2500, 5000, 5000, 2000, 6000};   /* learnt: max cycles seen */
+uint16_t qg_bg_skipped;                   /* jobs postponed because they did not fit */
+#define BG_GUARD 600UL                    /* cycles kept free before the tick */
+
+/* what one period must leave free for the background: an RX pass and one telemetry frame */
+static uint32_t bg_need(void)
 {
-    uint8_t sent = 0, m;
-    qg_tlm_poll_rx(RX_PER_TICK, now_ms);
-    while (sent < FRAMES_PER_TICK && text_len) {
+    return job_max[J_RX] + job_max[J_FRAME] + 2UL * BG_GUARD;
+}
+
+static uint32_t cycles_left(void)
+{
+    uint32_t used = cycles_since(last_tick);
+    return used >= PERIOD_CYC ? 0 : PERIOD_CYC - used;
+}
+
+static uint8_t fits(uint8_t j)
+{
+    if (cycles_left() > job_max[j] + BG_GUARD)
+        return 1;
+    qg_bg_skipped++;
+    return 0;
+}
+
+static void job_done(uint8_t j, uint32_t c0)
+{
+    uint32_t c = cycles_since(last_tick) - c0;
+    if (c > job_max[j] || job_max[j] > 2UL * c + 8000UL)   /* first measurement replaces the guess */
+        job_max[j] = c;
+    if ((j == J_FRAME || j == J_TEXT) && c > part_max[P_TLM])
+        part_max[P_TLM] = c;
+}
+
+static uint8_t frame_due(void)   /* 1 + the most overdue message, or 0 */
+{
+    uint8_t m, best = 0;
+    int32_t late = -1;
+    for (m = 0; m < M_N; m++) {
+        int32_t d = (int32_t)(now_ms - m_due[m]);
+        if (d >= 0 && d > late) {
+            late = d;
+            best = (uint8_t)(m + 1);
+        }
+    }
+    return best;
+}
+
+static void background(void)
+{
+    uint32_t c0;
+    uint8_t m;
+    if (fits(J_RX)) {
+        c0 = cycles_since(last_tick);
+        qg_part = 5;
+        qg_tlm_poll_rx(16, now_ms);
+        qg_part = 0;
+        job_done(J_RX, c0);
+    }
+    if (acc_state == 1 && fits(J_ACC)) {
+        c0 = cycles_since(last_tick);
+        qg_part = 2;
+        acc_state = qg_estimator_accel_angles(acc_copy, &acc_phi, &acc_theta) ? 2 : 0;
+        qg_part = 0;
+        job_done(J_ACC, c0);
+    }
+    if (whoami_due && fits(J_WHO)) {
+        uint8_t who = 0;
+        c0 = cycles_since(last_tick);
+        qg_part = 1;
+        whoami_due = 0;
+        if (imu_fail_n == 0 && qg_imu_whoami(&who) == QG_TWI_OK)
+            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
+        qg_part = 0;
+        job_done(J_WHO, c0);
+    }
+    if (text_len && fits(J_TEXT)) {
         char buf[50];
         uint8_t id = text_pending[text_head];
+        c0 = cycles_since(last_tick);
+        qg_part = 5;
         strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
         buf[sizeof buf - 1] = 0;
         text_head = (uint8_t)((text_head + 1) % sizeof text_pending);
         text_len--;
         qg_tlm_statustext(id < 9 ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
-        sent++;
+        qg_part = 0;
+        job_done(J_TEXT, c0);
+        return;
     }
-    for (m = 0; m < M_N && sent < FRAMES_PER_TICK; m++) {
-        if ((int32_t)(now_ms - m_due[m]) >= 0) {
-            m_due[m] += m_period_ms[m];
-            if ((int32_t)(now_ms - m_due[m]) > 0)
-                m_due[m] = now_ms + m_period_ms[m];    /* fell behind: no burst catch-up */
-            {
-                uint32_t c0 = cycles_since(last_tick), c1;
-                send_one(m);
-                c1 = cycles_since(last_tick) - c0;
-                if (c1 > qg_tlm_cycles[m]) qg_tlm_cycles[m] = c1;
-            }
-            sent++;
+    m = frame_due();
+    if (m && fits(J_FRAME)) {
+        m--;
+        c0 = cycles_since(last_tick);
+        qg_part = 5;
+        m_due[m] += m_period_ms[m];
+        if ((int32_t)(now_ms - m_due[m]) > 0)
+            m_due[m] = now_ms + m_period_ms[m];    /* fell behind: no burst catch-up */
+        send_one(m);
+        qg_part = 0;
+        {
+            uint32_t c1 = cycles_since(last_tick) - c0;
+            if (c1 > qg_tlm_cycles[m]) qg_tlm_cycles[m] = c1;
         }
+        job_done(J_FRAME, c0);
     }
 }
 
@@ -442,10 +536,13 @@ void qg_platform_setup(void)
 void qg_platform_loop(void)
 {
     uint32_t tk, t0, t1, t2, t3, t4, t5, elapsed;
+
     uint8_t i;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { tk = g_tick; }
-    if (tk == last_tick)
+    if (tk == last_tick) {
+        background();
         return;
+    }
     if (tk - last_tick > 1)
         overruns += tk - last_tick - 1;
     elapsed = tk - last_tick;
@@ -460,15 +557,43 @@ void qg_platform_loop(void)
     }
 
     t0 = cycles_since(tk);
+    qg_part = 1;
     read_imu();
     t1 = cycles_since(tk);
+    qg_part = 2;
     if (imu_fresh) {
-        if (running)
-            qg_estimator_update(&est, imu.acc, imu.gyro, (float)elapsed * (1.0f / (float)QG_INNER_RATE_HZ));
-        else
+        if (running) {
+            qg_estimator_update(&est, imu.gyro, (float)elapsed * (1.0f / (float)QG_INNER_RATE_HZ));
+            if (acc_state == 2) {
+                qg_estimator_correct(&est, acc_phi, acc_theta,
+                                     (float)(acc_tick - last_correction_tick) * (1.0f / (float)QG_INNER_RATE_HZ));
+                last_correction_tick = acc_tick;
+                acc_state = 0;
+            }
+            if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
+                acc_copy[0] = imu.acc[0]; acc_copy[1] = imu.acc[1]; acc_copy[2] = imu.acc[2];
+                acc_tick = tk;
+                acc_state = 1;
+            }
+        } else {
+            /* the estimator runs on a scratch copy so the calibration window measures the
+               whole pipeline for the start-up rate check */
+            static qg_estimator_t scratch;
+            qg_estimator_update(&scratch, imu.gyro, (float)elapsed * (1.0f / (float)QG_INNER_RATE_HZ));
+            if (acc_state == 2) {
+                qg_estimator_correct(&scratch, acc_phi, acc_theta, 0.0f);
+                acc_state = 0;
+            }
+            if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
+                acc_copy[0] = imu.acc[0]; acc_copy[1] = imu.acc[1]; acc_copy[2] = imu.acc[2];
+                acc_state = 1;
+            }
             calibrate();
+            if (acc_state == 1) last_correction_tick = tk;
+        }
     }
     t2 = cycles_since(tk);
+    qg_part = 3;
     if (++outer_div >= OUTER_DIV) {
         outer_div = 0;
         if (armed)
@@ -476,22 +601,28 @@ void qg_platform_loop(void)
     }
     run_law();
     t3 = cycles_since(tk);
+    qg_part = 4;
+    {
+        uint8_t m = frame_due();
+        if (m && (int32_t)(now_ms - m_due[m - 1]) > 200 && bg_starved_ticks < 0xFFFF)
+            bg_starved_ticks++;
+    }
     if (qg_tlm.arm_request)
         handle_arm_request();
     update_faults();
     mix();
     t4 = cycles_since(tk);
-    telemetry();
-    t5 = cycles_since(tk);
+    qg_part = 0;
+    t5 = t4;
 
     {
         uint32_t p[P_N];
         p[P_IMU] = t1 - t0; p[P_EST] = t2 - t1; p[P_LAW] = t3 - t2;
-        p[P_MIX] = t4 - t3; p[P_TLM] = t5 - t4; p[P_LOOP] = t5;
+        p[P_MIX] = t4 - t3; p[P_TLM] = 0; p[P_LOOP] = t5 - t0;
         for (i = 0; i < P_N; i++)
             if (p[i] > part_max[i]) part_max[i] = p[i];
-        if (t5 > loop_max_200ms) loop_max_200ms = t5;
-        if (!running && calib_n > 1 && t5 > calib_loop_max) calib_loop_max = t5;
+        if (t5 - t0 > loop_max_200ms) loop_max_200ms = t5 - t0;
+        if (!running && calib_n > 1 && t5 - t0 > calib_loop_max) calib_loop_max = t5 - t0;
         if (now_ms % 200 == 0) {
             loop_report_200ms = loop_max_200ms;
             loop_max_200ms = 0;

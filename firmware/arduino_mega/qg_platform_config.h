@@ -15,7 +15,7 @@
 #endif
 /* The measured loop must fit in this fraction of the period (start-up rate check). */
 #ifndef QG_LOOP_BUDGET_PCT
-#define QG_LOOP_BUDGET_PCT 90
+#define QG_LOOP_BUDGET_PCT 80
 #endif
 
 /* MPU-6050 */
@@ -56,6 +56,9 @@
 /* Estimator (complementary filter): accelerometer correction time constant. */
 #ifndef QG_EST_TAU_S
 #define QG_EST_TAU_S 0.5f
+#endif
+#ifndef QG_EST_ACC_HZ
+#define QG_EST_ACC_HZ 100UL     /* accelerometer correction rate (background job) */
 #endif
 
 /* ESC outputs: w2 (rad^2/s^2) -> pulse width, linear: QG_ESC_US_MIN at 0, QG_ESC_US_MAX at QG_ESC_W2_FULL */

@@ -1,0 +1,554 @@
+"""Processor in the loop: the MEGA 2560 firmware (.elf) in simavr against the Python plant.
+
+The C harness (pil/qg_pil.c on libsimavr) runs the chip; this module builds it, starts it as a
+subprocess with a socketpair for the lock-step control channel, and every plant step (1 ms of
+chip time) sends the true motion (specific force and body rates for the simulated MPU-6050)
+and reads back the four ESC pulse widths. UART0 of the chip is a pty: `MavLink` talks MAVLink
+to it exactly as a host tool talks to a board. Every wait is bounded (socket timeouts).
+
+    harness = Harness(elf)                      # starts qg_pil, pty at harness.pty
+    pwm = harness.step(1000, acc, gyro)         # -> Pwm(t_us, us[4], period_us, cpu_state)
+    harness.fault("nack", 1)                    # nack | sda | freeze <0|1>, glitch, whoami <v>,
+                                                # rxflood <n>, wdreset
+    harness.close()
+
+`run_pil(...)` flies a scenario (bench-pitch-step, bench-roll-step, hover) and returns a
+`PilRun` with the Flight rows (same CSV columns as `quadgen sim`), the decoded telemetry and the
+raw byte log of the UART.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import socket
+import subprocess
+import termios
+import time
+import tty
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from quadgen.errors import QuadgenError, ToolchainError
+
+F_CPU = 16_000_000
+STEP_US = 1000                       # plant step = lock-step quantum (1 ms of chip time)
+HARNESS_SOURCES = ("qg_pil.c", "qg_mpu6050.c", "qg_uart_pty.c", "qg_mpu6050.h", "qg_uart_pty.h")
+SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
+BENCH_TRAVEL_DEG = 45.0              # the rig's hard stops on roll and pitch
+GCS_SYSID, GCS_COMPID = 255, 190
+FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
+              32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
+
+
+class PilError(QuadgenError):
+    """The PIL harness or the simulated board did not behave (no answer, crash, refused rate)."""
+
+
+# ---------------------------------------------------------------- building
+
+
+def _cache_root() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen"
+
+
+def harness_source_dir() -> Path:
+    return Path(str(resources.files("quadgen.pil")))
+
+
+def build_harness(cache: Path | None = None) -> Path:
+    """Compile qg_pil against libsimavr (cached by a hash of its sources)."""
+    src = harness_source_dir()
+    digest = hashlib.sha256()
+    for name in HARNESS_SOURCES:
+        digest.update((src / name).read_bytes())
+    root = Path(cache) if cache else _cache_root() / f"pil-{digest.hexdigest()[:12]}"
+    exe = root / "qg_pil"
+    if exe.exists():
+        return exe
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        raise ToolchainError("gcc not found: install a C compiler (Debian: apt-get install gcc)")
+    if not Path("/usr/include/simavr/sim_avr.h").exists():
+        raise ToolchainError("simavr headers not found: apt-get install simavr libsimavr-dev")
+    root.mkdir(parents=True, exist_ok=True)
+    tmp = root / f"qg_pil.{os.getpid()}"
+    cmd = [cc, "-O2", "-g", "-Wall", "-Wextra", "-std=gnu11", "-I/usr/include/simavr", "-o", str(tmp),
+           *[str(src / n) for n in HARNESS_SOURCES if n.endswith(".c")], "-lsimavr", "-lm"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise ToolchainError(f"PIL harness build failed:\n{' '.join(cmd)}\n{done.stderr.strip()[-3000:]}")
+    tmp.replace(exe)
+    return exe
+
+
+@dataclass
+class BuiltFirmware:
+    elf: Path
+    hex: Path
+    sketch: Path
+    flash: int
+    ram: int
+    law: object
+
+
+def build_firmware(law_name: str, numeric: str = "float", params: str | None = None,
+                   ctrl_rate: float | None = None, out: Path | None = None) -> BuiltFirmware:
+    """The real firmware: generated law + platform sketch + mavgen headers, compiled for the MEGA."""
+    from quadgen.codegen import avrbuild
+    from quadgen.codegen.emit.sketch import write_sketch
+    from quadgen.codegen.laws import build_law
+    from quadgen.codegen.params import load_config
+    from quadgen.firmware import prepare_sketch
+
+    cfg = load_config(params)
+    law = build_law(law_name, cfg, ctrl_rate)
+    out = Path(out) if out else _cache_root() / "pil-fw"
+    folder = write_sketch(law, numeric, out)
+    prepare_sketch(folder)
+    fw = avrbuild.compile_sketch(folder, out / "build" / folder.name)
+    return BuiltFirmware(fw.elf, fw.hex, folder, fw.size.flash, fw.size.ram, law)
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    """SRAM (data space) address of a firmware variable, for Harness.peek/poke."""
+    out = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16) - 0x800000
+    raise PilError(f"symbol {name} not in {elf}")
+
+
+# ---------------------------------------------------------------- the harness process
+
+
+@dataclass
+class Pwm:
+    t_us: float
+    us: tuple[float, float, float, float]
+    period_us: float
+    cpu_state: int
+
+
+class Harness:
+    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s."""
+
+    def __init__(self, elf: Path, *, exe: Path | None = None, seed: int = 1, timeout: float = 20.0,
+                 uart_capture: Path | None = None, log: Path | None = None, pty_link: Path | None = None):
+        self.exe = exe or build_harness()
+        parent, child = socket.socketpair()
+        self._sock = parent
+        self._sock.settimeout(timeout)
+        cmd = [str(self.exe), "--elf", str(elf), "--ctl-fd", str(child.fileno()), "--seed", str(seed)]
+        if uart_capture:
+            cmd += ["--uart-capture", str(uart_capture)]
+        if pty_link:
+            cmd += ["--pty-link", str(pty_link)]
+        self._log = open(log, "w") if log else subprocess.DEVNULL
+        self.proc = subprocess.Popen(cmd, pass_fds=[child.fileno()], stdin=subprocess.DEVNULL,
+                                     stdout=self._log, stderr=self._log)
+        child.close()
+        self._rfile = self._sock.makefile("r")
+        ready = self._readline()
+        if not ready.startswith("ready "):
+            self.close()
+            raise PilError(f"harness did not start: {ready!r}")
+        self.pty = ready.split(" ", 1)[1]
+        self.t_us = 0.0
+
+    def _readline(self) -> str:
+        try:
+            line = self._rfile.readline()
+        except (socket.timeout, TimeoutError):
+            raise PilError("PIL harness did not answer in time (simulated chip stuck?)") from None
+        if not line:
+            code = self.proc.poll()
+            raise PilError(f"PIL harness exited (code {code})")
+        return line.strip()
+
+    def request(self, line: str) -> str:
+        try:
+            self._sock.sendall((line + "\n").encode())
+        except OSError as exc:
+            raise PilError(f"PIL harness not reachable: {exc}") from None
+        answer = self._readline()
+        if answer.startswith("err"):
+            raise PilError(f"harness refused {line!r}: {answer}")
+        return answer
+
+    def step(self, us: float, acc, gyro) -> Pwm:
+        a = self.request("step %.1f %.6f %.6f %.6f %.7f %.7f %.7f" % (us, *acc, *gyro))
+        parts = a.split()
+        if parts[0] != "pwm":
+            raise PilError(f"unexpected harness answer {a!r}")
+        self.t_us = float(parts[1])
+        pwm = Pwm(self.t_us, tuple(float(v) for v in parts[2:6]), float(parts[6]), int(parts[7]))
+        if pwm.cpu_state >= 6:   # cpu_Done / cpu_Crashed
+            raise PilError(f"simulated chip stopped (state {pwm.cpu_state}) at t = {self.t_us / 1e6:.3f} s")
+        return pwm
+
+    def set(self, name: str, value: float) -> None:
+        self.request(f"set {name} {value!r}")
+
+    def fault(self, name: str, value: int | None = None) -> None:
+        self.request(f"fault {name}" + ("" if value is None else f" {int(value)}"))
+
+    def peek(self, addr: int, n: int) -> bytes:
+        return bytes.fromhex(self.request(f"peek {addr} {n}").split()[1])
+
+    def poke(self, addr: int, data: bytes) -> None:
+        self.request(f"poke {addr} {data.hex()}")
+
+    def stats(self) -> dict[str, str]:
+        return dict(kv.split("=", 1) for kv in self.request("stats").split()[1:])
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self._sock.sendall(b"quit\n")
+                self.proc.wait(timeout=5)
+            except (OSError, subprocess.TimeoutExpired):
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self._sock.close()
+        if self._log is not subprocess.DEVNULL:
+            self._log.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# ---------------------------------------------------------------- MAVLink over the pty
+
+
+class MavLink:
+    """The host side of the simulated board's UART: a GCS (sysid 255) on the pty."""
+
+    def __init__(self, pty: str, raw_log: Path | None = None, tlog: Path | None = None):
+        from pymavlink.dialects.v20 import common as mavlink2
+        self.m = mavlink2
+        self.fd = os.open(pty, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        tty.setraw(self.fd, termios.TCSANOW)
+        self.mav = mavlink2.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.mav.robust_parsing = True
+        self.rx = mavlink2.MAVLink(None)
+        self.rx.robust_parsing = True
+        self.raw = open(raw_log, "wb") if raw_log else None
+        self.tlog = open(tlog, "wb") if tlog else None
+        self.messages: list[tuple[float, object]] = []   # (sim time s, message) of our board
+        self.bytes_in = 0
+
+    def send(self, msg) -> None:
+        data = msg.pack(self.mav)
+        os.write(self.fd, data)
+
+    def heartbeat(self) -> None:
+        self.send(self.m.MAVLink_heartbeat_message(self.m.MAV_TYPE_GCS, self.m.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+
+    def arm(self, on: bool = True) -> None:
+        self.send(self.m.MAVLink_command_long_message(1, 1, self.m.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                                      1.0 if on else 0.0, 0, 0, 0, 0, 0, 0))
+
+    def attitude_target(self, phi: float, theta: float, psi: float, thrust: float) -> None:
+        cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+        cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+        cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+        q = [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, q, 0, 0, 0, thrust))
+
+    def poll(self, t: float) -> list:
+        """Read what the board sent; returns the new messages (stamped with sim time t)."""
+        new = []
+        while True:
+            try:
+                data = os.read(self.fd, 65536)
+            except BlockingIOError:
+                break
+            except OSError:
+                break
+            if not data:
+                break
+            self.bytes_in += len(data)
+            if self.raw:
+                self.raw.write(data)
+            for msg in self.rx.parse_buffer(data) or []:
+                if msg.get_srcSystem() != 1 or msg.get_type() == "BAD_DATA":
+                    continue
+                new.append((t, msg))
+                if self.tlog:
+                    self.tlog.write(int(t * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
+        self.messages.extend(new)
+        return new
+
+    def close(self) -> None:
+        os.close(self.fd)
+        for f in (self.raw, self.tlog):
+            if f:
+                f.close()
+
+
+# ---------------------------------------------------------------- plant and sensors
+
+
+def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> tuple[float, float, float]:
+    """Euler angle rates (Z-Y-X) -> body angular rates p, q, r (what a gyro measures)."""
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
+
+
+def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_m: float) -> tuple[float, float, float]:
+    """What an accelerometer at the centre of mass measures, body frame, z up.
+
+    On the bench (translation locked) only gravity is seen: R^T (0, 0, g). In free flight
+    without drag the accelerometer sees the thrust alone: (0, 0, U1/m)."""
+    if bench:
+        return (-math.sin(theta) * g, math.sin(phi) * math.cos(theta) * g, math.cos(phi) * math.cos(theta) * g)
+    return (0.0, 0.0, thrust_over_m)
+
+
+def w2_from_us(us: float, omega_max: float, us_min: float = 1000.0, us_max: float = 2000.0) -> float:
+    """The ESC map the firmware uses (qg_esc_us_from_w2), inverted: pulse width -> w^2."""
+    return max(0.0, (us - us_min) / (us_max - us_min)) * omega_max ** 2
+
+
+@dataclass
+class PilRun:
+    law: str
+    numeric: str
+    scenario: str
+    flight: object                      # quadgen.codegen.sim.Flight
+    telemetry: list                     # [(t, MAVLink message)]
+    events: list                        # [(t, text)] what the driver did
+    arm_time: float | None
+    step_time: float | None
+    step_axis: str | None
+    amplitude: float
+    harness_stats: dict = field(default_factory=dict)
+
+    def messages(self, kind: str) -> list:
+        return [(t, m) for t, m in self.telemetry if m.get_type() == kind]
+
+    def named(self, name: str) -> list[tuple[float, float]]:
+        return [(t, m.value) for t, m in self.telemetry
+                if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
+
+
+class Board:
+    """The simulated board flying the plant: harness + MAVLink link + plant, stepped 1 ms at a time.
+
+    Tests use it directly (inject faults between steps); run_pil() uses it for scenarios."""
+
+    def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
+                 gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
+                 acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
+                 tau_rotor: float = 0.0):
+        from quadgen.codegen import model
+        from quadgen.codegen.sim import PlantStepper, plant_param_vector
+
+        self.fw, self.law, self.bench = fw, fw.law, bench
+        self.quad = self.law.config.quad
+        out = Path(out) if out else None
+        if out:
+            out.mkdir(parents=True, exist_ok=True)
+        stem = f"{self.law.name}_{fw.elf.stem}"
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
+                               log=out / f"{stem}.harness.log" if out else None)
+        self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
+        for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
+            self.harness.set(name, value)
+        for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):
+            self.harness.set(f"gyro_bias_{axis}", gb)
+            self.harness.set(f"acc_bias_{axis}", ab)
+        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench)
+        self.xp = np.zeros(model.NX + 4)
+        self.t = 0.0
+        self.w2 = np.zeros(4)
+        self.pwm: Pwm | None = None
+        self.heartbeat_period = heartbeat_period
+        self.send_heartbeats = True
+        self._next_hb = 0.0
+        self.events: list[tuple[float, str]] = []
+        b, l, d = self.quad["b"], self.quad["l"], self.quad["d"]
+        self.alloc = np.array([[b, b, b, b], [0, -b * l, 0, b * l], [-b * l, 0, b * l, 0], [d, -d, d, -d]])
+        self.rows: list[np.ndarray] = []
+        self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
+        self.on_step: Callable[["Board"], None] | None = None
+
+    # -- one plant step
+    def step(self) -> Pwm:
+        x = self.xp
+        phi, theta = x[6], x[7]
+        gyro = body_rates(phi, theta, x[9], x[10], x[11])
+        U = self.alloc @ self.w2
+        acc = specific_force(phi, theta, self.quad["g"], self.bench, U[0] / self.quad["m"])
+        if self.send_heartbeats and self.t >= self._next_hb:
+            self.link.heartbeat()
+            self._next_hb = self.t + self.heartbeat_period
+        pwm = self.harness.step(STEP_US, acc, gyro)
+        self.pwm = pwm
+        self.link.poll(self.t)
+        omega_max = self.quad["omega_max"]
+        w2 = np.array([w2_from_us(us, omega_max) if us > 0 else 0.0 for us in pwm.us])
+        U = self.alloc @ w2
+        self.rows.append(np.concatenate([[self.t], x[:12], [0, 0, 0, self.setpoint[2], self.setpoint[0],
+                                                            self.setpoint[1]], U, np.sqrt(w2)]))
+        self.w2 = w2
+        self.xp = self.stepper.advance(self.xp, w2, np.zeros(6))
+        if self.bench:
+            self._hard_stops()
+        self.t += STEP_US * 1e-6
+        if self.on_step:
+            self.on_step(self)
+        return pwm
+
+    def _hard_stops(self) -> None:
+        lim = math.radians(BENCH_TRAVEL_DEG)
+        for i in (6, 7):
+            if abs(self.xp[i]) > lim:
+                self.xp[i] = math.copysign(lim, self.xp[i])
+                self.xp[i + 3] = 0.0
+
+    def run_for(self, seconds: float, until: Callable[["Board"], bool] | None = None) -> bool:
+        """Step for `seconds` of sim time; stop early (True) when until(board) holds."""
+        n = int(round(seconds * 1e6 / STEP_US))
+        for _ in range(n):
+            self.step()
+            if until and until(self):
+                return True
+        return False
+
+    # -- state seen through telemetry
+    def last(self, kind: str):
+        for t, m in reversed(self.link.messages):
+            if m.get_type() == kind:
+                return m
+        return None
+
+    def armed(self) -> bool:
+        hb = self.last("HEARTBEAT")
+        return bool(hb and hb.base_mode & 128)
+
+    def faults(self) -> int:
+        hb = self.last("HEARTBEAT")
+        return hb.custom_mode if hb else 0
+
+    def texts(self) -> list[tuple[float, str]]:
+        return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
+
+    def send_setpoint(self, phi: float, theta: float, psi: float, thrust: float) -> None:
+        self.setpoint = (phi, theta, psi, thrust)
+        self.link.attitude_target(phi, theta, psi, thrust)
+
+    def hover_thrust(self) -> float:
+        q = self.quad
+        return q["m"] * q["g"] / (4 * q["b"] * q["omega_max"] ** 2)
+
+    def boot_and_arm(self, timeout: float = 4.0) -> float:
+        """Wait for the calibration, then arm (thrust 0, level) and raise thrust to hover."""
+        self.send_setpoint(0.0, 0.0, 0.0, 0.0)
+        if not self.run_for(timeout, until=lambda b: any("calibrated" in s for _, s in b.texts())):
+            raise PilError(f"firmware did not finish its gyro calibration in {timeout:g} s "
+                           f"(texts: {[s for _, s in self.texts()]})")
+        self.run_for(0.05)
+        if self.faults() & 128:
+            raise PilError(f"firmware refused the loop rate {self.law.ctrl_rate:g} Hz (fault 128); "
+                           "choose a lower --ctrl-rate")
+        deadline = self.t + 2.0
+        while self.t < deadline:
+            self.link.arm(True)
+            self.events.append((self.t, "arm command"))
+            if self.run_for(0.1, until=lambda b: any(s == "armed" for _, s in b.texts())):
+                break
+        else:
+            raise PilError(f"firmware did not arm (faults {self.faults()}, texts {[s for _, s in self.texts()]})")
+        t_arm = self.t
+        self.send_setpoint(0.0, 0.0, 0.0, self.hover_thrust())
+        self.events.append((self.t, "thrust to hover"))
+        return t_arm
+
+    def flight(self, scenario: str):
+        from quadgen.codegen.sim import Flight
+        from quadgen.codegen.sim import PLANT_PARAM_NAMES
+        rows = np.array(self.rows)
+        n = len(rows)
+        ref = np.zeros((n, 12))
+        ref[:, :4] = rows[:, 13:17]
+        command = np.zeros((n, 10))
+        command[:, :4] = rows[:, 19:23]
+        command[:, 4:6] = rows[:, 17:19]
+        command[:, 6:10] = rows[:, 23:27] ** 2
+        params = {k: float(v) for k, v in zip(PLANT_PARAM_NAMES, self.stepper.params)}
+        return Flight(law=self.law.name, scenario=scenario, t=rows[:, 0], state=rows[:, 1:13], reference=ref,
+                      command=command, params=params, settle_time=0.0, ctrl_rate=1e6 / STEP_US)
+
+    def close(self) -> None:
+        try:
+            self.link.close()
+        finally:
+            self.harness.close()
+
+
+def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float = 4.0,
+            params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
+    """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
+    if scenario not in SCENARIOS:
+        raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
+    if scenario == "seed":
+        raise PilError("the seed scenario needs position feedback, which the MEGA firmware does not have "
+                       "(MPU-6050 only): use bench-pitch-step, bench-roll-step or hover")
+    fw = fw or build_firmware(law_name, numeric, params, ctrl_rate, Path(out) / "firmware" if out else None)
+    board = Board(fw, bench=scenario.startswith("bench"), out=out)
+    try:
+        t_arm = board.boot_and_arm()
+        step_time = axis = None
+        amp = math.radians(amplitude_deg)
+        if scenario.startswith("bench"):
+            axis = "theta" if scenario == "bench-pitch-step" else "phi"
+            board.run_for(0.5)
+            step_time = board.t
+            sp = (0.0, amp, 0.0) if axis == "theta" else (amp, 0.0, 0.0)
+            board.events.append((board.t, f"{axis} step {amplitude_deg:g} deg"))
+            remaining = max(0.0, duration - board.t)
+            n = int(round(remaining * 10))
+            for _ in range(n):                         # setpoint repeated at 10 Hz, like a GCS
+                board.send_setpoint(*sp, board.hover_thrust())
+                board.run_for(0.1)
+        else:
+            remaining = max(0.0, duration - board.t)
+            for _ in range(int(round(remaining * 10))):
+                board.send_setpoint(0.0, 0.0, 0.0, board.hover_thrust())
+                board.run_for(0.1)
+        board.link.arm(False)
+        board.run_for(0.05)
+        stats = board.harness.stats()
+        return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=board.flight(scenario),
+                      telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,
+                      step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats)
+    finally:
+        board.close()
+
+
+def step_metrics(t: np.ndarray, y: np.ndarray, t0: float, target: float) -> dict[str, float]:
+    """Overshoot (%), 10-90 % rise time (s), steady-state error (last 20 % of the record) of a step."""
+    sel = t >= t0
+    t, y = t[sel] - t0, y[sel]
+    if len(t) < 10 or target == 0:
+        return {"overshoot_pct": float("nan"), "rise_time_s": float("nan"), "steady_state_error": float("nan")}
+    peak = float(np.max(y / target))
+    r10 = np.argmax(y / target >= 0.1)
+    r90 = np.argmax(y / target >= 0.9)
+    rise = float(t[r90] - t[r10]) if (y / target >= 0.9).any() else float("nan")
+    tail = y[int(0.8 * len(y)):]
+    return {"overshoot_pct": max(0.0, (peak - 1.0) * 100.0), "rise_time_s": rise,
+            "steady_state_error": float(target - np.mean(tail))}
