@@ -88,4 +88,5 @@ def context(step: Program, attitude: Program) -> dict:
     valid = ["uint8_t i;", "for (i = 0; i < QG_NU; ++i) {", "    if (!isfinite(out->v[i])) {", "        return 0;",
              "    }", "}", "return 1;"]
     return {"functions": functions, "converters": converters, "valid_body": valid,
-            "ctypes": {}, "frac_bits": {}, "extra_files": {}}
+            "ctypes": {}, "frac_bits": {}, "extra_files": {},
+            "preamble": [], "step_prologue": []}

@@ -30,3 +30,23 @@ def sample(law, n: int, seed: int = 0) -> dict[str, np.ndarray]:
     rng = np.random.default_rng(seed)
     return {k: rng.uniform(lo, hi, size=(n, lo.size)).astype(np.float32).astype(float)
             for k, (lo, hi) in input_ranges(law).items()}
+
+
+def output_full_scale(law) -> tuple[np.ndarray, np.ndarray]:
+    """Physical full scale of (command, memory) elements: U1..U4 from the allocation of the rotor
+    range (model eq. 12), phi_d/theta_d the tilt limit, w2 omega_max^2, memory its declared range."""
+    import casadi as ca
+
+    from quadgen.codegen.model import allocation_matrix
+
+    q = law.config.quad
+    A = np.asarray(ca.DM(allocation_matrix(q)))
+    lo, hi = q["omega_min"] ** 2, q["omega_max"] ** 2
+    u_fs = np.sum(np.maximum(np.abs(A * lo), np.abs(A * hi)) * (A != 0), axis=1)
+    # rows with mixed signs reach their extreme with w^2 at opposite ends of the range
+    mixed = np.any(A > 0, axis=1) & np.any(A < 0, axis=1)
+    u_fs[mixed] = np.sum(np.abs(A[mixed]), axis=1) / 2 * (hi - lo)
+    tilt = math.radians(law.config.controller["max_tilt_deg"])
+    command = np.concatenate([u_fs, [tilt, tilt], [hi] * 4])
+    memory = np.asarray(law.envelope()["memory"][1], dtype=float)
+    return command, memory

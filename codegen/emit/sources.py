@@ -75,8 +75,16 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
         "qg_law.h": render("qg_law.h.j2", vectors=vectors, **common),
         "qg_law.c": render("qg_law.c.j2", law_functions=[step.name(), attitude.name()],
                            functions=ctx["functions"], converters=ctx["converters"],
-                           valid_body=ctx["valid_body"], **common),
+                           valid_body=ctx["valid_body"], preamble=ctx["preamble"],
+                           step_prologue=ctx["step_prologue"], **common),
         "qg_params.h": params_header(law, numeric),
     }
     files.update(ctx["extra_files"])
     return files
+
+
+def fixed_analysis(law):
+    """The fixed-point back end's analysis of a Law (formats, per-output error bounds, full scale)."""
+    from . import cfixed
+    step_prog, att_prog = strength_reduce(walk(law.step)), strength_reduce(walk(law.attitude_step))
+    return cfixed.context(law, step_prog, att_prog, banner(law.name, "fixed", law.config, ".cfixed"))["analysis"]

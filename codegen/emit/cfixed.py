@@ -1,0 +1,209 @@
+"""Fixed-point back end: Q formats per vector element, both step functions, converters, report.
+
+Vector formats: inputs from the declared envelope, command and memory from what the two
+functions can produce (memory's format must hold both the envelope and memory_next). The two
+functions share the command/memory formats and the tables.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadgen.errors import EmitError
+
+from . import api
+from .cnames import float_literal, int_literal
+from .envelope import input_ranges, output_full_scale
+from .fixed_ops import FixedEmitter, TableBank
+from .luts import check_table
+from .qformat import frac_bits, lsb, shift
+from .render import render
+from .walk import Op, Output, Program
+
+FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
+BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
+
+
+@dataclass
+class FixedLaw:
+    """The analysis result the tests and the report use."""
+    fracs: dict[str, list[int]]
+    bounds: dict[str, np.ndarray]        # "step"/"attitude": error bound per (command ++ memory_next)
+    full_scale: np.ndarray               # command ++ memory full scale
+    report: str
+
+
+def _q(frac: int) -> str:
+    return f"Q{31 - frac}.{frac}"
+
+
+def _g(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def _emit(prog: Program, ports: list[str], rng: dict, fracs: dict, bank: TableBank) -> FixedEmitter:
+    return FixedEmitter(prog, [rng[k] for k in ports], [fracs[k] for k in ports], bank).run()
+
+
+def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str) -> tuple[list[str], list[float]]:
+    lines, errs = [], []
+    for elem in range(size):
+        sig = em.outputs.get((port, elem))
+        if sig is None or sig.const is not None:
+            value = 0.0 if sig is None else sig.const
+            raw = int(round(value * 2.0 ** fracs[elem]))
+            lines.append(f"{target}[{elem}] = {int_literal(raw, 32)};")
+            errs.append(abs(value - raw * 2.0 ** -fracs[elem]))
+            continue
+        expr, t = shift(sig.name, sig.frac, fracs[elem])
+        lines.append(f"{target}[{elem}] = {expr};")
+        errs.append(sig.err + t + FLOAT_OUT_REL * (sig.mag + sig.err))
+    return lines, errs
+
+
+def _fan_in(prog: Program) -> dict[tuple[int, int], set[int]]:
+    """{(port, elem): every value the output depends on}."""
+    deps: dict[int, set[int]] = {}
+    out = {}
+    for ins in prog.body:
+        if isinstance(ins, Op):
+            deps[ins.out] = {ins.out}.union(*(deps.get(a, {a}) for a in ins.args))
+        elif isinstance(ins, Output):
+            out[(ins.port, ins.elem)] = deps.get(ins.arg, {ins.arg})
+    return out
+
+
+def analyse(law, step: Program, attitude: Program):
+    """Formats, precision levels and bounds: start with 16x16 products everywhere, then raise the
+    precision of the products feeding any output whose bound exceeds BUDGET of its full scale."""
+    rng = input_ranges(law)
+    fracs = {k: [frac_bits(max(abs(a), abs(b))) for a, b in zip(*rng[k])] for k in rng}
+    ports = {"step": ["state", "reference", "memory"], "attitude": ["state", "attitude_reference", "memory"]}
+    progs = {"step": step, "attitude": attitude}
+    fans = {k: _fan_in(p) for k, p in progs.items()}
+    full_scale = np.concatenate(output_full_scale(law))
+    levels: dict[str, dict[int, int]] = {"step": {}, "attitude": {}}
+    for _ in range(6):
+        for _ in range(4):  # memory format: until the envelope and memory_next both fit
+            bank = TableBank()
+            ems = {k: FixedEmitter(p, [rng[n] for n in ports[k]], [fracs[n] for n in ports[k]], bank,
+                                   levels[k]).run() for k, p in progs.items()}
+            memory = [min(fracs["memory"][i], _need(ems, 1, i)) for i in range(api.MEMORY.size)]
+            if memory == fracs["memory"]:
+                break
+            fracs["memory"] = memory
+        fracs["command"] = [_need(ems, 0, i) for i in range(api.COMMAND.size)]
+        changed = False
+        for key, em in ems.items():
+            _, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
+            _, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "out1")
+            for i, bound in enumerate(uerr + merr):
+                if bound <= BUDGET * full_scale[i] and not em.failures:
+                    continue
+                port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
+                for v in fans[key].get((port, elem), ()):
+                    if levels[key].get(v, 0) < 2 and progs[key].body and em.sig.get(v) is not None \
+                            and em.sig[v].op in ("mul", "sq", "div"):
+                        levels[key][v] = levels[key].get(v, 0) + 1
+                        changed = True
+        if not changed:
+            break
+    for em in ems.values():
+        if em.failures:
+            raise EmitError(f"fixed point: {em.failures[0]} even with 32 x 32 products")
+    return rng, fracs, bank, ems
+
+
+def _need(ems: dict, port: int, elem: int) -> int:
+    fs = [FixedEmitter.out_frac(s.mag, s.err) for em in ems.values()
+          if (s := em.outputs.get((port, elem))) is not None and s.const is None]
+    return min(fs, default=30)
+
+
+def _converters(rng: dict, fracs: dict) -> list[dict]:
+    convs = []
+    for vec, name, arg in ((api.STATE, "qg_state_from_float", "x"), (api.REFERENCE, "qg_reference_from_float", "r"),
+                           (api.ATTITUDE_REFERENCE, "qg_attitude_reference_from_float", "a"),
+                           (api.MEMORY, "qg_memory_from_float", "mem")):
+        lo, hi = rng[vec.key]
+        body = [f"{arg}->v[{i}] = qg_from_float(v[{i}], {float_literal(2.0 ** f)}, {float_literal(lo[i] * 2.0 ** f)}, "
+                f"{float_literal(hi[i] * 2.0 ** f)});" for i, f in enumerate(fracs[vec.key])]
+        convs.append({"name": name, "params": f"{vec.struct} *{arg}, const float v[{vec.macro}]", "body": body})
+    for vec, name, arg in ((api.COMMAND, "qg_command_to_float", "out"), (api.MEMORY, "qg_memory_to_float", "mem")):
+        body = [f"v[{i}] = (float){arg}->v[{i}] * {float_literal(2.0 ** -f)};" for i, f in enumerate(fracs[vec.key])]
+        convs.append({"name": name, "params": f"const {vec.struct} *{arg}, float v[{vec.macro}]", "body": body})
+    return convs
+
+
+def context(law, step: Program, attitude: Program, banner: str) -> dict:
+    rng, fracs, bank, ems = analyse(law, step, attitude)
+    functions, bounds = [], {}
+    for key, cname, ref in (("step", "qg_eval_step", "const int32_t *in1"),
+                            ("attitude", "qg_eval_attitude", "const int32_t *in1")):
+        em = ems[key]
+        ucode, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
+        mcode, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "out1")
+        bounds[key] = np.array(uerr + merr)
+        prog = step if key == "step" else attitude
+        functions.append({
+            "name": cname, "doc": f"{prog.name}: integer only, {len(em.lines)} statements",
+            "params": ["const int32_t *in0", ref, "const int32_t *in2", "int32_t *out0", "int32_t *out1"],
+            "body": em.lines + ucode + mcode})
+    full_scale = np.concatenate(output_full_scale(law))
+    tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
+               "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.tables.values()]
+    names = [*law.command_names, *(f"{m}_next" for m in law.memory_names)]
+    outputs, signals = [], []
+    for key, prog in (("step", step), ("attitude", attitude)):
+        em = ems[key]
+        for i, nm in enumerate(names):
+            port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
+            s = em.outputs.get((port, elem))
+            f = fracs["command" if port == 0 else "memory"][elem]
+            outputs.append({"fn": prog.name, "name": nm, "lo": _g(s.lo if s else 0.0), "hi": _g(s.hi if s else 0.0),
+                            "q": _q(f), "err": _g(bounds[key][i]), "fs": _g(full_scale[i]),
+                            "share": f"{100 * bounds[key][i] / full_scale[i]:.4f} %"})
+        for s in em.sig.values():
+            if s.const is None:
+                signals.append({"fn": prog.name, "name": s.name, "op": s.op, "lo": _g(s.lo), "hi": _g(s.hi),
+                                "q": _q(s.frac), "err": _g(s.err)})
+    report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
+                    signals=signals, budget=f"{100 * BUDGET:g} %")
+    preamble = []
+    for n, t in bank.tables.values():
+        preamble.append(f"/* {t.func} on [{_g(t.lo)}, {_g(t.hi)}], {t.cells} cells, entries at frac {t.frac}, "
+                        f"error <= {_g(t.method_error)} */")
+        preamble.append(f"static const int32_t {n}[{len(t.entries)}] QG_ROM = {{")
+        for k in range(0, len(t.entries), 8):
+            preamble.append("    " + ", ".join(int_literal(e, 32) for e in t.entries[k:k + 8]) + ",")
+        preamble.append("};")
+    preamble += [
+        "",
+        "static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */",
+        "static uint8_t qg_last_clamped; /* ... during the inputs of the last step */",
+        "",
+        "static int32_t qg_from_float(float v, float scale, float lo, float hi)",
+        "{",
+        "    float s = v * scale;",
+        "    if (!(s >= lo)) {",
+        "        s = lo;",
+        "        qg_clamped = 1;",
+        "    } else if (s > hi) {",
+        "        s = hi;",
+        "        qg_clamped = 1;",
+        "    }",
+        "    return (int32_t)(s + (s >= 0.0f ? 0.5f : -0.5f));",
+        "}",
+    ]
+    valid = ["(void)out;", "return !qg_last_clamped;"]
+    fixed_h = render("qg_fixed.h.j2", banner=banner)
+    ctypes = {v.key: "int32_t" for v in api.VECTORS}
+    return {"functions": functions, "converters": _converters(rng, fracs), "valid_body": valid,
+            "preamble": preamble, "step_prologue": ["qg_last_clamped = qg_clamped;", "qg_clamped = 0;"],
+            "ctypes": ctypes, "frac_bits": {k: v for k, v in fracs.items()},
+            "extra_files": {"qg_fixed.h": fixed_h, "qg_fixed_report.md": report},
+            "analysis": FixedLaw(fracs, bounds, full_scale, report)}
+
+
+_ = lsb  # noqa: F841

@@ -1,0 +1,403 @@
+"""Fixed-point code and error bound of each instruction (one Program -> integer-only C lines).
+
+Every signal carries its C name (an int32 raw), its Q format (fractional bits), the interval of
+its exact value (range analysis) and an affine error bound |stored - exact| <= alpha + beta*|exact|
+(absolute part from quantization, relative part through products, quotients and square roots).
+The bounds are sound for inputs inside the declared envelope (the converters clamp to it).
+
+Multiplies come in three precisions, chosen per instruction by `levels` (see cfixed.analyse):
+0 = int16 x int16 -> int32, 1 = int32 x int16 (two 16-bit products), 2 = int32 x int32 (three).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from quadgen.errors import EmitError
+
+from .cnames import int_literal
+from .luts import Table, make_table
+from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shift
+from .ranges import Interval, op_range
+from .walk import Const, Input, Op, Output, Program
+
+LUT_TARGET = 4.0 ** -9  # method error target of tables, relative to max |f| (~4e-6)
+RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
+
+
+@dataclass
+class Sig:
+    name: str          # C expression of the raw int32 value
+    frac: int
+    lo: float
+    hi: float
+    alpha: float = 0.0  # |stored - exact| <= alpha + beta |exact|
+    beta: float = 0.0
+    const: float | None = None
+    op: str = ""
+    stored_lo: float = -math.inf  # a proven lower bound of the stored value (after a clamp)
+
+    @property
+    def mag(self) -> float:
+        return max(abs(self.lo), abs(self.hi))
+
+    @property
+    def err(self) -> float:
+        """Worst absolute error over the range."""
+        return self.alpha + self.beta * self.mag
+
+    def min_abs(self) -> float:
+        return 0.0 if self.lo <= 0.0 <= self.hi else min(abs(self.lo), abs(self.hi))
+
+
+@dataclass
+class TableBank:
+    """Tables shared by both step functions of a law (identical tables emitted once)."""
+    tables: dict[tuple, tuple[str, Table]] = field(default_factory=dict)
+
+    def get(self, func: str, lo: float, hi: float, in_frac: int) -> tuple[str, Table]:
+        key = (func, lo, hi, in_frac)
+        if key not in self.tables:
+            t = make_table(func, lo, hi, in_frac, LUT_TARGET)
+            if t.method_error > LUT_TARGET * t.fmax:
+                t = make_table(func, lo, hi, in_frac, LUT_TARGET * t.fmax)
+            self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
+        return self.tables[key]
+
+
+def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
+    """|a + sign*b| = |a| + |b| everywhere on the ranges."""
+    bl, bh = (b.lo, b.hi) if sign > 0 else (-b.hi, -b.lo)
+    return (a.lo >= 0 and bl >= 0) or (a.hi <= 0 and bh <= 0)
+
+
+class FixedEmitter:
+    """Translate one Program; `lines` is the C body, `outputs` {(port, elem): Sig}."""
+
+    def __init__(self, prog: Program, in_ranges: list[tuple], in_fracs: list[list[int]], bank: TableBank,
+                 levels: dict[int, int] | None = None):
+        self.prog, self.in_ranges, self.in_fracs, self.bank = prog, in_ranges, in_fracs, bank
+        self.levels = levels or {}
+        self.sig: dict[int, Sig] = {}
+        self.lines: list[str] = []
+        self.outputs: dict[tuple[int, int], Sig] = {}
+        self.tmp = 0
+        self.failures: list[str] = []
+
+    # --- helpers -------------------------------------------------------------------------
+    def where(self, ins) -> str:
+        return f"{self.prog.name} v{getattr(ins, 'out', '?')}"
+
+    def define(self, out: int, expr: str, frac: int, rng: Interval, alpha: float, beta: float, op: str) -> Sig:
+        name = f"v{out}"
+        self.lines.append(f"const int32_t {name} = {expr};")
+        s = Sig(name, frac, rng[0], rng[1], alpha, beta, op=op)
+        self.sig[out] = s
+        return s
+
+    def temp(self, expr: str, ctype: str = "int32_t") -> str:
+        self.tmp += 1
+        name = f"t{self.tmp}"
+        self.lines.append(f"const {ctype} {name} = {expr};")
+        return name
+
+    @staticmethod
+    def out_frac(mag: float, err: float) -> int:
+        return frac_bits(mag + err + 1e-300)
+
+    def finish(self, ins, rng, expr: str, f_from: int, alpha: float, beta: float, op: str) -> Sig:
+        """Re-format `expr` (raw at f_from) to the result's own format and define the signal."""
+        mag = max(abs(rng[0]), abs(rng[1]))
+        f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(f_from, 60)))
+        expr, t = shift(expr, f_from, f_c)
+        return self.define(ins.out, expr, f_c, rng, alpha + t, beta, op)
+
+    # --- instructions --------------------------------------------------------------------
+    def run(self) -> "FixedEmitter":
+        for ins in self.prog.body:
+            if isinstance(ins, Input):
+                lo, hi = self.in_ranges[ins.port]
+                f = self.in_fracs[ins.port][ins.elem]
+                self.define(ins.out, f"in{ins.port}[{ins.elem}]", f, (float(lo[ins.elem]), float(hi[ins.elem])),
+                            lsb(f), 0.0, "input")
+            elif isinstance(ins, Const):
+                self.sig[ins.out] = Sig("", 0, ins.value, ins.value, const=ins.value, op="const")
+            elif isinstance(ins, Op):
+                self.op(ins)
+            elif isinstance(ins, Output):
+                self.outputs[(ins.port, ins.elem)] = self.sig[ins.arg]
+        return self
+
+    def op(self, ins: Op) -> None:
+        args = [self.sig[a] for a in ins.args]
+        if all(x.const is not None for x in args):
+            raise EmitError(f"{self.where(ins)}: constant expression not folded by CasADi ({ins.op})")
+        a = args[0]
+        b = args[1] if len(args) > 1 else None
+        rng = op_range(ins.op, (a.lo, a.hi), (b.lo, b.hi) if b else None, self.where(ins))
+        handler = getattr(self, f"op_{ins.op}", None)
+        if handler is None:
+            raise EmitError(f"{self.where(ins)}: the fixed-point back end does not support {ins.op!r}")
+        handler(ins, rng, *args)
+
+    # add / sub -----------------------------------------------------------------------------
+    def _add(self, ins, rng, a: Sig, b: Sig, sign: int, op: str) -> None:
+        if a.const is not None:
+            if sign < 0:  # k - b = (-b) + k
+                nb = Sig(f"(-{b.name})", b.frac, -b.hi, -b.lo, b.alpha, b.beta)
+                self._add(ins, rng, nb, a, +1, op)
+                return
+            a, b = b, a
+        mag = max(abs(rng[0]), abs(rng[1]))
+        if b.const is not None:
+            k = sign * b.const
+            # |a| <= |c| + |k| keeps the relative part; |a| <= max|a| makes it absolute: take the smaller
+            if a.beta * a.mag <= a.beta * (abs(k) + mag):
+                alpha, beta = a.alpha + a.beta * a.mag, 0.0
+            else:
+                alpha, beta = a.alpha + a.beta * abs(k), a.beta
+            f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
+            f_w = min(a.frac, f_c, frac_bits(k))
+            kraw, kerr = const_raw(k, f_w, 32)
+            ea, ta = shift(a.name, a.frac, f_w)
+            expr, tc = shift(f"({ea} + {int_literal(kraw, 32)})", f_w, f_c)
+            self.define(ins.out, expr, f_c, rng, alpha + kerr + ta + tc, beta, op)
+            return
+        if _same_sign(a, b, sign):
+            alpha, beta = a.alpha + b.alpha, max(a.beta, b.beta)
+        else:
+            alpha, beta = a.err + b.err, 0.0
+        f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(a.frac, b.frac)))
+        f_w = min(a.frac, b.frac, f_c)
+        ea, ta = shift(a.name, a.frac, f_w)
+        eb, tb = shift(b.name, b.frac, f_w)
+        expr, tc = shift(f"({ea} {'+' if sign > 0 else '-'} {eb})", f_w, f_c)
+        self.define(ins.out, expr, f_c, rng, alpha + ta + tb + tc, beta, op)
+
+    def op_add(self, ins, rng, a, b):
+        self._add(ins, rng, a, b, +1, "add")
+
+    def op_sub(self, ins, rng, a, b):
+        self._add(ins, rng, a, b, -1, "sub")
+
+    def op_neg(self, ins, rng, a):
+        self.define(ins.out, f"(-{a.name})", a.frac, rng, a.alpha, a.beta, "neg")
+
+    def op_assign(self, ins, rng, a):
+        self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, "assign")
+
+    def op_twice(self, ins, rng, a):
+        # 2a: the same raw read with one fractional bit less (exact), then re-formatted
+        self.finish(ins, rng, a.name, a.frac - 1, 2 * a.alpha, a.beta, "twice")
+
+    # products ------------------------------------------------------------------------------
+    def _operand(self, s: Sig) -> tuple[str, int, float]:
+        return f"(int16_t)({s.name} >> {OPERAND_SHIFT})", s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
+
+    def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
+        """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
+        if a.const is not None:
+            a, b = b, a
+        if b.const is not None:
+            k = b.const
+            m, e = math.frexp(abs(k))
+            if m == 0.5:  # power of two: reinterpret the raw, exact
+                return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
+            k16, g, kerr = int16_const(k)
+            if level == 0:
+                x, fx, tx = self._operand(a)
+                return f"qg_mul({x}, {k16})", fx + g, abs(k) * (a.alpha + tx), a.beta + kerr / abs(k)
+            if level == 1:
+                fr = a.frac + g - OPERAND_SHIFT
+                return f"qg_mulw({a.name}, {k16})", fr, abs(k) * a.alpha + lsb(fr), a.beta + kerr / abs(k)
+            g32 = frac_bits(k)
+            k32, kerr32 = const_raw(k, g32, 32)
+            fr = a.frac + g32 - 30
+            return (f"qg_mulf({a.name}, {int_literal(k32, 32)})", fr, abs(k) * a.alpha + 6 * lsb(fr),
+                    a.beta + kerr32 / abs(k))
+        if level == 0:
+            xa, fa, qa = self._operand(a)
+            xb, fb, qb = self._operand(b)
+            expr, fp, qp = f"qg_mul({xa}, {xb})", fa + fb, 0.0
+        elif level == 1:  # keep 32 bits of the operand whose truncation would cost more
+            if a.mag * lsb(b.frac - OPERAND_SHIFT) >= b.mag * lsb(a.frac - OPERAND_SHIFT):
+                xa, fa, qa = self._operand(a)
+                expr, fp, qb = f"qg_mulw({b.name}, {xa})", b.frac + fa - OPERAND_SHIFT, 0.0
+            else:
+                xb, fb, qb = self._operand(b)
+                expr, fp, qa = f"qg_mulw({a.name}, {xb})", a.frac + fb - OPERAND_SHIFT, 0.0
+            qp = lsb(fp)
+        else:
+            fp = a.frac + b.frac - 30
+            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, 6 * lsb(fp)
+        Aa, Ab = a.alpha + qa, b.alpha + qb
+        alpha = Aa * Ab + Aa * b.beta * b.mag + Ab * a.beta * a.mag + qp
+        beta = a.beta + b.beta + a.beta * b.beta
+        # |a| Ab: absolute (Ab max|a|), or relative (Ab/min|b|) |c| when b keeps away from zero
+        for x, y, Ay in ((a, b, Ab), (b, a, Aa)):
+            if y.min_abs() > 0 and y.mag <= RELATIVE_RATIO * y.min_abs():
+                beta += Ay / y.min_abs()
+            else:
+                alpha += Ay * x.mag
+        return expr, fp, alpha, beta
+
+    def op_mul(self, ins, rng, a, b):
+        expr, fp, alpha, beta = self.product(a, b, self.levels.get(ins.out, 0))
+        self.finish(ins, rng, expr, fp, alpha, beta, "mul")
+
+    def op_sq(self, ins, rng, a):
+        level = self.levels.get(ins.out, 0)
+        if level == 0:
+            x, fx, q = self._operand(a)
+            expr, fp, qp = f"qg_mul({x}, {x})", 2 * fx, 0.0
+        elif level == 1:
+            x, fx, q = self._operand(a)
+            expr, fp, qp = f"qg_mulw({a.name}, {x})", a.frac + fx - OPERAND_SHIFT, 0.0
+            q, qp = q / 2, lsb(a.frac + fx - OPERAND_SHIFT)  # one of the two factors is truncated
+        else:
+            expr, fp, q, qp = f"qg_mulf({a.name}, {a.name})", 2 * a.frac - 30, 0.0, 6 * lsb(2 * a.frac - 30)
+        A = a.alpha + q
+        # 2|a|A <= A (s + |a|^2 / s) = A s + (A / s)|c|: tangent at |a| = s
+        s = max(a.min_abs(), min(1.0, a.mag))
+        alpha = A * s + A * A + 2 * A * a.beta * a.mag + qp
+        beta = A / s + 2 * a.beta + a.beta * a.beta
+        self.finish(ins, rng, expr, fp, alpha, beta, "sq")
+
+    # min / max / abs -------------------------------------------------------------------------
+    def _minmax(self, ins, rng, a: Sig, b: Sig, op: str) -> None:
+        if a.const is not None:
+            a, b = b, a
+        mag = max(abs(rng[0]), abs(rng[1]))
+        if b.const is not None:  # a clamp: the error is a's (bounded with |exact| of the result, see report)
+            alpha, beta = a.alpha, a.beta
+        else:
+            alpha, beta = max(a.err, b.err), 0.0
+        f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
+        f_w = min(a.frac, f_c, b.frac if b.const is None else frac_bits(b.const))
+        ea, ta = shift(a.name, a.frac, f_w)
+        if b.const is not None:
+            k, kerr = const_raw(b.const, f_w, 32)
+            eb, tb = int_literal(k, 32), kerr
+        else:
+            eb, tb = shift(b.name, b.frac, f_w)
+        x, y = self.temp(ea), self.temp(eb)
+        cmp = "<" if op == "fmin" else ">"
+        expr, tc = shift(f"(({x} {cmp} {y}) ? {x} : {y})", f_w, f_c)
+        out = self.define(ins.out, expr, f_c, rng, alpha + max(ta, tb) + tc, beta, op)
+        if b.const is not None:  # the stored value is clamped too (to k's raw, then re-formatted down)
+            klo = k * 2.0 ** -f_w - lsb(f_c)
+            out.stored_lo = max(a.stored_lo, klo) if op == "fmax" else min(a.stored_lo, klo)
+
+    def op_fmin(self, ins, rng, a, b):
+        self._minmax(ins, rng, a, b, "fmin")
+
+    def op_fmax(self, ins, rng, a, b):
+        self._minmax(ins, rng, a, b, "fmax")
+
+    def op_fabs(self, ins, rng, a):
+        self.define(ins.out, f"(({a.name} < 0) ? -{a.name} : {a.name})", a.frac, rng, a.alpha, a.beta, "fabs")
+
+    # sqrt ----------------------------------------------------------------------------------
+    def op_sqrt(self, ins, rng, a):
+        """sqrt by the bit-by-bit integer square root (no multiply, no division). When the range
+        keeps away from zero the raw is first normalised into [2^28, 2^30) by even constant shifts,
+        so the 15-bit root is relative-accurate (2^-14); else the plain floor root (absolute)."""
+        fe = a.frac - (a.frac % 2)
+        ea, ta = shift(a.name, a.frac, fe)
+        A = a.alpha + ta
+        lo = max(a.lo, 0.0)
+        mag = max(abs(rng[0]), abs(rng[1]))
+        if lo > 2 * (A + a.beta * lo):  # |sqrt x~ - sqrt x| = |x~ - x| / (sqrt x~ + sqrt x)
+            den = math.sqrt(lo) + math.sqrt(max(lo - A - a.beta * lo, min(a.stored_lo, lo)))
+            alpha, beta = A / den, a.beta / (1.0 + math.sqrt(max(0.0, 1.0 - a.beta - A / lo)))
+            raw_min = (lo - A - a.beta * lo) * 2.0 ** fe
+            kmax = max(0, math.ceil(28 - math.log2(raw_min)))
+            self.tmp += 1
+            m, k = f"qg_m{self.tmp}", f"qg_k{self.tmp}"
+            self.lines.append(f"int32_t {m} = {ea};")
+            self.lines.append(f"int8_t {k} = 0;")
+            for s in (16, 8, 4, 2):
+                if s <= kmax + 1:
+                    self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
+            beta = beta + 2.0 ** -14 * (1.0 + beta)
+            f_c = self.out_frac(mag, alpha + beta * mag + 2.0 ** -20)
+            # root of m is at frac (fe + k)/2: to f_c shift right by (fe + k)/2 - f_c
+            expr = f"qg_shr_var(qg_isqrt({m}), (int8_t)(({k} >> 1) + {fe // 2 - f_c}))"
+            self.define(ins.out, expr, f_c, rng, alpha + lsb(f_c), beta, "sqrt")
+            return
+        alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
+        self.finish(ins, rng, f"qg_isqrt({ea})", fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
+
+    # tables --------------------------------------------------------------------------------
+    def lookup(self, func: str, a: Sig, lo: float, hi: float) -> tuple[str, int, float, Table]:
+        """func(a) from a table over [lo, hi]: (expr, frac, absolute error incl. a's error, table)."""
+        name, t = self.bank.get(func, lo, hi, a.frac)
+        lo_raw, _ = const_raw(lo, a.frac, 32)
+        n, bits = t.span_bits, t.bits
+        d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
+        idx = self.temp(f"(uint16_t)({d} >> {n - bits})", "uint16_t")
+        fs = n - bits - 15
+        fr_expr = f"({d} >> {fs})" if fs >= 0 else f"QG_SHL({d}, {-fs})"
+        fr = self.temp(f"(int16_t)({fr_expr} & 0x7FFF)", "int16_t")
+        err = t.method_error + t.slope * (a.err + lsb(a.frac))  # lo rounded to the input grid
+        return f"qg_lut({name}, {idx}, {fr})", t.frac, err, t
+
+    def _trig(self, ins, rng, a, func):
+        expr, fr, err, _ = self.lookup(func, a, a.lo, a.hi)
+        self.finish(ins, rng, expr, fr, err, 0.0, func)
+
+    def op_sin(self, ins, rng, a):
+        self._trig(ins, rng, a, "sin")
+
+    def op_cos(self, ins, rng, a):
+        self._trig(ins, rng, a, "cos")
+
+    def op_asin(self, ins, rng, a):
+        self._trig(ins, rng, a, "asin")
+
+    # reciprocal / division -----------------------------------------------------------------
+    def recip(self, b: Sig, where: str) -> Sig:
+        """1/b for b of one sign: normalise b's raw into [2^29, 2^30) by a short binary search of
+        constant shifts (k), look 1/M up in the shared table on M in [0.5, 1), shift by k."""
+        neg = b.hi < 0
+        lo, hi = (-b.hi, -b.lo) if neg else (b.lo, b.hi)
+        e_lo = b.alpha + b.beta * lo
+        if lo <= e_lo:  # at this precision the bound cannot exclude a zero denominator
+            self.failures.append(f"{where}: denominator range [{b.lo:.6g}, {b.hi:.6g}] too close to zero for its "
+                                 f"error bound ({e_lo:.3g})")
+            e_lo = lo / 2
+        raw_min = (lo - e_lo) * 2.0 ** b.frac
+        kmax = max(0, math.ceil(29 - math.log2(raw_min)))
+        self.tmp += 1
+        m, k = f"qg_m{self.tmp}", f"qg_k{self.tmp}"
+        self.lines.append(f"int32_t {m} = {'-' if neg else ''}{b.name};")
+        self.lines.append(f"int8_t {k} = 0;")
+        for s in (16, 8, 4, 2, 1):
+            if s <= kmax:
+                self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
+        mant = Sig(m, 30, 0.5, 1.0)
+        expr, rfrac, terr, t = self.lookup("recip", mant, 0.5, 1.0)
+        f_r = self.out_frac(1.0 / lo, 0.0)
+        # 1/b = (1/M) 2^(frac_b + k - 30): raw at f_r = R >> (rfrac + 30 - frac_b - f_r - k)
+        c = rfrac + 30 - b.frac - f_r
+        r = self.temp(f"qg_shr_var({expr}, (int8_t)({c} - {k}))")
+        rel_tab = terr  # absolute error on 1/M, and 1/M >= 1
+        g = b.alpha / (lo - e_lo) + b.beta / (1.0 - b.alpha / lo - b.beta)  # relative error of 1/b~ vs 1/b
+        beta = g + rel_tab * (1.0 + g)
+        return Sig(f"(-{r})" if neg else r, f_r, -1.0 / lo if neg else 1.0 / hi, -1.0 / hi if neg else 1.0 / lo,
+                   lsb(f_r), beta)
+
+    def op_inv(self, ins, rng, a):
+        r = self.recip(a, self.where(ins))
+        self.define(ins.out, r.name, r.frac, rng, r.alpha, r.beta, "inv")
+
+    def op_div(self, ins, rng, a, b):
+        if b.const is not None:
+            raise EmitError(f"{self.where(ins)}: division by a constant should have been strength-reduced")
+        r = self.recip(b, self.where(ins))
+        if a.const is not None and a.const == 1.0:
+            self.define(ins.out, r.name, r.frac, rng, r.alpha, r.beta, "div")
+            return
+        # c = a r: |a| |r err| <= |a| (alpha_r + beta_r |r|) = alpha_r |a| + beta_r |c|
+        expr, fp, alpha, beta = self.product(a, r, self.levels.get(ins.out, 0))
+        self.finish(ins, rng, expr, fp, alpha, beta, "div")

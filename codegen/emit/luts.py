@@ -1,0 +1,86 @@
+"""Tables with linear interpolation for sin, cos, asin and 1/x over an analysed input range.
+
+A table covers [lo, lo + span), span = 2^n input LSBs (so the cell index and the 15-bit fraction
+inside the cell are plain shifts of x - lo), with 2^bits cells and int32 entries. Beyond the
+analysed hi the entries continue f linearly (C1), so every cell that meets [lo, hi] interpolates
+a function whose |f''| is bounded by max |f''| on [lo, hi]. Stated error bound: h^2/8 max|f''|
++ entry rounding + the interpolation multiply's truncation + the 2^-15-cell fraction truncation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .qformat import frac_bits
+
+FUNCS = {
+    # name: (f, f', |f''|) as numpy callables
+    "sin": (np.sin, np.cos, lambda x: np.abs(np.sin(x))),
+    "cos": (np.cos, lambda x: -np.sin(x), lambda x: np.abs(np.cos(x))),
+    "asin": (np.arcsin, lambda x: 1.0 / np.sqrt(1.0 - x * x), lambda x: np.abs(x) / (1.0 - x * x) ** 1.5),
+    "recip": (lambda x: 1.0 / x, lambda x: -1.0 / (x * x), lambda x: 2.0 / np.abs(x) ** 3),
+}
+MIN_BITS, MAX_BITS = 4, 11
+DENSE = 8193
+
+
+@dataclass(frozen=True)
+class Table:
+    func: str
+    lo: float
+    hi: float            # analysed range end (the table spans further)
+    in_frac: int         # input signal's fractional bits
+    span_bits: int       # table spans 2^span_bits input LSBs
+    bits: int            # 2^bits cells
+    frac: int            # entries' fractional bits (int32)
+    entries: tuple[int, ...]
+    method_error: float  # absolute, everything but the input's own error
+    slope: float         # max |f'| on [lo, hi]
+    fmax: float
+
+    @property
+    def cells(self) -> int:
+        return 1 << self.bits
+
+    @property
+    def step(self) -> float:
+        return 2.0 ** (self.span_bits - self.in_frac) / self.cells
+
+
+def _max_on(fn, lo: float, hi: float) -> float:
+    return float(np.max(fn(np.linspace(lo, hi, DENSE))))
+
+
+def make_table(func: str, lo: float, hi: float, in_frac: int, target: float) -> Table:
+    """The smallest table whose method error is below `target` (else the largest)."""
+    f, d1, d2 = FUNCS[func]
+    span_raw = (hi - lo) * 2.0 ** in_frac
+    n = max(MIN_BITS, math.ceil(math.log2(max(span_raw, 2.0))))
+    curv = _max_on(d2, lo, hi)
+    slope = _max_on(lambda x: np.abs(d1(x)), lo, hi)
+    fmax = _max_on(lambda x: np.abs(f(x)), lo, hi)
+    frac = frac_bits(fmax + slope * 2.0 ** (n - in_frac), 30)
+    for bits in range(MIN_BITS, min(MAX_BITS, n) + 1):
+        h = 2.0 ** (n - in_frac) / (1 << bits)
+        err = (h * h / 8.0 * curv + 2.0 ** -(frac + 1) + 2.0 ** -frac + slope * h * 2.0 ** -15
+               + slope * 2.0 ** -in_frac)  # the clamp of x - lo to 2^n - 1
+        if err <= target:
+            break
+    grid = lo + h * np.arange((1 << bits) + 1)
+    inside = np.minimum(grid, hi)
+    values = f(inside) + d1(np.full_like(grid, hi)) * (grid - inside)  # C1 linear continuation beyond hi
+    entries = tuple(int(round(v)) for v in values * 2.0 ** frac)
+    return Table(func, float(lo), float(hi), in_frac, n, bits, frac, entries, err, slope, fmax)
+
+
+def check_table(t: Table) -> float:
+    """Measured worst error of the interpolated table against f on [lo, hi] (report, tests)."""
+    f = FUNCS[t.func][0]
+    x = np.linspace(t.lo, t.hi, 40001)
+    pos = (x - t.lo) / t.step
+    idx = np.minimum(pos.astype(int), t.cells - 1)
+    e = np.asarray(t.entries, dtype=float) * 2.0 ** -t.frac
+    approx = e[idx] + (e[idx + 1] - e[idx]) * (pos - idx)
+    return float(np.max(np.abs(approx - f(x))))

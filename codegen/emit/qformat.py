@@ -1,0 +1,61 @@
+"""Q formats and the error terms of integer arithmetic (shared by the fixed-point analysis and emitter).
+
+Every signal is an int32 `raw` with `frac` fractional bits (value = raw * 2^-frac), chosen so that
+|value| * 2^frac < 2^30: one bit of headroom for any add of two aligned signals. Multiplications
+use the top 16 bits of each operand (int16 x int16 -> int32), so no 64-bit arithmetic is needed.
+"""
+from __future__ import annotations
+
+import math
+
+from quadgen.errors import EmitError
+
+HEADROOM_BITS = 30          # |raw| < 2^30
+MARGIN = 1.0 + 2.0 ** -6    # ranges are widened by this before choosing a format
+OPERAND_SHIFT = 15          # int16 operand = raw >> 15 (|operand| < 2^15)
+
+
+def frac_bits(magnitude: float, limit_bits: int = HEADROOM_BITS) -> int:
+    """Largest f with magnitude * MARGIN * 2^f < 2^limit_bits."""
+    m = abs(magnitude) * MARGIN
+    if m == 0.0:
+        return limit_bits - 1
+    if not math.isfinite(m):
+        raise EmitError(f"range analysis produced a non-finite bound ({magnitude})")
+    f = math.floor(limit_bits - math.log2(m))
+    while m * 2.0 ** f >= 2.0 ** limit_bits:
+        f -= 1
+    return f
+
+
+def lsb(frac: int) -> float:
+    return 2.0 ** -frac
+
+
+def fits(magnitude: float, frac: int, bits: int = 31) -> bool:
+    """|value| <= magnitude is representable as a signed `bits+1`-bit raw at `frac`."""
+    return magnitude * 2.0 ** frac < 2.0 ** bits
+
+
+def shift(expr: str, f_from: int, f_to: int) -> tuple[str, float]:
+    """`expr` (raw at f_from) re-expressed at f_to, and the truncation error bound it adds."""
+    if f_to == f_from:
+        return expr, 0.0
+    if f_to < f_from:
+        return f"({expr} >> {f_from - f_to})", lsb(f_to)
+    return f"QG_SHL({expr}, {f_to - f_from})", 0.0
+
+
+def const_raw(value: float, frac: int, bits: int) -> tuple[int, float]:
+    """round(value * 2^frac) as a `bits`-wide integer, and its representation error."""
+    raw = int(round(value * 2.0 ** frac))
+    if abs(raw) >= 2 ** (bits - 1):
+        raise EmitError(f"constant {value!r} does not fit int{bits}_t at {frac} fractional bits")
+    return raw, abs(value - raw * 2.0 ** -frac)
+
+
+def int16_const(value: float) -> tuple[int, int, float]:
+    """(raw16, frac, error) with the most fractional bits that keep |raw16| < 2^15."""
+    frac = frac_bits(value, 15) if value != 0.0 else 0
+    raw, err = const_raw(value, frac, 16)
+    return raw, frac, err
