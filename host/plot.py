@@ -118,6 +118,13 @@ def axis_metrics(run: dict, axis: str, min_step: float = math.radians(0.5)) -> S
     a, b = i0 - m, i1 - m if i1 < len(t) else i1
     if a <= prev or b - a < 3:
         a, b = i0 - 1, i1
+    # a setpoint step, not a setpoint signal: it must hold (within 5 % of the step) until the
+    # next step. Outer-loop outputs (phi_d/theta_d of a position scenario) are not steps.
+    step = float(ref[i0] - ref[i0 - 1])
+    held = ref[i0:i1]
+    held = held[np.isfinite(held)]
+    if held.size < 3 or np.max(np.abs(held - ref[i0])) > 0.05 * abs(step):
+        return None
     seg = y[prev + (m if j > 0 else 0) : a]
     seg = seg[np.isfinite(seg)]
     start = float(np.mean(seg[-max(1, int(0.1 * seg.size)):])) if seg.size else float(y[a])

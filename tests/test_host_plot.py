@@ -159,3 +159,24 @@ def test_live_follows_a_growing_part_file(tmp_path):
     n = live([final], out, every_s=0.3, timeout_s=30)
     th.join()
     assert n >= 3 and out.stat().st_size > 30_000
+
+
+def test_setpoint_signal_is_not_a_step(tmp_path):
+    """phi_d/theta_d produced by an outer loop jump and then move: no step metrics for those."""
+    t = np.arange(0, 4, 0.001)
+    ref = np.where(t >= 1, 0.2 * np.exp(-(t - 1) / 0.3), 0.0)  # a jump, then decaying
+    y = np.where(t >= 1, 0.1 * (1 - np.exp(-(t - 1) / 0.1)), 0.0)
+    write_run(tmp_path / "sim.csv", t, {"theta": y, "theta_d": ref, "phi": 0 * t, "phi_d": 0 * t})
+    assert axis_metrics(read_run(tmp_path / "sim.csv"), "theta") is None
+
+
+def test_plot_reads_a_real_quadgen_sim_csv(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "quadgen.cli", "sim", "--law", "smc", "--scenario", "step",
+                        "--out", str(tmp_path / "sim")], capture_output=True, text=True, timeout=300)
+    if p.returncode != 0:
+        pytest.skip(f"quadgen sim failed: {p.stderr.strip()[-200:]}")
+    run = read_run(tmp_path / "sim" / "smc.csv")
+    assert set(SIM_COLUMNS) <= set(run)
+    out = tmp_path / "sim.png"
+    assert main(["plot", str(tmp_path / "sim" / "smc.csv"), "--out", str(out)]) == 0
+    assert out.stat().st_size > 30_000
