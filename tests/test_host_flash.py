@@ -293,8 +293,11 @@ def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
     dump = tmp_path / "flash.bin"
     proc, pty = start_harness(harness, dump, ["--watch-pc", hex(main_addr)])
     try:
-        rc, so, se = _cli(["flash", "--hex", str(hex_path), "--port", pty, "--tool", "avrdude"])
+        # the --law path of the command: builds (again, reproducibly) and flashes what it built
+        rc, so, se = _cli(["flash", "--law", "smc", "--build-dir", str(tmp_path / "build"), "--port", pty,
+                           "--tool", "avrdude"], timeout=300)
         assert rc == 0, se
+        assert f"({hex_path})" in so
         time.sleep(3.0)  # let it run
     finally:
         err = stop_harness(proc)
