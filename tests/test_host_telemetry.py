@@ -266,3 +266,33 @@ def test_live_progress_line_on_a_terminal(peer, tmp_path):
     fps = float(last.split("frames/s")[0].split()[-1])
     assert 50 < fps < 400  # ~50 ATTITUDE + ~75 other frames per second from the scripted board
     assert "CRC errors" in last and "drops 0" in last
+
+
+def test_unplugged_cable_keeps_what_was_recorded(tmp_path):
+    """The board's side of the pty goes away mid-run (the USB cable pulled): one error line, and
+    run.csv holds every row up to then, renamed into place."""
+    peer = PtyPeer()
+    th = run_board(peer, n_att=2000, junk=False)
+    out = tmp_path / "run.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port,
+                             "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        part = tmp_path / "run.csv.part"
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and not (part.exists() and len(part.read_text().splitlines()) > 60):
+            time.sleep(0.1)
+        peer.stop.set()
+        th.join(5)
+        peer.close()  # both ends of the board's side closed: the host's reads fail (EIO)
+        so, se = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 2, (so, se)
+    err = [ln for ln in se.splitlines() if "error:" in ln]
+    assert len(err) == 1 and "lost the port" in err[0] and "Traceback" not in se
+    _, rows = read_csv(out)
+    idx = [round(float(r["phi"]) * 1000) for r in rows]
+    assert len(idx) > 60 and idx == list(range(len(idx)))
+    assert not (tmp_path / "run.csv.part").exists()
