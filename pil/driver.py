@@ -383,6 +383,7 @@ class Board:
         self.rows: list[np.ndarray] = []
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None
+        self.disturbance = np.zeros(6)         # external force (N) and torque (N m) on the plant
 
     # -- one plant step
     def step(self) -> Pwm:
@@ -403,7 +404,7 @@ class Board:
         self.rows.append(np.concatenate([[self.t], x[:12], [0, 0, 0, self.setpoint[2], self.setpoint[0],
                                                             self.setpoint[1]], U, np.sqrt(w2)]))
         self.w2 = w2
-        self.xp = self.stepper.advance(self.xp, w2, np.zeros(6))
+        self.xp = self.stepper.advance(self.xp, w2, self.disturbance)
         if self.bench:
             self._hard_stops()
         self.t += STEP_US * 1e-6

@@ -205,12 +205,30 @@ void qg_mpu6050_init(qg_mpu6050_t *m, avr_t *avr, uint8_t addr7, uint64_t seed)
     avr_irq_register_notify(m->irq + TWI_IRQ_OUTPUT, twi_hook, m);
 }
 
+/* The bus pull-ups as the port's "external" state: SCL/SDA read high as inputs unless the
+ * stuck-SDA fault holds SDA low (simavr otherwise lets the AVR's own pull-up win). */
+static void set_lines(qg_mpu6050_t *m)
+{
+    avr_ioport_external_t ext = {.name = 'D', .mask = 0x03, .value = m->sda_low ? 0x01 : 0x03};
+    avr_ioctl(m->avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('D'), &ext);
+    avr_irq_t *scl = avr_io_getirq(m->avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 0);
+    avr_irq_t *sda = avr_io_getirq(m->avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 1);
+    if (scl) avr_raise_irq(scl, 1);
+    if (sda) avr_raise_irq(sda, m->sda_low ? 0 : 1);
+}
+
 void qg_mpu6050_set_sda_low(qg_mpu6050_t *m, int on)
 {
     m->sda_low = on;
-    avr_irq_t *sda = avr_io_getirq(m->avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 1);
-    if (sda)
-        avr_raise_irq(sda, on ? 0 : 1);
+    set_lines(m);
+}
+
+void qg_mpu6050_chip_reset(qg_mpu6050_t *m)
+{
+    /* the AVR was reset (the MPU-6050 was not): cycle timers are gone, re-arm the sampler */
+    avr_cycle_timer_cancel(m->avr, sample_timer, m);
+    avr_cycle_timer_register(m->avr, m->avr->frequency / 1000, sample_timer, m);
+    set_lines(m);
 }
 
 void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name)
@@ -223,9 +241,6 @@ void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name)
     if (m->trace)
         avr_irq_register_notify(avr_io_getirq(m->avr, base, TWI_IRQ_STATUS), status_hook, m);
     /* pull-ups: SCL = PD0, SDA = PD1 on the MEGA 2560 */
-    avr_irq_t *scl = avr_io_getirq(m->avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 0);
-    avr_irq_t *sda = avr_io_getirq(m->avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 1);
-    if (scl) avr_raise_irq(scl, 1);
-    if (sda) avr_raise_irq(sda, 1);
+    set_lines(m);
     avr_cycle_timer_register(m->avr, m->avr->frequency / 1000, sample_timer, m);
 }

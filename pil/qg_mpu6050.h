@@ -47,5 +47,7 @@ void qg_mpu6050_init(qg_mpu6050_t *m, avr_t *avr, uint8_t addr7, uint64_t seed);
 /* hook to the chip's TWI ('0'); also holds the SCL/SDA pins (PD0/PD1) high like pull-ups */
 void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name);
 void qg_mpu6050_set_sda_low(qg_mpu6050_t *m, int on);
+/* call after the AVR was reset (its cycle timers are cleared) */
+void qg_mpu6050_chip_reset(qg_mpu6050_t *m);
 
 #endif

@@ -3,6 +3,7 @@
 #include "qg_uart_pty.h"
 
 #include <errno.h>
+#include <stddef.h>
 #include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -12,6 +13,9 @@
 
 #include "avr_uart.h"
 #include "sim_io.h"
+
+static void no_echo(qg_uart_pty_t *u);
+static void reset_hook(avr_io_t *io);
 
 enum { QG_IRQ_BYTE_OUT = 0, QG_IRQ_XON, QG_IRQ_XOFF, QG_IRQ_COUNT };
 
@@ -167,10 +171,8 @@ int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *l
     }
 
     /* no console echo of the UART by simavr */
-    uint32_t flags = 0;
-    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS(uart_name), &flags);
-    flags &= ~AVR_UART_FLAG_STDIO;
-    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(uart_name), &flags);
+    u->uart_name = uart_name;
+    no_echo(u);
 
     u->irq = avr_alloc_irq(&avr->irq_pool, 0, QG_IRQ_COUNT, irq_names);
     avr_irq_register_notify(u->irq + QG_IRQ_BYTE_OUT, byte_out_hook, u);
@@ -194,7 +196,33 @@ int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *l
     if (u->poll_cycles < 50)
         u->poll_cycles = 50;
     avr_cycle_timer_register(avr, u->poll_cycles, poll_timer, u);
+    /* re-arm after every chip reset (watchdog, forced): a pseudo peripheral's reset() */
+    u->reset_io.kind = "qg_uart_pty";
+    u->reset_io.reset = reset_hook;
+    avr_register_io(avr, &u->reset_io);
     return 0;
+}
+
+static void no_echo(qg_uart_pty_t *u)
+{
+    uint32_t flags = 0;
+    avr_ioctl(u->avr, AVR_IOCTL_UART_GET_FLAGS(u->uart_name), &flags);
+    flags &= ~AVR_UART_FLAG_STDIO;
+    avr_ioctl(u->avr, AVR_IOCTL_UART_SET_FLAGS(u->uart_name), &flags);
+}
+
+void qg_uart_pty_chip_reset(qg_uart_pty_t *u)
+{
+    avr_cycle_timer_cancel(u->avr, poll_timer, u);
+    avr_cycle_timer_register(u->avr, u->poll_cycles, poll_timer, u);
+    no_echo(u);
+    u->xon = 1;
+}
+
+static void reset_hook(avr_io_t *io)
+{
+    qg_uart_pty_t *u = (qg_uart_pty_t *)((char *)io - offsetof(qg_uart_pty_t, reset_io));
+    qg_uart_pty_chip_reset(u);
 }
 
 void qg_uart_pty_close(qg_uart_pty_t *u)

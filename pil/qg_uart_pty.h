@@ -22,6 +22,7 @@
 #include <stdint.h>
 #include "sim_avr.h"
 #include "sim_irq.h"
+#include "sim_io.h"
 
 #define QG_UART_PTY_BUF 4096
 
@@ -43,6 +44,8 @@ typedef struct qg_uart_pty_t {
     uint8_t tx[QG_UART_PTY_BUF];
     size_t tx_len;
     uint64_t tx_bytes, rx_bytes, tx_dropped, rx_dropped;
+    char uart_name;
+    avr_io_t reset_io;        /* a pseudo peripheral whose reset() re-arms us */
 } qg_uart_pty_t;
 
 /* Create the pty (raw mode), hook UART `uart_name` ('0'..'3'), turn off simavr's stdio echo.
@@ -54,6 +57,9 @@ int qg_uart_pty_set_capture(qg_uart_pty_t *u, const char *path);
 size_t qg_uart_pty_inject(qg_uart_pty_t *u, const uint8_t *data, size_t n);
 /* Move pending bytes both ways now (also done by the cycle timer). */
 void qg_uart_pty_pump(qg_uart_pty_t *u);
+/* call after avr_reset(): re-arms the RX poll timer and the no-echo flag (simavr clears
+ * cycle timers on reset); qg_uart_pty_init also registers this as a reset hook itself */
+void qg_uart_pty_chip_reset(qg_uart_pty_t *u);
 void qg_uart_pty_close(qg_uart_pty_t *u);
 
 #endif

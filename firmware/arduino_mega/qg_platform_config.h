@@ -44,7 +44,7 @@
 #define QG_IMU_FROZEN_MS 10     /* bit-identical samples for this long -> frozen data */
 #endif
 #ifndef QG_WHOAMI_PERIOD_MS
-#define QG_WHOAMI_PERIOD_MS 5   /* WHO_AM_I re-read period in flight (two misses -> fault) */
+#define QG_WHOAMI_PERIOD_MS 2   /* WHO_AM_I re-read period in flight (two misses -> fault) */
 #endif
 #ifndef QG_CALIB_MS
 #define QG_CALIB_MS 1000        /* gyro bias calibration, vehicle still */
