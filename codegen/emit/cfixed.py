@@ -14,7 +14,7 @@ from quadgen.errors import EmitError
 
 from . import api
 from .cnames import float_literal, int_literal
-from .envelope import input_ranges, output_full_scale
+from .envelope import difference_ranges, input_ranges, output_full_scale
 from .fixed_ops import FixedEmitter, TableBank
 from .luts import check_table
 from .qformat import frac_bits, lsb, shift
@@ -88,7 +88,7 @@ def analyse(law, step: Program, attitude: Program):
         for _ in range(4):  # memory format: until the envelope and memory_next both fit
             bank = TableBank()
             ems = {k: FixedEmitter(p, [rng[n] for n in ports[k]], [fracs[n] for n in ports[k]], bank,
-                                   levels[k]).run() for k, p in progs.items()}
+                                   levels[k], _diffs(law, ports[k])).run() for k, p in progs.items()}
             memory = [min(fracs["memory"][i], _need(ems, 1, i)) for i in range(api.MEMORY.size)]
             if memory == fracs["memory"]:
                 break
@@ -113,6 +113,14 @@ def analyse(law, step: Program, attitude: Program):
         if em.failures:
             raise EmitError(f"fixed point: {em.failures[0]} even with 32 x 32 products")
     return rng, fracs, bank, ems
+
+
+def _diffs(law, ports: list[str]) -> dict[tuple, float]:
+    out = {}
+    for (va, ia, vb, ib), bound in difference_ranges(law).items():
+        if va in ports and vb in ports:
+            out[((ports.index(va), ia), (ports.index(vb), ib))] = bound
+    return out
 
 
 def _need(ems: dict, port: int, elem: int) -> int:
@@ -195,12 +203,22 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
         "    }",
         "    return (int32_t)(s + (s >= 0.0f ? 0.5f : -0.5f));",
         "}",
+        "",
+        "/* x << n clamped to +-lim << n (lim: a declared difference range at x's scale) */",
+        "static int32_t qg_sat_shl(int32_t x, uint8_t n, int32_t lim)",
+        "{",
+        "    if (x > lim || x < -lim) {",
+        "        qg_clamped = 1;",
+        "        x = x > 0 ? lim : -lim;",
+        "    }",
+        "    return QG_SHL(x, n);",
+        "}",
     ]
     valid = ["(void)out;", "return !qg_last_clamped;"]
     fixed_h = render("qg_fixed.h.j2", banner=banner)
     ctypes = {v.key: "int32_t" for v in api.VECTORS}
     return {"functions": functions, "converters": _converters(rng, fracs), "valid_body": valid,
-            "preamble": preamble, "step_prologue": ["qg_last_clamped = qg_clamped;", "qg_clamped = 0;"],
+            "preamble": preamble, "step_epilogue": ["qg_last_clamped = qg_clamped;", "qg_clamped = 0;"],
             "ctypes": ctypes, "frac_bits": {k: v for k, v in fracs.items()},
             "extra_files": {"qg_fixed.h": fixed_h, "qg_fixed_report.md": report},
             "analysis": FixedLaw(fracs, bounds, full_scale, report)}

@@ -89,4 +89,4 @@ def context(step: Program, attitude: Program) -> dict:
              "    }", "}", "return 1;"]
     return {"functions": functions, "converters": converters, "valid_body": valid,
             "ctypes": {}, "frac_bits": {}, "extra_files": {},
-            "preamble": [], "step_prologue": []}
+            "preamble": [], "step_epilogue": []}

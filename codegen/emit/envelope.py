@@ -15,9 +15,17 @@ def thrust_range(law) -> tuple[float, float]:
     return c["min_thrust_ratio"] * q["m"] * q["g"], 4.0 * q["b"] * q["omega_max"] ** 2
 
 
+# Absolute positions only enter the laws as errors (x_d - x), whose range is [envelope]
+# max_pos_error; the positions themselves get this range (the config declares none).
+POSITION_RANGE = 512.0  # m
+POSITIONS = (0, 1, 2)   # x, y, z in the state; x_d, y_d, z_d in the reference
+
+
 def input_ranges(law) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{vector key: (lo, hi)} for state, reference, attitude_reference, memory."""
-    env = dict(law.envelope())
+    env = {k: (np.array(lo, float), np.array(hi, float)) for k, (lo, hi) in law.envelope().items()}
+    for key in ("state", "reference"):
+        env[key][0][list(POSITIONS)], env[key][1][list(POSITIONS)] = -POSITION_RANGE, POSITION_RANGE
     tilt = math.radians(law.config.controller["max_tilt_deg"])
     yaw = law.config.envelope["max_yaw"]
     t_lo, t_hi = thrust_range(law)
@@ -25,11 +33,23 @@ def input_ranges(law) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return {k: (np.asarray(lo, float), np.asarray(hi, float)) for k, (lo, hi) in env.items()}
 
 
+def difference_ranges(law) -> dict[tuple[str, int, str, int], float]:
+    """Declared bounds of input differences: {(vector a, elem, vector b, elem): max |a - b|}."""
+    err = law.config.envelope["max_pos_error"]
+    return {("reference", i, "state", i): err for i in POSITIONS}
+
+
 def sample(law, n: int, seed: int = 0) -> dict[str, np.ndarray]:
-    """n uniform random points (rows) inside the declared ranges, rounded to float32."""
+    """n uniform random points (rows) of the declared envelope, rounded to float32: the Law's
+    own box, with each reference position = state position + a position error."""
     rng = np.random.default_rng(seed)
-    return {k: rng.uniform(lo, hi, size=(n, lo.size)).astype(np.float32).astype(float)
-            for k, (lo, hi) in input_ranges(law).items()}
+    box = input_ranges(law)
+    box.update({k: law.envelope()[k] for k in ("state", "reference")})
+    pts = {k: rng.uniform(lo, hi, size=(n, np.size(lo))) for k, (lo, hi) in box.items()}
+    err = law.config.envelope["max_pos_error"]
+    for i in POSITIONS:
+        pts["reference"][:, i] = pts["state"][:, i] + rng.uniform(-err, err, size=n)
+    return {k: v.astype(np.float32).astype(float) for k, v in pts.items()}
 
 
 def output_full_scale(law) -> tuple[np.ndarray, np.ndarray]:

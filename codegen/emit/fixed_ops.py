@@ -36,6 +36,7 @@ class Sig:
     const: float | None = None
     op: str = ""
     stored_lo: float = -math.inf  # a proven lower bound of the stored value (after a clamp)
+    src: tuple[int, int] | None = None  # (port, elem) of an input
 
     @property
     def mag(self) -> float:
@@ -75,8 +76,10 @@ class FixedEmitter:
     """Translate one Program; `lines` is the C body, `outputs` {(port, elem): Sig}."""
 
     def __init__(self, prog: Program, in_ranges: list[tuple], in_fracs: list[list[int]], bank: TableBank,
-                 levels: dict[int, int] | None = None):
+                 levels: dict[int, int] | None = None, diffs: dict[tuple, float] | None = None):
+        """`diffs` {((port, elem), (port, elem)): bound}: declared ranges of input differences a - b."""
         self.prog, self.in_ranges, self.in_fracs, self.bank = prog, in_ranges, in_fracs, bank
+        self.diffs = diffs or {}
         self.levels = levels or {}
         self.sig: dict[int, Sig] = {}
         self.lines: list[str] = []
@@ -118,8 +121,9 @@ class FixedEmitter:
             if isinstance(ins, Input):
                 lo, hi = self.in_ranges[ins.port]
                 f = self.in_fracs[ins.port][ins.elem]
-                self.define(ins.out, f"in{ins.port}[{ins.elem}]", f, (float(lo[ins.elem]), float(hi[ins.elem])),
-                            lsb(f), 0.0, "input")
+                sig = self.define(ins.out, f"in{ins.port}[{ins.elem}]", f, (float(lo[ins.elem]), float(hi[ins.elem])),
+                                  lsb(f), 0.0, "input")
+                sig.src = (ins.port, ins.elem)
             elif isinstance(ins, Const):
                 self.sig[ins.out] = Sig("", 0, ins.value, ins.value, const=ins.value, op="const")
             elif isinstance(ins, Op):
@@ -163,6 +167,10 @@ class FixedEmitter:
             expr, tc = shift(f"({ea} + {int_literal(kraw, 32)})", f_w, f_c)
             self.define(ins.out, expr, f_c, rng, alpha + kerr + ta + tc, beta, op)
             return
+        declared = self.diffs.get((a.src, b.src)) if sign < 0 and a.src and b.src else None
+        if declared is not None:  # a declared difference range: saturate where inputs leave it
+            rng = (-declared, declared)
+            mag = declared
         if _same_sign(a, b, sign):
             alpha, beta = a.alpha + b.alpha, max(a.beta, b.beta)
         else:
@@ -172,6 +180,8 @@ class FixedEmitter:
         ea, ta = shift(a.name, a.frac, f_w)
         eb, tb = shift(b.name, b.frac, f_w)
         expr, tc = shift(f"({ea} {'+' if sign > 0 else '-'} {eb})", f_w, f_c)
+        if declared is not None and f_c > f_w:
+            expr = f"qg_sat_shl({ea} {'+' if sign > 0 else '-'} {eb}, {f_c - f_w}, {int_literal(round(declared * 2.0 ** f_w), 32)})"
         self.define(ins.out, expr, f_c, rng, alpha + ta + tb + tc, beta, op)
 
     def op_add(self, ins, rng, a, b):

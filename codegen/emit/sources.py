@@ -76,7 +76,7 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
         "qg_law.c": render("qg_law.c.j2", law_functions=[step.name(), attitude.name()],
                            functions=ctx["functions"], converters=ctx["converters"],
                            valid_body=ctx["valid_body"], preamble=ctx["preamble"],
-                           step_prologue=ctx["step_prologue"], **common),
+                           step_epilogue=ctx["step_epilogue"], **common),
         "qg_params.h": params_header(law, numeric),
     }
     files.update(ctx["extra_files"])
