@@ -1,0 +1,108 @@
+"""`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
+from __future__ import annotations
+
+PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
+DEFAULT_RATE = 250.0   # Hz: the highest rate the float laws' measured loop holds (400 and 500 are refused)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("pil", help="processor in the loop: the real .elf in simavr, simulated MPU-6050, UART on a pty",
+                       description="Build the firmware (generated law + MEGA platform), run it in simavr as an "
+                                   "atmega2560 at 16 MHz against the plant in lock step, arm it over MAVLink and "
+                                   "fly the scenario. Writes the sim CSV/JSON plus the firmware's telemetry log.")
+    p.add_argument("--law", choices=("backstepping", "fl-lqi", "smc"), required=True, help="control law")
+    p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
+    p.add_argument("--scenario", choices=PIL_SCENARIOS, default="bench-pitch-step",
+                   help="bench-pitch-step, bench-roll-step (test rig, translation locked), hover (free flight, "
+                        "attitude hold at hover thrust); seed needs position feedback the board does not have")
+    p.add_argument("--duration", type=float, default=4.0, metavar="S", help="simulated seconds (default: 4)")
+    p.add_argument("--amplitude", type=float, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
+    p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
+    p.add_argument("--ctrl-rate", type=float, default=DEFAULT_RATE, metavar="HZ",
+                   help=f"inner loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz)")
+    p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from quadgen.codegen.outputs import flight_summary, write_csv, write_json
+    from quadgen.pil.driver import FAULT_BITS, PilError, build_firmware, run_pil, step_metrics
+
+    if args.duration <= 0 or args.duration > 120:
+        raise PilError(f"--duration {args.duration:g}: give 0 < S <= 120 seconds")
+    if args.scenario == "seed":
+        raise PilError("the seed scenario needs position feedback, which the MEGA firmware does not have "
+                       "(MPU-6050 only): use bench-pitch-step, bench-roll-step or hover")
+    out = Path(args.out)
+    fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware")
+    run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, ctrl_rate=args.ctrl_rate, out=out,
+                   amplitude_deg=args.amplitude, fw=fw)
+    flight = run_.flight
+    stem = f"{flight.law}_{args.numeric}_{args.scenario}"
+    write_csv(flight, out / f"{stem}.csv")
+    metrics: dict[str, float] = {}
+    if run_.step_time is not None:
+        col = 7 if run_.step_axis == "theta" else 6
+        metrics = step_metrics(flight.t, flight.state[:, col], run_.step_time, run_.amplitude)
+    else:
+        tail = flight.t >= flight.t[-1] - 1.0
+        metrics = {"rms_tilt_deg_last_1s": float(np.degrees(np.sqrt(np.mean(
+            flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
+    timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
+              for _, v in run_.named(n)[-1:]}
+    hb = run_.messages("HEARTBEAT")
+    faults = int(hb[-1][1].custom_mode) if hb else 0
+    summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
+                             flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
+                             arm_time_s=run_.arm_time, step_time_s=run_.step_time,
+                             loop_cycles_max=timing, overruns=(run_.named("ovr") or [(0, float("nan"))])[-1][1],
+                             faults=[name for bit, name in FAULT_BITS.items() if faults & bit],
+                             telemetry_frames=len(run_.telemetry), events=run_.events,
+                             telemetry_log=str(out / f"{flight.law}_{fw.elf.stem}.tlog"))
+    write_json(summary, out / f"{stem}.json")
+    try:
+        _plot(flight, run_, out / f"{stem}.png")
+    except Exception as exc:  # a plot is a convenience; the CSV/JSON are the record
+        print(f"note: no PNG ({exc})")
+    if args.json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        print(f"PIL: {flight.law} ({args.numeric}) on simavr atmega2560, firmware {args.ctrl_rate:g} Hz, "
+              f"flash {fw.flash} B, RAM {fw.ram} B; scenario {args.scenario}; outputs in {out}/")
+        for k, v in metrics.items():
+            print(f"  {k} = {v:.4g}")
+        print("  loop cycles (max/s): " + ", ".join(f"{k}={v:.0f}" for k, v in timing.items()))
+    return 0
+
+
+def _plot(flight, run_, path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for col, name in ((6, "phi"), (7, "theta")):
+        ax[0].plot(flight.t, np.degrees(flight.state[:, col]), label=f"{name} (true)")
+    ax[0].plot(flight.t, np.degrees(flight.command[:, 4]), "--", label="phi_d")
+    ax[0].plot(flight.t, np.degrees(flight.command[:, 5]), "--", label="theta_d")
+    att = run_.messages("ATTITUDE")
+    if att:
+        ax[0].plot([t for t, _ in att], [np.degrees(m.pitch) for _, m in att], ":", label="theta (firmware)")
+    ax[0].set_ylabel("deg")
+    ax[0].legend(loc="best", fontsize=8)
+    ax[1].plot(flight.t, flight.command[:, 1], label="U2 (flown)")
+    ax[1].plot(flight.t, flight.command[:, 2], label="U3 (flown)")
+    ax[1].set_ylabel("N m")
+    ax[1].set_xlabel("t (s)")
+    ax[1].legend(loc="best", fontsize=8)
+    fig.suptitle(f"PIL {flight.law}: {flight.scenario}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
