@@ -42,6 +42,9 @@ HARNESS_SOURCES = ("qg_pil.c", "qg_mpu6050.c", "qg_uart_pty.c", "qg_mpu6050.h", 
 SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
 BENCH_TRAVEL_DEG = 45.0              # the rig's hard stops on roll and pitch
 GCS_SYSID, GCS_COMPID = 255, 190
+# Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
+# the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
+DEFAULT_RATE_HZ = 250.0
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
@@ -99,7 +102,10 @@ class BuiltFirmware:
 
 def build_firmware(law_name: str, numeric: str = "float", params: str | None = None,
                    ctrl_rate: float | None = None, out: Path | None = None) -> BuiltFirmware:
-    """The real firmware: generated law + platform sketch + mavgen headers, compiled for the MEGA."""
+    """The real firmware: generated law + platform sketch + mavgen headers, compiled for the MEGA.
+
+    ctrl_rate None means DEFAULT_RATE_HZ (not the config's 1000 Hz, which the float laws' loop
+    cannot hold: the firmware would refuse to arm)."""
     from quadgen.codegen import avrbuild
     from quadgen.codegen.emit.sketch import write_sketch
     from quadgen.codegen.laws import build_law
@@ -107,7 +113,7 @@ def build_firmware(law_name: str, numeric: str = "float", params: str | None = N
     from quadgen.firmware import prepare_sketch
 
     cfg = load_config(params)
-    law = build_law(law_name, cfg, ctrl_rate)
+    law = build_law(law_name, cfg, DEFAULT_RATE_HZ if ctrl_rate is None else ctrl_rate)
     out = Path(out) if out else _cache_root() / "pil-fw"
     folder = write_sketch(law, numeric, out)
     prepare_sketch(folder)
@@ -436,8 +442,13 @@ class Board:
         return None
 
     def armed(self) -> bool:
-        hb = self.last("HEARTBEAT")
-        return bool(hb and hb.base_mode & 128)
+        """The latest word of the board: HEARTBEAT's armed flag or an "armed"/"disarmed" text."""
+        for _, m in reversed(self.link.messages):
+            if m.get_type() == "HEARTBEAT":
+                return bool(m.base_mode & 128)
+            if m.get_type() == "STATUSTEXT" and m.text in ("armed", "disarmed"):
+                return m.text == "armed"
+        return False
 
     def faults(self) -> int:
         hb = self.last("HEARTBEAT")

@@ -2,10 +2,11 @@
 from __future__ import annotations
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
-DEFAULT_RATE = 250.0   # Hz: the highest rate the float laws' measured loop holds (400 and 500 are refused)
 
 
 def register(sub) -> None:
+    from quadgen.pil.driver import DEFAULT_RATE_HZ as DEFAULT_RATE
+
     p = sub.add_parser("pil", help="processor in the loop: the real .elf in simavr, simulated MPU-6050, UART on a pty",
                        description="Build the firmware (generated law + MEGA platform), run it in simavr as an "
                                    "atmega2560 at 16 MHz against the plant in lock step, arm it over MAVLink and "

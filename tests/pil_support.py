@@ -1,0 +1,37 @@
+"""Shared helpers of the PIL/firmware tests (test_pil_*.py, test_firmware_*.py)."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+RATE_HZ = 250.0          # the firmware rate the PIL tests fly (the float laws hold it)
+
+
+def require_toolchain():
+    for tool in ("avr-gcc", "gcc"):
+        if shutil.which(tool) is None:
+            pytest.skip(f"{tool} not installed")
+    import os
+    if not os.path.exists("/usr/include/simavr/sim_avr.h"):
+        pytest.skip("libsimavr-dev not installed")
+
+
+def build(tmp_path_factory, law="smc", numeric="float", rate=RATE_HZ, name=None):
+    from quadgen.pil.driver import build_firmware
+    require_toolchain()
+    out = tmp_path_factory.mktemp(name or f"fw_{law}_{numeric}_{int(rate)}")
+    return build_firmware(law, numeric, None, rate, out)
+
+
+def outputs_off(board) -> bool:
+    return board.pwm is not None and all(abs(us - 1000.0) < 0.01 for us in board.pwm.us)
+
+
+def armed_board(fw, **kw):
+    from quadgen.pil.driver import Board
+    board = Board(fw, bench=True, **kw)
+    board.boot_and_arm()
+    board.run_for(0.3)
+    assert not outputs_off(board), board.pwm.us     # motors spin at hover thrust
+    return board
