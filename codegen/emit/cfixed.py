@@ -22,6 +22,7 @@ from .render import render
 from .walk import Op, Output, Program
 
 FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
+UPGRADE_SHARE = 0.1          # ... of the products whose own truncation is at least this share of their error
 BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
 
 
@@ -84,7 +85,8 @@ def analyse(law, step: Program, attitude: Program):
     fans = {k: _fan_in(p) for k, p in progs.items()}
     full_scale = np.concatenate(output_full_scale(law))
     levels: dict[str, dict[int, int]] = {"step": {}, "attitude": {}}
-    for _ in range(6):
+    thresholds = [0.5, 0.25, UPGRADE_SHARE]
+    for _ in range(24):
         for _ in range(4):  # memory format: until the envelope and memory_next both fit
             bank = TableBank()
             ems = {k: FixedEmitter(p, [rng[n] for n in ports[k]], [fracs[n] for n in ports[k]], bank,
@@ -103,12 +105,13 @@ def analyse(law, step: Program, attitude: Program):
                     continue
                 port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
                 for v in fans[key].get((port, elem), ()):
-                    if levels[key].get(v, 0) < 2 and progs[key].body and em.sig.get(v) is not None \
-                            and em.sig[v].op in ("mul", "sq", "div"):
+                    if levels[key].get(v, 0) < 2 and em.share.get(v, 0.0) > thresholds[0]:
                         levels[key][v] = levels[key].get(v, 0) + 1
                         changed = True
         if not changed:
-            break
+            if len(thresholds) == 1:
+                break
+            thresholds.pop(0)  # the dominant truncations are fixed: now the smaller ones
     for em in ems.values():
         if em.failures:
             raise EmitError(f"fixed point: {em.failures[0]} even with 32 x 32 products")

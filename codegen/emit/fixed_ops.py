@@ -86,6 +86,8 @@ class FixedEmitter:
         self.outputs: dict[tuple[int, int], Sig] = {}
         self.tmp = 0
         self.failures: list[str] = []
+        self.share: dict[int, float] = {}  # products: share of their error due to their own truncation
+        self.last_share = 0.0
 
     # --- helpers -------------------------------------------------------------------------
     def where(self, ins) -> str:
@@ -202,7 +204,7 @@ class FixedEmitter:
 
     # products ------------------------------------------------------------------------------
     def _operand(self, s: Sig) -> tuple[str, int, float]:
-        return f"(int16_t)({s.name} >> {OPERAND_SHIFT})", s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
+        return f"QG_HI15({s.name})", s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
 
     def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
@@ -211,7 +213,9 @@ class FixedEmitter:
         if b.const is not None:
             k = b.const
             m, e = math.frexp(abs(k))
+            self.last_share = 1.0 if level < 2 else 0.0
             if m == 0.5:  # power of two: reinterpret the raw, exact
+                self.last_share = 0.0
                 return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
             k16, g, kerr = int16_const(k)
             if level == 0:
@@ -223,7 +227,7 @@ class FixedEmitter:
             g32 = frac_bits(k)
             k32, kerr32 = const_raw(k, g32, 32)
             fr = a.frac + g32 - 30
-            return (f"qg_mulf({a.name}, {int_literal(k32, 32)})", fr, abs(k) * a.alpha + 6 * lsb(fr),
+            return (f"qg_mulf({a.name}, {int_literal(k32, 32)})", fr, abs(k) * a.alpha + 3 * lsb(fr),
                     a.beta + kerr32 / abs(k))
         if level == 0:
             xa, fa, qa = self._operand(a)
@@ -239,7 +243,16 @@ class FixedEmitter:
             qp = lsb(fp)
         else:
             fp = a.frac + b.frac - 30
-            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, 6 * lsb(fp)
+            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, 3 * lsb(fp)
+        alpha, beta = self._propagate(a, b, qa, qb, qp)
+        ideal_a, ideal_b = self._propagate(a, b, 0.0, 0.0, 0.0)
+        mc = a.mag * b.mag
+        total = alpha + beta * mc
+        self.last_share = (total - ideal_a - ideal_b * mc) / total if total > 0 else 0.0
+        return expr, fp, alpha, beta
+
+    @staticmethod
+    def _propagate(a: Sig, b: Sig, qa: float, qb: float, qp: float) -> tuple[float, float]:
         Aa, Ab = a.alpha + qa, b.alpha + qb
         alpha = Aa * Ab + Aa * b.beta * b.mag + Ab * a.beta * a.mag + qp
         beta = a.beta + b.beta + a.beta * b.beta
@@ -249,10 +262,11 @@ class FixedEmitter:
                 beta += Ay / y.min_abs()
             else:
                 alpha += Ay * x.mag
-        return expr, fp, alpha, beta
+        return alpha, beta
 
     def op_mul(self, ins, rng, a, b):
         expr, fp, alpha, beta = self.product(a, b, self.levels.get(ins.out, 0))
+        self.share[ins.out] = self.last_share
         self.finish(ins, rng, expr, fp, alpha, beta, "mul")
 
     def op_sq(self, ins, rng, a):
@@ -265,12 +279,16 @@ class FixedEmitter:
             expr, fp, qp = f"qg_mulw({a.name}, {x})", a.frac + fx - OPERAND_SHIFT, 0.0
             q, qp = q / 2, lsb(a.frac + fx - OPERAND_SHIFT)  # one of the two factors is truncated
         else:
-            expr, fp, q, qp = f"qg_mulf({a.name}, {a.name})", 2 * a.frac - 30, 0.0, 6 * lsb(2 * a.frac - 30)
-        A = a.alpha + q
-        # 2|a|A <= A (s + |a|^2 / s) = A s + (A / s)|c|: tangent at |a| = s
-        s = max(a.min_abs(), min(1.0, a.mag))
-        alpha = A * s + A * A + 2 * A * a.beta * a.mag + qp
-        beta = A / s + 2 * a.beta + a.beta * a.beta
+            expr, fp, q, qp = f"qg_mulf({a.name}, {a.name})", 2 * a.frac - 30, 0.0, 3 * lsb(2 * a.frac - 30)
+        def sq_error(A: float, qp: float) -> tuple[float, float]:
+            # 2|a|A <= A (s + |a|^2 / s) = A s + (A / s)|c|: tangent at |a| = s
+            s = max(a.min_abs(), min(1.0, a.mag))
+            return A * s + A * A + 2 * A * a.beta * a.mag + qp, A / s + 2 * a.beta + a.beta * a.beta
+
+        alpha, beta = sq_error(a.alpha + q, qp)
+        ia, ib = sq_error(a.alpha, 0.0)
+        total = alpha + beta * a.mag ** 2
+        self.share[ins.out] = (total - ia - ib * a.mag ** 2) / total if total > 0 else 0.0
         self.finish(ins, rng, expr, fp, alpha, beta, "sq")
 
     # min / max / abs -------------------------------------------------------------------------
@@ -309,9 +327,9 @@ class FixedEmitter:
 
     # sqrt ----------------------------------------------------------------------------------
     def op_sqrt(self, ins, rng, a):
-        """sqrt by the bit-by-bit integer square root (no multiply, no division). When the range
-        keeps away from zero the raw is first normalised into [2^28, 2^30) by even constant shifts,
-        so the 15-bit root is relative-accurate (2^-14); else the plain floor root (absolute)."""
+        """sqrt: when the range keeps away from zero, the raw is normalised into [2^28, 2^30) by even
+        constant shifts and sqrt(M), M in [0.25, 1), read from a table (relative-accurate); else the
+        bit-by-bit integer square root (absolute, floor)."""
         fe = a.frac - (a.frac % 2)
         ea, ta = shift(a.name, a.frac, fe)
         A = a.alpha + ta
@@ -329,10 +347,12 @@ class FixedEmitter:
             for s in (16, 8, 4, 2):
                 if s <= kmax + 1:
                     self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
-            beta = beta + 2.0 ** -14 * (1.0 + beta)
+            mant = Sig(m, 30, 0.25, 1.0)
+            texpr, tf, terr, _ = self.lookup("sqrt", mant, 0.25, 1.0)
+            beta = beta + 2.0 * terr * (1.0 + beta)  # sqrt(M) >= 0.5: relative <= 2 x absolute
             f_c = self.out_frac(mag, alpha + beta * mag + 2.0 ** -20)
-            # root of m is at frac (fe + k)/2: to f_c shift right by (fe + k)/2 - f_c
-            expr = f"qg_shr_var(qg_isqrt({m}), (int8_t)(({k} >> 1) + {fe // 2 - f_c}))"
+            # sqrt x = sqrt(M) 2^((30 - fe - k)/2): raw at f_c = lut >> (k/2 + tf - f_c - (30 - fe)/2)
+            expr = f"qg_shr_var({texpr}, (int8_t)(({k} >> 1) + {tf - f_c - (30 - fe) // 2}))"
             self.define(ins.out, expr, f_c, rng, alpha + lsb(f_c), beta, "sqrt")
             return
         alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
@@ -410,4 +430,5 @@ class FixedEmitter:
             return
         # c = a r: |a| |r err| <= |a| (alpha_r + beta_r |r|) = alpha_r |a| + beta_r |c|
         expr, fp, alpha, beta = self.product(a, r, self.levels.get(ins.out, 0))
+        self.share[ins.out] = self.last_share
         self.finish(ins, rng, expr, fp, alpha, beta, "div")

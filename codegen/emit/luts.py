@@ -21,6 +21,7 @@ FUNCS = {
     "cos": (np.cos, lambda x: -np.sin(x), lambda x: np.abs(np.cos(x))),
     "asin": (np.arcsin, lambda x: 1.0 / np.sqrt(1.0 - x * x), lambda x: np.abs(x) / (1.0 - x * x) ** 1.5),
     "recip": (lambda x: 1.0 / x, lambda x: -1.0 / (x * x), lambda x: 2.0 / np.abs(x) ** 3),
+    "sqrt": (np.sqrt, lambda x: 0.5 / np.sqrt(x), lambda x: 0.25 * x ** -1.5),
 }
 MIN_BITS, MAX_BITS = 4, 11
 DENSE = 8193
@@ -72,6 +73,8 @@ def make_table(func: str, lo: float, hi: float, in_frac: int, target: float) -> 
     inside = np.minimum(grid, hi)
     values = f(inside) + d1(np.full_like(grid, hi)) * (grid - inside)  # C1 linear continuation beyond hi
     entries = tuple(int(round(v)) for v in values * 2.0 ** frac)
+    if max(abs(b - a) for a, b in zip(entries, entries[1:])) >= 2 ** 30:
+        raise ValueError(f"{func} table on [{lo}, {hi}]: entry differences exceed the interpolation's 2^30")
     return Table(func, float(lo), float(hi), in_frac, n, bits, frac, entries, err, slope, fmax)
 
 
