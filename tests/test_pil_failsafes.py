@@ -1,0 +1,183 @@
+"""Every failsafe of the firmware, injected in simavr while armed on the bench: the outputs go
+to 1000 us within 20 ms (measured on the ESC pins' timer registers every 1 ms of chip time),
+the fault bit shows in HEARTBEAT.custom_mode and a STATUSTEXT names it; the loop keeps running
+(heartbeats continue). Transients the firmware must ride through are checked too."""
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from pil_support import armed_board, build, outputs_off
+
+pytestmark = pytest.mark.slow
+
+DEADLINE_S = 0.020
+
+
+@pytest.fixture(scope="module")
+def fw(tmp_path_factory):
+    return build(tmp_path_factory)
+
+
+def _time_to_off(board, window=0.3):
+    t0 = board.t
+    assert board.run_for(window, until=outputs_off), f"outputs still {board.pwm.us} after {window} s"
+    return board.t - t0
+
+
+def _after(board, seconds=1.2):
+    """Let a heartbeat or two come out; returns the heartbeats seen."""
+    n0 = len(board.link.messages)
+    board.run_for(seconds)
+    return [m for _, m in board.link.messages[n0:] if m.get_type() == "HEARTBEAT"]
+
+
+def _nan_memory(board, fw):
+    from quadgen.pil.driver import symbol_address
+    n = 7   # qg_memory_t: 7 floats in the float back end
+    board.harness.poke(symbol_address(fw.elf, "qg_platform_memory"), struct.pack(f"<{n}f", *[math.nan] * n))
+
+
+FAULTS = {
+    # name: (inject, fault bit, text)
+    "imu_nack": (lambda b, fw: b.harness.fault("nack", 1), 2, "FAULT imu nack"),
+    "sda_held_low": (lambda b, fw: b.harness.fault("sda", 1), 1, "FAULT imu timeout/bus stuck"),
+    "frozen_data": (lambda b, fw: b.harness.fault("freeze", 1), 8, "FAULT imu frozen data"),
+    "whoami_mismatch": (lambda b, fw: b.harness.fault("whoami", 0x70), 4, "FAULT imu WHO_AM_I mismatch"),
+    "law_output_nan": (_nan_memory, 32, "FAULT law output invalid"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(FAULTS))
+def test_fault_disarms_within_20ms(fw, name):
+    inject, bit, text = FAULTS[name]
+    board = armed_board(fw)
+    try:
+        inject(board, fw)
+        dt = _time_to_off(board)
+        assert dt <= DEADLINE_S, f"{name}: outputs off after {dt * 1000:.1f} ms"
+        hbs = _after(board)
+        assert hbs, "the loop stopped sending heartbeats"
+        assert hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
+        assert text in [s for _, s in board.texts()]
+        assert outputs_off(board)                       # and they stay off
+        print(f"{name}: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
+    finally:
+        board.close()
+
+
+def test_single_nack_glitch_is_ridden_through(fw):
+    board = armed_board(fw)
+    try:
+        board.harness.fault("glitch")
+        hbs = _after(board)
+        assert board.armed() and not outputs_off(board)
+        assert hbs and hbs[-1].custom_mode == 0
+        assert int(board.harness.stats()["mpu_nacks"]) == 1
+    finally:
+        board.close()
+
+
+def test_tilt_limit_disarms(fw):
+    board = armed_board(fw)
+    try:
+        board.disturbance[4] = 2.0                      # a hard push on the rig in pitch (N m)
+        limit = math.radians(35.0)
+        assert board.run_for(1.0, until=lambda b: abs(b.xp[7]) > limit)
+        t_cross = board.t
+        dt = _time_to_off(board)
+        # the estimate lags the truth by the gyro's DLPF and one loop tick
+        assert dt <= DEADLINE_S, f"off {dt * 1000:.1f} ms after the true pitch crossed 35 deg"
+        board.disturbance[4] = 0.0
+        hbs = _after(board)
+        assert hbs[-1].custom_mode & 16
+        assert "FAULT tilt limit" in [s for _, s in board.texts()]
+        print(f"tilt: off {dt * 1000:.0f} ms after crossing at t = {t_cross:.3f} s")
+    finally:
+        board.close()
+
+
+def test_host_heartbeat_loss_disarms(fw):
+    board = armed_board(fw)
+    try:
+        board.send_heartbeats = False
+        last_hb = board._next_hb - board.heartbeat_period
+        dt = _time_to_off(board, window=2.5)
+        since_last = board.t - last_hb
+        assert 1.5 <= since_last <= 1.5 + board.heartbeat_period + DEADLINE_S
+        hbs = _after(board)
+        assert hbs[-1].custom_mode & 64
+        print(f"heartbeat loss: off {since_last:.3f} s after the last host heartbeat ({dt:.3f} s after stop)")
+    finally:
+        board.close()
+
+
+def test_garbage_flood_on_rx_is_ignored(fw):
+    board = armed_board(fw)
+    try:
+        sys0 = board.last("SYS_STATUS")
+        ovr0 = board.link.messages and [v for t, v in
+                                        [(t, m.value) for t, m in board.link.messages
+                                         if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]][-1]
+        board.harness.fault("rxflood", 20000)           # ~1.7 s of random bytes at 115200 baud
+        board.run_for(2.0)
+        assert board.armed() and not outputs_off(board)
+        hbs = _after(board)
+        assert hbs and hbs[-1].custom_mode == 0
+        ovr = [m.value for _, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]
+        assert ovr[-1] == ovr0                          # the parser stayed inside its budget
+        assert board.last("SYS_STATUS").errors_comm >= sys0.errors_comm
+        # still commandable after the flood
+        board.link.arm(False)
+        assert _time_to_off(board) < 0.1
+    finally:
+        board.close()
+
+
+def test_watchdog_reset_comes_back_disarmed(fw):
+    board = armed_board(fw)
+    try:
+        board.harness.fault("wdreset")
+        board.step()
+        # right after the reset the timers are not driving the pins: no pulses at all
+        assert all(us in (0.0, 1000.0) for us in board.pwm.us)
+        board.run_for(0.3)
+        assert outputs_off(board)
+        texts = [s for _, s in board.texts()]
+        assert "reset by watchdog" in texts
+        assert board.run_for(3.0, until=lambda b: [s for _, s in b.texts()].count("gyro calibrated") == 2)
+        hbs = _after(board)
+        assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
+        assert outputs_off(board)
+        # it can be armed again on command
+        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+        board.run_for(0.05)
+        board.link.arm(True)
+        board.run_for(0.2)
+        assert board.armed()
+    finally:
+        board.close()
+
+
+def test_loop_never_hangs_under_every_fault_at_once(fw):
+    """All bus faults and a flood together: the chip keeps its tick (heartbeats at 1 Hz)."""
+    board = armed_board(fw)
+    try:
+        board.harness.fault("sda", 1)
+        board.harness.fault("rxflood", 5000)
+        board.run_for(0.5)
+        board.harness.fault("sda", 0)
+        board.harness.fault("nack", 1)
+        board.run_for(0.5)
+        board.harness.fault("nack", 0)
+        board.harness.fault("freeze", 1)
+        hbs = _after(board, 3.0)
+        assert len(hbs) >= 2
+        gaps = np.diff([t for t, m in board.link.messages if m.get_type() == "HEARTBEAT"][-len(hbs):])
+        assert np.all(np.abs(gaps - 1.0) < 0.05), gaps
+        assert outputs_off(board) and hbs[-1].custom_mode & 8
+    finally:
+        board.close()
