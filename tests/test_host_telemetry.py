@@ -29,6 +29,10 @@ def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbag
     visible), the other messages at half rate with values derived from i."""
     rng = random.Random(seed)
     mav = peer.mav
+    # the host says HEARTBEAT as soon as it has the port open (pyserial flushes input on open)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not peer.stop.is_set() and not peer.poll(0.05):
+        pass
     time.sleep(start_delay)
     try:
         if boot_garbage:  # what the bootloader / a reset leaves on the wire
@@ -56,6 +60,17 @@ def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbag
             time.sleep(1.0 / rate)
     except (OSError, TimeoutError):
         return
+
+
+def start_when_listening(proc, peer, **kw):
+    """Start the scripted board once the recorder has the port open (it prints "listening"):
+    pyserial flushes the input on open, as a real board's DTR reset would lose it anyway."""
+    import select as sel
+    r, _, _ = sel.select([proc.stderr], [], [], 30)
+    line = proc.stderr.readline() if r else ""
+    assert "listening on" in line, line
+    proc.first_line = line
+    return run_board(peer, start_delay=0.05, **kw)
 
 
 def read_csv(path):
@@ -158,12 +173,12 @@ def test_replay_raw_capture_with_corruption(tmp_path, capsys):
 
 
 def test_ctrl_c_ends_cleanly_with_valid_files(peer, tmp_path):
-    th = run_board(peer, n_att=2000, junk=False)
     out = tmp_path / "run.csv"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port,
                              "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)
+    th = start_when_listening(proc, peer, n_att=2000, junk=False)
     try:
         # the .part file is flushed while recording (at least once a second)
         deadline = time.monotonic() + 15
@@ -180,6 +195,7 @@ def test_ctrl_c_ends_cleanly_with_valid_files(peer, tmp_path):
             proc.kill()
         peer.stop.set()
         th.join(5)
+    se = proc.first_line + se
     assert proc.returncode == 0, se
     assert "Ctrl-C" in so and "Traceback" not in se
     _, rows = read_csv(out)
@@ -272,11 +288,11 @@ def test_unplugged_cable_keeps_what_was_recorded(tmp_path):
     """The board's side of the pty goes away mid-run (the USB cable pulled): one error line, and
     run.csv holds every row up to then, renamed into place."""
     peer = PtyPeer()
-    th = run_board(peer, n_att=2000, junk=False)
     out = tmp_path / "run.csv"
     proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port,
                              "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    th = start_when_listening(proc, peer, n_att=2000, junk=False)
     try:
         part = tmp_path / "run.csv.part"
         deadline = time.monotonic() + 15
