@@ -1,0 +1,97 @@
+"""The MEGA 2560 firmware platform as built: size, generated (never committed) MAVLink headers,
+the start-up loop-rate check, and the inbound MAVLink rules (foreign frames are ignored)."""
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from pil_support import build, outputs_off, require_toolchain
+
+pytestmark = pytest.mark.slow
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def fw(tmp_path_factory):
+    return build(tmp_path_factory)
+
+
+def test_firmware_fits_and_mavlink_is_generated_not_committed(fw):
+    from quadgen.codegen.avrbuild import FLASH_BYTES, RAM_LIMIT
+    assert 0 < fw.flash < FLASH_BYTES // 4
+    assert 0 < fw.ram < RAM_LIMIT
+    assert (fw.sketch / "mavlink" / "common" / "mavlink.h").exists()
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout.split()
+    assert not [p for p in tracked if "mavlink_msg_" in p or p.endswith("mavlink_helpers.h")]
+    # the platform does not use Wire or Serial (own TWI and UART drivers)
+    nm = subprocess.run(["avr-nm", "-C", str(fw.elf)], capture_output=True, text=True).stdout
+    assert "TwoWire" not in nm and "HardwareSerial" not in nm
+    print(f"firmware: flash {fw.flash} B, static RAM {fw.ram} B")
+
+
+def test_platform_builds_without_mavlink_headers_but_cannot_arm(tmp_path):
+    """`quadgen build` before mavgen ran: compiles (with a #warning), no telemetry, no arming."""
+    require_toolchain()
+    from quadgen.codegen import avrbuild
+    from quadgen.codegen.emit.sketch import write_sketch
+    from quadgen.codegen.laws import build_law
+    from quadgen.codegen.params import load_config
+    law = build_law("smc", load_config(None), 250.0)
+    folder = write_sketch(law, "float", tmp_path)
+    assert not (folder / "mavlink").exists()
+    fw = avrbuild.compile_sketch(folder, tmp_path / "build")
+    nm = subprocess.run(["avr-nm", str(fw.elf)], capture_output=True, text=True).stdout
+    assert "mavlink_msg" not in nm and "qg_platform_loop" in nm
+
+
+def test_refuses_a_rate_its_loop_cannot_hold(tmp_path_factory):
+    from quadgen.pil.driver import Board, PilError
+    fast = build(tmp_path_factory, rate=500.0)
+    board = Board(fast, bench=True)
+    try:
+        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+        assert board.run_for(3.0, until=lambda b: "FAULT loop rate refused" in [s for _, s in b.texts()])
+        board.link.arm(True)
+        board.run_for(1.2)
+        assert not board.armed() and outputs_off(board)
+        assert board.faults() & 128
+        acks = [m for _, m in board.link.messages if m.get_type() == "COMMAND_ACK"]
+        assert acks and acks[-1].command == 400 and acks[-1].result != 0
+        with pytest.raises(PilError, match="refused the loop rate"):
+            board.boot_and_arm(timeout=0.5)
+    finally:
+        board.close()
+
+
+def test_foreign_and_malformed_frames_are_ignored(fw):
+    from pymavlink.dialects.v20 import common as mavlink2
+    from quadgen.pil.driver import Board
+    board = Board(fw, bench=True)
+    try:
+        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+        assert board.run_for(3.0, until=lambda b: any("calibrated" in s for _, s in b.texts()))
+        foreign = mavlink2.MAVLink(None, srcSystem=42, srcComponent=1)
+        arm = mavlink2.MAVLink_command_long_message(1, 1, 400, 0, 1.0, 0, 0, 0, 0, 0, 0)
+        import os
+        os.write(board.link.fd, arm.pack(foreign))                           # another system
+        board.link.send(mavlink2.MAVLink_command_long_message(2, 1, 400, 0, 1.0, 0, 0, 0, 0, 0, 0))  # other target
+        good = bytearray(arm.pack(board.link.mav))
+        good[-1] ^= 0x55                                                     # bad CRC
+        os.write(board.link.fd, bytes(good))
+        board.link.send(mavlink2.MAVLink_command_long_message(1, 1, 400, 0, 7.0, 0, 0, 0, 0, 0, 0))  # bad param
+        board.run_for(0.5)
+        assert not board.armed() and outputs_off(board)
+        assert not any(s == "armed" for _, s in board.texts())
+        board.link.arm(True)                                                 # the real thing
+        board.run_for(0.2)
+        assert any(s == "armed" for _, s in board.texts()) and not outputs_off(board)
+        # a NaN attitude setpoint is refused (not a unit quaternion): the law keeps a finite output
+        board.send_setpoint(0.0, 0.0, 0.0, board.hover_thrust())
+        board.run_for(0.3)
+        board.link.send(mavlink2.MAVLink_set_attitude_target_message(0, 1, 1, 7, [float("nan")] * 4, 0, 0, 0, 0.3))
+        board.run_for(0.5)
+        assert board.armed() and board.faults() == 0
+    finally:
+        board.close()
