@@ -26,7 +26,7 @@ def rendered(numeric: str) -> dict[str, str]:
     return {f"{numeric}/{name}": text for name, text in files.items()}
 
 
-@pytest.mark.parametrize("numeric", ["float"])
+@pytest.mark.parametrize("numeric", ["float", "fixed"])
 def test_rendered_files_match_golden(numeric):
     files = rendered(numeric)
     if os.environ.get("QG_REGEN_GOLDEN"):
@@ -39,7 +39,7 @@ def test_rendered_files_match_golden(numeric):
         assert text == (GOLDEN / name).read_text(), f"{name} differs from tests/golden/{name}"
 
 
-@pytest.mark.parametrize("numeric", ["float"])
+@pytest.mark.parametrize("numeric", ["float", "fixed"])
 def test_rendering_is_byte_identical_and_marked_generated(numeric):
     law = fake_law(load_config())
     a, b = law_sources(law, numeric), law_sources(fake_law(load_config()), numeric)

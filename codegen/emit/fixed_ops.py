@@ -432,3 +432,30 @@ class FixedEmitter:
         expr, fp, alpha, beta = self.product(a, r, self.levels.get(ins.out, 0))
         self.share[ins.out] = self.last_share
         self.finish(ins, rng, expr, fp, alpha, beta, "div")
+
+    # comparisons and selection (discontinuous: a flip of the condition costs the whole jump) ----
+    def _compare(self, ins, rng, a: Sig, b: Sig, cmp: str) -> None:
+        f_w = min(x.frac if x.const is None else frac_bits(x.const) for x in (a, b))
+        ea = shift(a.name, a.frac, f_w)[0] if a.const is None else int_literal(const_raw(a.const, f_w, 32)[0], 32)
+        eb = shift(b.name, b.frac, f_w)[0] if b.const is None else int_literal(const_raw(b.const, f_w, 32)[0], 32)
+        one = 1 << 29
+        sure = (a.hi + a.err < b.lo - b.err) or (a.lo - a.err > b.hi + b.err)
+        self.define(ins.out, f"(({ea} {cmp} {eb}) ? {one}L : 0L)", 29, rng, 0.0 if sure else 1.0, 0.0, ins.op)
+
+    def op_lt(self, ins, rng, a, b):
+        self._compare(ins, rng, a, b, "<")
+
+    def op_le(self, ins, rng, a, b):
+        self._compare(ins, rng, a, b, "<=")
+
+    def op_not(self, ins, rng, a):
+        self.define(ins.out, f"(({a.name} == 0) ? {1 << 29}L : 0L)", 29, rng, 1.0 if a.err > 0 else 0.0, 0.0, "not")
+
+    def op_if_else_zero(self, ins, rng, c, x):
+        if x.const is not None:
+            raw, _ = const_raw(x.const, frac_bits(x.const), 32)
+            self.define(ins.out, f"(({c.name} != 0) ? {int_literal(raw, 32)} : 0L)", frac_bits(x.const), rng,
+                        abs(x.const) if c.err > 0 else 0.0, 0.0, "if_else_zero")
+            return
+        flip = x.mag if c.err > 0 else 0.0
+        self.define(ins.out, f"(({c.name} != 0) ? {x.name} : 0L)", x.frac, rng, x.err + flip, 0.0, "if_else_zero")
