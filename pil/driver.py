@@ -564,3 +564,27 @@ def step_metrics(t: np.ndarray, y: np.ndarray, t0: float, target: float) -> dict
     tail = y[int(0.8 * len(y)):]
     return {"overshoot_pct": max(0.0, (peak - 1.0) * 100.0), "rise_time_s": rise,
             "steady_state_error": float(target - np.mean(tail))}
+
+
+def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: float):
+    """The same bench step flown by the law's CasADi attitude_step with perfect state at the law's
+    rate against the same plant (what SIL flies, without the board): (t, phi, theta) arrays."""
+    from quadgen.codegen import model
+    from quadgen.codegen.sim import PlantStepper, plant_param_vector
+    q = law.config.quad
+    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True)
+    xp = np.zeros(model.NX + 4)
+    mem = np.asarray(law.initial_memory(), dtype=float).ravel()
+    u1 = q["m"] * q["g"]
+    dt = 1.0 / law.ctrl_rate
+    n = int(round(t_end / dt))
+    t = np.arange(n) * dt
+    out = np.zeros((n, 2))
+    for k in range(n):
+        out[k] = xp[6], xp[7]
+        amp = amplitude if t[k] >= step_time else 0.0
+        aref = [amp if axis == "phi" else 0.0, amp if axis == "theta" else 0.0, 0.0, u1]
+        cmd, mem = law.attitude_step(xp[:model.NX], aref, mem)
+        cmd = np.asarray(cmd).ravel()
+        xp = stepper.advance(xp, cmd[6:10], np.zeros(6))
+    return t, out[:, 0], out[:, 1]
