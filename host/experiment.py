@@ -84,9 +84,10 @@ class Runner:
         self.hb_at_arm = 0
         self.sent = 0
 
-    def send_setpoint(self, link: Link, phi: float, theta: float) -> None:
+    def send_setpoint(self, link: Link, phi: float, theta: float, thrust: float | None = None) -> None:
         link.send(mavlink.MAVLink_set_attitude_target_message(0, OUR_SYSID, 1, TYPE_MASK_ATTITUDE_ONLY,
-                                                              quat(phi, theta), 0, 0, 0, self.thrust))
+                                                              quat(phi, theta), 0, 0, 0,
+                                                              self.thrust if thrust is None else thrust))
         self.sent += 1
 
     def __call__(self, link: Link, dec, elapsed: float):
@@ -105,12 +106,15 @@ class Runner:
                                           f"fix them and retry")
                 if now - self.t_arm_req > self.arm_timeout:
                     said = f" (board said: {dec.statustext[-1]})" if dec.statustext else ""
-                    if mavlink.MAV_RESULT_DENIED in acks:
-                        said += " (arm command DENIED)"
+                    refused = sorted({r for r in acks if r != mavlink.MAV_RESULT_ACCEPTED})
+                    if refused:
+                        names = ", ".join(mavlink.enums["MAV_RESULT"][r].name.replace("MAV_RESULT_", "")
+                                          if r in mavlink.enums["MAV_RESULT"] else str(r) for r in refused)
+                        said += f" (arm command answered {names})"
                     raise ExperimentError(f"the board did not arm within {self.arm_timeout:g} s{said}: level the "
                                           f"bench, check the throttle is zero and the IMU is connected")
                 if now - self.last_sp >= self.dt:
-                    self.send_setpoint(link, 0.0, 0.0)
+                    self.send_setpoint(link, 0.0, 0.0, thrust=0.0)  # arming needs zero throttle
                     self.last_sp = now
                 if now - self.last_arm >= 0.5:
                     link.send(arm_command(link, True))

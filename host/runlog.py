@@ -279,7 +279,8 @@ class Link:
             from quadgen.host.ports import SerialPortError
             raise SerialPortError(f"cannot write to {self.port} ({exc}): check the cable") from None
 
-    def heartbeat(self, every_s: float = 1.0) -> None:
+    def heartbeat(self, every_s: float = 0.5) -> None:
+        # the firmware disarms when the host heartbeat is gone for 1.5 s (docs/telemetry.md)
         now = time.monotonic()
         if now - self._last_hb >= every_s:
             self.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,

@@ -54,7 +54,7 @@ def test_pitch_step_arms_steps_records_disarms_plots(bench, tmp_path, capsys):
     peer = bench()
     out = tmp_path / "pitch.csv"
     rc = main(["experiment", "pitch-step", "--amplitude", "10", "--hold", "1.2", "--settle", "0.5",
-               "--port", peer.port, "--out", str(out), "--wait", "5"])
+               "--port", peer.port, "--out", str(out), "--wait", "5", "--thrust", "0.4"])
     assert rc == 0
     text = capsys.readouterr().out
     assert "disarm: confirmed by HEARTBEAT" in text
@@ -62,6 +62,8 @@ def test_pitch_step_arms_steps_records_disarms_plots(bench, tmp_path, capsys):
     assert peer.arm_log[0][1] == 1.0 and peer.arm_log[-1][1] == 0.0 and not peer.armed
     sps = [m for m in peer.received if m.get_type() == "SET_ATTITUDE_TARGET"]
     assert len(sps) > 40 and all(m.target_system == 1 for m in sps)
+    # zero throttle while arming (the firmware refuses otherwise), the asked thrust afterwards
+    assert sps[0].thrust == 0.0 and sps[-1].thrust == pytest.approx(0.4)
     rows = rows_of(out)
     theta_d = [float(r["theta_d"]) for r in rows if r["theta_d"] != "nan"]
     assert max(theta_d) == pytest.approx(math.radians(10), abs=1e-6)
@@ -99,7 +101,8 @@ def test_board_refusing_to_arm(bench, tmp_path):
                         "--hold", "1", "--port", peer.port, "--out", str(tmp_path / "p.csv"), "--wait", "5"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and time.monotonic() - t0 < 30
-    assert "did not arm within 5 s" in p.stderr and "DENIED" in p.stderr and "level the bench" in p.stderr
+    assert "did not arm within 5 s" in p.stderr and "TEMPORARILY_REJECTED" in p.stderr
+    assert "level the bench" in p.stderr
     assert [v for _, v in peer.arm_log].count(1.0) >= 5 and peer.arm_log[-1][1] == 0.0
 
 

@@ -119,6 +119,7 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
     next_hb = 0.0
     dt = 1.0 / rate_hz
     faults = 0
+    thrust = 0.0
     t_armed = None
     peer.arm_log = []
     while not peer.stop.is_set() and time.monotonic() - t0 < duration:
@@ -127,14 +128,15 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
             if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
                 peer.arm_log.append((now, m.param1))
                 want = m.param1 == 1.0
-                if want and (refuse_arm or faults):
-                    peer.send(mavlink.MAVLink_command_ack_message(m.command, mavlink.MAV_RESULT_DENIED))
+                if want and (refuse_arm or faults or thrust != 0.0):  # as the firmware: zero throttle to arm
+                    peer.send(mavlink.MAVLink_command_ack_message(m.command, mavlink.MAV_RESULT_TEMPORARILY_REJECTED))
                     continue
                 if want and not peer.armed:
                     t_armed = now
                 peer.armed = want
                 peer.send(mavlink.MAVLink_command_ack_message(m.command, 0))
             elif m.get_type() == "SET_ATTITUDE_TARGET":
+                thrust = m.thrust
                 w, x, y, z = m.q
                 phi_d = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
                 theta_d = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
