@@ -37,6 +37,10 @@ from quadgen.errors import ConfigError, ToolchainError
 
 MISMATCHED = ("m", "Ixx", "Iyy", "Izz", "b", "d")
 TAU_ROTOR_MAX = 0.040   # s, rotor time constant drawn uniform in [0, TAU_ROTOR_MAX]
+# A drawn time constant below 4 plant steps (0.4 ms) is flown as tau = 0 (rotors follow their
+# command): the plant's explicit RK4 at h = 100 us is unstable on the rotor lag for
+# h / tau > 2.785 (tau < 36 us), and a flight with tau = 30 us diverged for every law.
+TAU_ROTOR_MIN = 4e-4
 SATURATION_HOLD = 1.0   # s: a rotor at its limit longer than this continuously is a failure
 RUNS_FILE, SUMMARY_FILE, TABLE_FILE, BOXPLOT_FILE = "runs.jsonl", "summary.json", "robust_table.md", "robust_boxplot.png"
 
@@ -171,6 +175,7 @@ def draw(settings: Settings, run: int, quad: dict[str, float], duration: float) 
     unit = rng.uniform(-1.0, 1.0, len(MISMATCHED))      # always drawn, scaled by the mismatch
     factors = {k: 1.0 + settings.mismatch * float(u) for k, u in zip(MISMATCHED, unit)}
     tau = settings.tau_max * float(rng.uniform(0.0, 1.0))
+    tau = 0.0 if tau < TAU_ROTOR_MIN else tau
     wind = windmod.draw_wind(rng, settings.wind, duration)
     imu = settings.imu
     bias_hi = np.radians([imu.angle_bias_deg] * 3 + [imu.rate_bias_dps] * 3)
@@ -337,6 +342,12 @@ def plan(settings: Settings, laws: Iterable[str], runs: int, done: set[tuple[str
     return [Job(settings, key, law, k) for k in range(runs) for law in laws if (law, k) not in done]
 
 
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the pool (no traceback per worker)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _local(jobs: list[Job], workers: int) -> Iterator[dict]:
     if workers <= 1 or len(jobs) <= 1:
         for job in jobs:
@@ -344,7 +355,7 @@ def _local(jobs: list[Job], workers: int) -> Iterator[dict]:
         return
     import multiprocessing as mp
     ctx = mp.get_context("spawn")  # no fork of a process holding loaded native libraries
-    pool = ctx.Pool(min(workers, len(jobs)))
+    pool = ctx.Pool(min(workers, len(jobs)), initializer=_ignore_sigint)
     try:
         yield from pool.imap_unordered(run_job, jobs, chunksize=1)
         pool.close()
@@ -384,10 +395,12 @@ def check_executor(address: str) -> None:
 class Progress:
     """One updating line on stderr: done/total, bar, rate, ETA, failures."""
 
-    def __init__(self, total: int, stream=None, every: float = 0.2):
+    def __init__(self, total: int, stream=None, every: float | None = None):
         self.total, self.done, self.failed = total, 0, 0
         self.stream = sys.stderr if stream is None else stream
         self.start = self.last = time.monotonic()
+        if every is None:  # redraw 5 times a second on a terminal, every 2 s into a log file
+            every = 0.2 if getattr(self.stream, "isatty", lambda: False)() else 2.0
         self.every = every
         self.draw(force=True)
 

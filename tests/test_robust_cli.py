@@ -102,3 +102,32 @@ def test_progress_is_one_updating_line():
     frames = text.rstrip("\n").split("\r")[1:]
     assert [f.split()[1] for f in frames] == ["0/3", "1/3", "2/3", "3/3"]
     assert frames[-1].rstrip().endswith("failed 1")
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_the_pool_cleanly_and_the_rerun_resumes(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+    out = tmp_path / "o"
+    argv = [sys.executable, "-m", "quadgen.cli", "robust", "--law", "smc", "--runs", "40", "--duration", "12",
+            "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    runs = out / "runs.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (runs.exists() and len(runs.read_text().splitlines()) >= 3):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group, workers included
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert err.rstrip().splitlines()[-1] == "quadgen robust: interrupted"
+    finished = [json.loads(line)["run"] for line in runs.read_text().splitlines()]
+    assert 3 <= len(finished) < 40 and len(set(finished)) == len(finished)
+    assert not (out / "summary.json").exists()
+    upto = max(finished) + 1  # two workers finish out of order: some runs below upto may be missing
+    again = run_cli("robust", "--law", "smc", "--runs", str(upto), "--duration", "12", "--workers", "1",
+                    "--out", str(out), "--json")
+    assert again.returncode == 0 and json.loads(again.stdout)["laws"]["smc"]["runs"] == upto
+    after = [json.loads(line)["run"] for line in runs.read_text().splitlines()]
+    assert after[:len(finished)] == finished and sorted(after) == list(range(upto))  # only the missing ones flown

@@ -29,7 +29,7 @@ def test_draw_is_deterministic_and_within_bounds(config):
             assert d.plant[name] == config.quad[name] * d.factors[name]
         for name in set(config.quad) - set(robust.MISMATCHED):
             assert d.plant[name] == config.quad[name]  # g, l, Jr, rotor limits are not drawn
-        assert 0 <= d.tau_rotor <= robust.TAU_ROTOR_MAX
+        assert d.tau_rotor == 0 or robust.TAU_ROTOR_MIN <= d.tau_rotor <= robust.TAU_ROTOR_MAX
         assert all(0 <= g.start and g.start + g.length <= 60.0 and 3.0 <= g.amplitude <= 6.0 for g in d.wind.gusts)
         hi = np.radians([s.imu.angle_bias_deg] * 3 + [s.imu.rate_bias_dps] * 3)
         assert np.all(np.abs(d.imu_bias) <= hi)
@@ -137,3 +137,28 @@ def test_the_pool_flies_the_same_runs_as_one_process(tmp_path):
         return {r["run"]: (r["metrics"], r["draw"]) for r in robust.read_records(d / robust.RUNS_FILE)}
     assert by_run(tmp_path / "one") == by_run(tmp_path / "two")
     assert one["laws"] == two["laws"]
+
+
+@pytest.mark.slow
+def test_dask_executor_flies_the_same_runs(tmp_path):
+    """Runs only where the optional extra is installed (pip install 'quadgen[dask]')."""
+    distributed = pytest.importorskip("dask.distributed")
+    s = robust.make_settings(mismatch=0.2, duration=SHORT, seed=2)
+    local = robust.sweep(s, ("smc",), 2, tmp_path / "local", workers=1, progress=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True) as cluster:
+        address = cluster.scheduler_address
+        remote = robust.sweep(s, ("smc",), 2, tmp_path / "dask", executor=address, progress=False)
+    assert local["laws"] == remote["laws"]
+
+
+def test_rotor_lag_below_four_plant_steps_is_flown_as_instant(laws, config):
+    """Why TAU_ROTOR_MIN: RK4 at 100 us is unstable on the rotor lag for tau < 36 us."""
+    law = laws["backstepping"]
+    fast = simulate(law, make_scenario("hover"), 1.0, plant_params=plant_param_vector(config.quad, 3e-5))
+    ok = simulate(law, make_scenario("hover"), 1.0, plant_params=plant_param_vector(config.quad, robust.TAU_ROTOR_MIN))
+    assert not np.all(np.isfinite(fast.state)) and np.all(np.isfinite(ok.state))
+    # seed 0, run 425 drew tau = 30 us and diverged for all three laws before the floor
+    d = robust.draw(robust.make_settings(), 425, config.quad, 60.0)
+    assert d.tau_rotor == 0.0
+    short = robust.make_settings(mismatch=0.0, tau_max=robust.TAU_ROTOR_MAX * 0.999 / 1000)
+    assert all(robust.draw(short, k, config.quad, 60.0).tau_rotor == 0.0 for k in range(20))
