@@ -313,9 +313,18 @@ def run_job(job: Job) -> dict:
 # --- the sweep -------------------------------------------------------------------------------
 
 
+DRAW_VERSION = 2  # bump when the draw or the flight of a run k changes meaning (old records are then not reused)
+
+
+def _model_constants() -> dict:
+    return {"version": DRAW_VERSION, "tau_min": TAU_ROTOR_MIN, "saturation_hold": SATURATION_HOLD,
+            "wind": [windmod.REFERENCE_ALTITUDE, windmod.AIR_DENSITY, windmod.DRAG_AREA, windmod.GUST_PERIOD,
+                     windmod.GUST_LENGTH, windmod.GUST_AMPLITUDE]}
+
+
 def settings_key(settings: Settings, cfg: Config) -> str:
     """What makes two runs k the same run: the settings and the configuration's values."""
-    payload = {"settings": {**asdict(settings), "params": None},
+    payload = {"settings": {**asdict(settings), "params": None}, "model": _model_constants(),
                "config": {"quad": cfg.quad, "controller": cfg.controller, "gains": cfg.gains,
                           "envelope": cfg.envelope}}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=list).encode()).hexdigest()[:16]
