@@ -397,7 +397,8 @@ class Board:
         phi, theta = x[6], x[7]
         gyro = body_rates(phi, theta, x[9], x[10], x[11])
         U = self.alloc @ self.w2
-        acc = specific_force(phi, theta, self.quad["g"], self.bench, U[0] / self.quad["m"])
+        grounded = not self.bench and x[2] <= 0.0 and U[0] < self.quad["m"] * self.quad["g"]
+        acc = specific_force(phi, theta, self.quad["g"], self.bench or grounded, U[0] / self.quad["m"])
         if self.send_heartbeats and self.t >= self._next_hb:
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
@@ -413,6 +414,10 @@ class Board:
         self.xp = self.stepper.advance(self.xp, w2, self.disturbance)
         if self.bench:
             self._hard_stops()
+        elif self.xp[2] < 0.0:                 # the ground: the vehicle sits until it lifts off
+            self.xp[2] = 0.0
+            self.xp[0:2] = x[0:2]
+            self.xp[3:6] = 0.0
         self.t += STEP_US * 1e-6
         if self.on_step:
             self.on_step(self)
@@ -537,9 +542,16 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
                 board.send_setpoint(*sp, board.hover_thrust())
                 board.run_for(0.1)
         else:
+            # take off by hand, as a pilot would with attitude hold only (no position sensor):
+            # 0.5 s at 110 % of the hover thrust, 0.5 s at 90 %, then the hover thrust
+            h = board.hover_thrust()
+            for factor in (1.1, 0.9):
+                board.send_setpoint(0.0, 0.0, 0.0, factor * h)
+                board.events.append((board.t, f"thrust {factor:g} x hover"))
+                board.run_for(0.5)
             remaining = max(0.0, duration - board.t)
             for _ in range(int(round(remaining * 10))):
-                board.send_setpoint(0.0, 0.0, 0.0, board.hover_thrust())
+                board.send_setpoint(0.0, 0.0, 0.0, h)
                 board.run_for(0.1)
         board.link.arm(False)
         board.run_for(0.05)

@@ -142,3 +142,18 @@ def test_loop_budget_per_part_is_reported(fw):
     assert parts["c_imu"] > 2000
     assert parts["c_loop"] < 0.8 * period                  # what the start-up check promised
     assert parts["c_loop"] >= max(parts["c_imu"], parts["c_law"])
+
+
+def test_hover_flight_holds_attitude(fw):
+    """Free flight (translation free, ground at z = 0): take off by hand, then hover thrust with
+    attitude hold only, as the board has no position sensor. Vertical speed settles and the
+    attitude stays near level; horizontal drift is not controlled (and not asserted)."""
+    from quadgen.pil.driver import run_pil
+    run = run_pil("smc", "float", "hover", duration=4.0, fw=fw)
+    f = run.flight
+    end = f.t > f.t[-1] - 0.5
+    assert f.state[end, 2].min() > 0.1                              # airborne
+    assert np.abs(f.state[end, 5]).max() < 0.1                      # vertical speed settled
+    airborne = f.state[:, 2] > 0.0
+    assert np.degrees(np.abs(f.state[airborne, 6:8])).max() < 3.0    # attitude held
+    assert run.named("ovr")[-1][1] == 0.0
