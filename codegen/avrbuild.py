@@ -112,6 +112,26 @@ def object_size(obj: Path) -> Size:
     return Size(flash=flash, ram=ram)
 
 
+def linked_size(elf: Path, obj: Path) -> Size:
+    """Flash and static RAM of the symbols `obj` defines, as linked into `elf` (unused sections
+    dropped by --gc-sections; libgcc/libm routines it calls are not counted)."""
+    own = {line.split()[-1] for line in _run([tool("avr-nm"), "--defined-only", str(obj)], "avr-nm").splitlines()
+           if len(line.split()) == 3 and line.split()[1] in "TtDdBbRr"}
+    flash = ram = 0
+    for line in _run([tool("avr-nm"), "-S", str(elf)], "avr-nm").splitlines():
+        parts = line.split()
+        if len(parts) != 4 or parts[3] not in own:
+            continue
+        size, kind = int(parts[1], 16), parts[2]
+        if kind in "Tt":
+            flash += size
+        elif kind in "DdRr":
+            flash, ram = flash + size, ram + size
+        elif kind in "Bb":
+            ram += size
+    return Size(flash=flash, ram=ram)
+
+
 def link(objs: list[Path], elf: Path, libs: list[Path] = ()) -> Firmware:
     _run([tool("avr-gcc"), f"-mmcu={MCU}", "-Os", "-Wl,--gc-sections", *map(str, objs), *map(str, libs), "-lm",
           "-o", str(elf)], f"link of {elf.name}")

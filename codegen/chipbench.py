@@ -27,8 +27,8 @@ class Row:
     law: str
     numeric: str
     cycles: int        # mean over N_POINTS envelope points, marker overhead removed
-    flash: int         # bytes of code + constants of the law's object (qg_law.c.o; libgcc/libm not counted)
-    ram: int           # static RAM of the law's object
+    flash: int         # bytes of the law's own code + tables as linked (libgcc/libm routines not counted)
+    ram: int           # static RAM of the law's own symbols
     casadi_cycles: int
 
     @property
@@ -80,7 +80,7 @@ def _measure(run: Path, work: Path, sources: list[Path], elf_name: str, werror: 
         raise ToolchainError(f"{elf_name}: expected {N_POINTS + 1} marker pulses in simavr, got {len(pulses)}")
     overhead = pulses[0]
     return (round(sum(p - overhead for p in pulses[1:]) / N_POINTS),
-            avrbuild.object_size(work / "obj" / f"{sources[-1].name}.o"))
+            avrbuild.linked_size(fw.elf, work / "obj" / f"{sources[-1].name}.o"))
 
 
 def casadi_peer(law, work: Path) -> tuple[int, avrbuild.Size]:
