@@ -553,6 +553,7 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
             for _ in range(int(round(remaining * 10))):
                 board.send_setpoint(0.0, 0.0, 0.0, h)
                 board.run_for(0.1)
+        board.events.append((board.t, "disarm command"))
         board.link.arm(False)
         board.run_for(0.05)
         stats = board.harness.stats()

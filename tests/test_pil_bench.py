@@ -151,9 +151,10 @@ def test_hover_flight_holds_attitude(fw):
     from quadgen.pil.driver import run_pil
     run = run_pil("smc", "float", "hover", duration=4.0, fw=fw)
     f = run.flight
-    end = f.t > f.t[-1] - 0.5
+    t_disarm = [t for t, e in run.events if e == "disarm command"][0]
+    end = (f.t > t_disarm - 0.5) & (f.t < t_disarm)
     assert f.state[end, 2].min() > 0.1                              # airborne
     assert np.abs(f.state[end, 5]).max() < 0.1                      # vertical speed settled
-    airborne = f.state[:, 2] > 0.0
+    airborne = (f.state[:, 2] > 0.0) & (f.t < t_disarm)
     assert np.degrees(np.abs(f.state[airborne, 6:8])).max() < 3.0    # attitude held
     assert run.named("ovr")[-1][1] == 0.0
