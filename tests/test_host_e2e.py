@@ -70,7 +70,13 @@ def test_pil_firmware_to_telemetry_to_plot(tmp_path):
         board.run_for(2.5)
         board.link.arm(False)
         board.run_for(0.3)
+        # the board's time base: time_boot_ms is the firmware's own now_ms, which starts with its
+        # loop (after set-up), not at reset: read it from SRAM next to the harness's clock
+        from quadgen.pil.driver import symbol_address
+        now_ms = int.from_bytes(board.harness.peek(symbol_address(fw.elf, "now_ms"), 4), "little")
+        offset_s = board.t - now_ms / 1000.0
         truth = np.array(board.rows)
+        np.save(tmp_path / "truth.npy", truth)  # for a look after a failure
         time.sleep(1.0)                      # let the recorder drain the pty
     finally:
         rec.send_signal(signal.SIGINT)
@@ -91,21 +97,25 @@ def test_pil_firmware_to_telemetry_to_plot(tmp_path):
 
     # angles against the plant's truth at the same chip time (estimator tolerance)
     t_true, theta_true, phi_true = truth[:, 0], truth[:, 8], truth[:, 7]
-    sel = tb / 1000.0 > CALIBRATION_S + 0.2
-    th = np.interp(tb[sel] / 1000.0, t_true, theta_true)
-    ph = np.interp(tb[sel] / 1000.0, t_true, phi_true)
+    assert 0.0 <= offset_s < 1.0
+    tc = tb / 1000.0 + offset_s             # chip time of each ATTITUDE row
+    sel = tc > CALIBRATION_S + 0.2
+    th = np.interp(tc[sel], t_true, theta_true)
+    ph = np.interp(tc[sel], t_true, phi_true)
     theta_csv = np.array([float(r["theta"]) for r in rows])[sel]
     phi_csv = np.array([float(r["phi"]) for r in rows])[sel]
     err = np.degrees(np.concatenate([theta_csv - th, phi_csv - ph]))
-    assert np.sqrt(np.mean(err**2)) < 1.5 and np.abs(err).max() < 3.0, (np.sqrt(np.mean(err**2)), np.abs(err).max())
+    assert np.sqrt(np.mean(err**2)) < 1.0 and np.abs(err).max() < 2.0, (np.sqrt(np.mean(err**2)), np.abs(err).max())
 
     # the bench armed, saw the step, and the response went towards it
     armed = [r["armed"] for r in rows]
     assert "1" in armed
     theta_d = np.array([float(r["theta_d"]) for r in rows])
     assert np.nanmax(theta_d) == pytest.approx(math.radians(STEP_DEG), abs=1e-3)
-    late = tb / 1000.0 > t_step + 1.5
-    assert np.degrees(np.mean(np.array([float(r["theta"]) for r in rows])[late & (tb / 1000.0 < t_step + 2.5)])) > 5.0
+    late = (tc > t_step + 1.5) & (tc < t_step + 2.5)
+    assert np.degrees(np.mean(np.array([float(r["theta"]) for r in rows])[late])) > 5.0
+    print(f"\nPIL e2e: {len(rows)} rows, largest gap {gaps.max():.0f} ms, time base offset {offset_s * 1000:.0f} ms, "
+          f"angle error rms {np.sqrt(np.mean(err**2)):.2f} deg, max {np.abs(err).max():.2f} deg")
 
     png = tmp_path / "run.png"
     p = subprocess.run([sys.executable, "-m", "quadgen.cli", "plot", str(out), "--out", str(png)],
