@@ -601,3 +601,80 @@ def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: f
         cmd = np.asarray(cmd).ravel()
         xp = stepper.advance(xp, cmd[6:10], np.zeros(6))
     return t, out[:, 0], out[:, 1]
+
+
+PARTS = ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
+
+
+@dataclass
+class LoopBudget:
+    rate_hz: float
+    refused: bool                 # the firmware's start-up rate check said no (fault 128)
+    overruns: float               # ticks missed while armed
+    max_cycles: dict              # longest time per part over the run (firmware's own counters)
+    mean_cycles: dict             # mean cycles per tick per part (harness profiler on qg_part)
+    seconds: float
+
+    @property
+    def held(self) -> bool:
+        return not self.refused and self.overruns == 0
+
+
+def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
+    """Fly the bench (level hold) for `seconds` after arming; the loop's cycle budget per part."""
+    from collections import Counter
+    import tempfile
+    rate = float(fw.law.ctrl_rate)
+    board = Board(fw, bench=True)
+    try:
+        try:
+            board.boot_and_arm()
+        except PilError as exc:
+            if "refused the loop rate" in str(exc):
+                return LoopBudget(rate, True, float("nan"), {}, {}, 0.0)
+            raise
+        board.run_for(0.2)
+        t0 = board.t
+        ovr0 = [v for _, v in _named(board, "ovr")]
+        ovr0 = ovr0[-1] if ovr0 else 0.0
+        addr = symbol_address(fw.elf, "qg_part")
+        board.harness.request(f"prof on {addr}")
+        n = int(round(seconds * 10))
+        for _ in range(n):
+            board.send_setpoint(0.0, 0.0, 0.0, board.hover_thrust())
+            board.run_for(0.1)
+        with tempfile.NamedTemporaryFile("r", suffix=".prof") as tmp:
+            board.harness.request(f"prof dump {tmp.name}")
+            hist = Counter()
+            for line in open(tmp.name):
+                if line.startswith("byte "):
+                    _, k, v = line.split()
+                    hist[int(k)] = int(v)
+        board.harness.request("prof off")
+        board.run_for(0.3)
+        total = sum(hist.values()) or 1
+        names = ("idle", "imu", "est", "law", "mix", "tlm")
+        mean = {names[k]: hist[k] / total * F_CPU / rate for k in range(len(names))}
+        maxc = {p: max([v for t, v in _named(board, p) if t >= t0] or [float("nan")]) for p in PARTS}
+        ovr = [v for _, v in _named(board, "ovr")][-1] - ovr0
+        return LoopBudget(rate, False, ovr, maxc, mean, seconds)
+    finally:
+        board.close()
+
+
+def _named(board: Board, name: str) -> list[tuple[float, float]]:
+    return [(t, m.value) for t, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
+
+
+def highest_rate_held(law_name: str, numeric: str = "float", rates=(1000, 500, 400, 250, 200, 125, 100),
+                      seconds: float = 10.0, params: str | None = None, out: Path | None = None):
+    """The highest inner-loop rate (of `rates`, each dividing 10 kHz) whose firmware is not refused
+    and runs `seconds` armed with zero overruns; returns (rate or None, [LoopBudget per rate tried])."""
+    tried = []
+    for rate in sorted(rates, reverse=True):
+        fw = build_firmware(law_name, numeric, params, float(rate), Path(out) / f"{rate:g}" if out else None)
+        b = loop_budget(fw, seconds)
+        tried.append(b)
+        if b.held:
+            return float(rate), tried
+    return None, tried

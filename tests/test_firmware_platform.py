@@ -95,3 +95,18 @@ def test_foreign_and_malformed_frames_are_ignored(fw):
         assert board.armed() and board.faults() == 0
     finally:
         board.close()
+
+
+def test_highest_rate_held_and_loop_budget(tmp_path):
+    """The bench's question: the highest inner rate held with zero overruns (short run here)."""
+    require_toolchain()
+    from quadgen.pil.driver import highest_rate_held
+    rate, tried = highest_rate_held("smc", "float", rates=(500, 250), seconds=2.0, out=tmp_path)
+    assert rate == 250.0
+    assert tried[0].refused and not tried[1].refused and tried[1].overruns == 0
+    b = tried[1]
+    period = 16e6 / 250.0
+    assert 0 < b.max_cycles["c_loop"] < 0.8 * period
+    assert b.mean_cycles["law"] > 1000 and b.mean_cycles["imu"] > 1000
+    assert sum(b.mean_cycles.values()) == pytest.approx(period, rel=0.01)
+    print({k: round(v) for k, v in b.max_cycles.items()}, {k: round(v) for k, v in b.mean_cycles.items()})
