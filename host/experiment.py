@@ -133,8 +133,9 @@ class Runner:
         return None
 
 
-def disarm(link: Link, timeout_s: float = 2.0) -> bool:
-    """Send the disarm command until a HEARTBEAT without the armed flag arrives (bounded)."""
+def disarm(link: Link, timeout_s: float = 3.0) -> bool:
+    """Send the disarm command until the board confirms: a COMMAND_ACK accepting it or a HEARTBEAT
+    without the armed flag (bounded)."""
     deadline = time.monotonic() + timeout_s
     last = -1e9
     while time.monotonic() < deadline:
@@ -150,17 +151,22 @@ def disarm(link: Link, timeout_s: float = 2.0) -> bool:
         except QuadgenError:
             return False
         for f in frames:
-            if f.msg.get_type() == "HEARTBEAT" and not (f.msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED):
+            t = f.msg.get_type()
+            if t == "HEARTBEAT" and not (f.msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED):
+                return True
+            if (t == "COMMAND_ACK" and f.msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+                    and f.msg.result == mavlink.MAV_RESULT_ACCEPTED):
                 return True
     return False
 
 
 def run_experiment(port: str, profile: Profile, out_csv: Path, png: Path | None, baud: int = 115200,
-                   wait_s: float = 10.0, rate_hz: float = 25.0, thrust: float = 0.0, log=print):
+                   wait_s: float = 10.0, rate_hz: float = 25.0, thrust: float = 0.0, arm_timeout: float = 5.0,
+                   log=print):
     from quadgen.host.plot import plot_runs
 
     link = Link(port, baud)
-    runner = Runner(profile, rate_hz, thrust)
+    runner = Runner(profile, rate_hz, thrust, arm_timeout)
     res = None
     error = None
     try:
@@ -176,7 +182,7 @@ def run_experiment(port: str, profile: Profile, out_csv: Path, png: Path | None,
             link.close()
     if runner.state == "arming" and error is None:
         error = ExperimentError("stopped before the board armed")
-    log(f"disarm: {'confirmed by HEARTBEAT' if ok else 'NOT confirmed: check the board, unplug the ESCs'}")
+    log(f"disarm: {'confirmed by the board' if ok else 'NOT confirmed: check the board, unplug the ESCs'}")
     if res is not None:
         log(summary(res))
     if error is not None:

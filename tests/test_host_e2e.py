@@ -124,3 +124,51 @@ def test_pil_firmware_to_telemetry_to_plot(tmp_path):
     import matplotlib.image as mpimg
     img = mpimg.imread(png)
     assert png.stat().st_size > 30_000 and np.std(img[..., :3]) > 0.05
+
+
+def test_experiment_against_the_pil_firmware(tmp_path):
+    """`quadgen experiment pitch-step` arms the real firmware in simavr, steps it, disarms it.
+    The driver only steps the plant (lock-step, slower than real time); every MAVLink message
+    to and from the board is the experiment's."""
+    fw = _firmware(tmp_path)
+    from quadgen.pil.driver import Board
+
+    board = Board(fw, bench=True, out=tmp_path / "pil")
+    board.link.poll = lambda t: []
+    board.send_heartbeats = False            # the experiment sends the host heartbeat itself
+    out = tmp_path / "pitch.csv"
+    exp = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "experiment", "pitch-step", "--amplitude", "8",
+                            "--hold", "2.5", "--settle", "1", "--port", board.harness.pty, "--out", str(out),
+                            "--wait", "60", "--arm-timeout", "40", "--thrust", f"{board.hover_thrust():.4f}"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    try:
+        import select
+        r, _, _ = select.select([exp.stderr], [], [], 30)
+        assert r and "on " + board.harness.pty in exp.stderr.readline()
+        deadline = time.monotonic() + 150
+        while exp.poll() is None and time.monotonic() < deadline:
+            board.run_for(0.05)
+        assert exp.poll() is not None, "the experiment did not finish"
+        board.run_for(0.5)
+        so, se = exp.communicate(timeout=30)
+        truth = np.array(board.rows)
+        final_pwm = board.pwm.us
+    finally:
+        if exp.poll() is None:
+            exp.kill()
+        board.close()
+    assert exp.returncode == 0, so + se
+    assert "disarm: confirmed by the board" in so
+    with open(out, newline="") as f:
+        rows = list(csv.DictReader(f))
+    theta_d = np.array([float(r["theta_d"]) for r in rows])
+    assert np.nanmax(theta_d) == pytest.approx(math.radians(8), abs=1e-3)
+    assert "1" in [r["armed"] for r in rows]
+    # the plant really moved to the step (truth, not telemetry), and the board really disarmed:
+    # all four ESC pulses back at 1000 us (the harness's own measurement of the PWM pins)
+    assert np.degrees(truth[:, 8].max()) > 6.0
+    assert all(abs(us - 1000.0) < 5.0 for us in final_pwm), final_pwm
+    line = [ln for ln in so.splitlines() if ln.startswith("pitch:")][0]
+    print(f"\nPIL experiment: {line}")
+    assert out.with_suffix(".png").stat().st_size > 30_000

@@ -57,7 +57,7 @@ def test_pitch_step_arms_steps_records_disarms_plots(bench, tmp_path, capsys):
                "--port", peer.port, "--out", str(out), "--wait", "5", "--thrust", "0.4"])
     assert rc == 0
     text = capsys.readouterr().out
-    assert "disarm: confirmed by HEARTBEAT" in text
+    assert "disarm: confirmed by the board" in text
     # arm first, disarm last, and the bench really is disarmed
     assert peer.arm_log[0][1] == 1.0 and peer.arm_log[-1][1] == 0.0 and not peer.armed
     sps = [m for m in peer.received if m.get_type() == "SET_ATTITUDE_TARGET"]
@@ -125,7 +125,7 @@ def test_ctrl_c_disarms(bench, tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, se
-    assert "disarm: confirmed by HEARTBEAT" in so and "Traceback" not in se
+    assert "disarm: confirmed by the board" in so and "Traceback" not in se
     assert not peer.armed and peer.arm_log[-1][1] == 0.0
     assert len(rows_of(out)) > 30
 

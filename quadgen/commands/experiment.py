@@ -21,6 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--wait", type=float, default=10.0, help="seconds to wait for the first HEARTBEAT")
     p.add_argument("--rate", type=float, default=25.0, help="setpoint message rate (Hz)")
     p.add_argument("--thrust", type=float, default=0.0, help="thrust field of SET_ATTITUDE_TARGET (0..1)")
+    p.add_argument("--arm-timeout", type=float, default=5.0, help="seconds to wait for the board to arm")
     p.add_argument("--out", default=None, help="CSV (default: KIND.csv; .tlog and .png next to it)")
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(func=run)
@@ -52,7 +53,8 @@ def run(args) -> int:
     print(f"{args.kind} {args.amplitude:g} deg, hold {args.hold:g} s on {port}: {prof.duration:g} s armed",
           file=sys.stderr)
     res, metrics = run_experiment(port, prof, out, None if args.no_plot else out.with_suffix(".png"),
-                                  baud=args.baud, wait_s=args.wait, rate_hz=args.rate, thrust=args.thrust)
+                                  baud=args.baud, wait_s=args.wait, rate_hz=args.rate, thrust=args.thrust,
+                                  arm_timeout=args.arm_timeout)
     if metrics:
         from quadgen.host.plot import _fmt_metrics
         axis = "theta" if args.kind == "pitch-step" else "phi"
