@@ -95,6 +95,7 @@ def _plot(flight, run_, path) -> None:
     ax[0].plot(flight.t, np.degrees(flight.command[:, 5]), "--", label="theta_d")
     att = run_.messages("ATTITUDE")
     if att:
+        ax[0].plot([t for t, _ in att], [np.degrees(m.roll) for _, m in att], ":", label="phi (firmware)")
         ax[0].plot([t for t, _ in att], [np.degrees(m.pitch) for _, m in att], ":", label="theta (firmware)")
     ax[0].set_ylabel("deg")
     ax[0].legend(loc="best", fontsize=8)
