@@ -49,10 +49,11 @@ def _law_with_constant(value: float):
     return law
 
 
+@pytest.mark.parametrize("numeric", ["float", "fixed"])
 @pytest.mark.parametrize("value", [math.nan, math.inf])
-def test_a_law_with_a_non_finite_constant_is_refused(value):
+def test_a_law_with_a_non_finite_constant_is_refused(value, numeric):
     with pytest.raises(EmitError, match="bad_step: constant .* non-finite"):
-        law_sources(_law_with_constant(value))
+        law_sources(_law_with_constant(value), numeric)
 
 
 def test_a_gain_with_a_bad_name_is_refused():

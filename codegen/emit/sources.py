@@ -10,10 +10,10 @@ from quadgen.codegen.params import Config
 from quadgen.errors import EmitError
 
 from . import api, cfloat
-from .cnames import c_identifier, float_literal
+from .cnames import c_identifier, finite, float_literal
 from .render import render
 from .rewrite import strength_reduce
-from .walk import walk
+from .walk import Const, walk
 
 NUMERICS = ("float", "fixed")
 
@@ -62,6 +62,10 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
     _check_signature(step, api.STEP_SIGNATURE)
     _check_signature(attitude, api.ATTITUDE_SIGNATURE)
     step_prog, att_prog = strength_reduce(walk(step)), strength_reduce(walk(attitude))
+    for prog in (step_prog, att_prog):
+        for ins in prog.body:
+            if isinstance(ins, Const):
+                finite(ins.value, f"{prog.name}: constant v{ins.out}")
     if numeric == "float":
         ctx = cfloat.context(step_prog, att_prog)
     else:
