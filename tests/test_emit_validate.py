@@ -87,3 +87,13 @@ def test_mx_functions_are_refused():
     law.step = ca.Function("mx_step", [x, r, m], [ca.MX.zeros(10), m])
     with pytest.raises(EmitError, match="only CasADi SX Functions"):
         law_sources(law)
+
+
+def test_fixed_point_refuses_a_division_the_ranges_cannot_bound():
+    law = fake_law(load_config())
+    x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    u, mn = law.step(x, r, m)
+    law.step = ca.Function("div_step", [x, r, m], [u + ca.vertcat(x[3] / x[4], ca.SX.zeros(9)), mn])
+    with pytest.raises(EmitError, match="cannot exclude division by zero"):
+        law_sources(law, "fixed")
+    law_sources(law, "float")  # float has no range analysis to fail
