@@ -150,15 +150,17 @@ def flight_inputs(law: Law, scenario: Scenario, duration: float | None = None,
                   noise=np.zeros((n, model.NX)) if noise is None else noise, xp0=xp0)
 
 
-_COMPILED: dict[tuple, NativeFunction] = {}
+# Keyed by the step Function's id; the entry keeps that Function alive so the id cannot be
+# reused by another law while the entry exists (the native library itself is cached on disk).
+_COMPILED: dict[tuple, tuple[ca.Function, NativeFunction]] = {}
 
 
 def _compiled_flight(law: Law, n: int, bench: bool) -> NativeFunction:
     key = (id(law.step), n, bench)
     if key not in _COMPILED:
         tick = closed_loop_tick_function(law, bench)
-        _COMPILED[key] = NativeFunction(tick.mapaccum("flight", n, 2))
-    return _COMPILED[key]
+        _COMPILED[key] = (law.step, NativeFunction(tick.mapaccum("flight", n, 2)))
+    return _COMPILED[key][1]
 
 
 def simulate(law: Law, scenario: Scenario, duration: float | None = None, *,
