@@ -117,6 +117,17 @@ def test_pil_firmware_to_telemetry_to_plot(tmp_path):
     print(f"\nPIL e2e: {len(rows)} rows, largest gap {gaps.max():.0f} ms, time base offset {offset_s * 1000:.0f} ms, "
           f"angle error rms {np.sqrt(np.mean(err**2)):.2f} deg, max {np.abs(err).max():.2f} deg")
 
+    # the harness's raw UART capture, replayed through the same scanner/decoder, gives the same rows
+    cap = next((tmp_path / "pil").glob("*.uart.bin"))
+    rp = subprocess.run([sys.executable, "-m", "quadgen.cli", "telemetry", "--replay", str(cap),
+                         "--out", str(tmp_path / "replay.csv")], capture_output=True, text=True, timeout=120)
+    assert rp.returncode == 0, rp.stderr
+    with open(tmp_path / "replay.csv", newline="") as f:
+        replay = {r["time_boot_ms"]: r for r in csv.DictReader(f)}
+    keys = ("phi", "theta", "psi", "theta_d", "U2", "U3", "pwm1", "loop_us")
+    assert all(r["time_boot_ms"] in replay for r in rows)
+    assert all(replay[r["time_boot_ms"]][k] == r[k] for r in rows[15:] for k in keys)  # after every held value arrived
+
     png = tmp_path / "run.png"
     p = subprocess.run([sys.executable, "-m", "quadgen.cli", "plot", str(out), "--out", str(png)],
                        capture_output=True, text=True, timeout=120)
