@@ -312,3 +312,29 @@ def test_unplugged_cable_keeps_what_was_recorded(tmp_path):
     idx = [round(float(r["phi"]) * 1000) for r in rows]
     assert len(idx) > 60 and idx == list(range(len(idx)))
     assert not (tmp_path / "run.csv.part").exists()
+
+
+def test_plot_live_follows_a_real_recording(peer, tmp_path):
+    """`quadgen plot --live` beside a `quadgen telemetry` run: renders from run.csv.part while it
+    records, and returns once run.csv is in place."""
+    out = tmp_path / "run.csv"
+    png = tmp_path / "live.png"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    rec = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port, "--duration", "3",
+                            "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, env=env)
+    th = start_when_listening(rec, peer)
+    live = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "plot", str(out), "--live", "--every", "0.5",
+                             "--timeout", "60", "--out", str(png)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        rec.communicate(timeout=30)
+        so, se = live.communicate(timeout=60)
+    finally:
+        for p in (rec, live):
+            if p.poll() is None:
+                p.kill()
+        th.join(5)
+    assert rec.returncode == 0 and live.returncode == 0, se
+    n = int(so.split("(")[1].split(" renders")[0])
+    assert n >= 2 and png.stat().st_size > 30_000
