@@ -97,21 +97,6 @@ def size_of(elf: Path) -> Size:
                 ram=sec.get(".data", 0) + sec.get(".bss", 0) + sec.get(".noinit", 0))
 
 
-def object_size(obj: Path) -> Size:
-    """Code and static data of one object file (-ffunction-sections splits them by symbol)."""
-    out = _run([tool("avr-size"), "-A", str(obj)], "avr-size")
-    flash = ram = 0
-    for name, size in re.findall(r"^(\.\S+)\s+(\d+)\s+\d+", out, re.M):
-        size = int(size)
-        if name.startswith((".text", ".progmem")):
-            flash += size
-        elif name.startswith((".data", ".rodata")):
-            flash, ram = flash + size, ram + size
-        elif name.startswith(".bss"):
-            ram += size
-    return Size(flash=flash, ram=ram)
-
-
 def linked_size(elf: Path, obj: Path) -> Size:
     """Flash and static RAM of the symbols `obj` defines, as linked into `elf` (unused sections
     dropped by --gc-sections; libgcc/libm routines it calls are not counted)."""

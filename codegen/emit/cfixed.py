@@ -17,7 +17,7 @@ from .cnames import float_literal, int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
 from .fixed_ops import FixedEmitter, TableBank
 from .luts import check_table
-from .qformat import frac_bits, lsb, shift
+from .qformat import frac_bits, shift
 from .render import render
 from .walk import Op, Output, Program
 
@@ -226,5 +226,3 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
             "extra_files": {"qg_fixed.h": fixed_h, "qg_fixed_report.md": report},
             "analysis": FixedLaw(fracs, bounds, full_scale, report)}
 
-
-_ = lsb  # noqa: F841

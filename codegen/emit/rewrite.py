@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .walk import Const, Input, Instr, Op, Output, Program
+from .walk import Const, Instr, Op, Output, Program
 
 
 def strength_reduce(prog: Program) -> Program:
@@ -42,5 +42,3 @@ def strength_reduce(prog: Program) -> Program:
             defs[ins.out] = ins
     return replace(prog, body=tuple(body))
 
-
-__all__ = ["strength_reduce", "Const", "Input", "Op", "Output"]
