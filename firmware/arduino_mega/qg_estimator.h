@@ -1,7 +1,8 @@
 /* Complementary attitude filter: roll/pitch from gyro integration corrected by the
  * accelerometer's gravity direction (time constant QG_EST_TAU_S), yaw from integrated rate.
  * Outputs Euler angles and Euler angle rates (the law's state order). Float arithmetic;
- * trigonometry by polynomial approximations (|error| < 2e-5 rad) to fit the loop budget.
+ * trigonometry by a flash lookup table (sin/cos) and polynomials (atan2), |error| < 2e-5, to fit
+ * the loop budget.
  *
  * Split for the loop budget: qg_estimator_update() (gyro propagation, in the fixed-rate tick)
  * and qg_estimator_accel_angles() (two atan2 + sqrt: run in the background by the platform),

@@ -282,7 +282,8 @@ static void calibrate(void)
     qg_estimator_reset(&est, imu.acc);
     /* start-up rate check: the measured loop (calibration ran the whole pipeline) must fit */
     if (calib_loop_max > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT || overruns != calib_overruns ||
-        bg_starved_ticks != calib_starved || calib_loop_max + bg_need() > PERIOD_CYC)
+        bg_starved_ticks != calib_starved ||
+        calib_loop_max + calib_loop_max / 10UL + bg_need() > PERIOD_CYC)   /* 10 %: armed costs more */
         faults_boot |= QG_FAULT_RATE_REFUSED;
     running = 1;
     say(TX_CALIB);
@@ -370,7 +371,8 @@ static uint8_t send_one(uint8_t m)
     case M_SYS: {
         uint32_t load = part_report[P_LOOP] * 1000UL / PERIOD_CYC;
         return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), qg_tlm.frames_dropped,
-                                 (uint16_t)(qg_tlm.rx_frames_bad + qg_tlm.rx_overflow), faults_latched | faults_active);
+                                 (uint16_t)(qg_tlm.rx_frames_bad + qg_tlm.rx_overflow), bg_starved_ticks,
+                                 faults_latched | faults_active);
     }
     case M_CYC: {
         uint8_t i = cyc_index;
@@ -436,7 +438,7 @@ static void background(void)
 {
     uint32_t c0;
     uint8_t m;
-    if (fits(J_RX)) {
+    if (qg_tlm_rx_pending() && fits(J_RX)) {
         c0 = cycles_since(last_tick);
         qg_part = 5;
         qg_tlm_poll_rx(16, now_ms);

@@ -109,6 +109,9 @@
 #ifndef QG_UART_BAUD
 #define QG_UART_BAUD 115200UL
 #endif
+#ifndef QG_RX_GAP_MS
+#define QG_RX_GAP_MS 3          /* RX silence that ends any half-parsed frame */
+#endif
 #ifndef QG_TX_RING
 #define QG_TX_RING 512          /* power of two */
 #endif

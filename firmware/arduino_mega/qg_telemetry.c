@@ -26,16 +26,32 @@ ISR(USART0_UDRE_vect)
     tx_tail = (uint16_t)((tx_tail + 1) & (QG_TX_RING - 1));
 }
 
+/* Inter-frame gap: the bytes of a real frame arrive back to back; a silence of QG_RX_GAP_MS in
+ * the middle of a "frame" means the parser locked onto garbage (say a bogus start byte with
+ * length 255 that would swallow the next real frames): it is reset at that byte. */
+unsigned long millis(void);               /* Arduino core (Timer0) */
+static volatile uint8_t rx_gap_at = 0xFF; /* ring index of the first byte after a silence */
+static volatile uint32_t rx_last_ms;
+
 ISR(USART0_RX_vect)
 {
     uint8_t b = UDR0;
     uint8_t next = (uint8_t)((rx_head + 1) & (QG_RX_RING - 1));
+    uint32_t now = millis();
     if (next == rx_tail) {
         qg_tlm.rx_overflow++;
         return;
     }
+    if (now - rx_last_ms >= QG_RX_GAP_MS)
+        rx_gap_at = rx_head;
+    rx_last_ms = now;
     rx_buf[rx_head] = b;
     rx_head = next;
+}
+
+uint8_t qg_tlm_rx_pending(void)
+{
+    return rx_head != rx_tail;
 }
 
 uint16_t qg_tlm_tx_free(void)
@@ -92,7 +108,7 @@ uint8_t qg_tlm_attitude_target(uint32_t ms, float a, float b, float c, float d) 
 uint8_t qg_tlm_servo(uint32_t ms, const uint16_t us[4]) { (void)ms; (void)us; return 0; }
 uint8_t qg_tlm_debug_vect(uint32_t ms, const char *n, float x, float y, float z) { (void)ms; (void)n; (void)x; (void)y; (void)z; return 0; }
 uint8_t qg_tlm_named_float(uint32_t ms, const char *n, float v) { (void)ms; (void)n; (void)v; return 0; }
-uint8_t qg_tlm_sys_status(uint16_t l, uint16_t d, uint16_t e, uint32_t f) { (void)l; (void)d; (void)e; (void)f; return 0; }
+uint8_t qg_tlm_sys_status(uint16_t l, uint16_t d, uint16_t e, uint16_t s, uint32_t f) { (void)l; (void)d; (void)e; (void)s; (void)f; return 0; }
 uint8_t qg_tlm_statustext(uint8_t s, const char *t) { (void)s; (void)t; return 0; }
 uint8_t qg_tlm_command_ack(uint16_t c, uint8_t r) { (void)c; (void)r; return 0; }
 #else
@@ -222,6 +238,13 @@ void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms)
     while (max_bytes-- && rx_tail != rx_head) {
         uint8_t b = rx_buf[rx_tail];
         uint8_t r;
+        if (rx_tail == rx_gap_at) {
+            rx_gap_at = 0xFF;
+            if (rx_status.parse_state > MAVLINK_PARSE_STATE_IDLE) {   /* mid-frame after a silence */
+                memset(&rx_status, 0, sizeof rx_status);
+                qg_tlm.rx_frames_bad++;
+            }
+        }
         rx_tail = (uint8_t)((rx_tail + 1) & (QG_RX_RING - 1));
         r = mavlink_frame_char_buffer(&rx_msg, &rx_status, b, 0, 0);
         if (r == MAVLINK_FRAMING_OK) {
@@ -287,12 +310,13 @@ uint8_t qg_tlm_named_float(uint32_t ms, const char *name, float value)
     return send_msg();
 }
 
-uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint32_t faults)
+uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint16_t starved,
+                          uint32_t faults)
 {
     uint32_t sensors = MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
     uint32_t healthy = (faults & (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN)) ? 0 : sensors;
     mavlink_msg_sys_status_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, sensors, sensors, healthy, load_permille,
-                                0, -1, -1, drops, errors, 0, 0, 0, 0, 0, 0, 0);
+                                0, -1, -1, drops, errors, starved, 0, 0, 0, 0, 0, 0);
     return send_msg();
 }
 

@@ -27,6 +27,7 @@ void qg_tlm_init(void);
 /* parse at most max_bytes received bytes; now_ms stamps heartbeats */
 void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms);
 uint16_t qg_tlm_tx_free(void);
+uint8_t qg_tlm_rx_pending(void);          /* received bytes not parsed yet */
 
 /* each returns 1 if the frame was queued, 0 if dropped */
 uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t faults);
@@ -35,7 +36,8 @@ uint8_t qg_tlm_attitude_target(uint32_t ms, float phi_d, float theta_d, float ps
 uint8_t qg_tlm_servo(uint32_t ms, const uint16_t us[4]);
 uint8_t qg_tlm_debug_vect(uint32_t ms, const char *name, float x, float y, float z);
 uint8_t qg_tlm_named_float(uint32_t ms, const char *name, float value);
-uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint32_t faults);
+uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint16_t starved,
+                          uint32_t faults);
 uint8_t qg_tlm_statustext(uint8_t severity, const char *text);
 uint8_t qg_tlm_command_ack(uint16_t command, uint8_t result);
 
