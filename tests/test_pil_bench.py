@@ -18,6 +18,19 @@ def fw(tmp_path_factory):
     return build(tmp_path_factory)
 
 
+@pytest.fixture(scope="module")
+def runs(fw):
+    """One flight per bench scenario, shared by the tests below (keeps the CI time down)."""
+    from quadgen.pil.driver import run_pil
+    cache = {}
+
+    def get(scenario):
+        if scenario not in cache:
+            cache[scenario] = run_pil("smc", "float", scenario, duration=4.0, fw=fw)
+        return cache[scenario]
+    return get
+
+
 def test_boots_calibrates_arms_and_spins(fw):
     from quadgen.pil.driver import Board
     board = Board(fw, bench=True)
@@ -81,9 +94,9 @@ def test_arming_refused_when_not_level_or_throttle_up(fw):
 
 
 @pytest.mark.parametrize("scenario,col", [("bench-pitch-step", 7), ("bench-roll-step", 6)])
-def test_bench_step_converges(fw, scenario, col):
-    from quadgen.pil.driver import run_pil, step_metrics
-    run = run_pil("smc", "float", scenario, duration=4.0, fw=fw)
+def test_bench_step_converges(runs, scenario, col):
+    from quadgen.pil.driver import step_metrics
+    run = runs(scenario)
     f = run.flight
     m = step_metrics(f.t, f.state[:, col], run.step_time, run.amplitude)
     late = (f.t > run.step_time + 1.0) & (f.t < f.t[-1] - 0.1)
@@ -102,9 +115,8 @@ def test_bench_step_converges(fw, scenario, col):
     assert run.named("ovr")[-1][1] == 0.0
 
 
-def test_telemetry_rates_and_budget(fw):
-    from quadgen.pil.driver import run_pil
-    run = run_pil("smc", "float", "bench-pitch-step", duration=4.0, fw=fw)
+def test_telemetry_rates_and_budget(runs):
+    run = runs("bench-pitch-step")
     t0, t1 = 2.0, 3.9
     span = t1 - t0
 
@@ -131,9 +143,8 @@ def test_telemetry_rates_and_budget(fw):
     assert run.named("U1")[-1][1] == pytest.approx(q["m"] * q["g"], rel=1e-3)
 
 
-def test_loop_budget_per_part_is_reported(fw):
-    from quadgen.pil.driver import run_pil
-    run = run_pil("smc", "float", "bench-roll-step", duration=3.0, fw=fw)
+def test_loop_budget_per_part_is_reported(runs):
+    run = runs("bench-roll-step")
     parts = {n: run.named(n)[-1][1] for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")}
     period = 16e6 / RATE_HZ
     assert all(v > 0 for v in parts.values()), parts
