@@ -145,9 +145,12 @@ def test_dask_executor_flies_the_same_runs(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     s = robust.make_settings(mismatch=0.2, duration=SHORT, seed=2)
     local = robust.sweep(s, ("smc",), 2, tmp_path / "local", workers=1, progress=False)
+    from quadgen import cli
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True) as cluster:
-        address = cluster.scheduler_address
-        remote = robust.sweep(s, ("smc",), 2, tmp_path / "dask", executor=address, progress=False)
+        url = cluster.scheduler_address.replace("tcp://", "dask://")
+        assert cli.main(["robust", "--law", "smc", "--runs", "2", "--duration", str(SHORT), "--seed", "2",
+                         "--mismatch", "0.2", "--executor", url, "--out", str(tmp_path / "dask"), "--no-progress"]) == 0
+    remote = json.loads((tmp_path / "dask" / robust.SUMMARY_FILE).read_text())
     assert local["laws"] == remote["laws"]
 
 
