@@ -112,6 +112,13 @@ def format_table(summary: dict) -> str:
         k = e["failure_kinds"]
         lines.append("| " + " | ".join([law, str(e["runs"]), rate, *rms, "-" if off is None else f"{off:+.2f}",
                                          f"{k['not converged']} / {k['saturated > 1 s']} / {k['tilt over limit']} / {k['diverged']}"]) + " |")
+    for law, e in summary["laws"].items():
+        z = e["z_offset"]
+        if z.get("prediction_rms_error_cm") is not None:
+            lines += ["", f"{law} (no integrator) keeps a steady z offset: |mean z error| p50 {z['abs_p50_cm']:.1f} cm, "
+                          f"max {z['abs_max_cm']:.1f} cm; the reaching-law prediction ({z['predicted']}) "
+                          f"matches it within {z['prediction_rms_error_cm']:.2f} cm rms over {z['n']} draws."]
+    lines += ["", "RMS percentiles over every finite run (failed ones included), errors after the scenario's settle time."]
     return "\n".join(lines)
 
 
