@@ -2,6 +2,7 @@
 #include "qg_mpu6050.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -231,6 +232,11 @@ void qg_mpu6050_chip_reset(qg_mpu6050_t *m)
     set_lines(m);
 }
 
+static void reset_hook(avr_io_t *io)
+{
+    qg_mpu6050_chip_reset((qg_mpu6050_t *)((char *)io - offsetof(qg_mpu6050_t, reset_io)));
+}
+
 void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name)
 {
     uint32_t base = AVR_IOCTL_TWI_GETIRQ(twi_name);
@@ -243,4 +249,7 @@ void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name)
     /* pull-ups: SCL = PD0, SDA = PD1 on the MEGA 2560 */
     set_lines(m);
     avr_cycle_timer_register(m->avr, m->avr->frequency / 1000, sample_timer, m);
+    m->reset_io.kind = "qg_mpu6050";
+    m->reset_io.reset = reset_hook;
+    avr_register_io(m->avr, &m->reset_io);
 }

@@ -17,6 +17,7 @@
 #include <stdint.h>
 #include "sim_avr.h"
 #include "sim_irq.h"
+#include "sim_io.h"
 
 typedef struct qg_mpu6050_t {
     avr_t *avr;
@@ -41,13 +42,14 @@ typedef struct qg_mpu6050_t {
     int trace;                   /* QG_PIL_TRACE set: print every TWI message on stderr */
     /* counters */
     uint64_t samples, bursts, nacks_sent, reads, writes;
+    avr_io_t reset_io;           /* pseudo peripheral: its reset() re-arms the sampler */
 } qg_mpu6050_t;
 
 void qg_mpu6050_init(qg_mpu6050_t *m, avr_t *avr, uint8_t addr7, uint64_t seed);
 /* hook to the chip's TWI ('0'); also holds the SCL/SDA pins (PD0/PD1) high like pull-ups */
 void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name);
 void qg_mpu6050_set_sda_low(qg_mpu6050_t *m, int on);
-/* call after the AVR was reset (its cycle timers are cleared) */
+/* after an AVR reset (its cycle timers are cleared); attach registers it as a reset hook */
 void qg_mpu6050_chip_reset(qg_mpu6050_t *m);
 
 #endif

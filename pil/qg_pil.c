@@ -201,8 +201,7 @@ static void do_fault(char *args)
         }
     } else if (!strcmp(name, "wdreset")) {
         /* what the hardware does when the watchdog times out: reset, WDRF set in MCUSR */
-        avr_reset(avr);                 /* the bridge re-arms itself (reset hook) */
-        qg_mpu6050_chip_reset(&mpu);
+        avr_reset(avr);                 /* the MPU model and the bridge re-arm (reset hooks) */
         avr->data[A_MCUSR] |= (1 << 3);
         forced_resets++;
     } else {

@@ -181,3 +181,24 @@ def test_loop_never_hangs_under_every_fault_at_once(fw):
         assert outputs_off(board) and hbs[-1].custom_mode & 8
     finally:
         board.close()
+
+
+def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
+    """The loop timer's interrupt is switched off in SRAM (TIMSK1 = 0, as a corrupted register
+    would): no more ticks, no more wdt_reset(); simavr's own watchdog (60 ms) resets the chip,
+    which comes back disarmed and says so."""
+    board = armed_board(fw)
+    try:
+        TIMSK1 = 0x6F
+        assert board.harness.peek(TIMSK1, 1) == b"\x02"     # OCIE1A: the loop tick
+        board.harness.poke(TIMSK1, b"\x00")
+        dt = _time_to_off(board)
+        assert 0.055 <= dt <= 0.075, f"off {dt * 1000:.0f} ms after the tick stopped"
+        assert board.run_for(3.0, until=lambda b: [s for _, s in b.texts()].count("gyro calibrated") == 2)
+        assert "reset by watchdog" in [s for _, s in board.texts()]
+        hbs = _after(board)
+        assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
+        assert board.harness.peek(TIMSK1, 1) == b"\x02"     # the reset re-initialised the timer
+        print(f"lost tick: watchdog reset, outputs off {dt * 1000:.0f} ms after")
+    finally:
+        board.close()
