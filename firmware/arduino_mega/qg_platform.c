@@ -39,6 +39,12 @@
 #define IMU_FROZEN_N (ticks_for_ms(QG_IMU_FROZEN_MS) > 2 ? ticks_for_ms(QG_IMU_FROZEN_MS) : 3)
 #define WHOAMI_DIV (ticks_for_ms(QG_WHOAMI_PERIOD_MS) ? ticks_for_ms(QG_WHOAMI_PERIOD_MS) : 1)
 #define DEG2RAD 0.0174532925f
+/* lowest U1 the laws are built for: min_thrust_ratio x m g */
+#ifdef QG_CTRL_MIN_THRUST_RATIO
+#define U1_MIN ((QG_CTRL_MIN_THRUST_RATIO) * (QG_PARAM_m) * (QG_PARAM_g))
+#else
+#define U1_MIN 0.0f
+#endif
 /* accelerometer correction rate (background job): QG_EST_ACC_HZ */
 #define ACC_DIV ((QG_INNER_RATE_HZ) / (QG_EST_ACC_HZ) ? (QG_INNER_RATE_HZ) / (QG_EST_ACC_HZ) : 1)
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
@@ -86,7 +92,7 @@ static uint32_t acc_tick, last_correction_tick;
 static uint32_t faults_active, faults_latched, faults_reported, faults_boot;
 static uint8_t law_valid = 1;
 static uint32_t overruns;
-static float ref_phi, ref_theta, ref_psi, ref_u1;
+static float ref_phi, ref_theta, ref_psi, ref_u1 = U1_MIN;
 static float u[QG_NU];
 
 /* cycle budget per part: last and max over the current 1 s window */
@@ -332,6 +338,8 @@ static void latch_setpoints(void)
     ref_theta = t;
     ref_psi = qg_tlm.psi_d;
     ref_u1 = qg_tlm.thrust * 4.0f * QG_PARAM_b * QG_PARAM_omega_max * QG_PARAM_omega_max;
+    if (ref_u1 < U1_MIN)
+        ref_u1 = U1_MIN;     /* the law's declared envelope (the fixed back end clamps below it) */
 }
 
 static void mix(void)
