@@ -76,7 +76,7 @@ static qg_imu_sample_t imu;
 static uint8_t running;                       /* calibration done */
 static uint8_t armed;
 static uint32_t last_tick;
-static uint32_t now_ms;
+static uint32_t now_ms;                 /* chip time base of all telemetry; read by name (avr-nm + peek) in host tests */
 static uint16_t ms_acc;
 static uint16_t calib_n, calib_attempts;
 static float gsum[3], gmin[3], gmax[3];
