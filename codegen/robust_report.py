@@ -45,16 +45,15 @@ def _percentiles(values: list[float]) -> dict:
 def _offset_fit(records: list[dict]) -> dict:
     pts = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in records
            if r["metrics"].get("mean_z") is not None]
-    if len(pts) < 3:
-        return {"n": len(pts), "slope_m_per_unit": None, "abs_p50_cm": None, "abs_max_cm": None}
+    if not pts:
+        return {"n": 0, "slope_m_per_unit": None, "per_10pct_cm": None, "abs_p50_cm": None, "abs_max_cm": None}
     d, z = np.array(pts).T
-    if np.ptp(d) > 0:
+    out = {"n": len(pts), "slope_m_per_unit": None, "per_10pct_cm": None,
+           "abs_p50_cm": float(np.median(np.abs(z)) * 100), "abs_max_cm": float(np.max(np.abs(z)) * 100)}
+    if len(pts) >= 3 and np.ptp(d) > 0:  # a line through fewer points says nothing
         slope, intercept = np.polyfit(d, z, 1)
-    else:
-        slope, intercept = math.nan, float(np.mean(z))
-    return {"n": len(pts), "slope_m_per_unit": float(slope), "intercept_m": float(intercept),
-            "per_10pct_cm": float(slope * 0.1 * 100), "abs_p50_cm": float(np.median(np.abs(z)) * 100),
-            "abs_max_cm": float(np.max(np.abs(z)) * 100)}
+        out.update(slope_m_per_unit=float(slope), intercept_m=float(intercept), per_10pct_cm=float(slope * 10))
+    return out
 
 
 def summarise(records: list[dict], laws, runs: int, settings, cfg, key: str) -> dict:

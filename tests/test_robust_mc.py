@@ -165,3 +165,31 @@ def test_rotor_lag_below_four_plant_steps_is_flown_as_instant(laws, config):
     assert d.tau_rotor == 0.0
     short = robust.make_settings(mismatch=0.0, tau_max=robust.TAU_ROTOR_MAX * 0.999 / 1000)
     assert all(robust.draw(short, k, config.quad, 60.0).tau_rotor == 0.0 for k in range(20))
+
+
+@pytest.mark.parametrize("n", [1, 2, 40])
+def test_summary_percentiles_and_rates_come_from_the_records(config, tmp_path, n):
+    from quadgen.codegen.robust_report import format_table, summarise, write_reports
+    rng = np.random.default_rng(n)
+    recs = []
+    for k in range(n):
+        ok = bool(rng.uniform() < 0.7)
+        m = {f"rms_{a}": float(rng.lognormal(-5, 1)) for a in "xyz"}
+        m["mean_z"] = float(rng.normal(0, 0.05))
+        recs.append({"law": "smc", "run": k, "ok": ok, "reasons": [] if ok else ["never converged within 5 cm (x)"],
+                     "metrics": m, "draw": {"factors": {"m": float(rng.uniform(0.8, 1.2)), "b": float(rng.uniform(0.8, 1.2)),
+                                                        "Ixx": 1.0, "Iyy": 1.0, "Izz": 1.0, "d": 1.0},
+                                            "tau_rotor_ms": 1.0, "wind_mps": 0.0}})
+    s = robust.make_settings()
+    summary = summarise(recs, ("smc",), n, s, config, "k")
+    e = summary["laws"]["smc"]
+    assert e["successes"] == sum(r["ok"] for r in recs) and e["runs"] == n
+    assert e["success_rate"] == pytest.approx(e["successes"] / n)
+    for a in "xyz":
+        vals = [r["metrics"][f"rms_{a}"] for r in recs]
+        assert [e["rms_m"][a][f"p{p}"] for p in (50, 90, 99)] == list(np.percentile(vals, [50, 90, 99]))
+    assert e["failure_kinds"]["not converged"] == n - e["successes"] == len(e["failures"])
+    assert e["z_offset"]["abs_max_cm"] == pytest.approx(100 * max(abs(r["metrics"]["mean_z"]) for r in recs))
+    assert "| smc | %d |" % n in format_table(summary)
+    write_reports(summary, recs, tmp_path)
+    assert json.loads((tmp_path / robust.SUMMARY_FILE).read_text())["laws"]["smc"]["runs"] == n
