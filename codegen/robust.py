@@ -460,6 +460,8 @@ def sweep(settings: Settings, laws: tuple[str, ...], runs: int, out: Path, *, wo
     key = settings_key(settings, cfg)
     out = Path(out)
     runs_path = out / RUNS_FILE
+    for name in laws:  # a law that cannot be built (e.g. an LQI design that fails) stops us here,
+        _law(name, settings.params)  # before anything is written
     done = {(r["law"], r["run"]) for r in read_records(runs_path, key)}
     jobs = plan(settings, laws, runs, done, key)
     out.mkdir(parents=True, exist_ok=True)

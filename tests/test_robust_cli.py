@@ -131,3 +131,17 @@ def test_ctrl_c_stops_the_pool_cleanly_and_the_rerun_resumes(tmp_path):
     assert again.returncode == 0 and json.loads(again.stdout)["laws"]["smc"]["runs"] == upto
     after = [json.loads(line)["run"] for line in runs.read_text().splitlines()]
     assert after[:len(finished)] == finished and sorted(after) == list(range(upto))  # only the missing ones flown
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_a_law_that_cannot_be_built_writes_nothing(tmp_path, capsys, workers):
+    from quadgen.codegen.params import default_config_path
+    text = default_config_path().read_text().replace("psi = { Q = [100.0, 5.0, 10.0], R = 1.0 }",
+                                                     "psi = { Q = [0.0, 0.0, 0.0], R = 1.0 }")
+    assert "Q = [0.0, 0.0, 0.0]" in text
+    params = tmp_path / "p.toml"
+    params.write_text(text)
+    out = tmp_path / "out"
+    assert cli.main(["robust", "--runs", "2", "--params", str(params), "--workers", workers, "--out", str(out)]) == 2
+    _check_one_line(capsys.readouterr().err, "[gains.fl_lqi] psi: LQI design")
+    assert not out.exists()
