@@ -100,6 +100,8 @@ enum { P_IMU, P_EST, P_LAW, P_MIX, P_TLM, P_LOOP, P_N };
 static uint32_t part_max[P_N], part_report[P_N], loop_max_200ms, loop_report_200ms, calib_loop_max;
 static uint32_t calib_overruns;
 static uint16_t calib_starved;
+static uint32_t calib_imu_max;
+#define IMU_BUS_CYCLES (17UL * 9UL * (F_CPU / (QG_TWI_HZ)))
 static uint16_t bg_starved_ticks;        /* ticks with a telemetry frame 200 ms overdue */
 
 /* telemetry schedule */
@@ -265,6 +267,7 @@ static void calibrate(void)
             gmin[i] = gmax[i] = imu.gyro[i];
         }
         calib_loop_max = 0;
+        calib_imu_max = 0;
         calib_overruns = overruns;
         calib_starved = bg_starved_ticks;
     }
@@ -287,6 +290,10 @@ static void calibrate(void)
         est.gyro_bias[i] = gsum[i] / (float)CALIB_TICKS;
     qg_estimator_reset(&est, imu.acc);
     /* start-up rate check: the measured loop (calibration ran the whole pipeline) must fit */
+    /* a simulator may move the TWI faster than the wire: never count less than the bus time
+       of the 17-byte burst transaction (2 addresses + register + 14 data, 9 bits each) */
+    if (calib_imu_max < IMU_BUS_CYCLES)
+        calib_loop_max += IMU_BUS_CYCLES - calib_imu_max;
     if (calib_loop_max > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT || overruns != calib_overruns ||
         bg_starved_ticks != calib_starved ||
         calib_loop_max + calib_loop_max / 10UL + bg_need() > PERIOD_CYC)   /* 10 %: armed costs more */
@@ -633,6 +640,7 @@ void qg_platform_loop(void)
             if (p[i] > part_max[i]) part_max[i] = p[i];
         if (t5 - t0 > loop_max_200ms) loop_max_200ms = t5 - t0;
         if (!running && calib_n > 1 && t5 - t0 > calib_loop_max) calib_loop_max = t5 - t0;
+        if (!running && calib_n > 1 && p[P_IMU] > calib_imu_max) calib_imu_max = p[P_IMU];
         if (now_ms % 200 == 0) {
             loop_report_200ms = loop_max_200ms;
             loop_max_200ms = 0;
