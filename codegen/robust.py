@@ -19,6 +19,7 @@ largest commanded tilt is acos(cos^2 max_tilt_deg) (47.9 deg for the default 35 
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -470,7 +471,7 @@ def sweep(settings: Settings, laws: tuple[str, ...], runs: int, out: Path, *, wo
     bar = Progress(len(jobs)) if progress and jobs else None
     if jobs:
         stream = _local(jobs, workers) if executor == "local" else _dask(jobs, executor)
-        with open(runs_path, "a+", encoding="utf-8") as handle:
+        with contextlib.closing(stream), open(runs_path, "a+", encoding="utf-8") as handle:
             handle.seek(0, os.SEEK_END)
             if handle.tell() > 0:
                 handle.seek(handle.tell() - 1)
