@@ -22,6 +22,7 @@ from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
 LUT_TARGET = 4.0 ** -9  # method error target of tables, relative to max |f| (~4e-6)
+SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
 
 
@@ -64,6 +65,19 @@ class TableBank:
                 t = make_table(func, lo, hi, in_frac, LUT_TARGET * t.fmax)
             self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
         return self.tables[key]
+
+
+def _csd(n: int) -> list[tuple[int, int]]:
+    """Canonical signed digits of n >= 0: [(bit position, +1 or -1)], fewest nonzero digits."""
+    out, pos = [], 0
+    while n:
+        if n & 1:
+            d = 2 - (n & 3)
+            out.append((pos, d))
+            n -= d
+        n >>= 1
+        pos += 1
+    return out
 
 
 def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
@@ -206,6 +220,36 @@ class FixedEmitter:
     def _operand(self, s: Sig) -> tuple[str, int, float]:
         return f"QG_HI15({s.name})", s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
 
+    def _shift_add(self, a: Sig, k: float) -> tuple[str, int, float, float] | None:
+        """a*k as a sum of at most SHIFT_ADD_TERMS shifted copies of a (canonical signed digits of k
+        rounded to 32 bits): cheaper than any multiply on the AVR and at least as precise."""
+        g = frac_bits(k)
+        k32, kerr = const_raw(k, g, 32)
+        digits = _csd(abs(k32))
+        if len(digits) > SHIFT_ADD_TERMS:
+            return None
+        kq = abs(k32) * 2.0 ** -g
+        weight = sum(2.0 ** (p - g) for p, _ in digits)
+        f_w = frac_bits((a.mag + a.err) * weight)
+        terms, trunc = [], 0
+        for p, d in sorted(digits, reverse=True):
+            sh = a.frac - f_w - (p - g)
+            if sh > 30:
+                return None
+            if sh > 0:
+                t, trunc = f"qg_asr({a.name}, {sh})", trunc + 1
+            elif sh < 0:
+                t = f"QG_SHL({a.name}, {-sh})"
+            else:
+                t = a.name
+            terms.append((d if k > 0 else -d, t))
+        expr = ("-" if terms[0][0] < 0 else "") + terms[0][1]
+        for d, t in terms[1:]:
+            expr += f" {'+' if d > 0 else '-'} {t}"
+        alpha = kq * a.alpha + trunc * lsb(f_w)
+        beta = kq / abs(k) * a.beta + kerr / abs(k)
+        return f"({expr})", f_w, alpha, beta
+
     def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
         if a.const is not None:
@@ -217,6 +261,10 @@ class FixedEmitter:
             if m == 0.5:  # power of two: reinterpret the raw, exact
                 self.last_share = 0.0
                 return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
+            sa = self._shift_add(a, k)
+            if sa is not None:
+                self.last_share = 0.0
+                return sa
             k16, g, kerr = int16_const(k)
             if level == 0:
                 x, fx, tx = self._operand(a)
@@ -365,9 +413,9 @@ class FixedEmitter:
         lo_raw, _ = const_raw(lo, a.frac, 32)
         n, bits = t.span_bits, t.bits
         d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
-        idx = self.temp(f"(uint16_t)({d} >> {n - bits})", "uint16_t")
+        idx = self.temp(f"(uint16_t)qg_asr({d}, {n - bits})", "uint16_t")
         fs = n - bits - 15
-        fr_expr = f"({d} >> {fs})" if fs >= 0 else f"QG_SHL({d}, {-fs})"
+        fr_expr = f"qg_asr({d}, {fs})" if fs >= 0 else f"QG_SHL({d}, {-fs})"
         fr = self.temp(f"(int16_t)({fr_expr} & 0x7FFF)", "int16_t")
         err = t.method_error + t.slope * (a.err + lsb(a.frac))  # lo rounded to the input grid
         return f"qg_lut({name}, {idx}, {fr})", t.frac, err, t

@@ -42,7 +42,7 @@ def shift(expr: str, f_from: int, f_to: int) -> tuple[str, float]:
     if f_to == f_from:
         return expr, 0.0
     if f_to < f_from:
-        return f"({expr} >> {f_from - f_to})", lsb(f_to)
+        return f"qg_asr({expr}, {f_from - f_to})", lsb(f_to)
     return f"QG_SHL({expr}, {f_to - f_from})", 0.0
 
 

@@ -14,8 +14,53 @@
 #define QG_ROM_READ32(t, i) ((t)[i])
 #endif
 
-/* left shift without the undefined behaviour of shifting negative signed values */
-#define QG_SHL(x, n) ((int32_t)((uint32_t)(x) << (n)))
+/* The AVR has no barrel shifter and avr-gcc loops over 32-bit shifts by anything but 1, 2 and
+   multiples of 8. Shifts are therefore taken apart into byte moves and single steps; the empty asm
+   keeps gcc from merging the steps back into one looped shift. With a constant amount (every
+   shift of the generated code but the table normalisations) the tests fold away at compile time. */
+#ifdef __AVR__
+#define QG_OPAQUE(x) __asm__("" : "+r"(x))
+#else
+#define QG_OPAQUE(x) ((void)0)
+#endif
+
+/* x >> n (arithmetic), n in [0, 31] */
+static inline __attribute__((always_inline)) int32_t qg_asr(int32_t x, uint8_t n)
+{
+    if (n & 16) {
+        int16_t h = (int16_t)(x >> 16);
+        QG_OPAQUE(h);
+        if (n & 8) { h >>= 8; QG_OPAQUE(h); }
+        if (n & 4) { h >>= 4; QG_OPAQUE(h); }
+        h >>= (n & 3);
+        return h;
+    }
+    if (n & 8) { x >>= 8; QG_OPAQUE(x); }
+    if (n & 4) { x >>= 2; QG_OPAQUE(x); x >>= 2; QG_OPAQUE(x); }
+    if (n & 2) { x >>= 2; QG_OPAQUE(x); }
+    if (n & 1) { x >>= 1; }
+    return x;
+}
+
+/* x << n without the undefined behaviour of shifting negative signed values, n in [0, 31] */
+static inline __attribute__((always_inline)) int32_t qg_shl(int32_t x, uint8_t n)
+{
+    uint32_t u = (uint32_t)x;
+    if (n & 16) {
+        uint16_t l = (uint16_t)u;
+        QG_OPAQUE(l);
+        if (n & 8) { l <<= 8; QG_OPAQUE(l); }
+        if (n & 4) { l <<= 4; QG_OPAQUE(l); }
+        l <<= (n & 3);
+        return (int32_t)((uint32_t)l << 16);
+    }
+    if (n & 8) { u <<= 8; QG_OPAQUE(u); }
+    if (n & 4) { u <<= 2; QG_OPAQUE(u); u <<= 2; QG_OPAQUE(u); }
+    if (n & 2) { u <<= 2; QG_OPAQUE(u); }
+    if (n & 1) { u <<= 1; }
+    return (int32_t)u;
+}
+#define QG_SHL(x, n) qg_shl((x), (n))
 
 /* 16 x 16 -> 32 multiply */
 static inline int32_t qg_mul(int16_t a, int16_t b)
@@ -44,7 +89,7 @@ static inline int32_t qg_mulf(int32_t a, int32_t b)
 /* x >> n for n >= 0, x << -n otherwise */
 static inline int32_t qg_shr_var(int32_t x, int8_t n)
 {
-    return n >= 0 ? x >> n : QG_SHL(x, -n);
+    return n >= 0 ? qg_asr(x, (uint8_t)n) : qg_shl(x, (uint8_t)-n);
 }
 
 /* clamp x - lo of a table input to its span [0, hi] */
