@@ -42,9 +42,15 @@ def _percentiles(values: list[float]) -> dict:
     return {f"p{p}": float(np.percentile(vals, p)) for p in PERCENTILES}
 
 
+def _steady(r: dict) -> bool:
+    """A run whose mean z error is a steady offset: finite, rotors never held at a limit > 1 s,
+    tilt within the limit (otherwise the vehicle lacked authority and the 'offset' is a fall)."""
+    return r["metrics"].get("mean_z") is not None and not any(
+        k in reason for reason in r["reasons"] for k in ("saturated", "tilt", "diverged"))
+
+
 def _offset_fit(records: list[dict]) -> dict:
-    pts = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in records
-           if r["metrics"].get("mean_z") is not None]
+    pts = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in records if _steady(r)]
     if not pts:
         return {"n": 0, "slope_m_per_unit": None, "per_10pct_cm": None, "abs_p50_cm": None, "abs_max_cm": None}
     d, z = np.array(pts).T
@@ -75,7 +81,7 @@ def summarise(records: list[dict], laws, runs: int, settings, cfg, key: str) -> 
         }
         if law == "smc" and recs:
             g = cfg.gains["smc"]
-            measured = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in recs if r["metrics"].get("mean_z") is not None]
+            measured = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in recs if _steady(r)]
             if measured:
                 d, z = np.array(measured).T
                 pred = smc_predicted_offset(d, g["z"], g["boundary"], cfg.quad["g"])
@@ -101,7 +107,7 @@ def format_table(summary: dict) -> str:
     head = (f"Monte Carlo on the {s['scenario']} scenario: mismatch +-{s['mismatch'] * 100:g} % on m, Ixx, Iyy, Izz, b, d; "
             f"rotor lag 0-{s['tau_max'] * 1e3:g} ms; wind {s['wind']:g} m/s (Dryden-like + 1-cosine gusts); "
             f"IMU noise {'on' if s['noise'] else 'off'}; seed {s['seed']}; tilt limit {summary['tilt_limit_deg']:.1f} deg")
-    cols = ["law", "runs", "success", *(f"rms {a} p50/p90/p99 cm" for a in AXES), "z offset per +10 % m/b (cm)",
+    cols = ["law", "runs", "success", *(f"rms {a} p50/p90/p99 cm" for a in AXES), "z offset per +10 % m/b (cm, steady runs)",
             "failures: not conv / sat / tilt / diverged"]
     lines = [head, "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for law, e in summary["laws"].items():
@@ -116,7 +122,8 @@ def format_table(summary: dict) -> str:
         if z.get("prediction_rms_error_cm") is not None:
             lines += ["", f"{law} (no integrator) keeps a steady z offset: |mean z error| p50 {z['abs_p50_cm']:.1f} cm, "
                           f"max {z['abs_max_cm']:.1f} cm; the reaching-law prediction ({z['predicted']}) "
-                          f"matches it within {z['prediction_rms_error_cm']:.2f} cm rms over {z['n']} draws."]
+                          f"matches it within {z['prediction_rms_error_cm']:.2f} cm rms over {z['n']} draws "
+                          "(runs that saturated, over-tilted or diverged left out)."]
     lines += ["", "RMS percentiles over every finite run (failed ones included), errors after the scenario's settle time."]
     return "\n".join(lines)
 
