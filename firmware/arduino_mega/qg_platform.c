@@ -54,6 +54,8 @@
 #define DISARM_MASK (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN | \
                      QG_FAULT_TILT | QG_FAULT_LAW_INVALID | QG_FAULT_HEARTBEAT | QG_FAULT_RATE_REFUSED)
 
+static inline float absf(float x) { return x < 0.0f ? -x : x; }   /* avr-libc's fabsf is double */
+
 static volatile uint32_t g_tick;
 ISR(TIMER1_COMPA_vect) { g_tick++; }
 
@@ -173,7 +175,7 @@ static void update_faults(void)
         a |= imu_last_err == QG_TWI_NACK ? QG_FAULT_IMU_NACK : QG_FAULT_IMU_TIMEOUT;
     if (frozen_n >= IMU_FROZEN_N) a |= QG_FAULT_IMU_FROZEN;
     if (whoami_bad_n >= 2) a |= QG_FAULT_WHOAMI;
-    if (running && (fabsf(est.phi) > QG_TILT_LIMIT_DEG * DEG2RAD || fabsf(est.theta) > QG_TILT_LIMIT_DEG * DEG2RAD))
+    if (running && (absf(est.phi) > QG_TILT_LIMIT_DEG * DEG2RAD || absf(est.theta) > QG_TILT_LIMIT_DEG * DEG2RAD))
         a |= QG_FAULT_TILT;
     if (!law_valid) a |= QG_FAULT_LAW_INVALID;
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
@@ -208,7 +210,7 @@ static void handle_arm_request(void)
         return;
     }
     {
-        uint8_t level = fabsf(est.phi) < QG_ARM_LEVEL_DEG * DEG2RAD && fabsf(est.theta) < QG_ARM_LEVEL_DEG * DEG2RAD;
+        uint8_t level = absf(est.phi) < QG_ARM_LEVEL_DEG * DEG2RAD && absf(est.theta) < QG_ARM_LEVEL_DEG * DEG2RAD;
         uint8_t ok = running && qg_tlm_available && level && qg_tlm.thrust == 0.0f && !(faults_active & DISARM_MASK);
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
         ok = ok && qg_tlm.hb_seen;
