@@ -52,8 +52,9 @@ def run(args) -> int:
         col = 7 if run_.step_axis == "theta" else 6
         metrics = step_metrics(flight.t, flight.state[:, col], run_.step_time, run_.amplitude)
     else:
-        tail = flight.t >= flight.t[-1] - 1.0
-        metrics = {"rms_tilt_deg_last_1s": float(np.degrees(np.sqrt(np.mean(
+        t_end = next((t for t, e in run_.events if e == "disarm command"), flight.t[-1])
+        tail = (flight.t >= t_end - 1.0) & (flight.t < t_end)
+        metrics = {"rms_tilt_deg_last_1s_armed": float(np.degrees(np.sqrt(np.mean(
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
     timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
               for _, v in run_.named(n)[-1:]}
