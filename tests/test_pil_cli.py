@@ -1,0 +1,44 @@
+"""`quadgen pil` as a user runs it: the sim CSV columns, the JSON summary, the PNG and the
+firmware's telemetry log (a .tlog that pymavlink's standard reader opens)."""
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from conftest import run_cli
+from pil_support import require_toolchain
+
+pytestmark = pytest.mark.slow
+
+
+def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
+    require_toolchain()
+    from quadgen.codegen.outputs import RUN_COLUMNS
+    p = run_cli("pil", "--law", "smc", "--scenario", "bench-pitch-step", "--duration", "2.5", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    stem = tmp_path / "smc_float_bench-pitch-step"
+    with open(f"{stem}.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    assert tuple(rows[0]) == RUN_COLUMNS
+    assert len(rows) - 1 == pytest.approx(2500, abs=60)          # one row per 1 ms plant step
+    summary = json.loads(open(f"{stem}.json").read())
+    assert summary["source"] == "pil" and summary["firmware_rate_hz"] == 250.0
+    assert summary["overruns"] == 0 and summary["faults"] == []
+    assert summary["metrics"]["rise_time_s"] < 0.5
+    assert (tmp_path / "smc_float_bench-pitch-step.png").stat().st_size > 20_000
+    from pymavlink import mavutil
+    log = mavutil.mavlink_connection(summary["telemetry_log"])
+    kinds = set()
+    while True:
+        m = log.recv_match()
+        if m is None:
+            break
+        kinds.add(m.get_type())
+    assert {"HEARTBEAT", "ATTITUDE", "SERVO_OUTPUT_RAW", "STATUSTEXT"} <= kinds
+
+
+def test_quadgen_pil_refuses_the_seed_scenario(tmp_path):
+    p = run_cli("pil", "--law", "smc", "--scenario", "seed", "--out", str(tmp_path))
+    assert p.returncode == 2 and "position feedback" in p.stderr and len(p.stderr.strip().splitlines()) == 1
