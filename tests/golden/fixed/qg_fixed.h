@@ -62,10 +62,35 @@ static inline __attribute__((always_inline)) int32_t qg_shl(int32_t x, uint8_t n
 }
 #define QG_SHL(x, n) qg_shl((x), (n))
 
-/* 16 x 16 -> 32 multiply */
-static inline int32_t qg_mul(int16_t a, int16_t b)
+/* 16 x 16 -> 32 multiply. On the AVR inline (Atmel AVR201's muls16x16_32 with the hardware
+   multiplier, ~20 cycles): a call of libgcc's __mulhisi3 costs more and clobbers 12 registers. */
+static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b)
 {
+#ifdef __AVR__
+    int32_t r;
+    uint8_t z;
+    __asm__("clr %[z]\n\t"
+            "muls %B[a], %B[b]\n\t"
+            "movw %C[r], r0\n\t"
+            "mul %A[a], %A[b]\n\t"
+            "movw %A[r], r0\n\t"
+            "mulsu %B[a], %A[b]\n\t"
+            "sbc %D[r], %[z]\n\t"
+            "add %B[r], r0\n\t"
+            "adc %C[r], r1\n\t"
+            "adc %D[r], %[z]\n\t"
+            "mulsu %B[b], %A[a]\n\t"
+            "sbc %D[r], %[z]\n\t"
+            "add %B[r], r0\n\t"
+            "adc %C[r], r1\n\t"
+            "adc %D[r], %[z]\n\t"
+            "clr __zero_reg__"
+            : [r] "=&r"(r), [z] "=&r"(z)
+            : [a] "a"(a), [b] "a"(b));
+    return r;
+#else
     return (int32_t)a * b;
+#endif
 }
 
 /* the top 16 bits of a 31-bit value, and x >> 15 for |x| < 2^30, without a shift loop */
