@@ -19,7 +19,16 @@
  *   - the Arduino core linked as an archive (core.a), so HardwareSerial0's ISRs are not pulled in.
  *
  * Configuration: every QG_* macro of qg_platform_config.h can be overridden with -D or by a
- * definition in qg_params.h. Telemetry contract: docs/telemetry.md.
+ * definition in qg_params.h. Telemetry contract: docs/telemetry.md. PIL: docs/pil.md.
+ *
+ * What one tick does (Timer1 at QG_INNER_RATE_HZ = the law's QG_CTRL_RATE_HZ): watchdog reset,
+ * one 14-byte MPU-6050 burst, gyro propagation of the complementary filter, qg_attitude_step
+ * (bench mode: the board has no position sensor, so qg_law_step's outer loops are not flown;
+ * host setpoints are latched into the attitude reference at QG_OUTER_RATE_HZ), fault checks,
+ * ESC update. Between ticks, background jobs run only if they fit before the next tick: MAVLink
+ * RX parsing, the accelerometer angles (QG_EST_ACC_HZ), the WHO_AM_I re-check, telemetry frames.
+ * Start-up: 1 s gyro calibration while still, during which the whole pipeline is timed; a rate
+ * whose tick plus the background's need does not fit is refused (fault 128, never arms).
  */
 #ifndef QG_PLATFORM_H
 #define QG_PLATFORM_H
