@@ -37,9 +37,14 @@ def plant_param_vector(quad: dict[str, float], tau_rotor: float = 0.0) -> np.nda
     return np.array([quad[k] for k in QUAD_KEYS] + [tau_rotor], dtype=float)
 
 
+MAX_SUBSTEPS = 100  # 100 Hz: the tick is unrolled, so a slower rate only bloats the build
+
+
 def substeps_for(ctrl_rate: float) -> int:
+    if not (math.isfinite(ctrl_rate) and 1.0 / (MAX_SUBSTEPS * PLANT_STEP) <= ctrl_rate <= 1.0 / PLANT_STEP):
+        raise ConfigError(f"controller rate {ctrl_rate:g} Hz must be between 100 and 10000 Hz")
     n = round(1.0 / (ctrl_rate * PLANT_STEP))
-    if n < 1 or abs(n * PLANT_STEP * ctrl_rate - 1.0) > 1e-9:
+    if abs(n * PLANT_STEP * ctrl_rate - 1.0) > 1e-9:
         raise ConfigError(f"controller rate {ctrl_rate:g} Hz must divide the plant rate of 10000 Hz "
                           "(for example 10000, 5000, 2000, 1000, 500, 250 Hz)")
     return n

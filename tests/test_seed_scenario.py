@@ -113,6 +113,10 @@ def test_sim_cli_rejects_a_rate_that_does_not_divide_the_plant_rate(tmp_path):
     result = run_cli("sim", "--law", "smc", "--ctrl-rate", "333", "--out", str(tmp_path / "o"))
     assert result.returncode == 2 and "must divide the plant rate" in result.stderr
     assert "Traceback" not in result.stderr
+    for rate in ("1e-300", "50", "20000", "nan"):
+        result = run_cli("sim", "--law", "smc", "--ctrl-rate", rate, "--out", str(tmp_path / "o"))
+        assert result.returncode == 2 and "must be between 100 and 10000 Hz" in result.stderr, rate
+        assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
