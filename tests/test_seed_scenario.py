@@ -113,9 +113,11 @@ def test_sim_cli_rejects_a_rate_that_does_not_divide_the_plant_rate(tmp_path):
     result = run_cli("sim", "--law", "smc", "--ctrl-rate", "333", "--out", str(tmp_path / "o"))
     assert result.returncode == 2 and "must divide the plant rate" in result.stderr
     assert "Traceback" not in result.stderr
-    for rate in ("1e-300", "50", "20000", "nan"):
+    for rate, message in (("1e-300", "must be between 100 and 10000 Hz"), ("50", "must be between 100 and 10000 Hz"),
+                          ("20000", "must be between 100 and 10000 Hz"), ("nan", "must be finite")):
         result = run_cli("sim", "--law", "smc", "--ctrl-rate", rate, "--out", str(tmp_path / "o"))
-        assert result.returncode == 2 and "must be between 100 and 10000 Hz" in result.stderr, rate
+        assert result.returncode == 2 and f"--ctrl-rate: {message}" in result.stderr, rate
+        assert len(result.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "o").exists()
 
 

@@ -20,7 +20,7 @@ from quadgen.codegen import model
 from quadgen.codegen.laws import channels, lqi
 from quadgen.codegen.laws.cascade import (ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES,
                                           REFERENCE_NAMES, Cascade, Limits)
-from quadgen.codegen.params import LAWS, Config, law_key
+from quadgen.codegen.params import LAWS, Config, control_rate, law_key
 
 __all__ = ["LAWS", "Law", "build_law", "REFERENCE_NAMES", "ATTITUDE_REFERENCE_NAMES", "MEMORY_NAMES",
            "COMMAND_NAMES"]
@@ -77,7 +77,7 @@ def _design(name: str, cfg: Config, dt: float):
 def build_law(name: str, cfg: Config, ctrl_rate: float | None = None) -> Law:
     """Derive law `name` for the vehicle and gains of `cfg` at `ctrl_rate` Hz (default: config)."""
     law_key(name)  # raises ConfigError for an unknown law
-    rate = float(ctrl_rate if ctrl_rate is not None else cfg.controller["ctrl_rate"])
+    rate = cfg.controller["ctrl_rate"] if ctrl_rate is None else control_rate("--ctrl-rate", ctrl_rate)
     ctl = cfg.controller
     limits = Limits(dt=1.0 / rate, max_tilt=math.radians(ctl["max_tilt_deg"]),
                     integrator_limit=ctl["integrator_limit"], min_thrust_ratio=ctl["min_thrust_ratio"],
