@@ -140,7 +140,9 @@ class Inputs:
 
 
 def flight_inputs(law: Law, scenario: Scenario, duration: float | None = None,
-                  noise: np.ndarray | None = None) -> Inputs:
+                  noise: np.ndarray | None = None, external: np.ndarray | None = None) -> Inputs:
+    """Per-tick inputs; `external` (N_ticks, 6), force xyz [N] and torque xyz [N m] on the plant,
+    is added to the scenario's own external disturbance (e.g. wind from codegen/wind.py)."""
     duration = scenario.duration if duration is None else duration
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"duration must be a positive number of seconds, got {duration}")
@@ -150,9 +152,15 @@ def flight_inputs(law: Law, scenario: Scenario, duration: float | None = None,
     xp0[:3] = scenario.initial_position
     hover = model.hover_rotor_speed(law.config.quad)
     xp0[model.NX:] = hover
-    return Inputs(t=t, reference=scenario.references(t), command_disturbance=scenario.command_disturbance(t),
-                  external_disturbance=scenario.external_disturbance(t),
-                  noise=np.zeros((n, model.NX)) if noise is None else noise, xp0=xp0)
+    inp = Inputs(t=t, reference=scenario.references(t), command_disturbance=scenario.command_disturbance(t),
+                 external_disturbance=scenario.external_disturbance(t),
+                 noise=np.zeros((n, model.NX)) if noise is None else noise, xp0=xp0)
+    if external is not None:
+        external = np.asarray(external, dtype=float)
+        if external.shape != inp.external_disturbance.shape:
+            raise ValueError(f"external must be {inp.external_disturbance.shape}, got {external.shape}")
+        inp.external_disturbance = inp.external_disturbance + external
+    return inp
 
 
 # Keyed by the step Function's id; the entry keeps that Function alive so the id cannot be
@@ -171,15 +179,9 @@ def _compiled_flight(law: Law, n: int, bench: bool) -> NativeFunction:
 def simulate(law: Law, scenario: Scenario, duration: float | None = None, *,
              plant_params: np.ndarray | None = None, noise: np.ndarray | None = None,
              external: np.ndarray | None = None, bench: bool = False) -> Flight:
-    """Fly `scenario` with `law`; the true plant defaults to the controller's own parameters.
-    `external` (N_ticks, 6), force xyz [N] and torque xyz [N m] on the plant per controller tick,
-    is added to the scenario's own external disturbance (e.g. wind from codegen/wind.py)."""
-    inp = flight_inputs(law, scenario, duration, noise)
-    if external is not None:
-        external = np.asarray(external, dtype=float)
-        if external.shape != inp.external_disturbance.shape:
-            raise ValueError(f"external must be {inp.external_disturbance.shape}, got {external.shape}")
-        inp.external_disturbance = inp.external_disturbance + external
+    """Fly `scenario` with `law`; the true plant defaults to the controller's own parameters;
+    `noise` (N_ticks, 12) is added to the state the law sees, `external` see flight_inputs."""
+    inp = flight_inputs(law, scenario, duration, noise, external)
     pv = plant_param_vector(law.config.quad) if plant_params is None else plant_params
     flight = _compiled_flight(law, len(inp.t), bench)
     # (N, n) C-ordered arrays are the (n, N) column-major matrices the native code expects.
@@ -206,10 +208,11 @@ Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (state, reference
 
 
 def fly_external(controller: Controller, law: Law, scenario: Scenario, duration: float | None = None,
-                 plant_params: np.ndarray | None = None) -> Flight:
+                 plant_params: np.ndarray | None = None, noise: np.ndarray | None = None,
+                 external: np.ndarray | None = None) -> Flight:
     """Fly a controller given as a callable (it keeps its own memory), same plant and inputs as
     `simulate`: the command disturbance is added and the controller's mixer applied here."""
-    inp = flight_inputs(law, scenario, duration)
+    inp = flight_inputs(law, scenario, duration, noise, external)
     pv = plant_param_vector(law.config.quad) if plant_params is None else plant_params
     stepper = PlantStepper(law.ctrl_rate, pv)
     U = ca.SX.sym("U", 4)
@@ -219,7 +222,7 @@ def fly_external(controller: Controller, law: Law, scenario: Scenario, duration:
     xp = inp.xp0.copy()
     for k in range(n):
         states[k] = xp[:model.NX]
-        cmd = np.asarray(controller(xp[:model.NX], inp.reference[k]), dtype=float).ravel()
+        cmd = np.asarray(controller(xp[:model.NX] + inp.noise[k], inp.reference[k]), dtype=float).ravel()
         w2 = np.asarray(mix(cmd[:4] + inp.command_disturbance[k])).ravel()
         commands[k, :6], commands[k, 6:] = cmd[:6], w2
         xp = stepper.advance(xp, w2, inp.external_disturbance[k])
