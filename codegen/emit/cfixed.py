@@ -24,6 +24,7 @@ from .walk import Op, Output, Program
 FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
 UPGRADE_SHARE = 0.1          # ... of the products whose own truncation is at least this share of their error
 BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
+DOWNGRADE_SLACK = 0.02       # ... and lower it again where an output's bound grows by at most this share
 
 
 @dataclass
@@ -115,7 +116,43 @@ def analyse(law, step: Program, attitude: Program):
     for em in ems.values():
         if em.failures:
             raise EmitError(f"fixed point: {em.failures[0]} even with 32 x 32 products")
+    if _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
+        bank = TableBank()
+        ems = {k: FixedEmitter(p, [rng[n] for n in ports[k]], [fracs[n] for n in ports[k]], bank,
+                               levels[k], _diffs(law, ports[k])).run() for k, p in progs.items()}
     return rng, fracs, bank, ems
+
+
+def _bounds_and_fit(em: FixedEmitter, fracs: dict) -> tuple[np.ndarray, bool]:
+    """Stated bounds of (command ++ memory_next), and whether every output still fits its format."""
+    _, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
+    _, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "out1")
+    fit = all(FixedEmitter.out_frac(s.mag, s.err) >= fracs["command" if port == 0 else "memory"][elem]
+              for (port, elem), s in em.outputs.items() if s.const is None)
+    return np.array(uerr + merr), fit
+
+
+def _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> bool:
+    """The upgrade loop raises whole fan-ins, also of outputs whose bound is dominated by other
+    errors (it cannot get them under BUDGET). Take every raised product back down one level at a
+    time where that keeps each output under BUDGET of its full scale or, if it was above, within
+    DOWNGRADE_SLACK of its bound with all the upgrades, and every output in its format."""
+    changed = False
+    for key, prog in progs.items():
+        ref, _ = _bounds_and_fit(ems[key], fracs)
+        allow = np.maximum(BUDGET * full_scale, ref * (1.0 + DOWNGRADE_SLACK))
+        for v in sorted(levels[key]):
+            while levels[key].get(v, 0) > 0:
+                trial = dict(levels[key])
+                trial[v] -= 1
+                em = FixedEmitter(prog, [rng[n] for n in ports[key]], [fracs[n] for n in ports[key]],
+                                  TableBank(dict(bank.tables)), trial, _diffs(law, ports[key])).run()
+                bounds, fit = _bounds_and_fit(em, fracs)
+                if em.failures or not fit or np.any(bounds > allow):
+                    break
+                levels[key] = trial
+                changed = True
+    return changed
 
 
 def _diffs(law, ports: list[str]) -> dict[tuple, float]:
