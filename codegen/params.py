@@ -90,6 +90,14 @@ def non_negative_triple(where: str, value: Any) -> tuple[float, float, float]:
     return tuple(non_negative(f"{where}[{i}]", v) for i, v in enumerate(value))  # type: ignore[return-value]
 
 
+def smc_channel(where: str, value: Any) -> tuple[float, float, float, float]:
+    """[c, K, Q] as printed, or [c, K, Q, lambda] with an integral sliding surface."""
+    if not isinstance(value, list) or len(value) not in (3, 4):
+        raise ConfigError(f"{where}: expected [c, K, Q] or [c, K, Q, lambda] (numbers >= 0), got {value!r}")
+    gains = tuple(non_negative(f"{where}[{i}]", v) for i, v in enumerate(value))
+    return gains + (0.0,) * (4 - len(gains))  # type: ignore[return-value]
+
+
 def smc_switch(where: str, value: Any) -> str:
     if value not in ("sat", "sgn"):
         raise ConfigError(f"{where}: must be \"sat\" or \"sgn\", got {value!r}")
@@ -121,7 +129,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "min_cos_tilt": unit_interval,
     },
     "gains.backstepping": {ch: positive_triple for ch in CHANNELS},
-    "gains.smc": {"switch": smc_switch, "boundary": positive, **{ch: non_negative_triple for ch in CHANNELS}},
+    "gains.smc": {"switch": smc_switch, "boundary": positive, **{ch: smc_channel for ch in CHANNELS}},
     "gains.fl_lqi": {ch: lqi_weights for ch in CHANNELS},
     "envelope": {
         "max_rate": positive,

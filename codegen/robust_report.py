@@ -28,7 +28,9 @@ def thrust_mismatch(record: dict) -> float:
 def smc_predicted_offset(delta: np.ndarray, gains, boundary: float, g: float) -> np.ndarray:
     """Steady z error of the SMC z channel (no integrator) on a plant needing g*delta more
     acceleration: K c e + Q sat(c e / boundary) = g delta (de = 0 at steady state)."""
-    c, K, Q = gains
+    c, K, Q = gains[:3]  # with an integral surface (gains[3] > 0) the offset is zero instead
+    if len(gains) > 3 and gains[3] > 0:
+        return np.zeros_like(np.asarray(delta, dtype=float))
     need = g * np.asarray(delta, dtype=float)
     linear = need / (c * (K + Q / boundary))
     outside = np.abs(need) > Q + K * boundary

@@ -6,7 +6,7 @@ must vanish identically. It is evaluated at random points of the envelope where 
 clamp, thrust floor, integrator clamp) is active: a residual that is not identically zero shows up
 far above the 1e-9 tolerance at almost every such point.
     - backstepping: V = c1/2 chi^2 + e1^2/2 + e2^2/2 has dV/dt = -k1 e1^2 - k2 e2^2
-    - sliding mode: V = s^2/2 has dV/dt = -K s^2 - Q s sat(s/boundary)
+    - sliding mode: V = s^2/2 has dV/dt = -K s^2 - Q s sat(s/boundary), s = c e + de + lambda chi
     - FL + LQI: the channel is the double integrator xi'' = v with v = -K [xi - xi_d, dxi - dxi_d, z]
 Attitude references are held constant between ticks (their derivatives are zero in the law);
 the position channels assume the attitude loop has reached its references (phi = phi_d, theta = theta_d).
@@ -33,10 +33,10 @@ def designed_residual(law, ch_key, e, de, ddref, chi, acc):
         vdot = c1 * chi * e + e * de + e2 * de2
         return vdot - (-k1 * e**2 - k2 * e2**2)
     if law.name == "smc":
-        c, K, Q = law.channel_gains[ch_key]
+        c, K, Q, lam = law.channel_gains[ch_key]
         b = law.config.law_gains("smc")["boundary"]
-        s = c * e + de
-        sdot = c * de + ddref - acc
+        s = c * e + de + lam * chi
+        sdot = c * de + ddref - acc + lam * e
         return s * sdot - (-K * s**2 - Q * s * ca.fmin(ca.fmax(s / b, -1), 1))
     K = law.extra["lqi"][ch_key].K_discrete
     v = ddref - (K[0] * (-e) + K[1] * (-de) + K[2] * chi)
@@ -102,3 +102,22 @@ def test_position_channel_closed_loop(laws, law_name, axis):
     de = ref[4 + i_state] - X[3 + i_state]
     res = designed_residual(law, key, e, de, ref[8 + i_state], mem[i_mem], acc[3 + i_state])
     assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed=2)
+
+
+@pytest.fixture(scope="module")
+def integral_smc(config):
+    """SMC with an integral sliding surface on every channel (lambda > 0)."""
+    import copy
+
+    from quadgen.codegen.laws import build_law
+    cfg = copy.deepcopy(config)
+    for ch, lam in (("z", 1.0), ("xy", 0.3), ("phi", 2.0), ("theta", 2.0), ("psi", 0.5)):
+        cfg.gains["smc"][ch] = tuple(cfg.gains["smc"][ch][:3]) + (lam,)
+    return build_law("smc", cfg)
+
+
+@pytest.mark.parametrize("channel", [*ATTITUDE, *POSITION])
+def test_integral_sliding_surface_closed_loop(integral_smc, channel):
+    """With s = c e + de + lambda chi the reaching law still holds exactly (chi' = e)."""
+    test = test_attitude_channel_closed_loop if channel in ATTITUDE else test_position_channel_closed_loop
+    test({"smc": integral_smc}, "smc", channel)

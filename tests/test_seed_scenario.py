@@ -141,3 +141,22 @@ def test_figure8_and_external_gusts_within_goal(laws, law_name):
     assert goal_failures(gusty) == []
     # the 0.3 N gusts along x and -y really push the vehicle off the path
     assert gusty["max_x"] > 2 * calm["max_x"] and gusty["max_y"] > 2 * calm["max_y"]
+
+
+def test_integral_sliding_surface_removes_the_mismatch_offset(config, laws):
+    """The chapter's SMC keeps ~20 cm of altitude offset on a 20 % heavier plant; with an
+    integral sliding surface (lambda_z > 0, an option) the offset is integrated away."""
+    import copy
+
+    from quadgen.codegen.laws import build_law
+    from quadgen.codegen.metrics import position_error
+    from quadgen.codegen.sim import plant_param_vector
+    cfg = copy.deepcopy(config)
+    cfg.gains["smc"]["z"] = tuple(cfg.gains["smc"]["z"][:3]) + (1.0,)
+    heavier = plant_param_vector({**config.quad, "m": config.quad["m"] * 1.2})
+    offsets = {}
+    for name, law in (("plain", laws["smc"]), ("integral", build_law("smc", cfg))):
+        f = simulate(law, make_scenario("hover"), plant_params=heavier)
+        offsets[name] = float(np.mean(position_error(f)[f.t > 15.0, 2]))
+    assert offsets["plain"] > 0.15
+    assert abs(offsets["integral"]) < 0.005

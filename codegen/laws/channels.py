@@ -37,20 +37,23 @@ def backstepping(gains: Mapping[str, Sequence[float]]) -> ChannelDesign:
 
 
 def sliding_mode(gains: Mapping[str, object]) -> ChannelDesign:
-    """Sliding mode (4.3): s = c e + de and the constant-plus-proportional reaching law
-    ds/dt = -K s - Q sw(s), sw = sgn (as printed) or sat(s / boundary) (default)."""
+    """Sliding mode (4.3): s = c e + de + lambda chi and the constant-plus-proportional reaching
+    law ds/dt = -K s - Q sw(s), sw = sgn (as printed) or sat(s / boundary) (default).
+    lambda = 0 is the chapter's surface; lambda > 0 (an integral sliding surface, not in the
+    chapter) removes the steady offset a mismatched model leaves."""
     boundary = float(gains["boundary"])  # type: ignore[arg-type]
     use_sign = gains["switch"] == "sgn"
+    integral = any(gains[ch][3] > 0 for ch in ("z", "xy", "phi", "theta", "psi"))  # type: ignore[index]
 
     def switch(s):
         return ca.sign(s) if use_sign else ca.fmin(ca.fmax(s / boundary, -1.0), 1.0)
 
     def nu(channel, e, de, ddref, chi):
-        c, K, Q = gains[channel]  # type: ignore[misc]
-        s = c * e + de
-        return ddref + c * de + K * s + Q * switch(s)
+        c, K, Q, lam = gains[channel]  # type: ignore[misc]
+        s = c * e + de + lam * chi
+        return ddref + c * de + lam * e + K * s + Q * switch(s)
 
-    return ChannelDesign("smc", nu, uses_integrator=False)
+    return ChannelDesign("smc", nu, uses_integrator=integral)
 
 
 def lqi(feedback: Mapping[str, Sequence[float]]) -> ChannelDesign:
