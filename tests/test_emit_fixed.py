@@ -35,7 +35,7 @@ def test_fixed_c_within_stated_bound(analysed, name, attitude, tmp_path):
 KNOWN_OVER_1_PERCENT = {
     # omega_r_next = sum of +-sqrt(w2_i): the sqrt near omega_min^2 amplifies the w2 bound (~0.25 %
     # of full scale) by 1/(2 omega_min); measured errors stay far below the bound. Still open.
-    ("backstepping", "step"): "omega_r_next bound 2.1 % of full scale",
+    ("backstepping", "step"): "omega_r_next bound 1.2 % of full scale",
 }
 
 

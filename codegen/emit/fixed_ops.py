@@ -21,7 +21,8 @@ from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shif
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
-LUT_TARGET = 4.0 ** -9  # method error target of tables, relative to max |f| (~4e-6)
+LUT_TARGET = 4.0 ** -10  # method error target of tables, relative to max |f| (~1e-6)
+SHARED_TRIG_SPAN = math.pi  # sin and cos of an angle whose range is wider than this share one table
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
 
@@ -407,10 +408,10 @@ class FixedEmitter:
         self.finish(ins, rng, f"qg_isqrt({ea})", fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
 
     # tables --------------------------------------------------------------------------------
-    def lookup(self, func: str, a: Sig, lo: float, hi: float) -> tuple[str, int, float, Table]:
-        """func(a) from a table over [lo, hi]: (expr, frac, absolute error incl. a's error, table)."""
+    def lookup(self, func: str, a: Sig, lo: float, hi: float, offset: float = 0.0) -> tuple[str, int, float, Table]:
+        """func(a + offset) from a table over [lo, hi]: (expr, frac, absolute error incl. a's error, table)."""
         name, t = self.bank.get(func, lo, hi, a.frac)
-        lo_raw, _ = const_raw(lo, a.frac, 32)
+        lo_raw, _ = const_raw(lo - offset, a.frac, 32)
         n, bits = t.span_bits, t.bits
         d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
         idx = self.temp(f"(uint16_t)qg_asr({d}, {n - bits})", "uint16_t")
@@ -421,7 +422,11 @@ class FixedEmitter:
         return f"qg_lut({name}, {idx}, {fr})", t.frac, err, t
 
     def _trig(self, ins, rng, a, func):
-        expr, fr, err, _ = self.lookup(func, a, a.lo, a.hi)
+        if func in ("sin", "cos") and a.hi - a.lo > SHARED_TRIG_SPAN:
+            # wide angle ranges: sin and cos of one angle read one table, cos x = sin(x + pi/2)
+            expr, fr, err, _ = self.lookup("sin", a, a.lo, a.hi + math.pi / 2, math.pi / 2 if func == "cos" else 0.0)
+        else:
+            expr, fr, err, _ = self.lookup(func, a, a.lo, a.hi)
         self.finish(ins, rng, expr, fr, err, 0.0, func)
 
     def op_sin(self, ins, rng, a):

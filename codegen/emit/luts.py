@@ -23,7 +23,7 @@ FUNCS = {
     "recip": (lambda x: 1.0 / x, lambda x: -1.0 / (x * x), lambda x: 2.0 / np.abs(x) ** 3),
     "sqrt": (np.sqrt, lambda x: 0.5 / np.sqrt(x), lambda x: 0.25 * x ** -1.5),
 }
-MIN_BITS, MAX_BITS = 4, 11
+MIN_BITS, MAX_BITS = 4, 12
 DENSE = 8193
 
 

@@ -98,13 +98,13 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 #define QG_SR15(x) (((int32_t)((uint32_t)(x) << 1)) >> 16)
 
 /* (a * b) >> 15 for |a| < 2^30 and a 16-bit b, within one unit (two 16 x 16 products) */
-static inline int32_t qg_mulw(int32_t a, int16_t b)
+static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t b)
 {
     return qg_mul(QG_HI15(a), b) + QG_SR15(qg_mul((int16_t)(a & 0x7FFF), b));
 }
 
 /* (a * b) >> 30 for |a|, |b| < 2^30, within three units (three 16 x 16 products) */
-static inline int32_t qg_mulf(int32_t a, int32_t b)
+static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t b)
 {
     const int16_t ah = QG_HI15(a), bh = QG_HI15(b);
     const int16_t al = (int16_t)(a & 0x7FFF), bl = (int16_t)(b & 0x7FFF);
