@@ -8,44 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st, HealthCheck
 
 from quadgen.host.mavstream import MavScanner, pymavlink_robust_frames, scan_bytes
-from test_host_peer import encoder, pack, random_message
-
-OURS = encoder(1, 1)
-OTHER = encoder(42, 1)
-
-
-def build_stream(seed: int, n: int, p_corrupt: float, v1_share: float = 0.2):
-    """Returns (stream bytes, the intact frames of sysid 1 in order, number of foreign frames)."""
-    rng = random.Random(seed)
-    out, intact, foreign = bytearray(), [], 0
-    for _ in range(n):
-        if rng.random() < p_corrupt:
-            kind = rng.randrange(4)
-            good = pack(OURS, random_message(OURS, rng), v1=rng.random() < v1_share)
-            if kind == 0:      # random bytes, markers likely among them
-                junk = bytes(rng.choice([0xFD, 0xFE, rng.randrange(256)]) for _ in range(rng.randrange(1, 40)))
-                out += junk
-            elif kind == 1:    # truncated frame
-                out += good[: rng.randrange(1, len(good))]
-            elif kind == 2:    # flipped bit (anywhere but the marker)
-                b = bytearray(good)
-                i = rng.randrange(1, len(b))
-                b[i] ^= 1 << rng.randrange(8)
-                out += b
-            else:              # a frame whose length byte claims far more than it has
-                b = bytearray(good)
-                b[1] = 255
-                out += b[: rng.randrange(3, len(b) + 1)]
-            continue
-        if rng.random() < 0.15:
-            out += pack(OTHER, random_message(OTHER, rng), v1=rng.random() < v1_share)
-            foreign += 1
-            continue
-        f = pack(OURS, random_message(OURS, rng), v1=rng.random() < v1_share)
-        out += f
-        intact.append(f)
-    return bytes(out), intact, foreign
-
+from quadgen.host.streamgen import OTHER, OURS, build_stream, pack, random_message
 
 def test_clean_stream_all_frames_and_no_errors():
     data, intact, foreign = build_stream(1, 500, 0.0)

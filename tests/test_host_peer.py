@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import os
-import random
 import select
 import threading
 import time
@@ -16,44 +15,7 @@ import tty
 
 from pymavlink.dialects.v20 import common as mavlink
 
-
-def encoder(sysid: int = 1, compid: int = 1) -> mavlink.MAVLink:
-    return mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-
-
-def quat(phi: float, theta: float, psi: float) -> list[float]:
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
-
-
-def random_message(mav: mavlink.MAVLink, rng: random.Random):
-    k = rng.randrange(7)
-    t = rng.randrange(1 << 31)
-    f = lambda: rng.uniform(-3, 3)  # noqa: E731
-    if k == 0:
-        return mavlink.MAVLink_heartbeat_message(2, 12, rng.choice([0, 128]), rng.randrange(512), 3, 3)
-    if k == 1:
-        return mavlink.MAVLink_attitude_message(t, f(), f(), f(), f(), f(), f())
-    if k == 2:
-        return mavlink.MAVLink_attitude_target_message(t, 7, quat(f(), f(), f()), 0, 0, 0, 0.5)
-    if k == 3:
-        return mavlink.MAVLink_servo_output_raw_message(t, 0, *[rng.randrange(1000, 2001) for _ in range(4)],
-                                                        0, 0, 0, 0)
-    if k == 4:
-        return mavlink.MAVLink_debug_vect_message(b"U234", t, f(), f(), f())
-    if k == 5:
-        return mavlink.MAVLink_named_value_float_message(t, rng.choice([b"U1", b"loop_us", b"ovr"]), f())
-    return mavlink.MAVLink_statustext_message(4, b"tilt limit", 0, 0)
-
-
-def pack(mav: mavlink.MAVLink, msg, v1: bool = False) -> bytes:
-    """Encode like MAVLink.send does (which also advances the sequence number)."""
-    raw = bytes(msg.pack(mav, force_mavlink1=v1))
-    mav.seq = (mav.seq + 1) % 256
-    return raw
+from quadgen.host.streamgen import encoder, pack, quat
 
 
 class PtyPeer:
