@@ -32,10 +32,10 @@ def test_fixed_c_within_stated_bound(analysed, name, attitude, tmp_path):
     assert np.all(err <= bound), f"outputs {np.flatnonzero(err > bound)} exceed the stated bound"
 
 
-KNOWN_OVER_1_PERCENT = {
-    # omega_r_next = sum of +-sqrt(w2_i): the sqrt near omega_min^2 amplifies the w2 bound (~0.25 %
-    # of full scale) by 1/(2 omega_min); measured errors stay far below the bound. Still open.
-    ("backstepping", "step"): "omega_r_next bound 1.2 % of full scale",
+KNOWN_OVER_1_PERCENT: dict[tuple[str, str], str] = {
+    # (law, function): reason. Empty: backstepping's omega_r_next (sum of +-sqrt(w2_i), whose sqrt
+    # near omega_min^2 amplifies the w2 bound) is under 1 % since wide-range sin/cos go by quadrant
+    # through an accurate quarter-wave table.
 }
 
 

@@ -22,7 +22,8 @@ from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
 LUT_TARGET = 4.0 ** -10  # method error target of tables, relative to max |f| (~1e-6)
-SHARED_TRIG_SPAN = math.pi  # sin and cos of an angle whose range is wider than this share one table
+LUT_TARGET_SCALE = {"qsin": 0.1}  # the quarter-wave table serves every wide-range sin and cos: tighter
+WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
 
@@ -61,9 +62,10 @@ class TableBank:
     def get(self, func: str, lo: float, hi: float, in_frac: int) -> tuple[str, Table]:
         key = (func, lo, hi, in_frac)
         if key not in self.tables:
-            t = make_table(func, lo, hi, in_frac, LUT_TARGET)
-            if t.method_error > LUT_TARGET * t.fmax:
-                t = make_table(func, lo, hi, in_frac, LUT_TARGET * t.fmax)
+            target = LUT_TARGET * LUT_TARGET_SCALE.get(func, 1.0)
+            t = make_table(func, lo, hi, in_frac, target)
+            if t.method_error > target * t.fmax:
+                t = make_table(func, lo, hi, in_frac, target * t.fmax)
             self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
         return self.tables[key]
 
@@ -421,10 +423,30 @@ class FixedEmitter:
         err = t.method_error + t.slope * (a.err + lsb(a.frac))  # lo rounded to the input grid
         return f"qg_lut({name}, {idx}, {fr})", t.frac, err, t
 
+    def _quadrant_trig(self, a: Sig, func: str) -> tuple[str, int, float] | None:
+        """sin or cos of a wide angle range by quadrant: u = 2a/pi (+1 for cos) + 4, one quarter-wave
+        table sin(pi/2 r) on r in [0, 1) read at the fraction of u (mirrored in odd quadrants,
+        negated in quadrants 2 and 3). The table is shared by every sin and cos of the law."""
+        g = frac_bits(2.0 / math.pi)
+        k32, kerr = const_raw(2.0 / math.pi, g, 32)
+        fu = a.frac + g - 30  # qg_mulf(a, k32) is raw at a.frac + g - 30
+        off = 4.0 + (1.0 if func == "cos" else 0.0)
+        u_lo, u_hi = 2.0 / math.pi * a.lo + off, 2.0 / math.pi * a.hi + off
+        if u_lo < 0.5 or u_hi > 7.5 or not 12 <= fu <= 28 or a.mag * 2.0 ** a.frac >= 2.0 ** 30:
+            return None
+        u_err = 2.0 / math.pi * a.err + kerr * a.mag + 3.0 * lsb(fu) + lsb(fu)  # + the mirror's lsb
+        mask = (1 << fu) - 1
+        u = self.temp(f"qg_mulf({a.name}, {int_literal(k32, 32)}) + {int_literal(int(off) << fu, 32)}")
+        q = self.temp(f"(uint8_t)qg_asr({u}, {fu})", "uint8_t")
+        r = self.temp(f"({q} & 1u) ? {int_literal(mask, 32)} - ({u} & {int_literal(mask, 32)}) : ({u} & {int_literal(mask, 32)})")
+        texpr, tf, terr, _ = self.lookup("qsin", Sig(r, fu, 0.0, 1.0), 0.0, 1.0)
+        y = self.temp(texpr)
+        return f"(({q} & 2u) ? -{y} : {y})", tf, terr + math.pi / 2 * u_err
+
     def _trig(self, ins, rng, a, func):
-        if func in ("sin", "cos") and a.hi - a.lo > SHARED_TRIG_SPAN:
-            # wide angle ranges: sin and cos of one angle read one table, cos x = sin(x + pi/2)
-            expr, fr, err, _ = self.lookup("sin", a, a.lo, a.hi + math.pi / 2, math.pi / 2 if func == "cos" else 0.0)
+        quad = self._quadrant_trig(a, func) if func in ("sin", "cos") and a.hi - a.lo > WIDE_TRIG_SPAN else None
+        if quad is not None:
+            expr, fr, err = quad
         else:
             expr, fr, err, _ = self.lookup(func, a, a.lo, a.hi)
         self.finish(ins, rng, expr, fr, err, 0.0, func)

@@ -21,6 +21,8 @@ FUNCS = {
     "cos": (np.cos, lambda x: -np.sin(x), lambda x: np.abs(np.cos(x))),
     "asin": (np.arcsin, lambda x: 1.0 / np.sqrt(1.0 - x * x), lambda x: np.abs(x) / (1.0 - x * x) ** 1.5),
     "recip": (lambda x: 1.0 / x, lambda x: -1.0 / (x * x), lambda x: 2.0 / np.abs(x) ** 3),
+    "qsin": (lambda r: np.sin(np.pi / 2 * r), lambda r: np.pi / 2 * np.cos(np.pi / 2 * r),
+             lambda r: (np.pi / 2) ** 2 * np.abs(np.sin(np.pi / 2 * r))),  # quarter wave, r in [0, 1]
     "sqrt": (np.sqrt, lambda x: 0.5 / np.sqrt(x), lambda x: 0.25 * x ** -1.5),
 }
 MIN_BITS, MAX_BITS = 4, 12
