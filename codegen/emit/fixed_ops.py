@@ -180,7 +180,7 @@ class FixedEmitter:
             else:
                 alpha, beta = a.alpha + a.beta * abs(k), a.beta
             f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
-            f_w = min(a.frac, f_c, frac_bits(k))
+            f_w = min(a.frac, frac_bits(k))  # |a|, |k| < 2^30 there: the sum fits int32
             kraw, kerr = const_raw(k, f_w, 32)
             ea, ta = shift(a.name, a.frac, f_w)
             expr, tc = shift(f"({ea} + {int_literal(kraw, 32)})", f_w, f_c)
@@ -195,7 +195,7 @@ class FixedEmitter:
         else:
             alpha, beta = a.err + b.err, 0.0
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(a.frac, b.frac)))
-        f_w = min(a.frac, b.frac, f_c)
+        f_w = min(a.frac, b.frac)  # both < 2^30 there: the sum fits int32, one shift after it
         ea, ta = shift(a.name, a.frac, f_w)
         eb, tb = shift(b.name, b.frac, f_w)
         expr, tc = shift(f"({ea} {'+' if sign > 0 else '-'} {eb})", f_w, f_c)
@@ -352,7 +352,7 @@ class FixedEmitter:
         else:
             alpha, beta = max(a.err, b.err), 0.0
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
-        f_w = min(a.frac, f_c, b.frac if b.const is None else frac_bits(b.const))
+        f_w = min(a.frac, b.frac if b.const is None else frac_bits(b.const))
         ea, ta = shift(a.name, a.frac, f_w)
         if b.const is not None:
             k, kerr = const_raw(b.const, f_w, 32)

@@ -1083,7 +1083,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v3 = in0[2];
     const int32_t v4 = qg_sat_shl(v2 - v3, 8, 3145728L);
     const int32_t v5 = v4;
-    const int32_t v6 = (qg_asr(v5, 2) + 329168978L);
+    const int32_t v6 = qg_asr((qg_asr(v5, 1) + 658337956L), 1);
     const int32_t v8 = in0[5];
     const int32_t v9 = (v8 - qg_asr(v8, 2));
     const int32_t v10 = (v6 - qg_asr(v9, 2));
@@ -1120,7 +1120,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v30 = qg_mul(QG_HI15(v29), 26214);
     const int32_t v31 = (qg_asr(v27, 1) - v30);
     const int32_t v32 = in1[8];
-    const int32_t v33 = (qg_asr(v31, 1) + qg_asr(v32, 1));
+    const int32_t v33 = qg_asr((v31 + v32), 1);
     const int32_t v34 = in1[3];
     const int32_t t14 = qg_mulf(v34, 683565276L) + 1073741824L;
     const uint8_t t15 = (uint8_t)qg_asr(t14, 28);
@@ -1160,7 +1160,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v50 = qg_mul(QG_HI15(v49), 26214);
     const int32_t v51 = (qg_asr(v48, 1) - v50);
     const int32_t v52 = in1[9];
-    const int32_t v53 = (qg_asr(v51, 1) + qg_asr(v52, 1));
+    const int32_t v53 = qg_asr((v51 + v52), 1);
     const int32_t v55 = qg_mul(QG_HI15(v53), 24250);
     const int32_t v56 = (v44 - qg_asr(v55, 3));
     const int32_t t33 = v56;
@@ -1173,11 +1173,11 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const uint16_t t38 = (uint16_t)qg_asr(t37, 21);
     const int16_t t39 = (int16_t)(qg_asr(t37, 6) & 0x7FFF);
     const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, t38, t39), 2);
-    const int32_t v62 = (qg_asr(v61, 1) - qg_asr(v14, 1));
+    const int32_t v62 = qg_asr((v61 - v14), 1);
     const int32_t v63 = QG_SHL(qg_mul(QG_HI15(v62), 26214), 1);
     const int32_t v64 = in0[9];
     const int32_t v65 = QG_SHL(qg_mul(QG_HI15(v64), 20972), 1);
-    const int32_t v66 = (qg_asr(v63, 1) - qg_asr(v65, 1));
+    const int32_t v66 = qg_asr((v63 - v65), 1);
     const int32_t v68 = ((0L < v33) ? 536870912L : 0L);
     const int32_t v69 = qg_mul(QG_HI15(v33), 26722);
     const int32_t t40 = v69;
@@ -1190,14 +1190,14 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t43 = -655911555L;
     const int32_t v76 = ((t42 > t43) ? t42 : t43);
     const int32_t v77 = ((v73 != 0) ? v76 : 0L);
-    const int32_t v78 = (qg_asr(v72, 2) + qg_asr(v77, 2));
+    const int32_t v78 = qg_asr((v72 + v77), 2);
     const int32_t v79 = (v78 - qg_asr(v16, 2));
     const int32_t v80 = qg_mul(QG_HI15(v79), 26214);
     const int32_t v81 = in0[10];
     const int32_t v82 = QG_SHL(qg_mul(QG_HI15(v81), 20972), 1);
     const int32_t v83 = (v80 - qg_asr(v82, 2));
     const int32_t v85 = in0[8];
-    const int32_t v86 = (qg_asr(v34, 1) - qg_asr(v85, 1));
+    const int32_t v86 = qg_asr((v34 - v85), 1);
     const int32_t v87 = qg_mulw(v86, 20972);
     const int32_t v89 = in0[11];
     const int32_t v90 = QG_SHL(qg_mul(QG_HI15(v89), 20972), 1);
@@ -1286,7 +1286,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v145 = qg_shr_var(qg_lut(qg_lut4_sqrt, t74, t75), (int8_t)((qg_k72 >> 1) + -2));
     const int32_t v146 = (v144 - v145);
     const int32_t v147 = QG_SHL(qg_isqrt(qg_asr(v112, 1)), 15);
-    const int32_t v148 = (qg_asr(v146, 1) + qg_asr(v147, 1));
+    const int32_t v148 = qg_asr((v146 + v147), 1);
     int32_t qg_m76 = qg_asr(v116, 1);
     int8_t qg_k76 = 0;
     if (qg_m76 < 4194304L) { qg_m76 = QG_SHL(qg_m76, 8); qg_k76 += 8; }
@@ -1343,20 +1343,20 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t13 = qg_shr_var(qg_lut(qg_lut1_recip, t11, t12), (int8_t)(-1 - qg_k9));
     const int32_t v8 = qg_mul(QG_HI15(v0), QG_HI15(t13));
     const int32_t v10 = in1[0];
-    const int32_t v11 = (qg_asr(v10, 1) - qg_asr(v1, 1));
+    const int32_t v11 = qg_asr((v10 - v1), 1);
     const int32_t v12 = QG_SHL(qg_mul(QG_HI15(v11), 26214), 1);
     const int32_t v14 = in0[9];
     const int32_t v15 = QG_SHL(qg_mul(QG_HI15(v14), 20972), 1);
-    const int32_t v16 = (qg_asr(v12, 1) - qg_asr(v15, 1));
+    const int32_t v16 = qg_asr((v12 - v15), 1);
     const int32_t v17 = in1[1];
-    const int32_t v18 = (qg_asr(v17, 1) - qg_asr(v3, 1));
+    const int32_t v18 = qg_asr((v17 - v3), 1);
     const int32_t v19 = QG_SHL(qg_mul(QG_HI15(v18), 26214), 1);
     const int32_t v20 = in0[10];
     const int32_t v21 = QG_SHL(qg_mul(QG_HI15(v20), 20972), 1);
-    const int32_t v22 = (qg_asr(v19, 1) - qg_asr(v21, 1));
+    const int32_t v22 = qg_asr((v19 - v21), 1);
     const int32_t v24 = in1[2];
     const int32_t v25 = in0[8];
-    const int32_t v26 = (qg_asr(v24, 1) - qg_asr(v25, 1));
+    const int32_t v26 = qg_asr((v24 - v25), 1);
     const int32_t v27 = qg_mulw(v26, 20972);
     const int32_t v29 = in0[11];
     const int32_t v30 = QG_SHL(qg_mulw(v29, 20972), 1);
@@ -1455,7 +1455,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const uint16_t t52 = (uint16_t)qg_asr(t51, 20);
     const int16_t t53 = (int16_t)(qg_asr(t51, 5) & 0x7FFF);
     const int32_t v81 = qg_shr_var(qg_lut(qg_lut4_sqrt, t52, t53), (int8_t)((qg_k50 >> 1) + -2));
-    const int32_t v82 = (qg_asr(v80, 1) + qg_asr(v81, 1));
+    const int32_t v82 = qg_asr((v80 + v81), 1);
     int32_t qg_m54 = qg_asr(v56, 1);
     int8_t qg_k54 = 0;
     if (qg_m54 < 4194304L) { qg_m54 = QG_SHL(qg_m54, 8); qg_k54 += 8; }
