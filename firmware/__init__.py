@@ -8,6 +8,9 @@ from pathlib import Path
 from quadgen.errors import ToolchainError
 
 MAVLINK_DIR = "mavlink"
+# The loop rate the MEGA firmware holds with every law in both back ends (highest rate with zero
+# overruns over 10 s in PIL, docs/pil.md); `quadgen build` and `quadgen pil` default to it.
+FIRMWARE_RATE_HZ = 250.0
 
 
 def mavlink_xml() -> Path:

@@ -44,7 +44,7 @@ BENCH_TRAVEL_DEG = 45.0              # the rig's hard stops on roll and pitch
 GCS_SYSID, GCS_COMPID = 255, 190
 # Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
-DEFAULT_RATE_HZ = 250.0
+from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
@@ -384,8 +384,7 @@ class Board:
         self.send_heartbeats = True
         self._next_hb = 0.0
         self.events: list[tuple[float, str]] = []
-        b, l, d = self.quad["b"], self.quad["l"], self.quad["d"]
-        self.alloc = np.array([[b, b, b, b], [0, -b * l, 0, b * l], [-b * l, 0, b * l, 0], [d, -d, d, -d]])
+        self.alloc = np.array(model.allocation_matrix(self.quad), dtype=float)  # eq. 12
         self.rows: list[np.ndarray] = []
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None

@@ -64,4 +64,7 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
         (folder / fname).write_text(text, encoding="utf-8")
     for src in platform:
         shutil.copyfile(src, folder / src.name)
+    if platform:  # the platform's telemetry (and so arming) needs the mavgen headers beside it
+        from quadgen.firmware import prepare_sketch
+        prepare_sketch(folder)
     return folder

@@ -11,7 +11,8 @@ def register(sub) -> None:
     add_law_argument(p, allow_all=False)
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    p.add_argument("--ctrl-rate", type=float, metavar="HZ", help="controller rate (default: config, 1000 Hz)")
+    p.add_argument("--ctrl-rate", type=float, metavar="HZ",
+                   help="controller (firmware loop) rate; default 250 Hz, the rate the MEGA holds with every law")
     p.add_argument("--out", metavar="DIR", default="build", help="output folder (default: build)")
     p.add_argument("--no-compile", action="store_true", help="render the sketch only")
     p.set_defaults(func=run)
@@ -26,9 +27,10 @@ def run(args) -> int:
     from quadgen.codegen.laws import build_law
     from quadgen.codegen.params import load_config
     from quadgen.errors import ToolchainError
+    from quadgen.firmware import FIRMWARE_RATE_HZ
 
     cfg = load_config(args.params)
-    law = build_law(args.law, cfg, args.ctrl_rate)
+    law = build_law(args.law, cfg, FIRMWARE_RATE_HZ if args.ctrl_rate is None else args.ctrl_rate)
     metrics = flight_gate(law)
     print(f"gate: {law.name} flies the seed scenario: rms x/y/z = "
           f"{metrics['rms_x'] * 100:.2f}/{metrics['rms_y'] * 100:.2f}/{metrics['rms_z'] * 100:.2f} cm")
