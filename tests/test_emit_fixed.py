@@ -54,6 +54,7 @@ def test_fixed_bound_under_1_percent_of_full_scale(analysed, name, attitude, req
 ONCHIP_MAIN = r"""
 #include <stdint.h>
 #include "qg_law.h"
+#include "qg_fixed.h"
 #ifdef __AVR__
 #include <avr/io.h>
 #include <avr/interrupt.h>
@@ -82,7 +83,22 @@ int main(void)
 #ifdef __AVR__
     DDRB = 1;
 #endif
+    uint32_t seed = 12345u;
+    int16_t j;
     emit(1u);
+    for (j = 0; j < 96; ++j) { /* the helpers at random operands with |a|, |b| < 2^30, and the extremes */
+        int32_t a, b;
+        seed = seed * 1664525u + 1013904223u;
+        a = (int32_t)(seed >> 1) - 0x40000000L;
+        seed = seed * 1664525u + 1013904223u;
+        b = (int32_t)(seed >> 1) - 0x40000000L;
+        if (j < 4) { a = (j & 1) ? 0x3FFFFFFFL : -0x3FFFFFFFL; b = (j & 2) ? 0x3FFFFFFFL : -0x40000000L; }
+        if (j == 4) { a = 0; b = -1; }
+        emit((uint32_t)qg_mulf(a, b));
+        emit((uint32_t)qg_mulw(a, (int16_t)b));
+        emit((uint32_t)qg_mul((int16_t)a, (int16_t)(b >> 16)));
+        emit((uint32_t)qg_shr_var(a >> 2, (int8_t)(j % 29 - 8)));
+    }
     for (k = 0; k < NK; ++k) {
         qg_state_t x;
         qg_reference_t r;
@@ -127,7 +143,7 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     law, fx = analysed[name]
     if shutil.which("avr-gcc") is None or shutil.which("gcc") is None:
         pytest.skip("needs avr-gcc and gcc")
-    nk = 6
+    nk = 12
     pts = sample(law, nk, seed=3)
     rng = input_ranges(law)
     tables = []

@@ -106,9 +106,98 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
 /* (a * b) >> 30 for |a|, |b| < 2^30, within three units (three 16 x 16 products) */
 static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t b)
 {
+#ifdef __AVR__
+    /* the same three products and truncations in one block: operands split once into r16..r23 */
+    uint8_t z;
+    __asm__("mov r20, %A[a]\n\t"
+            "mov r21, %B[a]\n\t"
+            "andi r21, 0x7F\n\t"
+            "lsl %B[a]\n\t"
+            "rol %C[a]\n\t"
+            "rol %D[a]\n\t"
+            "mov r16, %C[a]\n\t"
+            "mov r17, %D[a]\n\t"
+            "mov r22, %A[b]\n\t"
+            "mov r23, %B[b]\n\t"
+            "andi r23, 0x7F\n\t"
+            "lsl %B[b]\n\t"
+            "rol %C[b]\n\t"
+            "rol %D[b]\n\t"
+            "mov r18, %C[b]\n\t"
+            "mov r19, %D[b]\n\t"
+            "clr %[z]\n\t"
+            "muls r17, r19\n\t"
+            "movw %C[a], r0\n\t"
+            "mul r16, r18\n\t"
+            "movw %A[a], r0\n\t"
+            "mulsu r17, r18\n\t"
+            "sbc %D[a], %[z]\n\t"
+            "add %B[a], r0\n\t"
+            "adc %C[a], r1\n\t"
+            "adc %D[a], %[z]\n\t"
+            "mulsu r19, r16\n\t"
+            "sbc %D[a], %[z]\n\t"
+            "add %B[a], r0\n\t"
+            "adc %C[a], r1\n\t"
+            "adc %D[a], %[z]\n\t"
+            "muls r17, r23\n\t"
+            "movw %C[b], r0\n\t"
+            "mul r16, r22\n\t"
+            "movw %A[b], r0\n\t"
+            "mulsu r17, r22\n\t"
+            "sbc %D[b], %[z]\n\t"
+            "add %B[b], r0\n\t"
+            "adc %C[b], r1\n\t"
+            "adc %D[b], %[z]\n\t"
+            "mulsu r23, r16\n\t"
+            "sbc %D[b], %[z]\n\t"
+            "add %B[b], r0\n\t"
+            "adc %C[b], r1\n\t"
+            "adc %D[b], %[z]\n\t"
+            "lsl %B[b]\n\t"
+            "rol %C[b]\n\t"
+            "rol %D[b]\n\t"
+            "clr %A[b]\n\t"
+            "sbrc %D[b], 7\n\t"
+            "com %A[b]\n\t"
+            "add %A[a], %C[b]\n\t"
+            "adc %B[a], %D[b]\n\t"
+            "adc %C[a], %A[b]\n\t"
+            "adc %D[a], %A[b]\n\t"
+            "muls r21, r19\n\t"
+            "movw %C[b], r0\n\t"
+            "mul r20, r18\n\t"
+            "movw %A[b], r0\n\t"
+            "mulsu r21, r18\n\t"
+            "sbc %D[b], %[z]\n\t"
+            "add %B[b], r0\n\t"
+            "adc %C[b], r1\n\t"
+            "adc %D[b], %[z]\n\t"
+            "mulsu r19, r20\n\t"
+            "sbc %D[b], %[z]\n\t"
+            "add %B[b], r0\n\t"
+            "adc %C[b], r1\n\t"
+            "adc %D[b], %[z]\n\t"
+            "lsl %B[b]\n\t"
+            "rol %C[b]\n\t"
+            "rol %D[b]\n\t"
+            "clr %A[b]\n\t"
+            "sbrc %D[b], 7\n\t"
+            "com %A[b]\n\t"
+            "add %A[a], %C[b]\n\t"
+            "adc %B[a], %D[b]\n\t"
+            "adc %C[a], %A[b]\n\t"
+            "adc %D[a], %A[b]\n\t"
+            "clr __zero_reg__"
+            : [a] "+r"(a), [b] "+r"(b), [z] "=&r"(z)
+            :
+            : "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23");
+    return a;
+#else
     const int16_t ah = QG_HI15(a), bh = QG_HI15(b);
     const int16_t al = (int16_t)(a & 0x7FFF), bl = (int16_t)(b & 0x7FFF);
     return qg_mul(ah, bh) + QG_SR15(qg_mul(ah, bl)) + QG_SR15(qg_mul(al, bh));
+#endif
 }
 
 /* x >> n for n >= 0, x << -n otherwise */
