@@ -1,4 +1,8 @@
-"""`quadgen bench`: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's own C."""
+"""`quadgen bench`: the project's measured figures, run on demand (never in the tests).
+
+Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's own C.
+--loop: the firmware's loop budget and the highest rate held (PIL). --sim: the simulator's speed
+against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
 
 
@@ -11,6 +15,14 @@ def register(sub) -> None:
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--out", metavar="DIR", default="runs/bench", help="work folder (default: runs/bench)")
     p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--loop", action="store_true", help="firmware loop budget per part, highest rate held (PIL)")
+    what.add_argument("--sim", action="store_true", help="simulator speed: 60 s seed flight vs Python RK4, RotorPy")
+    what.add_argument("--robust", action="store_true",
+                      help="robustness report: Monte Carlo runs held, firmware faults survived, bad inputs tried")
+    p.add_argument("--runs", type=int, default=20, metavar="N", help="with --robust: Monte Carlo runs per law (default 20)")
+    p.add_argument("--seconds", type=float, default=10.0, metavar="S", help="with --loop: armed seconds per rate (default 10)")
+    p.add_argument("--repeats", type=int, default=5, metavar="K", help="with --sim: timing repeats, median (default 5)")
     p.set_defaults(func=run)
 
 
@@ -27,6 +39,9 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
+    if args.loop or args.sim or args.robust:
+        return run_other(args)
+
     from quadgen.codegen.chipbench import bench
     from quadgen.codegen.laws import LAWS, build_law
     from quadgen.codegen.params import load_config
@@ -41,4 +56,34 @@ def run(args) -> int:
         print("cycles per full-cascade step (qg_law_step), ATmega2560 @ 16 MHz in simavr, avr-gcc -Os; "
               "mean of 8 envelope points; ratio = cycles / CasADi's own generated C")
         print(format_rows(rows))
+    return 0
+
+
+def run_other(args) -> int:
+    import json
+
+    from quadgen.codegen.laws import LAWS
+    from quadgen.errors import ConfigError
+
+    if args.sim:
+        from quadgen.codegen import simbench
+        result = simbench.run(repeats=args.repeats)
+        print(json.dumps(result, indent=2) if args.json else simbench.format_report(result))
+        return 0
+    if args.loop:
+        from quadgen.pil.loopbench import format_loop_rows, loop_rows
+        laws = LAWS if args.law == "all" else (args.law,)
+        numerics = ("float", "fixed") if args.numeric == "all" else (args.numeric,)
+        rows = loop_rows(laws, numerics, args.seconds)
+        print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))
+        return 0
+    from quadgen import robustness
+    if args.runs < 1:
+        raise ConfigError(f"--runs must be at least 1, got {args.runs}")
+    sections, tables = robustness.run(runs=args.runs)
+    if args.json:
+        print(json.dumps([{"check": c.name, "tried": c.tried, "held": c.held, "lost": c.lost, "notes": c.notes}
+                          for c in sections], indent=2))
+    else:
+        print(robustness.format_report(sections, tables))
     return 0

@@ -1,0 +1,135 @@
+"""The firmware's fault table (issue 6): every fault injected into the real .elf in simavr while
+it holds the bench armed, and what it did about it.
+
+Per fault: how long until the firmware said so (its STATUSTEXT, the first thing it sends), how
+long until all four ESC outputs were at 1000 us (read from the timer registers every 1 ms of
+chip time), and whether the loop kept its rate (the 1 Hz HEARTBEAT kept coming every second,
+and the overrun counter did not move). Transients it must ride through (a single NACK, a flood of
+garbage on RX) pass when the board stays armed with no fault flag.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+DEADLINE_S = 0.020   # IMU faults and invalid law output: motors off within 20 ms
+WINDOW_S = 2.5       # how long each fault is watched
+
+
+@dataclass
+class FaultRow:
+    fault: str
+    expect_disarm: bool
+    detected_ms: float | None   # first STATUSTEXT after the injection (None: not reported)
+    safe_ms: float | None       # all outputs at 1000 us (None: they never went there)
+    rate_held: bool
+    armed_after: bool
+    deadline_ms: float | None
+
+    @property
+    def survived(self) -> bool:
+        if not self.rate_held:
+            return False
+        if not self.expect_disarm:
+            return self.armed_after
+        return self.safe_ms is not None and (self.deadline_ms is None or self.safe_ms <= self.deadline_ms)
+
+    @property
+    def verdict(self) -> str:
+        return "ok" if self.survived else ("outputs not safe in time" if self.expect_disarm else "disarmed")
+
+
+def _outputs_off(board) -> bool:
+    return board.pwm is not None and all(abs(us - 1000.0) < 0.01 for us in board.pwm.us)
+
+
+def _nan_memory(board) -> None:
+    from quadgen.pil.driver import symbol_address
+    n = 7  # qg_memory_t: 7 elements (float back end)
+    board.harness.poke(symbol_address(board.fw.elf, "qg_platform_memory"), struct.pack(f"<{n}f", *[math.nan] * n))
+
+
+def _push_past_tilt(board) -> None:
+    board.disturbance[4] = 2.0  # a hard push on the rig in pitch (N m)
+
+
+def _stop_heartbeats(board) -> None:
+    board.send_heartbeats = False
+
+
+# name: (inject, expect disarm, deadline in ms from the injection or None)
+FAULTS: dict[str, tuple[Callable, bool, float | None]] = {
+    "IMU stops answering (NACK)": (lambda b: b.harness.fault("nack", 1), True, DEADLINE_S * 1e3),
+    "SDA held low": (lambda b: b.harness.fault("sda", 1), True, DEADLINE_S * 1e3),
+    "frozen IMU data": (lambda b: b.harness.fault("freeze", 1), True, DEADLINE_S * 1e3),
+    "WHO_AM_I mismatch": (lambda b: b.harness.fault("whoami", 0x70), True, DEADLINE_S * 1e3),
+    "law output non-finite": (_nan_memory, True, DEADLINE_S * 1e3),
+    "tilt beyond the limit": (_push_past_tilt, True, None),
+    "host heartbeat lost": (_stop_heartbeats, True, None),
+    "watchdog reset mid-flight": (lambda b: b.harness.fault("wdreset"), True, None),
+    "single I2C NACK (glitch)": (lambda b: b.harness.fault("glitch"), False, None),
+    "garbage flood on RX": (lambda b: b.harness.fault("rxflood", 20000), False, None),
+}
+
+
+def _overruns(board) -> list[float]:
+    return [m.value for _, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]
+
+
+def measure(board, name: str) -> FaultRow:
+    inject, expect_disarm, deadline = FAULTS[name]
+    n_msgs, n_texts = len(board.link.messages), len(board.texts())
+    ovr_before = _overruns(board)
+    t0 = board.t
+    inject(board)
+    safe_at = None
+    while board.t - t0 < WINDOW_S:
+        board.step()
+        if safe_at is None and _outputs_off(board):
+            safe_at = board.t
+    texts = board.texts()[n_texts:]
+    beats = [t for t, m in board.link.messages[n_msgs:] if m.get_type() == "HEARTBEAT"]
+    gaps = np.diff(beats)
+    resets = name.startswith("watchdog")  # a reset restarts the heartbeat clock once
+    rate_held = len(beats) >= 2 and (resets or bool(np.all(np.abs(gaps - 1.0) < 0.05)))
+    ovr_after = _overruns(board)
+    if ovr_before and ovr_after and not resets:
+        rate_held = rate_held and ovr_after[-1] == ovr_before[-1]
+    return FaultRow(fault=name, expect_disarm=expect_disarm,
+                    detected_ms=(texts[0][0] - t0) * 1e3 if texts else None,
+                    safe_ms=None if safe_at is None else (safe_at - t0) * 1e3,
+                    rate_held=rate_held, armed_after=board.armed(), deadline_ms=deadline)
+
+
+def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_hz: float = 250.0,
+                    faults=None) -> list[FaultRow]:
+    """Build the firmware once, then a fresh armed board per fault."""
+    from quadgen.pil.driver import Board, build_firmware
+
+    fw = build_firmware(law, numeric, None, rate_hz, Path(work))
+    rows = []
+    for name in faults or FAULTS:
+        board = Board(fw, bench=True)
+        try:
+            board.boot_and_arm()
+            board.run_for(0.3)
+            rows.append(measure(board, name))
+        finally:
+            board.close()
+    return rows
+
+
+def format_table(rows: list[FaultRow]) -> str:
+    head = f"{'fault':<30}{'reaction':<12}{'detected ms':>12}{'safe ms':>9}{'limit ms':>9}{'rate held':>10}{'':>4}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
+        lines.append(f"{r.fault:<30}{'disarm' if r.expect_disarm else 'ride out':<12}{fmt(r.detected_ms):>12}"
+                     f"{fmt(r.safe_ms):>9}{fmt(r.deadline_ms):>9}{'yes' if r.rate_held else 'NO':>10}"
+                     f"{'ok' if r.survived else 'FAIL':>6}")
+    return "\n".join(lines)
