@@ -73,12 +73,12 @@ qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
 
 qg_twi_status_t qg_imu_read(qg_imu_sample_t *s)
 {
-    uint8_t i;
     qg_twi_status_t st = qg_twi_read_regs(QG_MPU_ADDR, R_ACCEL_XOUT_H, s->raw, 14);
     if (st != QG_TWI_OK)
         return st;
     {
         const float as = acc_scale(), gs = gyro_scale();
+        uint8_t i;
         for (i = 0; i < 3; i++) {
             int16_t a = (int16_t)((s->raw[2 * i] << 8) | s->raw[2 * i + 1]);
             int16_t g = (int16_t)((s->raw[8 + 2 * i] << 8) | s->raw[8 + 2 * i + 1]);
