@@ -105,6 +105,7 @@ class FixedEmitter:
         self.failures: list[str] = []
         self.share: dict[int, float] = {}  # products: share of their error due to their own truncation
         self.last_share = 0.0
+        self.quadrant_base: dict[str, str] = {}  # angle's C name -> temp holding 2 angle / pi
 
     # --- helpers -------------------------------------------------------------------------
     def where(self, ins) -> str:
@@ -330,7 +331,7 @@ class FixedEmitter:
             expr, fp, qp = f"qg_mulw({a.name}, {x})", a.frac + fx - OPERAND_SHIFT, 0.0
             q, qp = q / 2, lsb(a.frac + fx - OPERAND_SHIFT)  # one of the two factors is truncated
         else:
-            expr, fp, q, qp = f"qg_mulf({a.name}, {a.name})", 2 * a.frac - 30, 0.0, 3 * lsb(2 * a.frac - 30)
+            expr, fp, q, qp = f"qg_sqf({a.name})", 2 * a.frac - 30, 0.0, 3 * lsb(2 * a.frac - 30)
         def sq_error(A: float, qp: float) -> tuple[float, float]:
             # 2|a|A <= A (s + |a|^2 / s) = A s + (A / s)|c|: tangent at |a| = s
             s = max(a.min_abs(), min(1.0, a.mag))
@@ -436,7 +437,9 @@ class FixedEmitter:
             return None
         u_err = 2.0 / math.pi * a.err + kerr * a.mag + 3.0 * lsb(fu) + lsb(fu)  # + the mirror's lsb
         mask = (1 << fu) - 1
-        u = self.temp(f"qg_mulf({a.name}, {int_literal(k32, 32)}) + {int_literal(int(off) << fu, 32)}")
+        if a.name not in self.quadrant_base:  # 2a/pi once per angle: sin and cos of it differ by the offset
+            self.quadrant_base[a.name] = self.temp(f"qg_mulf({a.name}, {int_literal(k32, 32)})")
+        u = self.temp(f"{self.quadrant_base[a.name]} + {int_literal(int(off) << fu, 32)}")
         q = self.temp(f"(uint8_t)qg_asr({u}, {fu})", "uint8_t")
         r = self.temp(f"({q} & 1u) ? {int_literal(mask, 32)} - ({u} & {int_literal(mask, 32)}) : ({u} & {int_literal(mask, 32)})")
         texpr, tf, terr, _ = self.lookup("qsin", Sig(r, fu, 0.0, 1.0), 0.0, 1.0)

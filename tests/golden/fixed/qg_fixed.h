@@ -100,7 +100,67 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 /* (a * b) >> 15 for |a| < 2^30 and a 16-bit b, within one unit (two 16 x 16 products) */
 static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t b)
 {
+#ifdef __AVR__
+    /* the same two products and truncation in one block (operands split into r16..r21) */
+    int32_t t;
+    uint8_t z;
+    __asm__("mov r18, %A[a]\n\t"
+            "mov r19, %B[a]\n\t"
+            "andi r19, 0x7F\n\t"
+            "lsl %B[a]\n\t"
+            "rol %C[a]\n\t"
+            "rol %D[a]\n\t"
+            "mov r16, %C[a]\n\t"
+            "mov r17, %D[a]\n\t"
+            "mov r20, %A[b]\n\t"
+            "mov r21, %B[b]\n\t"
+            "clr %[z]\n\t"
+            "muls r17, r21\n\t"
+            "movw %C[a], r0\n\t"
+            "mul r16, r20\n\t"
+            "movw %A[a], r0\n\t"
+            "mulsu r17, r20\n\t"
+            "sbc %D[a], %[z]\n\t"
+            "add %B[a], r0\n\t"
+            "adc %C[a], r1\n\t"
+            "adc %D[a], %[z]\n\t"
+            "mulsu r21, r16\n\t"
+            "sbc %D[a], %[z]\n\t"
+            "add %B[a], r0\n\t"
+            "adc %C[a], r1\n\t"
+            "adc %D[a], %[z]\n\t"
+            "muls r19, r21\n\t"
+            "movw %C[t], r0\n\t"
+            "mul r18, r20\n\t"
+            "movw %A[t], r0\n\t"
+            "mulsu r19, r20\n\t"
+            "sbc %D[t], %[z]\n\t"
+            "add %B[t], r0\n\t"
+            "adc %C[t], r1\n\t"
+            "adc %D[t], %[z]\n\t"
+            "mulsu r21, r18\n\t"
+            "sbc %D[t], %[z]\n\t"
+            "add %B[t], r0\n\t"
+            "adc %C[t], r1\n\t"
+            "adc %D[t], %[z]\n\t"
+            "lsl %B[t]\n\t"
+            "rol %C[t]\n\t"
+            "rol %D[t]\n\t"
+            "clr %A[t]\n\t"
+            "sbrc %D[t], 7\n\t"
+            "com %A[t]\n\t"
+            "add %A[a], %C[t]\n\t"
+            "adc %B[a], %D[t]\n\t"
+            "adc %C[a], %A[t]\n\t"
+            "adc %D[a], %A[t]\n\t"
+            "clr __zero_reg__"
+            : [a] "+r"(a), [t] "=&r"(t), [z] "=&r"(z)
+            : [b] "r"(b)
+            : "r16", "r17", "r18", "r19", "r20", "r21");
+    return a;
+#else
     return qg_mul(QG_HI15(a), b) + QG_SR15(qg_mul((int16_t)(a & 0x7FFF), b));
+#endif
 }
 
 /* (a * b) >> 30 for |a|, |b| < 2^30, within three units (three 16 x 16 products) */
@@ -198,6 +258,14 @@ static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t 
     const int16_t al = (int16_t)(a & 0x7FFF), bl = (int16_t)(b & 0x7FFF);
     return qg_mul(ah, bh) + QG_SR15(qg_mul(ah, bl)) + QG_SR15(qg_mul(al, bh));
 #endif
+}
+
+/* qg_mulf(a, a) with two products (its two cross products are the same one) */
+static inline __attribute__((always_inline)) int32_t qg_sqf(int32_t a)
+{
+    const int16_t ah = QG_HI15(a), al = (int16_t)(a & 0x7FFF);
+    const int32_t cross = QG_SR15(qg_mul(ah, al));
+    return qg_mul(ah, ah) + cross + cross;
 }
 
 /* x >> n for n >= 0, x << -n otherwise */

@@ -1076,7 +1076,7 @@ static int32_t qg_sat_shl(int32_t x, uint8_t n, int32_t lim)
     return QG_SHL(x, n);
 }
 
-/* fake_step: integer only, 218 statements */
+/* fake_step: integer only, 219 statements */
 static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
     const int32_t v2 = in1[2];
@@ -1122,33 +1122,34 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v32 = in1[8];
     const int32_t v33 = qg_asr((v31 + v32), 1);
     const int32_t v34 = in1[3];
-    const int32_t t14 = qg_mulf(v34, 683565276L) + 1073741824L;
-    const uint8_t t15 = (uint8_t)qg_asr(t14, 28);
-    const int32_t t16 = (t15 & 1u) ? 268435455L - (t14 & 268435455L) : (t14 & 268435455L);
-    const int32_t t17 = qg_span(t16 - 0L, 268435455L);
-    const uint16_t t18 = (uint16_t)qg_asr(t17, 16);
-    const int16_t t19 = (int16_t)(qg_asr(t17, 1) & 0x7FFF);
-    const int32_t t20 = qg_lut(qg_lut2_qsin, t18, t19);
-    const int32_t v35 = QG_SHL(((t15 & 2u) ? -t20 : t20), 1);
+    const int32_t t14 = qg_mulf(v34, 683565276L);
+    const int32_t t15 = t14 + 1073741824L;
+    const uint8_t t16 = (uint8_t)qg_asr(t15, 28);
+    const int32_t t17 = (t16 & 1u) ? 268435455L - (t15 & 268435455L) : (t15 & 268435455L);
+    const int32_t t18 = qg_span(t17 - 0L, 268435455L);
+    const uint16_t t19 = (uint16_t)qg_asr(t18, 16);
+    const int16_t t20 = (int16_t)(qg_asr(t18, 1) & 0x7FFF);
+    const int32_t t21 = qg_lut(qg_lut2_qsin, t19, t20);
+    const int32_t v35 = QG_SHL(((t16 & 2u) ? -t21 : t21), 1);
     const int32_t v37 = ((v33 < 0) ? -v33 : v33);
     const int32_t v38 = (v37 + 134217728L);
-    int32_t qg_m21 = v38;
-    int8_t qg_k21 = 0;
-    if (qg_m21 < 268435456L) { qg_m21 = QG_SHL(qg_m21, 2); qg_k21 += 2; }
-    if (qg_m21 < 536870912L) { qg_m21 = QG_SHL(qg_m21, 1); qg_k21 += 1; }
-    const int32_t t22 = qg_span(qg_m21 - 536870912L, 536870911L);
-    const uint16_t t23 = (uint16_t)qg_asr(t22, 19);
-    const int16_t t24 = (int16_t)(qg_asr(t22, 4) & 0x7FFF);
-    const int32_t t25 = qg_shr_var(qg_lut(qg_lut1_recip, t23, t24), (int8_t)(1 - qg_k21));
-    const int32_t v39 = QG_SHL(qg_mul(QG_HI15(v35), QG_HI15(t25)), 1);
-    const int32_t t26 = qg_mulf(v34, 683565276L) + 1342177280L;
-    const uint8_t t27 = (uint8_t)qg_asr(t26, 28);
-    const int32_t t28 = (t27 & 1u) ? 268435455L - (t26 & 268435455L) : (t26 & 268435455L);
-    const int32_t t29 = qg_span(t28 - 0L, 268435455L);
-    const uint16_t t30 = (uint16_t)qg_asr(t29, 16);
-    const int16_t t31 = (int16_t)(qg_asr(t29, 1) & 0x7FFF);
-    const int32_t t32 = qg_lut(qg_lut2_qsin, t30, t31);
-    const int32_t v41 = QG_SHL(((t27 & 2u) ? -t32 : t32), 1);
+    int32_t qg_m22 = v38;
+    int8_t qg_k22 = 0;
+    if (qg_m22 < 268435456L) { qg_m22 = QG_SHL(qg_m22, 2); qg_k22 += 2; }
+    if (qg_m22 < 536870912L) { qg_m22 = QG_SHL(qg_m22, 1); qg_k22 += 1; }
+    const int32_t t23 = qg_span(qg_m22 - 536870912L, 536870911L);
+    const uint16_t t24 = (uint16_t)qg_asr(t23, 19);
+    const int16_t t25 = (int16_t)(qg_asr(t23, 4) & 0x7FFF);
+    const int32_t t26 = qg_shr_var(qg_lut(qg_lut1_recip, t24, t25), (int8_t)(1 - qg_k22));
+    const int32_t v39 = QG_SHL(qg_mul(QG_HI15(v35), QG_HI15(t26)), 1);
+    const int32_t t27 = t14 + 1342177280L;
+    const uint8_t t28 = (uint8_t)qg_asr(t27, 28);
+    const int32_t t29 = (t28 & 1u) ? 268435455L - (t27 & 268435455L) : (t27 & 268435455L);
+    const int32_t t30 = qg_span(t29 - 0L, 268435455L);
+    const uint16_t t31 = (uint16_t)qg_asr(t30, 16);
+    const int16_t t32 = (int16_t)(qg_asr(t30, 1) & 0x7FFF);
+    const int32_t t33 = qg_lut(qg_lut2_qsin, t31, t32);
+    const int32_t v41 = QG_SHL(((t28 & 2u) ? -t33 : t33), 1);
     const int32_t v42 = QG_SHL(qg_mul(QG_HI15(v41), 20972), 1);
     const int32_t v43 = (v39 + qg_asr(v42, 7));
     const int32_t v44 = QG_SHL(qg_mul(QG_HI15(v33), QG_HI15(v43)), 1);
@@ -1163,16 +1164,16 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v53 = qg_asr((v51 + v52), 1);
     const int32_t v55 = qg_mul(QG_HI15(v53), 24250);
     const int32_t v56 = (v44 - qg_asr(v55, 3));
-    const int32_t t33 = v56;
-    const int32_t t34 = -76984126L;
-    const int32_t v58 = ((t33 > t34) ? t33 : t34);
-    const int32_t t35 = v58;
-    const int32_t t36 = 76984126L;
-    const int32_t v60 = QG_SHL(((t35 < t36) ? t35 : t36), 3);
-    const int32_t t37 = qg_span(v60 - -615873009L, 2147483647L);
-    const uint16_t t38 = (uint16_t)qg_asr(t37, 21);
-    const int16_t t39 = (int16_t)(qg_asr(t37, 6) & 0x7FFF);
-    const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, t38, t39), 2);
+    const int32_t t34 = v56;
+    const int32_t t35 = -76984126L;
+    const int32_t v58 = ((t34 > t35) ? t34 : t35);
+    const int32_t t36 = v58;
+    const int32_t t37 = 76984126L;
+    const int32_t v60 = QG_SHL(((t36 < t37) ? t36 : t37), 3);
+    const int32_t t38 = qg_span(v60 - -615873009L, 2147483647L);
+    const uint16_t t39 = (uint16_t)qg_asr(t38, 21);
+    const int16_t t40 = (int16_t)(qg_asr(t38, 6) & 0x7FFF);
+    const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, t39, t40), 2);
     const int32_t v62 = qg_asr((v61 - v14), 1);
     const int32_t v63 = QG_SHL(qg_mul(QG_HI15(v62), 26214), 1);
     const int32_t v64 = in0[9];
@@ -1180,15 +1181,15 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v66 = qg_asr((v63 - v65), 1);
     const int32_t v68 = ((0L < v33) ? 536870912L : 0L);
     const int32_t v69 = qg_mul(QG_HI15(v33), 26722);
-    const int32_t t40 = v69;
-    const int32_t t41 = 655911555L;
-    const int32_t v71 = ((t40 < t41) ? t40 : t41);
+    const int32_t t41 = v69;
+    const int32_t t42 = 655911555L;
+    const int32_t v71 = ((t41 < t42) ? t41 : t42);
     const int32_t v72 = ((v68 != 0) ? v71 : 0L);
     const int32_t v73 = ((v68 == 0) ? 536870912L : 0L);
     const int32_t v74 = qg_mul(QG_HI15(v33), 26722);
-    const int32_t t42 = v74;
-    const int32_t t43 = -655911555L;
-    const int32_t v76 = ((t42 > t43) ? t42 : t43);
+    const int32_t t43 = v74;
+    const int32_t t44 = -655911555L;
+    const int32_t v76 = ((t43 > t44) ? t43 : t44);
     const int32_t v77 = ((v73 != 0) ? v76 : 0L);
     const int32_t v78 = qg_asr((v72 + v77), 2);
     const int32_t v79 = (v78 - qg_asr(v16, 2));
@@ -1207,37 +1208,37 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v96 = (v93 - qg_asr(v95, 4));
     const int32_t v98 = QG_SHL(qg_mulf(v91, 682666667L), 1);
     const int32_t v99 = (v96 + qg_asr(v98, 2));
-    const int32_t t44 = v99;
-    const int32_t t45 = 3686400L;
-    const int32_t v101 = ((t44 > t45) ? t44 : t45);
-    const int32_t t46 = v101;
-    const int32_t t47 = 501760000L;
-    const int32_t v103 = QG_SHL(((t46 < t47) ? t46 : t47), 1);
+    const int32_t t45 = v99;
+    const int32_t t46 = 3686400L;
+    const int32_t v101 = ((t45 > t46) ? t45 : t46);
+    const int32_t t47 = v101;
+    const int32_t t48 = 501760000L;
+    const int32_t v103 = QG_SHL(((t47 < t48) ? t47 : t48), 1);
     const int32_t v104 = qg_mulf(v66, 564063016L);
     const int32_t v105 = (v93 - qg_asr(v104, 4));
     const int32_t v106 = (v105 - qg_asr(v98, 2));
-    const int32_t t48 = v106;
-    const int32_t t49 = 3686400L;
-    const int32_t v107 = ((t48 > t49) ? t48 : t49);
-    const int32_t t50 = v107;
-    const int32_t t51 = 501760000L;
-    const int32_t v108 = QG_SHL(((t50 < t51) ? t50 : t51), 1);
+    const int32_t t49 = v106;
+    const int32_t t50 = 3686400L;
+    const int32_t v107 = ((t49 > t50) ? t49 : t50);
+    const int32_t t51 = v107;
+    const int32_t t52 = 501760000L;
+    const int32_t v108 = QG_SHL(((t51 < t52) ? t51 : t52), 1);
     const int32_t v109 = (v93 + qg_asr(v95, 4));
     const int32_t v110 = (v109 + qg_asr(v98, 2));
-    const int32_t t52 = v110;
-    const int32_t t53 = 3686400L;
-    const int32_t v111 = ((t52 > t53) ? t52 : t53);
-    const int32_t t54 = v111;
-    const int32_t t55 = 501760000L;
-    const int32_t v112 = QG_SHL(((t54 < t55) ? t54 : t55), 1);
+    const int32_t t53 = v110;
+    const int32_t t54 = 3686400L;
+    const int32_t v111 = ((t53 > t54) ? t53 : t54);
+    const int32_t t55 = v111;
+    const int32_t t56 = 501760000L;
+    const int32_t v112 = QG_SHL(((t55 < t56) ? t55 : t56), 1);
     const int32_t v113 = (v93 + qg_asr(v104, 4));
     const int32_t v114 = (v113 - qg_asr(v98, 2));
-    const int32_t t56 = v114;
-    const int32_t t57 = 3686400L;
-    const int32_t v115 = ((t56 > t57) ? t56 : t57);
-    const int32_t t58 = v115;
-    const int32_t t59 = 501760000L;
-    const int32_t v116 = QG_SHL(((t58 < t59) ? t58 : t59), 1);
+    const int32_t t57 = v114;
+    const int32_t t58 = 3686400L;
+    const int32_t v115 = ((t57 > t58) ? t57 : t58);
+    const int32_t t59 = v115;
+    const int32_t t60 = 501760000L;
+    const int32_t v116 = QG_SHL(((t59 < t60) ? t59 : t60), 1);
     const int32_t v117 = in2[0];
     const int32_t v119 = QG_SHL(qg_mul(QG_HI15(v26), 16777), 1);
     const int32_t v120 = (v117 + qg_asr(v119, 10));
@@ -1250,52 +1251,52 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v127 = in2[3];
     const int32_t v128 = QG_SHL(qg_mul(QG_HI15(v62), 16777), 1);
     const int32_t v129 = (v127 + qg_asr(v128, 11));
-    const int32_t t60 = v129;
-    const int32_t t61 = -536870912L;
-    const int32_t v131 = ((t60 > t61) ? t60 : t61);
-    const int32_t t62 = v131;
-    const int32_t t63 = 536870912L;
-    const int32_t v133 = ((t62 < t63) ? t62 : t63);
+    const int32_t t61 = v129;
+    const int32_t t62 = -536870912L;
+    const int32_t v131 = ((t61 > t62) ? t61 : t62);
+    const int32_t t63 = v131;
+    const int32_t t64 = 536870912L;
+    const int32_t v133 = ((t63 < t64) ? t63 : t64);
     const int32_t v134 = in2[4];
     const int32_t v135 = QG_SHL(qg_mul(QG_HI15(v79), 16777), 1);
     const int32_t v136 = (v134 + qg_asr(v135, 10));
-    const int32_t t64 = v136;
-    const int32_t t65 = -536870912L;
-    const int32_t v137 = ((t64 > t65) ? t64 : t65);
-    const int32_t t66 = v137;
-    const int32_t t67 = 536870912L;
-    const int32_t v138 = ((t66 < t67) ? t66 : t67);
+    const int32_t t65 = v136;
+    const int32_t t66 = -536870912L;
+    const int32_t v137 = ((t65 > t66) ? t65 : t66);
+    const int32_t t67 = v137;
+    const int32_t t68 = 536870912L;
+    const int32_t v138 = ((t67 < t68) ? t67 : t68);
     const int32_t v139 = in2[5];
     const int32_t v140 = QG_SHL(qg_mul(QG_HI15(v86), 16777), 1);
     const int32_t v141 = (v139 + qg_asr(v140, 9));
-    const int32_t t68 = v141;
-    const int32_t t69 = -536870912L;
-    const int32_t v142 = ((t68 > t69) ? t68 : t69);
-    const int32_t t70 = v142;
-    const int32_t t71 = 536870912L;
-    const int32_t v143 = ((t70 < t71) ? t70 : t71);
+    const int32_t t69 = v141;
+    const int32_t t70 = -536870912L;
+    const int32_t v142 = ((t69 > t70) ? t69 : t70);
+    const int32_t t71 = v142;
+    const int32_t t72 = 536870912L;
+    const int32_t v143 = ((t71 < t72) ? t71 : t72);
     const int32_t v144 = QG_SHL(qg_isqrt(qg_asr(v103, 1)), 15);
-    int32_t qg_m72 = qg_asr(v108, 1);
-    int8_t qg_k72 = 0;
-    if (qg_m72 < 4194304L) { qg_m72 = QG_SHL(qg_m72, 8); qg_k72 += 8; }
-    if (qg_m72 < 67108864L) { qg_m72 = QG_SHL(qg_m72, 4); qg_k72 += 4; }
-    if (qg_m72 < 268435456L) { qg_m72 = QG_SHL(qg_m72, 2); qg_k72 += 2; }
-    const int32_t t73 = qg_span(qg_m72 - 268435456L, 1073741823L);
-    const uint16_t t74 = (uint16_t)qg_asr(t73, 20);
-    const int16_t t75 = (int16_t)(qg_asr(t73, 5) & 0x7FFF);
-    const int32_t v145 = qg_shr_var(qg_lut(qg_lut4_sqrt, t74, t75), (int8_t)((qg_k72 >> 1) + -2));
+    int32_t qg_m73 = qg_asr(v108, 1);
+    int8_t qg_k73 = 0;
+    if (qg_m73 < 4194304L) { qg_m73 = QG_SHL(qg_m73, 8); qg_k73 += 8; }
+    if (qg_m73 < 67108864L) { qg_m73 = QG_SHL(qg_m73, 4); qg_k73 += 4; }
+    if (qg_m73 < 268435456L) { qg_m73 = QG_SHL(qg_m73, 2); qg_k73 += 2; }
+    const int32_t t74 = qg_span(qg_m73 - 268435456L, 1073741823L);
+    const uint16_t t75 = (uint16_t)qg_asr(t74, 20);
+    const int16_t t76 = (int16_t)(qg_asr(t74, 5) & 0x7FFF);
+    const int32_t v145 = qg_shr_var(qg_lut(qg_lut4_sqrt, t75, t76), (int8_t)((qg_k73 >> 1) + -2));
     const int32_t v146 = (v144 - v145);
     const int32_t v147 = QG_SHL(qg_isqrt(qg_asr(v112, 1)), 15);
     const int32_t v148 = qg_asr((v146 + v147), 1);
-    int32_t qg_m76 = qg_asr(v116, 1);
-    int8_t qg_k76 = 0;
-    if (qg_m76 < 4194304L) { qg_m76 = QG_SHL(qg_m76, 8); qg_k76 += 8; }
-    if (qg_m76 < 67108864L) { qg_m76 = QG_SHL(qg_m76, 4); qg_k76 += 4; }
-    if (qg_m76 < 268435456L) { qg_m76 = QG_SHL(qg_m76, 2); qg_k76 += 2; }
-    const int32_t t77 = qg_span(qg_m76 - 268435456L, 1073741823L);
-    const uint16_t t78 = (uint16_t)qg_asr(t77, 20);
-    const int16_t t79 = (int16_t)(qg_asr(t77, 5) & 0x7FFF);
-    const int32_t v149 = qg_shr_var(qg_lut(qg_lut4_sqrt, t78, t79), (int8_t)((qg_k76 >> 1) + -2));
+    int32_t qg_m77 = qg_asr(v116, 1);
+    int8_t qg_k77 = 0;
+    if (qg_m77 < 4194304L) { qg_m77 = QG_SHL(qg_m77, 8); qg_k77 += 8; }
+    if (qg_m77 < 67108864L) { qg_m77 = QG_SHL(qg_m77, 4); qg_k77 += 4; }
+    if (qg_m77 < 268435456L) { qg_m77 = QG_SHL(qg_m77, 2); qg_k77 += 2; }
+    const int32_t t78 = qg_span(qg_m77 - 268435456L, 1073741823L);
+    const uint16_t t79 = (uint16_t)qg_asr(t78, 20);
+    const int16_t t80 = (int16_t)(qg_asr(t78, 5) & 0x7FFF);
+    const int32_t v149 = qg_shr_var(qg_lut(qg_lut4_sqrt, t79, t80), (int8_t)((qg_k77 >> 1) + -2));
     const int32_t v150 = (v148 - qg_asr(v149, 1));
     out0[0] = v21;
     out0[1] = v66;
