@@ -245,7 +245,7 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
         "}",
         "",
         "/* x << n clamped to +-lim << n (lim: a declared difference range at x's scale) */",
-        "static int32_t qg_sat_shl(int32_t x, uint8_t n, int32_t lim)",
+        "static inline __attribute__((always_inline)) int32_t qg_sat_shl(int32_t x, uint8_t n, int32_t lim)",
         "{",
         "    if (x > lim || x < -lim) {",
         "        qg_clamped = 1;",

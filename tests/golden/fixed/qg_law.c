@@ -1067,7 +1067,7 @@ static int32_t qg_from_float(float v, float scale, float lo, float hi)
 }
 
 /* x << n clamped to +-lim << n (lim: a declared difference range at x's scale) */
-static int32_t qg_sat_shl(int32_t x, uint8_t n, int32_t lim)
+static inline __attribute__((always_inline)) int32_t qg_sat_shl(int32_t x, uint8_t n, int32_t lim)
 {
     if (x > lim || x < -lim) {
         qg_clamped = 1;
