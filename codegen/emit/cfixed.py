@@ -141,17 +141,26 @@ def _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> 
     for key, prog in progs.items():
         ref, _ = _bounds_and_fit(ems[key], fracs)
         allow = np.maximum(BUDGET * full_scale, ref * (1.0 + DOWNGRADE_SLACK))
-        for v in sorted(levels[key]):
-            while levels[key].get(v, 0) > 0:
-                trial = dict(levels[key])
-                trial[v] -= 1
-                em = FixedEmitter(prog, [rng[n] for n in ports[key]], [fracs[n] for n in ports[key]],
-                                  TableBank(dict(bank.tables)), trial, _diffs(law, ports[key])).run()
-                bounds, fit = _bounds_and_fit(em, fracs)
-                if em.failures or not fit or np.any(bounds > allow):
-                    break
-                levels[key] = trial
-                changed = True
+        best = levels[key]
+        # greedy in program order and in reverse (which products go first matters): keep the
+        # result with fewer 16 x 16 products (each level is one)
+        for order in (sorted(levels[key]), sorted(levels[key], reverse=True)):
+            lv = dict(levels[key])
+            for v in order:
+                while lv.get(v, 0) > 0:
+                    trial = dict(lv)
+                    trial[v] -= 1
+                    em = FixedEmitter(prog, [rng[n] for n in ports[key]], [fracs[n] for n in ports[key]],
+                                      TableBank(dict(bank.tables)), trial, _diffs(law, ports[key])).run()
+                    bounds, fit = _bounds_and_fit(em, fracs)
+                    if em.failures or not fit or np.any(bounds > allow):
+                        break
+                    lv = trial
+            if sum(lv.values()) < sum(best.values()):
+                best = lv
+        if best is not levels[key]:
+            levels[key] = best
+            changed = True
     return changed
 
 
