@@ -139,26 +139,22 @@ class MavScanner:
             start = m.start()
             self.stats.skipped_bytes += start - self._i
             self._i = start
-            if len(buf) - start < 3:
-                if final:
-                    self.stats.bad += 1
-                    self._i = start + 1
-                    continue
+            status, got = self._candidate(start, final)
+            if status == "wait":
                 break
-            n = frame_length(buf[start : start + 3])
-            if n is None:
+            if status == "bad":
                 self._reject(start)
                 continue
-            if len(buf) - start < n:
-                if final:
-                    self._reject(start)
-                    continue
+            n, msg = got
+            later = None if self.tlog else self._frame_in_crc(start, n, final)
+            if later == "wait":
                 break
+            if later is not None:  # this one is a truncated frame that borrowed the next one's start
+                self.stats.bad += 1
+                self.stats.skipped_bytes += later - start
+                self._i = later
+                continue
             raw = bytes(buf[start : start + n])
-            msg = self._decode(raw)
-            if msg is None:
-                self._reject(start)
-                continue
             self._i = start + n
             if self.tlog:
                 self._tlog_skip = 8
@@ -172,6 +168,32 @@ class MavScanner:
             self._count(f)
             out.append(f)
         return out
+
+    def _candidate(self, start: int, final: bool):
+        """Is there a frame at `start`? ("ok", (length, msg)), ("bad", None), or ("wait", None)
+        when the bytes that would decide have not arrived yet."""
+        buf = self._buf
+        if len(buf) - start < 3:
+            return ("bad" if final else "wait"), None
+        n = frame_length(buf[start : start + 3])
+        if n is None:
+            return "bad", None
+        if len(buf) - start < n:
+            return ("bad" if final else "wait"), None
+        msg = self._decode(bytes(buf[start : start + n]))
+        return ("ok", (n, msg)) if msg is not None else ("bad", None)
+
+    def _frame_in_crc(self, start: int, n: int, final: bool):
+        """A frame cut short by one or two bytes can borrow the next frame's start marker (and
+        length) as its CRC and pass by chance: 1 in 256 when one byte is borrowed, since that byte
+        is always a marker. If a valid frame starts inside this frame's CRC, the later one is the
+        likelier genuine (its own CRC passing by chance is 1 in 65,536): its offset, "wait", or None."""
+        for p in (start + n - 2, start + n - 1):
+            if self._buf[p] in (MARKER_V1, MARKER_V2):
+                status, _ = self._candidate(p, final)
+                if status != "bad":
+                    return "wait" if status == "wait" else p
+        return None
 
     def _reject(self, start: int) -> None:
         self.stats.bad += 1

@@ -131,3 +131,24 @@ def test_pure_noise_yields_no_frames():
     data = rng.randbytes(2_000_000)
     frames, stats = scan_bytes(data, sysid=None)
     assert frames == [] and stats.bad > 10_000 and stats.foreign == 0
+
+
+def test_truncated_frame_borrowing_the_next_start_marker_does_not_swallow_it():
+    """Found by hypothesis on a fresh machine: a frame cut short by its last CRC byte, followed by
+    an intact frame whose start marker happens to equal that byte, passes its CRC by chance
+    (1 in 256). The intact frame must be kept and the truncated one dropped."""
+    rng = random.Random(11)
+    for _ in range(20000):
+        cut = pack(OURS, random_message(OURS, rng), v1=rng.random() < 0.5)
+        if cut[-1] in (0xFD, 0xFE):
+            break
+    else:
+        pytest.fail("no frame ending in a marker byte found")
+    while True:
+        intact = pack(OURS, random_message(OURS, rng), v1=cut[-1] == 0xFE)
+        if intact[0] == cut[-1]:
+            break
+    before = pack(OURS, random_message(OURS, rng))
+    frames, stats = scan_bytes(before + cut[:-1] + intact)
+    assert [f.raw for f in frames] == [before, intact]
+    assert stats.bad >= 1
