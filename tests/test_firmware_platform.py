@@ -2,6 +2,7 @@
 the start-up loop-rate check, and the inbound MAVLink rules (foreign frames are ignored)."""
 from __future__ import annotations
 
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -32,7 +33,8 @@ def test_firmware_fits_and_mavlink_is_generated_not_committed(fw):
 
 
 def test_platform_builds_without_mavlink_headers_but_cannot_arm(tmp_path):
-    """`quadgen build` before mavgen ran: compiles (with a #warning), no telemetry, no arming."""
+    """A sketch copied without its generated mavlink/ folder: compiles (with a #warning), no
+    telemetry, no arming. (`quadgen build` always writes the folder: tests/test_build_flies.py.)"""
     require_toolchain()
     from quadgen.codegen import avrbuild
     from quadgen.codegen.emit.sketch import write_sketch
@@ -40,7 +42,8 @@ def test_platform_builds_without_mavlink_headers_but_cannot_arm(tmp_path):
     from quadgen.codegen.params import load_config
     law = build_law("smc", load_config(None), 250.0)
     folder = write_sketch(law, "float", tmp_path)
-    assert not (folder / "mavlink").exists()
+    assert (folder / "mavlink" / "common" / "mavlink.h").exists()
+    shutil.rmtree(folder / "mavlink")
     fw = avrbuild.compile_sketch(folder, tmp_path / "build")
     nm = subprocess.run(["avr-nm", str(fw.elf)], capture_output=True, text=True).stdout
     assert "mavlink_msg" not in nm and "qg_platform_loop" in nm
