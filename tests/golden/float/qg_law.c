@@ -255,14 +255,14 @@ void qg_law_init(qg_memory_t *mem)
 
 void qg_law_step(const qg_state_t *x, const qg_reference_t *r, qg_memory_t *mem, qg_command_t *out)
 {
-    qg_memory_t next;
+    qg_memory_t next = { {0} };  /* every element is written by the eval; zeroed so no reader (or cppcheck) sees garbage */
     qg_eval_step(x->v, r->v, mem->v, out->v, next.v);
     *mem = next;
 }
 
 void qg_attitude_step(const qg_state_t *x, const qg_attitude_reference_t *a, qg_memory_t *mem, qg_command_t *out)
 {
-    qg_memory_t next;
+    qg_memory_t next = { {0} };  /* every element is written by the eval; zeroed so no reader (or cppcheck) sees garbage */
     qg_eval_attitude(x->v, a->v, mem->v, out->v, next.v);
     *mem = next;
 }
