@@ -10,7 +10,7 @@ from pathlib import Path
 
 from quadgen.pil.driver import PARTS, highest_rate_held
 
-RATES = (1000, 500, 400, 250, 200)
+RATES = (500, 400, 250, 200)  # at 1000 Hz the firmware does not finish calibrating in 4 s (see the issue note)
 
 
 def loop_rows(laws, numerics, seconds: float = 10.0, rates=RATES) -> list[dict]:
