@@ -185,3 +185,143 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     assert got[0] == 1
     mismatch = [i for i, (g, w) in enumerate(zip(got, want)) if g != w]
     assert not mismatch, f"{len(mismatch)} of {len(want)} raw outputs differ between the AVR and the host"
+
+
+CONVERTER_MAIN = r"""
+#include <math.h>
+#include <stdio.h>
+#include "qg_law.c"
+
+/* The float converters the integer ones replace (v * 2^f clamped, rounded half away through a float add) */
+static int32_t ref_from(float v, float scale, float lo, float hi, uint8_t *clamped)
+{
+    float s = v * scale;
+    if (!(s >= lo)) { s = lo; *clamped = 1; }
+    else if (s > hi) { s = hi; *clamped = 1; }
+    return (int32_t)(s + (s >= 0.0f ? 0.5f : -0.5f));
+}
+
+static uint32_t rnd_state = 2463534242u;
+static uint32_t rnd(void)
+{
+    rnd_state ^= rnd_state << 13; rnd_state ^= rnd_state >> 17; rnd_state ^= rnd_state << 5;
+    return rnd_state;
+}
+static float from_bits(uint32_t u) { qg_bits_t b; b.u = u; return b.f; }
+static uint32_t to_bits(float f) { qg_bits_t b; b.f = f; return b.u; }
+
+@TABLES@
+
+int main(void)
+{
+    long bad = 0, n = 0;
+    int vec, i, k;
+    for (vec = 0; vec < 3; vec++) {
+        const int ne = vec == 0 ? QG_NX : vec == 1 ? QG_NR : QG_NA;
+        for (i = 0; i < ne; i++) {
+            const float scale = vec == 0 ? XS[i][0] : vec == 1 ? RS[i][0] : AS[i][0];
+            const float lo = vec == 0 ? XS[i][1] : vec == 1 ? RS[i][1] : AS[i][1];
+            const float hi = vec == 0 ? XS[i][2] : vec == 1 ? RS[i][2] : AS[i][2];
+            for (k = 0; k < 300000; k++) {
+                float v, all[QG_NX] = {0};
+                uint8_t c_ref = 0;
+                int32_t want, got, got_all;
+                uint8_t c_got, c_all;
+                if (k < 8) {
+                    const uint32_t sp[8] = {0u, 0x80000000u, 0x7F800000u, 0xFF800000u, 0x7FC00000u, 0xFFC00001u, 1u, 0x807FFFFFu};
+                    v = from_bits(sp[k]);
+                } else if (k < 8 + 2 * 26 * 7) {                            /* +-(2^j - 0.5), -3..+3 ulps */
+                    const int d = (k - 8) % 14, j = (k - 8) / 14;
+                    v = ((d & 1) ? -1.0f : 1.0f) * (ldexpf(1.0f, j) - 0.5f) / scale;
+                    v = from_bits(to_bits(v) + (uint32_t)(d / 2) - 3u);
+                } else if (k % 4 == 0) {
+                    v = from_bits(rnd());                                   /* any bits */
+                } else if (k % 4 == 1) {                                    /* ulps around the bounds */
+                    const float b = (k & 8) ? lo : hi;
+                    v = from_bits(to_bits(b / scale) + (rnd() % 64u) - 32u);
+                } else if (k % 4 == 2) {                                    /* near halves of a unit */
+                    v = ((float)(int32_t)(rnd() % 2000001u) - 1000000.0f + 0.5f) / scale;
+                    v = from_bits(to_bits(v) + (rnd() % 5u) - 2u);
+                } else {                                                    /* inside the envelope */
+                    v = (lo + (hi - lo) * (float)(rnd() >> 8) * (1.0f / 16777216.0f)) / scale;
+                }
+                want = ref_from(v, scale, lo, hi, &c_ref);
+                qg_clamped = 0;
+                if (vec == 0) { qg_state_t x; qg_state_elem_from_float(&x, (uint8_t)i, v); got = x.v[i]; }
+                else if (vec == 1) { qg_reference_t r; qg_reference_elem_from_float(&r, (uint8_t)i, v); got = r.v[i]; }
+                else { qg_attitude_reference_t a; qg_attitude_reference_elem_from_float(&a, (uint8_t)i, v); got = a.v[i]; }
+                c_got = qg_clamped;
+                qg_clamped = 0;
+                all[i] = v;
+                if (vec == 0) { qg_state_t x; qg_state_from_float(&x, all); got_all = x.v[i]; }
+                else if (vec == 1) { qg_reference_t r; qg_reference_from_float(&r, all); got_all = r.v[i]; }
+                else { qg_attitude_reference_t a; qg_attitude_reference_from_float(&a, all); got_all = a.v[i]; }
+                c_all = qg_clamped;   /* the other elements are 0.0f: clamped only if 0 is outside their range */
+                n++;
+                if (got != want || c_got != c_ref || got_all != want || (c_ref && !c_all)) {
+                    if (bad++ < 10)
+                        printf("BAD vec %d elem %d bits %08x want %ld/%d got %ld/%d all %ld/%d\n", vec, i,
+                               (unsigned)to_bits(v), (long)want, c_ref, (long)got, c_got, (long)got_all, c_all);
+                }
+            }
+        }
+    }
+    for (i = 0; i < QG_NU; i++) {
+        for (k = 0; k < 300000; k++) {
+            qg_command_t u = { {0} };
+            float all[QG_NU];
+            int32_t raw = (int32_t)rnd();
+            if (k < 4) raw = k == 0 ? 0 : k == 1 ? (-2147483647L - 1) : k == 2 ? 2147483647L : -1;
+            else if (k % 2) raw >>= rnd() % 31u;
+            u.v[i] = raw;
+            qg_command_to_float(&u, all);
+            n++;
+            if (to_bits(qg_command_elem_to_float(&u, (uint8_t)i)) != to_bits((float)raw * US[i])
+                || to_bits(all[i]) != to_bits((float)raw * US[i])) {
+                if (bad++ < 10)
+                    printf("BAD command %d raw %ld\n", i, (long)raw);
+            }
+        }
+    }
+    printf("%ld %ld\n", n, bad);
+    return bad != 0;
+}
+"""
+
+
+@pytest.mark.parametrize("name", LAWS)
+def test_integer_converters_bit_identical_to_float_ones(analysed, name, tmp_path):
+    """The converters work on the IEEE-754 bits with integer operations only; they give exactly what
+    the float converters gave ((int32_t)(s + (s >= 0 ? 0.5f : -0.5f)) of s = v * 2^f clamped to the
+    declared range, NaN clamped to lo; (float)x * 2^-f out), clamp flag included: special values, ulps
+    around every bound, near-halves of a unit and random bit patterns for every element."""
+    import shutil
+    import subprocess
+
+    from quadgen.codegen.emit import law_sources
+    from quadgen.codegen.emit.cnames import float_literal
+    from quadgen.codegen.emit.envelope import input_ranges
+
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    law, fx = analysed[name]
+    rng = input_ranges(law)
+    tables = []
+    for cname, key in (("XS", "state"), ("RS", "reference"), ("AS", "attitude_reference")):
+        lo, hi = rng[key]
+        rows = [f"{{{float_literal(2.0 ** f)}, {float_literal(lo[i] * 2.0 ** f)}, {float_literal(hi[i] * 2.0 ** f)}}}"
+                for i, f in enumerate(fx.fracs[key])]
+        tables.append(f"static const float {cname}[][3] = {{{', '.join(rows)}}};")
+    tables.append(f"static const float US[] = {{{', '.join(float_literal(2.0 ** -f) for f in fx.fracs['command'])}}};")
+    for fname, text in law_sources(law, "fixed").items():
+        (tmp_path / fname).write_text(text)
+    (tmp_path / "conv_main.c").write_text(CONVERTER_MAIN.replace("@TABLES@", "\n".join(tables)))
+    exe = tmp_path / "a.out"
+    subprocess.run(["gcc", "-O1", "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion", "-ffp-contract=off",
+                    "-fsanitize=undefined", "-fno-sanitize-recover", str(tmp_path / "conv_main.c"),
+                    "-I", str(tmp_path), "-o", str(exe), "-lm"], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+    print(out.stdout[-2000:])
+    assert out.returncode == 0, out.stdout[-2000:]
+    n, bad = map(int, out.stdout.split()[-2:])
+    assert bad == 0 and n > 1_000_000

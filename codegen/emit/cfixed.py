@@ -178,18 +178,63 @@ def _need(ems: dict, port: int, elem: int) -> int:
     return min(fs, default=30)
 
 
+def _key(v: np.float32) -> int:
+    """The order key of a float's bits the generated qg_from_float compares (sign-magnitude as int32)."""
+    bits = int(np.array(v, dtype=np.float32).view(np.uint32))
+    return -(bits & 0x7FFFFFFF) if bits >> 31 else bits
+
+
+def _from_float_args(lo: float, hi: float, f: int, what: str) -> str:
+    """qg_from_float's constant arguments of one element: exactly the float converter
+    (int32_t)(s + (s >= 0 ? 0.5f : -0.5f)) of s = v * 2^f clamped to [lo, hi] * 2^f in float32."""
+    if not -96 <= f <= 95:
+        raise EmitError(f"{what}: {f} fraction bits are outside the float converters' range [-96, 95]")
+    args = [str(f)]
+    ends = []
+    for b in (lo, hi):
+        b32 = np.float32(b * 2.0 ** f)                      # the bound the float converter compared with
+        bv = np.float32(float(b32) * 2.0 ** -f)             # ... at v's scale: exact for a normal result
+        if float(bv) * 2.0 ** f != float(b32) or (b32 != 0 and abs(float(bv)) < 2.0 ** -126):
+            raise EmitError(f"{what}: bound {b!r} * 2^{-f} is not exact in float32")
+        if abs(float(b32)) >= 2.0 ** 31 - 256:
+            raise EmitError(f"{what}: bound {b!r} at 2^{f} does not fit int32")
+        rounded = np.float32(b32 + np.float32(0.5 if b32 >= 0 else -0.5))
+        args.append(int_literal(_key(bv), 32))
+        ends.append(int_literal(int(np.trunc(rounded)), 32))
+    return ", ".join(args + ends)
+
+
 def _converters(rng: dict, fracs: dict) -> list[dict]:
     convs = []
-    for vec, name, arg in ((api.STATE, "qg_state_from_float", "x"), (api.REFERENCE, "qg_reference_from_float", "r"),
-                           (api.ATTITUDE_REFERENCE, "qg_attitude_reference_from_float", "a"),
-                           (api.MEMORY, "qg_memory_from_float", "mem")):
+    for vec, name, arg in ((api.STATE, "qg_state", "x"), (api.REFERENCE, "qg_reference", "r"),
+                           (api.ATTITUDE_REFERENCE, "qg_attitude_reference", "a"),
+                           (api.MEMORY, "qg_memory", "mem")):
         lo, hi = rng[vec.key]
-        body = [f"{arg}->v[{i}] = qg_from_float(v[{i}], {float_literal(2.0 ** f)}, {float_literal(lo[i] * 2.0 ** f)}, "
-                f"{float_literal(hi[i] * 2.0 ** f)});" for i, f in enumerate(fracs[vec.key])]
-        convs.append({"name": name, "params": f"{vec.struct} *{arg}, const float v[{vec.macro}]", "body": body})
-    for vec, name, arg in ((api.COMMAND, "qg_command_to_float", "out"), (api.MEMORY, "qg_memory_to_float", "mem")):
-        body = [f"v[{i}] = (float){arg}->v[{i}] * {float_literal(2.0 ** -f)};" for i, f in enumerate(fracs[vec.key])]
-        convs.append({"name": name, "params": f"const {vec.struct} *{arg}, float v[{vec.macro}]", "body": body})
+        calls = [f"qg_from_float({{}}, {_from_float_args(lo[i], hi[i], f, f'{vec.key}[{i}]')})"
+                 for i, f in enumerate(fracs[vec.key])]
+        whole = ([f"{arg}->v[{i}] = {c.format(f'v[{i}]')};" for i, c in enumerate(calls)] if vec is api.MEMORY else
+                 ["uint8_t i;", f"for (i = 0; i < {vec.macro}; ++i) {{", f"    {name}_elem_from_float({arg}, i, v[i]);", "}"])
+        convs.append({"ret": "void", "name": f"{name}_from_float", "params": f"{vec.struct} *{arg}, const float v[{vec.macro}]",
+                      "body": whole})
+        if vec is not api.MEMORY:
+            convs.append({"ret": "void", "name": f"{name}_elem_from_float",
+                          "params": f"{vec.struct} *{arg}, uint8_t i, float v",
+                          "body": ["switch (i) {"]
+                          + [f"case {i}: {arg}->v[{i}] = {c.format('v')}; break;" for i, c in enumerate(calls)]
+                          + ["default: break;", "}"]})
+    for vec, name, arg in ((api.COMMAND, "qg_command", "out"), (api.MEMORY, "qg_memory", "mem")):
+        for f in fracs[vec.key]:
+            if not -96 <= f <= 95:
+                raise EmitError(f"{vec.key}: {f} fraction bits are outside the float converters' range [-96, 95]")
+        body = ([f"v[{i}] = qg_to_float({arg}->v[{i}], {f});" for i, f in enumerate(fracs[vec.key])] if vec is api.MEMORY
+                else ["uint8_t i;", f"for (i = 0; i < {vec.macro}; ++i) {{", f"    v[i] = {name}_elem_to_float({arg}, i);", "}"])
+        convs.append({"ret": "void", "name": f"{name}_to_float", "params": f"const {vec.struct} *{arg}, float v[{vec.macro}]",
+                      "body": body})
+        if vec is api.COMMAND:
+            convs.append({"ret": "float", "name": f"{name}_elem_to_float", "params": f"const {vec.struct} *{arg}, uint8_t i",
+                          "body": ["switch (i) {"]
+                          + [f"case {i}: return qg_to_float({arg}->v[{i}], {f});" for i, f in enumerate(fracs[vec.key])]
+                          + ["default: return 0.0f;", "}"]})
     return convs
 
 
@@ -240,17 +285,77 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
         "static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */",
         "static uint8_t qg_last_clamped; /* ... during the inputs of the last step */",
         "",
-        "static int32_t qg_from_float(float v, float scale, float lo, float hi)",
+        "typedef union { float f; uint32_t u; } qg_bits_t;",
+        "",
+        "/* s = v * 2^f clamped to [lo, hi] and rounded as (int32_t)(s + (s >= 0 ? 0.5f : -0.5f)) with float32",
+        "   round-to-even, bit for bit, but in integers from v's IEEE-754 bits (no float arithmetic): klo, khi are",
+        "   lo * 2^-f and hi * 2^-f as order keys of their bits (sign-magnitude read as an int32), rlo, rhi the",
+        "   rounded clamp values; NaN clamps to rlo. Both set qg_clamped. */",
+        "static inline __attribute__((always_inline)) int32_t qg_from_float(float v, int8_t f, int32_t klo, int32_t khi, int32_t rlo, int32_t rhi)",
         "{",
-        "    float s = v * scale;",
-        "    if (!(s >= lo)) {",
-        "        s = lo;",
+        "    qg_bits_t b;",
+        "    uint32_t m, t;",
+        "    int32_t k;",
+        "    int16_t e;",
+        "    b.f = v;",
+        "    m = b.u & 0x7FFFFFFFUL;",
+        "    k = (b.u & 0x80000000UL) ? -(int32_t)m : (int32_t)m;",
+        "    if (m > 0x7F800000UL || k < klo) {   /* NaN or below lo */",
         "        qg_clamped = 1;",
-        "    } else if (s > hi) {",
-        "        s = hi;",
-        "        qg_clamped = 1;",
+        "        return rlo;",
         "    }",
-        "    return (int32_t)(s + (s >= 0.0f ? 0.5f : -0.5f));",
+        "    if (k > khi) {",
+        "        qg_clamped = 1;",
+        "        return rhi;",
+        "    }",
+        "    e = (int16_t)(uint8_t)((uint8_t)(b.u >> 24) << 1 | (uint8_t)(b.u >> 16) >> 7);   /* byte moves, no 23-step shift */",
+        "    if (e == 0)",
+        "        return 0;                        /* zero or subnormal: |v * 2^f| < 2^-96 */",
+        "    m = (m & 0x7FFFFFUL) | 0x800000UL;",
+        "    e = (int16_t)(e - 150 + f);          /* |v| * 2^f = m * 2^e */",
+        "    if (e > 0) {",
+        "        t = (uint32_t)qg_shl((int32_t)m, (uint8_t)e);         /* + 0.5 is below half an ulp */",
+        "    } else if (e == 0) {",
+        "        t = m + (m & 1u);                                     /* a tie: to even */",
+        "    } else if (e < -25) {",
+        "        t = 0;                                                /* below 0.25 */",
+        "    } else {",
+        "        t = m + (uint32_t)qg_shl(1, (uint8_t)(-1 - e));       /* (|s| + 0.5) / 2^e, below 2^25 */",
+        "        if (t >= 0x1000000UL && (t & 1u))",
+        "            t = (t & 2u) ? t + 1u : t - 1u;                   /* to 24 bits, ties to even */",
+        "        t = (uint32_t)qg_asr((int32_t)t, (uint8_t)-e);",
+        "    }",
+        "    return (b.u & 0x80000000UL) ? -(int32_t)t : (int32_t)t;",
+        "}",
+        "",
+        "/* (float)x * 2^-f, bit for bit, built in integers (rounded to 24 bits, ties to even) */",
+        "static inline __attribute__((always_inline)) float qg_to_float(int32_t x, int8_t f)",
+        "{",
+        "    qg_bits_t b;",
+        "    uint32_t m = x < 0 ? 0u - (uint32_t)x : (uint32_t)x, t;",
+        "    uint8_t r;",
+        "    int16_t e = (int16_t)(158 - f);",
+        "    if (m == 0u)",
+        "        return 0.0f;",
+        "    while (!(m & 0xFF000000UL)) {",
+        "        m <<= 8;",
+        "        e -= 8;",
+        "    }",
+        "    while (!(m & 0x80000000UL)) {",
+        "        m <<= 1;",
+        "        e -= 1;",
+        "    }",
+        "    t = m >> 8;",
+        "    r = (uint8_t)m;",
+        "    if (r > 0x80u || (r == 0x80u && (t & 1u))) {",
+        "        if (++t == 0x1000000UL) {",
+        "            t >>= 1;",
+        "            e += 1;",
+        "        }",
+        "    }",
+        "    b.u = (uint32_t)(uint8_t)((x < 0 ? 0x80u : 0u) | (uint8_t)(e >> 1)) << 24",
+        "          | (uint32_t)(uint8_t)((uint8_t)(e << 7) | ((uint8_t)(t >> 16) & 0x7Fu)) << 16 | (t & 0xFFFFUL);",
+        "    return b.f;",
         "}",
         "",
         "/* x << n clamped to +-lim << n (lim: a declared difference range at x's scale) */",

@@ -64,8 +64,12 @@ def statements(prog: Program, inputs: list[str], outputs: list[str]) -> list[str
 
 
 def _copy(name: str, params: str, dst: str, src: str, size: str) -> dict:
-    return {"name": name, "params": params,
+    return {"ret": "void", "name": name, "params": params,
             "body": ["uint8_t i;", f"for (i = 0; i < {size}; ++i) {{", f"    {dst}[i] = {src}[i];", "}"]}
+
+
+def _elem(name: str, params: str, assign: str, size: str) -> dict:
+    return {"ret": "void", "name": name, "params": params, "body": [f"if (i < {size}) {{", f"    {assign}", "}"]}
 
 
 def context(step: Program, attitude: Program) -> dict:
@@ -82,6 +86,11 @@ def context(step: Program, attitude: Program) -> dict:
         _copy("qg_reference_from_float", "qg_reference_t *r, const float v[QG_NR]", "r->v", "v", "QG_NR"),
         _copy("qg_attitude_reference_from_float", "qg_attitude_reference_t *a, const float v[QG_NA]", "a->v", "v", "QG_NA"),
         _copy("qg_command_to_float", "const qg_command_t *out, float v[QG_NU]", "v", "out->v", "QG_NU"),
+        _elem("qg_state_elem_from_float", "qg_state_t *x, uint8_t i, float v", "x->v[i] = v;", "QG_NX"),
+        _elem("qg_attitude_reference_elem_from_float", "qg_attitude_reference_t *a, uint8_t i, float v", "a->v[i] = v;", "QG_NA"),
+        _elem("qg_reference_elem_from_float", "qg_reference_t *r, uint8_t i, float v", "r->v[i] = v;", "QG_NR"),
+        {"ret": "float", "name": "qg_command_elem_to_float", "params": "const qg_command_t *out, uint8_t i",
+         "body": ["return i < QG_NU ? out->v[i] : 0.0f;"]},
         _copy("qg_memory_from_float", "qg_memory_t *mem, const float v[QG_NM]", "mem->v", "v", "QG_NM"),
         _copy("qg_memory_to_float", "const qg_memory_t *mem, float v[QG_NM]", "v", "mem->v", "QG_NM"),
     ]

@@ -13,7 +13,7 @@ from . import api, cfloat
 from .cnames import c_identifier, finite, float_literal
 from .render import render
 from .rewrite import strength_reduce
-from .walk import Const, walk
+from .walk import Const, Input, walk
 
 NUMERICS = ("float", "fixed")
 
@@ -75,8 +75,9 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
                 "ctype": ctx["ctypes"].get(v.key, "qg_real_t"), "frac_bits": ctx["frac_bits"].get(v.key, [])}
                for v in api.VECTORS]
     common = {"banner": banner(name, numeric, config), "law": name, "numeric": numeric}
+    reads = sum(1 << e for e in {ins.elem for ins in att_prog.body if isinstance(ins, Input) and ins.port == 0})
     files = {
-        "qg_law.h": render("qg_law.h.j2", vectors=vectors, **common),
+        "qg_law.h": render("qg_law.h.j2", vectors=vectors, attitude_reads_state=f"0x{reads:04X}u", **common),
         "qg_law.c": render("qg_law.c.j2", law_functions=[step.name(), attitude.name()],
                            functions=ctx["functions"], converters=ctx["converters"],
                            valid_body=ctx["valid_body"], preamble=ctx["preamble"],

@@ -306,31 +306,37 @@ static void calibrate(void)
 
 static void run_law(void)
 {
-    float xs[QG_NX];
+    uint8_t i;
     if (faults_boot & QG_FAULT_RATE_REFUSED) {   /* never armed: free the CPU for telemetry */
         memset(u, 0, sizeof u);
         law_valid = 1;
         return;
     }
-    float ar[QG_NA];
     qg_state_t x;
     qg_attitude_reference_t a;
-    memset(xs, 0, sizeof xs);
-    xs[6] = est.phi;
-    xs[7] = est.theta;
-    xs[8] = est.psi;
-    xs[9] = est.dphi;
-    xs[10] = est.dtheta;
-    xs[11] = est.dpsi;
-    ar[0] = ref_phi;
-    ar[1] = ref_theta;
-    ar[2] = ref_psi;
-    ar[3] = ref_u1;
-    qg_state_from_float(&x, xs);
-    qg_attitude_reference_from_float(&a, ar);
+    /* Convert only what the attitude step reads (QG_ATTITUDE_READS_STATE; position and velocity
+       are not estimated here and enter as 0 if a law reads them) and what the platform uses. */
+    memset(&x, 0, sizeof x);
+    for (i = 0; i < 6; i++)
+        if (QG_ATTITUDE_READS_STATE & (1u << i))
+            qg_state_elem_from_float(&x, i, 0.0f);
+    qg_state_elem_from_float(&x, 6, est.phi);
+    qg_state_elem_from_float(&x, 7, est.theta);
+    qg_state_elem_from_float(&x, 8, est.psi);
+    qg_state_elem_from_float(&x, 9, est.dphi);
+    qg_state_elem_from_float(&x, 10, est.dtheta);
+    qg_state_elem_from_float(&x, 11, est.dpsi);
+    qg_attitude_reference_elem_from_float(&a, 0, ref_phi);
+    qg_attitude_reference_elem_from_float(&a, 1, ref_theta);
+    qg_attitude_reference_elem_from_float(&a, 2, ref_psi);
+    qg_attitude_reference_elem_from_float(&a, 3, ref_u1);
     qg_attitude_step(&x, &a, &qg_platform_memory, &cmd);
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0);
-    qg_command_to_float(&cmd, u);
+    /* u: U1..U4 (telemetry) and w2_1..w2_4 (the ESCs); phi_d, theta_d (4, 5) are not used */
+    for (i = 0; i < 4; i++) {
+        u[i] = qg_command_elem_to_float(&cmd, i);
+        u[6 + i] = qg_command_elem_to_float(&cmd, (uint8_t)(6 + i));
+    }
     if (!armed)
         qg_law_init(&qg_platform_memory);   /* no integrator wind-up on the ground */
 }

@@ -1053,17 +1053,77 @@ static const int32_t qg_lut4_sqrt[1025] QG_ROM = {
 static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */
 static uint8_t qg_last_clamped; /* ... during the inputs of the last step */
 
-static int32_t qg_from_float(float v, float scale, float lo, float hi)
+typedef union { float f; uint32_t u; } qg_bits_t;
+
+/* s = v * 2^f clamped to [lo, hi] and rounded as (int32_t)(s + (s >= 0 ? 0.5f : -0.5f)) with float32
+   round-to-even, bit for bit, but in integers from v's IEEE-754 bits (no float arithmetic): klo, khi are
+   lo * 2^-f and hi * 2^-f as order keys of their bits (sign-magnitude read as an int32), rlo, rhi the
+   rounded clamp values; NaN clamps to rlo. Both set qg_clamped. */
+static inline __attribute__((always_inline)) int32_t qg_from_float(float v, int8_t f, int32_t klo, int32_t khi, int32_t rlo, int32_t rhi)
 {
-    float s = v * scale;
-    if (!(s >= lo)) {
-        s = lo;
+    qg_bits_t b;
+    uint32_t m, t;
+    int32_t k;
+    int16_t e;
+    b.f = v;
+    m = b.u & 0x7FFFFFFFUL;
+    k = (b.u & 0x80000000UL) ? -(int32_t)m : (int32_t)m;
+    if (m > 0x7F800000UL || k < klo) {   /* NaN or below lo */
         qg_clamped = 1;
-    } else if (s > hi) {
-        s = hi;
-        qg_clamped = 1;
+        return rlo;
     }
-    return (int32_t)(s + (s >= 0.0f ? 0.5f : -0.5f));
+    if (k > khi) {
+        qg_clamped = 1;
+        return rhi;
+    }
+    e = (int16_t)(uint8_t)((uint8_t)(b.u >> 24) << 1 | (uint8_t)(b.u >> 16) >> 7);   /* byte moves, no 23-step shift */
+    if (e == 0)
+        return 0;                        /* zero or subnormal: |v * 2^f| < 2^-96 */
+    m = (m & 0x7FFFFFUL) | 0x800000UL;
+    e = (int16_t)(e - 150 + f);          /* |v| * 2^f = m * 2^e */
+    if (e > 0) {
+        t = (uint32_t)qg_shl((int32_t)m, (uint8_t)e);         /* + 0.5 is below half an ulp */
+    } else if (e == 0) {
+        t = m + (m & 1u);                                     /* a tie: to even */
+    } else if (e < -25) {
+        t = 0;                                                /* below 0.25 */
+    } else {
+        t = m + (uint32_t)qg_shl(1, (uint8_t)(-1 - e));       /* (|s| + 0.5) / 2^e, below 2^25 */
+        if (t >= 0x1000000UL && (t & 1u))
+            t = (t & 2u) ? t + 1u : t - 1u;                   /* to 24 bits, ties to even */
+        t = (uint32_t)qg_asr((int32_t)t, (uint8_t)-e);
+    }
+    return (b.u & 0x80000000UL) ? -(int32_t)t : (int32_t)t;
+}
+
+/* (float)x * 2^-f, bit for bit, built in integers (rounded to 24 bits, ties to even) */
+static inline __attribute__((always_inline)) float qg_to_float(int32_t x, int8_t f)
+{
+    qg_bits_t b;
+    uint32_t m = x < 0 ? 0u - (uint32_t)x : (uint32_t)x, t;
+    uint8_t r;
+    int16_t e = (int16_t)(158 - f);
+    if (m == 0u)
+        return 0.0f;
+    while (!(m & 0xFF000000UL)) {
+        m <<= 8;
+        e -= 8;
+    }
+    while (!(m & 0x80000000UL)) {
+        m <<= 1;
+        e -= 1;
+    }
+    t = m >> 8;
+    r = (uint8_t)m;
+    if (r > 0x80u || (r == 0x80u && (t & 1u))) {
+        if (++t == 0x1000000UL) {
+            t >>= 1;
+            e += 1;
+        }
+    }
+    b.u = (uint32_t)(uint8_t)((x < 0 ? 0x80u : 0u) | (uint8_t)(e >> 1)) << 24
+          | (uint32_t)(uint8_t)((uint8_t)(e << 7) | ((uint8_t)(t >> 16) & 0x7Fu)) << 16 | (t & 0xFFFFUL);
+    return b.f;
 }
 
 /* x << n clamped to +-lim << n (lim: a declared difference range at x's scale) */
@@ -1520,76 +1580,120 @@ int qg_command_is_valid(const qg_command_t *out)
 
 void qg_state_from_float(qg_state_t *x, const float v[QG_NX])
 {
-    x->v[0] = qg_from_float(v[0], 1048576.0f, -5.368709e+08f, 5.368709e+08f);
-    x->v[1] = qg_from_float(v[1], 1048576.0f, -5.368709e+08f, 5.368709e+08f);
-    x->v[2] = qg_from_float(v[2], 1048576.0f, -5.368709e+08f, 5.368709e+08f);
-    x->v[3] = qg_from_float(v[3], 2.6843546e+08f, -8.053064e+08f, 8.053064e+08f);
-    x->v[4] = qg_from_float(v[4], 2.6843546e+08f, -8.053064e+08f, 8.053064e+08f);
-    x->v[5] = qg_from_float(v[5], 2.6843546e+08f, -8.053064e+08f, 8.053064e+08f);
-    x->v[6] = qg_from_float(v[6], 1.0737418e+09f, -6.5591155e+08f, 6.5591155e+08f);
-    x->v[7] = qg_from_float(v[7], 1.0737418e+09f, -6.5591155e+08f, 6.5591155e+08f);
-    x->v[8] = qg_from_float(v[8], 2.6843546e+08f, -8.433142e+08f, 8.433142e+08f);
-    x->v[9] = qg_from_float(v[9], 1.3421773e+08f, -8.053064e+08f, 8.053064e+08f);
-    x->v[10] = qg_from_float(v[10], 1.3421773e+08f, -8.053064e+08f, 8.053064e+08f);
-    x->v[11] = qg_from_float(v[11], 1.3421773e+08f, -8.053064e+08f, 8.053064e+08f);
+    uint8_t i;
+    for (i = 0; i < QG_NX; ++i) {
+        qg_state_elem_from_float(x, i, v[i]);
+    }
+}
+
+void qg_state_elem_from_float(qg_state_t *x, uint8_t i, float v)
+{
+    switch (i) {
+    case 0: x->v[0] = qg_from_float(v, 20, -1140850688L, 1140850688L, -536870912L, 536870912L); break;
+    case 1: x->v[1] = qg_from_float(v, 20, -1140850688L, 1140850688L, -536870912L, 536870912L); break;
+    case 2: x->v[2] = qg_from_float(v, 20, -1140850688L, 1140850688L, -536870912L, 536870912L); break;
+    case 3: x->v[3] = qg_from_float(v, 28, -1077936128L, 1077936128L, -805306368L, 805306368L); break;
+    case 4: x->v[4] = qg_from_float(v, 28, -1077936128L, 1077936128L, -805306368L, 805306368L); break;
+    case 5: x->v[5] = qg_from_float(v, 28, -1077936128L, 1077936128L, -805306368L, 805306368L); break;
+    case 6: x->v[6] = qg_from_float(v, 30, -1058824618L, 1058824618L, -655911552L, 655911552L); break;
+    case 7: x->v[7] = qg_from_float(v, 30, -1058824618L, 1058824618L, -655911552L, 655911552L); break;
+    case 8: x->v[8] = qg_from_float(v, 28, -1078530000L, 1078530000L, -843314176L, 843314176L); break;
+    case 9: x->v[9] = qg_from_float(v, 27, -1086324736L, 1086324736L, -805306368L, 805306368L); break;
+    case 10: x->v[10] = qg_from_float(v, 27, -1086324736L, 1086324736L, -805306368L, 805306368L); break;
+    case 11: x->v[11] = qg_from_float(v, 27, -1086324736L, 1086324736L, -805306368L, 805306368L); break;
+    default: break;
+    }
 }
 
 void qg_reference_from_float(qg_reference_t *r, const float v[QG_NR])
 {
-    r->v[0] = qg_from_float(v[0], 1048576.0f, -5.368709e+08f, 5.368709e+08f);
-    r->v[1] = qg_from_float(v[1], 1048576.0f, -5.368709e+08f, 5.368709e+08f);
-    r->v[2] = qg_from_float(v[2], 1048576.0f, -5.368709e+08f, 5.368709e+08f);
-    r->v[3] = qg_from_float(v[3], 2.6843546e+08f, -8.433142e+08f, 8.433142e+08f);
-    r->v[4] = qg_from_float(v[4], 2.6843546e+08f, -8.053064e+08f, 8.053064e+08f);
-    r->v[5] = qg_from_float(v[5], 2.6843546e+08f, -8.053064e+08f, 8.053064e+08f);
-    r->v[6] = qg_from_float(v[6], 2.6843546e+08f, -8.053064e+08f, 8.053064e+08f);
-    r->v[7] = qg_from_float(v[7], 1.3421773e+08f, -8.053064e+08f, 8.053064e+08f);
-    r->v[8] = qg_from_float(v[8], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    r->v[9] = qg_from_float(v[9], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    r->v[10] = qg_from_float(v[10], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    r->v[11] = qg_from_float(v[11], 1.3421773e+08f, -8.053064e+08f, 8.053064e+08f);
+    uint8_t i;
+    for (i = 0; i < QG_NR; ++i) {
+        qg_reference_elem_from_float(r, i, v[i]);
+    }
+}
+
+void qg_reference_elem_from_float(qg_reference_t *r, uint8_t i, float v)
+{
+    switch (i) {
+    case 0: r->v[0] = qg_from_float(v, 20, -1140850688L, 1140850688L, -536870912L, 536870912L); break;
+    case 1: r->v[1] = qg_from_float(v, 20, -1140850688L, 1140850688L, -536870912L, 536870912L); break;
+    case 2: r->v[2] = qg_from_float(v, 20, -1140850688L, 1140850688L, -536870912L, 536870912L); break;
+    case 3: r->v[3] = qg_from_float(v, 28, -1078530000L, 1078530000L, -843314176L, 843314176L); break;
+    case 4: r->v[4] = qg_from_float(v, 28, -1077936128L, 1077936128L, -805306368L, 805306368L); break;
+    case 5: r->v[5] = qg_from_float(v, 28, -1077936128L, 1077936128L, -805306368L, 805306368L); break;
+    case 6: r->v[6] = qg_from_float(v, 28, -1077936128L, 1077936128L, -805306368L, 805306368L); break;
+    case 7: r->v[7] = qg_from_float(v, 27, -1086324736L, 1086324736L, -805306368L, 805306368L); break;
+    case 8: r->v[8] = qg_from_float(v, 28, -1073741824L, 1073741824L, -536870912L, 536870912L); break;
+    case 9: r->v[9] = qg_from_float(v, 28, -1073741824L, 1073741824L, -536870912L, 536870912L); break;
+    case 10: r->v[10] = qg_from_float(v, 28, -1073741824L, 1073741824L, -536870912L, 536870912L); break;
+    case 11: r->v[11] = qg_from_float(v, 27, -1086324736L, 1086324736L, -805306368L, 805306368L); break;
+    default: break;
+    }
 }
 
 void qg_attitude_reference_from_float(qg_attitude_reference_t *a, const float v[QG_NA])
 {
-    a->v[0] = qg_from_float(v[0], 1.0737418e+09f, -6.5591155e+08f, 6.5591155e+08f);
-    a->v[1] = qg_from_float(v[1], 1.0737418e+09f, -6.5591155e+08f, 6.5591155e+08f);
-    a->v[2] = qg_from_float(v[2], 2.6843546e+08f, -8.433142e+08f, 8.433142e+08f);
-    a->v[3] = qg_from_float(v[3], 6.7108864e+07f, 3.4233572e+07f, 1.02924864e+09f);
+    uint8_t i;
+    for (i = 0; i < QG_NA; ++i) {
+        qg_attitude_reference_elem_from_float(a, i, v[i]);
+    }
+}
+
+void qg_attitude_reference_elem_from_float(qg_attitude_reference_t *a, uint8_t i, float v)
+{
+    switch (i) {
+    case 0: a->v[0] = qg_from_float(v, 30, -1058824618L, 1058824618L, -655911552L, 655911552L); break;
+    case 1: a->v[1] = qg_from_float(v, 30, -1058824618L, 1058824618L, -655911552L, 655911552L); break;
+    case 2: a->v[2] = qg_from_float(v, 28, -1078530000L, 1078530000L, -843314176L, 843314176L); break;
+    case 3: a->v[3] = qg_from_float(v, 26, 1057134393L, 1098212442L, 34233572L, 1029248640L); break;
+    default: break;
+    }
 }
 
 void qg_memory_from_float(qg_memory_t *mem, const float v[QG_NM])
 {
-    mem->v[0] = qg_from_float(v[0], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    mem->v[1] = qg_from_float(v[1], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    mem->v[2] = qg_from_float(v[2], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    mem->v[3] = qg_from_float(v[3], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    mem->v[4] = qg_from_float(v[4], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    mem->v[5] = qg_from_float(v[5], 2.6843546e+08f, -5.368709e+08f, 5.368709e+08f);
-    mem->v[6] = qg_from_float(v[6], 1048576.0f, -6.7108864e+08f, 6.7108864e+08f);
+    mem->v[0] = qg_from_float(v[0], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
+    mem->v[1] = qg_from_float(v[1], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
+    mem->v[2] = qg_from_float(v[2], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
+    mem->v[3] = qg_from_float(v[3], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
+    mem->v[4] = qg_from_float(v[4], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
+    mem->v[5] = qg_from_float(v[5], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
+    mem->v[6] = qg_from_float(v[6], 20, -1142947840L, 1142947840L, -671088640L, 671088640L);
 }
 
 void qg_command_to_float(const qg_command_t *out, float v[QG_NU])
 {
-    v[0] = (float)out->v[0] * 2.9802322e-08f;
-    v[1] = (float)out->v[1] * 1.1641532e-10f;
-    v[2] = (float)out->v[2] * 2.3283064e-10f;
-    v[3] = (float)out->v[3] * 2.3283064e-10f;
-    v[4] = (float)out->v[4] * 9.313226e-10f;
-    v[5] = (float)out->v[5] * 3.7252903e-09f;
-    v[6] = (float)out->v[6] * 0.00012207031f;
-    v[7] = (float)out->v[7] * 0.00012207031f;
-    v[8] = (float)out->v[8] * 0.00012207031f;
-    v[9] = (float)out->v[9] * 0.00012207031f;
+    uint8_t i;
+    for (i = 0; i < QG_NU; ++i) {
+        v[i] = qg_command_elem_to_float(out, i);
+    }
+}
+
+float qg_command_elem_to_float(const qg_command_t *out, uint8_t i)
+{
+    switch (i) {
+    case 0: return qg_to_float(out->v[0], 25);
+    case 1: return qg_to_float(out->v[1], 33);
+    case 2: return qg_to_float(out->v[2], 32);
+    case 3: return qg_to_float(out->v[3], 32);
+    case 4: return qg_to_float(out->v[4], 30);
+    case 5: return qg_to_float(out->v[5], 28);
+    case 6: return qg_to_float(out->v[6], 13);
+    case 7: return qg_to_float(out->v[7], 13);
+    case 8: return qg_to_float(out->v[8], 13);
+    case 9: return qg_to_float(out->v[9], 13);
+    default: return 0.0f;
+    }
 }
 
 void qg_memory_to_float(const qg_memory_t *mem, float v[QG_NM])
 {
-    v[0] = (float)mem->v[0] * 3.7252903e-09f;
-    v[1] = (float)mem->v[1] * 3.7252903e-09f;
-    v[2] = (float)mem->v[2] * 3.7252903e-09f;
-    v[3] = (float)mem->v[3] * 3.7252903e-09f;
-    v[4] = (float)mem->v[4] * 3.7252903e-09f;
-    v[5] = (float)mem->v[5] * 3.7252903e-09f;
-    v[6] = (float)mem->v[6] * 9.536743e-07f;
+    v[0] = qg_to_float(mem->v[0], 28);
+    v[1] = qg_to_float(mem->v[1], 28);
+    v[2] = qg_to_float(mem->v[2], 28);
+    v[3] = qg_to_float(mem->v[3], 28);
+    v[4] = qg_to_float(mem->v[4], 28);
+    v[5] = qg_to_float(mem->v[5], 28);
+    v[6] = qg_to_float(mem->v[6], 20);
 }

@@ -310,6 +310,32 @@ void qg_command_to_float(const qg_command_t *out, float v[QG_NU])
     }
 }
 
+void qg_state_elem_from_float(qg_state_t *x, uint8_t i, float v)
+{
+    if (i < QG_NX) {
+        x->v[i] = v;
+    }
+}
+
+void qg_attitude_reference_elem_from_float(qg_attitude_reference_t *a, uint8_t i, float v)
+{
+    if (i < QG_NA) {
+        a->v[i] = v;
+    }
+}
+
+void qg_reference_elem_from_float(qg_reference_t *r, uint8_t i, float v)
+{
+    if (i < QG_NR) {
+        r->v[i] = v;
+    }
+}
+
+float qg_command_elem_to_float(const qg_command_t *out, uint8_t i)
+{
+    return i < QG_NU ? out->v[i] : 0.0f;
+}
+
 void qg_memory_from_float(qg_memory_t *mem, const float v[QG_NM])
 {
     uint8_t i;

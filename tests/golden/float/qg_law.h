@@ -16,6 +16,8 @@ extern "C" {
 #define QG_NA 4
 #define QG_NM 7
 #define QG_NU 10
+/* bit i set: qg_attitude_step reads state element i (the others may be left unset) */
+#define QG_ATTITUDE_READS_STATE 0x0FC0u
 typedef float qg_real_t;
 
 /* x, y, z, vx, vy, vz, phi, theta, psi, dphi, dtheta, dpsi */
@@ -42,6 +44,11 @@ void qg_state_from_float(qg_state_t *x, const float v[QG_NX]);
 void qg_reference_from_float(qg_reference_t *r, const float v[QG_NR]);
 void qg_attitude_reference_from_float(qg_attitude_reference_t *a, const float v[QG_NA]);
 void qg_command_to_float(const qg_command_t *out, float v[QG_NU]);
+/* One element i (out of range: no effect, 0.0f): convert only what is read and used. */
+void qg_state_elem_from_float(qg_state_t *x, uint8_t i, float v);
+void qg_reference_elem_from_float(qg_reference_t *r, uint8_t i, float v);
+void qg_attitude_reference_elem_from_float(qg_attitude_reference_t *a, uint8_t i, float v);
+float qg_command_elem_to_float(const qg_command_t *out, uint8_t i);
 /* Not in docs/c_api.md's list (used by SIL/tests to set and read the integrators): */
 void qg_memory_from_float(qg_memory_t *mem, const float v[QG_NM]);
 void qg_memory_to_float(const qg_memory_t *mem, float v[QG_NM]);
