@@ -1,4 +1,5 @@
-"""SIL: the host-compiled fixed-point C flies the seed scenario within 10% of the simulated RMS error."""
+"""SIL: the host-compiled C (under ASan/UBSan) flies the seed scenario like the CasADi law in the
+simulator: RMS error per axis within 1 % (float) and 10 % (fixed) of the simulated one."""
 from __future__ import annotations
 
 import pytest
@@ -10,14 +11,17 @@ from quadgen.codegen.scenarios import make_scenario
 from quadgen.codegen.sil import sil_flight
 from quadgen.codegen.sim import simulate
 
+TOLERANCE = {"float": 0.01, "fixed": 0.10}
+
 
 @pytest.mark.slow
+@pytest.mark.parametrize("numeric", list(TOLERANCE))
 @pytest.mark.parametrize("name", LAWS)
-def test_fixed_sil_seed_rms_within_10_percent_of_sim(name, tmp_path):
+def test_sil_seed_rms_matches_sim(name, numeric, tmp_path):
     law, scenario = build_law(name, load_config()), make_scenario("seed")
     sim = compute_metrics(simulate(law, scenario))
-    sil = compute_metrics(sil_flight(law, "fixed", scenario, tmp_path, sanitize=True))
+    sil = compute_metrics(sil_flight(law, numeric, scenario, tmp_path, sanitize=True))
     for axis in "xyz":
         a, b = sim[f"rms_{axis}"], sil[f"rms_{axis}"]
-        print(f"{name} rms_{axis}: sim {a * 100:.4f} cm, fixed sil {b * 100:.4f} cm, ratio {b / a:.6f}")
-        assert abs(b - a) < 0.10 * a
+        print(f"{name} {numeric} rms_{axis}: sim {a * 100:.4f} cm, sil {b * 100:.4f} cm, ratio {b / a:.6f}")
+        assert abs(b - a) < TOLERANCE[numeric] * a
