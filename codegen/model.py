@@ -103,9 +103,3 @@ def dynamics(X, U, omega_r: Scalar, p: Mapping[str, Scalar], force=None, torque=
 
 def hover_rotor_speed(p: Mapping[str, float]) -> float:
     return float((p["m"] * p["g"] / (4 * p["b"])) ** 0.5)
-
-
-def symbolic_params(names=("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")):
-    """A parameter mapping of SX symbols plus the vector that stacks them (for Function inputs)."""
-    syms = {name: ca.SX.sym(name) for name in names}
-    return syms, ca.vertcat(*syms.values())

@@ -6,7 +6,6 @@ other section overlays the defaults of the bundled os4.toml key by key.
 """
 from __future__ import annotations
 
-import copy
 import math
 import tomllib
 from dataclasses import dataclass
@@ -153,11 +152,6 @@ class Config:
 
     def law_gains(self, law: str) -> dict[str, Any]:
         return self.gains[law_key(law)]
-
-    def with_quad(self, **changes: float) -> "Config":
-        new = copy.deepcopy(self)
-        new.quad.update(changes)
-        return new
 
 
 def law_key(law: str) -> str:
