@@ -44,14 +44,16 @@ class FaultRow:
         return "ok" if self.survived else ("outputs not safe in time" if self.expect_disarm else "disarmed")
 
 
-def _outputs_off(board) -> bool:
+def outputs_off(board) -> bool:
+    """All four ESC outputs at the disarmed 1000 us."""
     return board.pwm is not None and all(abs(us - 1000.0) < 0.01 for us in board.pwm.us)
 
 
-def _nan_memory(board) -> None:
+def poison_law_memory(board) -> None:
+    """Write NaN into the law's memory in SRAM (float back end): its next output is non-finite."""
+    from quadgen.codegen.laws.cascade import NM
     from quadgen.pil.driver import symbol_address
-    n = 7  # qg_memory_t: 7 elements (float back end)
-    board.harness.poke(symbol_address(board.fw.elf, "qg_platform_memory"), struct.pack(f"<{n}f", *[math.nan] * n))
+    board.harness.poke(symbol_address(board.fw.elf, "qg_platform_memory"), struct.pack(f"<{NM}f", *[math.nan] * NM))
 
 
 def _push_past_tilt(board) -> None:
@@ -68,7 +70,7 @@ FAULTS: dict[str, tuple[Callable, bool, float | None]] = {
     "SDA held low": (lambda b: b.harness.fault("sda", 1), True, DEADLINE_S * 1e3),
     "frozen IMU data": (lambda b: b.harness.fault("freeze", 1), True, DEADLINE_S * 1e3),
     "WHO_AM_I mismatch": (lambda b: b.harness.fault("whoami", 0x70), True, DEADLINE_S * 1e3),
-    "law output non-finite": (_nan_memory, True, DEADLINE_S * 1e3),
+    "law output non-finite": (poison_law_memory, True, DEADLINE_S * 1e3),
     "tilt beyond the limit": (_push_past_tilt, True, None),
     "host heartbeat lost": (_stop_heartbeats, True, None),
     "watchdog reset mid-flight": (lambda b: b.harness.fault("wdreset"), True, None),
@@ -90,7 +92,7 @@ def measure(board, name: str) -> FaultRow:
     safe_at = None
     while board.t - t0 < WINDOW_S:
         board.step()
-        if safe_at is None and _outputs_off(board):
+        if safe_at is None and outputs_off(board):
             safe_at = board.t
     texts = board.texts()[n_texts:]
     beats = [t for t, m in board.link.messages[n_msgs:] if m.get_type() == "HEARTBEAT"]

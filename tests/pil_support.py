@@ -5,6 +5,8 @@ import shutil
 
 import pytest
 
+from quadgen.pil.faults import outputs_off  # noqa: F401 (the tests import it from here)
+
 RATE_HZ = 250.0          # the firmware rate the PIL tests fly (the float laws hold it)
 
 
@@ -24,8 +26,6 @@ def build(tmp_path_factory, law="smc", numeric="float", rate=RATE_HZ, name=None)
     return build_firmware(law, numeric, None, rate, out)
 
 
-def outputs_off(board) -> bool:
-    return board.pwm is not None and all(abs(us - 1000.0) < 0.01 for us in board.pwm.us)
 
 
 def armed_board(fw, **kw):

@@ -5,12 +5,12 @@ the fault bit shows in HEARTBEAT.custom_mode and a STATUSTEXT names it; the loop
 from __future__ import annotations
 
 import math
-import struct
 
 import numpy as np
 import pytest
 
 from pil_support import armed_board, build, outputs_off
+from quadgen.pil.faults import poison_law_memory
 
 pytestmark = pytest.mark.slow
 
@@ -35,19 +35,13 @@ def _after(board, seconds=1.2):
     return [m for _, m in board.link.messages[n0:] if m.get_type() == "HEARTBEAT"]
 
 
-def _nan_memory(board, fw):
-    from quadgen.pil.driver import symbol_address
-    n = 7   # qg_memory_t: 7 floats in the float back end
-    board.harness.poke(symbol_address(fw.elf, "qg_platform_memory"), struct.pack(f"<{n}f", *[math.nan] * n))
-
-
 FAULTS = {
     # name: (inject, fault bit, text)
     "imu_nack": (lambda b, fw: b.harness.fault("nack", 1), 2, "FAULT imu nack"),
     "sda_held_low": (lambda b, fw: b.harness.fault("sda", 1), 1, "FAULT imu timeout/bus stuck"),
     "frozen_data": (lambda b, fw: b.harness.fault("freeze", 1), 8, "FAULT imu frozen data"),
     "whoami_mismatch": (lambda b, fw: b.harness.fault("whoami", 0x70), 4, "FAULT imu WHO_AM_I mismatch"),
-    "law_output_nan": (_nan_memory, 32, "FAULT law output invalid"),
+    "law_output_nan": (lambda b, fw: poison_law_memory(b), 32, "FAULT law output invalid"),
 }
 
 
