@@ -24,7 +24,7 @@ import numpy as np
 from quadgen.codegen import model
 from quadgen.codegen.hostcompile import NativeFunction, compile_function
 from quadgen.codegen.laws import Law
-from quadgen.codegen.params import QUAD_KEYS
+from quadgen.codegen.params import QUAD_KEYS, control_rate
 from quadgen.codegen.scenarios import Scenario
 from quadgen.errors import ConfigError
 
@@ -37,12 +37,10 @@ def plant_param_vector(quad: dict[str, float], tau_rotor: float = 0.0) -> np.nda
     return np.array([quad[k] for k in QUAD_KEYS] + [tau_rotor], dtype=float)
 
 
-MAX_SUBSTEPS = 100  # 100 Hz: the tick is unrolled, so a slower rate only bloats the build
-
-
 def substeps_for(ctrl_rate: float) -> int:
-    if not (math.isfinite(ctrl_rate) and 1.0 / (MAX_SUBSTEPS * PLANT_STEP) <= ctrl_rate <= 1.0 / PLANT_STEP):
-        raise ConfigError(f"controller rate {ctrl_rate:g} Hz must be between 100 and 10000 Hz")
+    # the range is the config's rule (100..10000 Hz: the tick is unrolled, a slower rate only
+    # bloats the build); on top, the rate must divide the plant rate
+    ctrl_rate = control_rate("controller rate", ctrl_rate)
     n = round(1.0 / (ctrl_rate * PLANT_STEP))
     if abs(n * PLANT_STEP * ctrl_rate - 1.0) > 1e-9:
         raise ConfigError(f"controller rate {ctrl_rate:g} Hz must divide the plant rate of 10000 Hz "
