@@ -5,7 +5,10 @@ Per fault: how long until the firmware said so (its STATUSTEXT, the first thing 
 long until all four ESC outputs were at 1000 us (read from the timer registers every 1 ms of
 chip time), and whether the loop kept its rate (the 1 Hz HEARTBEAT kept coming every second,
 and the overrun counter did not move). Transients it must ride through (a single NACK, a flood of
-garbage on RX) pass when the board stays armed with no fault flag.
+garbage on RX, a link too slow for the telemetry) pass when the board stays armed with no fault
+flag. A fault with a clear action is lifted after CLEAR_S and watched WINDOW_S more (the slow link:
+its heartbeats are judged once the frames queued at the slow rate are out, since frames are meant
+to be dropped while it lasts).
 """
 from __future__ import annotations
 
@@ -19,6 +22,9 @@ import numpy as np
 
 DEADLINE_S = 0.020   # IMU faults and invalid law output: motors off within 20 ms
 WINDOW_S = 2.5       # how long each fault is watched
+CLEAR_S = 1.0        # when a fault with a clear action is lifted (then it is watched WINDOW_S more)
+DRAIN_S = 0.6        # frames queued on the slow link still arrive up to ring / rate = 512 B / 960 B/s later
+SLOW_LINK_BAUD = 9600  # the transmitter drains ~960 B/s against the ~6.5 kB/s the firmware sends
 
 
 @dataclass
@@ -30,10 +36,12 @@ class FaultRow:
     rate_held: bool
     armed_after: bool
     deadline_ms: float | None
+    frames_dropped: int | None = None   # the firmware's TX drop counter moved by this much (SYS_STATUS)
+    must_drop: bool = False             # the fault is only injected if frames were dropped
 
     @property
     def survived(self) -> bool:
-        if not self.rate_held:
+        if not self.rate_held or (self.must_drop and not self.frames_dropped):
             return False
         if not self.expect_disarm:
             return self.armed_after
@@ -76,36 +84,52 @@ FAULTS: dict[str, tuple[Callable, bool, float | None]] = {
     "watchdog reset mid-flight": (lambda b: b.harness.fault("wdreset"), True, None),
     "single I2C NACK (glitch)": (lambda b: b.harness.fault("glitch"), False, None),
     "garbage flood on RX": (lambda b: b.harness.fault("rxflood", 20000), False, None),
+    "telemetry buffer full": (lambda b: b.harness.fault("uart_slow", SLOW_LINK_BAUD), False, None),
 }
+# faults lifted after CLEAR_S, and those whose proof of injection is the TX drop counter
+CLEARS: dict[str, Callable] = {"telemetry buffer full": lambda b: b.harness.fault("uart_slow", 0)}
+MUST_DROP = {"telemetry buffer full"}
 
 
 def _overruns(board) -> list[float]:
     return [m.value for _, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]
 
 
+def _drops(board) -> list[int]:
+    return [m.drop_rate_comm for _, m in board.link.messages if m.get_type() == "SYS_STATUS"]
+
+
 def measure(board, name: str) -> FaultRow:
     inject, expect_disarm, deadline = FAULTS[name]
     n_msgs, n_texts = len(board.link.messages), len(board.texts())
-    ovr_before = _overruns(board)
+    ovr_before, drops_before = _overruns(board), _drops(board)
     t0 = board.t
     inject(board)
-    safe_at = None
-    while board.t - t0 < WINDOW_S:
+    safe_at, clear = None, CLEARS.get(name)
+    beats_from = t0 + CLEAR_S + DRAIN_S if clear else t0
+    window = WINDOW_S + (CLEAR_S if clear else 0.0)
+    while board.t - t0 < window:
         board.step()
+        if clear and board.t - t0 >= CLEAR_S:
+            clear(board)
+            clear = None
         if safe_at is None and outputs_off(board):
             safe_at = board.t
     texts = board.texts()[n_texts:]
-    beats = [t for t, m in board.link.messages[n_msgs:] if m.get_type() == "HEARTBEAT"]
+    beats = [t for t, m in board.link.messages[n_msgs:] if m.get_type() == "HEARTBEAT" and t >= beats_from]
     gaps = np.diff(beats)
     resets = name.startswith("watchdog")  # a reset restarts the heartbeat clock once
     rate_held = len(beats) >= 2 and (resets or bool(np.all(np.abs(gaps - 1.0) < 0.05)))
     ovr_after = _overruns(board)
     if ovr_before and ovr_after and not resets:
         rate_held = rate_held and ovr_after[-1] == ovr_before[-1]
+    drops_after = _drops(board)
+    dropped = drops_after[-1] - drops_before[-1] if drops_before and drops_after else None
     return FaultRow(fault=name, expect_disarm=expect_disarm,
                     detected_ms=(texts[0][0] - t0) * 1e3 if texts else None,
                     safe_ms=None if safe_at is None else (safe_at - t0) * 1e3,
-                    rate_held=rate_held, armed_after=board.armed(), deadline_ms=deadline)
+                    rate_held=rate_held, armed_after=board.armed(), deadline_ms=deadline,
+                    frames_dropped=dropped, must_drop=name in MUST_DROP)
 
 
 def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_hz: float = 250.0,
@@ -127,11 +151,12 @@ def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_h
 
 
 def format_table(rows: list[FaultRow]) -> str:
-    head = f"{'fault':<30}{'reaction':<12}{'detected ms':>12}{'safe ms':>9}{'limit ms':>9}{'rate held':>10}{'':>4}"
+    head = (f"{'fault':<30}{'reaction':<12}{'detected ms':>12}{'safe ms':>9}{'limit ms':>9}{'rate held':>10}"
+            f"{'tx drops':>9}{'':>4}")
     lines = [head, "-" * len(head)]
     for r in rows:
         fmt = lambda v: "-" if v is None else f"{v:.0f}"  # noqa: E731
         lines.append(f"{r.fault:<30}{'disarm' if r.expect_disarm else 'ride out':<12}{fmt(r.detected_ms):>12}"
                      f"{fmt(r.safe_ms):>9}{fmt(r.deadline_ms):>9}{'yes' if r.rate_held else 'NO':>10}"
-                     f"{'ok' if r.survived else 'FAIL':>6}")
+                     f"{fmt(r.frames_dropped):>9}{'ok' if r.survived else 'FAIL':>6}")
     return "\n".join(lines)

@@ -11,7 +11,7 @@
  *   set <name> <value>      acc_noise gyro_noise acc_bias_{x,y,z} gyro_bias_{x,y,z} temp
  *        -> ok
  *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n>,
- *   fault wdreset                                  -> ok
+ *   fault wdreset, fault uart_slow <baud|0>        -> ok
  *   stats -> stats <key=value ...>
  *   quit  -> bye
  * Any other line -> err <text>. Everything simavr prints goes to stderr.
@@ -31,6 +31,7 @@
 #include "sim_elf.h"
 #include "sim_io.h"
 #include "avr_ioport.h"
+#include "avr_uart.h"
 
 #include "qg_mpu6050.h"
 #include "qg_uart_pty.h"
@@ -172,6 +173,31 @@ static void do_set(char *args)
     reply("ok");
 }
 
+/* UART0's io module: its cycles_per_byte is how fast the chip's transmitter drains */
+static avr_uart_t *uart0_module(void)
+{
+    for (avr_io_t *io = avr->io_port; io; io = io->next)
+        if (io->kind && !strcmp(io->kind, "uart") && ((avr_uart_t *)io)->name == '0')
+            return (avr_uart_t *)io;
+    return NULL;
+}
+
+/* A slow link (fault uart_slow <baud>): the transmitter drains at <baud> (10 bits a byte) while the
+   firmware still believes it runs at 115200, so its TX ring fills and it must drop frames without
+   stalling the loop. 0 restores the firmware's own rate. A chip reset (firmware writes UBRR0 again)
+   also restores it. */
+static int uart_slow(long baud)
+{
+    static avr_cycle_count_t own;
+    avr_uart_t *u = uart0_module();
+    if (!u || baud < 0)
+        return -1;
+    if (!own)
+        own = u->cycles_per_byte;
+    u->cycles_per_byte = baud ? (avr_cycle_count_t)(F_CPU_HZ * 10UL / (unsigned long)baud) : own;
+    return 0;
+}
+
 static void do_fault(char *args)
 {
     char name[32];
@@ -198,6 +224,11 @@ static void do_fault(char *args)
             }
             qg_uart_pty_inject(&uart, buf, k);
             left -= (long)k;
+        }
+    } else if (!strcmp(name, "uart_slow") && n == 2) {
+        if (uart_slow(val) != 0) {
+            reply("err uart_slow: no UART0 module or negative baud");
+            return;
         }
     } else if (!strcmp(name, "wdreset")) {
         /* what the hardware does when the watchdog times out: reset, WDRF set in MCUSR */

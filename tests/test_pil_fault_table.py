@@ -31,3 +31,15 @@ def test_a_late_reaction_is_reported_as_a_failure():
                      armed_after=True, deadline_ms=None)
     assert not late.survived and late.verdict == "outputs not safe in time"
     assert not stuck.survived
+
+
+def test_a_link_too_slow_for_the_telemetry_drops_frames_and_keeps_the_loop(tmp_path):
+    """Telemetry buffer full: for 1 s the UART drains at 9600 baud (~960 B/s) against the ~6.5 kB/s
+    the firmware produces. It must drop whole frames (its counter moves), keep its loop (no
+    overrun), stay armed, and talk again at 1 Hz once the link is back."""
+    require_toolchain()
+    from quadgen.pil import faults
+    (row,) = faults.run_fault_table(tmp_path, faults=["telemetry buffer full"])
+    assert row.frames_dropped is not None and row.frames_dropped > 50   # ~5 kB of frames cannot pass in 1 s
+    assert row.rate_held and row.armed_after and row.safe_ms is None and row.detected_ms is None
+    assert row.survived
