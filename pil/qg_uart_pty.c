@@ -14,7 +14,7 @@
 #include "avr_uart.h"
 #include "sim_io.h"
 
-static void no_echo(qg_uart_pty_t *u);
+static void set_uart_flags(qg_uart_pty_t *u);
 static void reset_hook(avr_io_t *io);
 
 enum { QG_IRQ_BYTE_OUT = 0, QG_IRQ_XON, QG_IRQ_XOFF, QG_IRQ_COUNT };
@@ -170,9 +170,8 @@ int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *l
         }
     }
 
-    /* no console echo of the UART by simavr */
     u->uart_name = uart_name;
-    no_echo(u);
+    set_uart_flags(u);
 
     u->irq = avr_alloc_irq(&avr->irq_pool, 0, QG_IRQ_COUNT, irq_names);
     avr_irq_register_notify(u->irq + QG_IRQ_BYTE_OUT, byte_out_hook, u);
@@ -203,11 +202,14 @@ int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *l
     return 0;
 }
 
-static void no_echo(qg_uart_pty_t *u)
+/* No console echo of the UART by simavr, and no AVR_UART_FLAG_POLL_SLEEP: with it simavr
+ * usleep()s on every read of an empty RX flag, which slows polling code to well under 1 MHz
+ * of simulated time per wall second (pil/flash_harness.c does the same). */
+static void set_uart_flags(qg_uart_pty_t *u)
 {
     uint32_t flags = 0;
     avr_ioctl(u->avr, AVR_IOCTL_UART_GET_FLAGS(u->uart_name), &flags);
-    flags &= ~AVR_UART_FLAG_STDIO;
+    flags &= ~(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
     avr_ioctl(u->avr, AVR_IOCTL_UART_SET_FLAGS(u->uart_name), &flags);
 }
 
@@ -215,7 +217,7 @@ void qg_uart_pty_chip_reset(qg_uart_pty_t *u)
 {
     avr_cycle_timer_cancel(u->avr, poll_timer, u);
     avr_cycle_timer_register(u->avr, u->poll_cycles, poll_timer, u);
-    no_echo(u);
+    set_uart_flags(u);
     u->xon = 1;
 }
 
