@@ -34,14 +34,14 @@ import numpy as np
 
 from quadgen.codegen import wind as windmod
 from quadgen.codegen.params import LAWS, Config, load_config
+from quadgen.codegen.sim import ROTOR_LAG_MIN
 from quadgen.errors import ConfigError, ToolchainError
 
 MISMATCHED = ("m", "Ixx", "Iyy", "Izz", "b", "d")
 TAU_ROTOR_MAX = 0.040   # s, rotor time constant drawn uniform in [0, TAU_ROTOR_MAX]
-# A drawn time constant below 4 plant steps (0.4 ms) is flown as tau = 0 (rotors follow their
-# command): the plant's explicit RK4 at h = 100 us is unstable on the rotor lag for
-# h / tau > 2.785 (tau < 36 us), and a flight with tau = 30 us diverged for every law.
-TAU_ROTOR_MIN = 4e-4
+# A drawn time constant below the plant's shortest (sim.ROTOR_LAG_MIN, 0.4 ms) is flown as tau = 0
+# (rotors follow their command): a flight with tau = 30 us diverged for every law.
+TAU_ROTOR_MIN = ROTOR_LAG_MIN
 SATURATION_HOLD = 1.0   # s: a rotor at its limit longer than this continuously is a failure
 RUNS_FILE, SUMMARY_FILE, TABLE_FILE, BOXPLOT_FILE = "runs.jsonl", "summary.json", "robust_table.md", "robust_boxplot.png"
 

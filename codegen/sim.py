@@ -31,9 +31,15 @@ from quadgen.errors import ConfigError
 PLANT_STEP = 1e-4  # s, RK4 step of the plant (chapter: 100 us)
 PLANT_PARAM_NAMES = (*QUAD_KEYS, "tau_rotor")
 NXP = model.NX + 4  # plant state: 12 rigid-body states + 4 rotor speeds
+# The shortest rotor time constant flown, 4 plant steps: the explicit RK4 at h = 100 us is unstable
+# on the rotor lag for h / tau > 2.785 (tau < 36 us), and 4 steps keeps the lag itself accurate.
+ROTOR_LAG_MIN = 4 * PLANT_STEP
 
 
 def plant_param_vector(quad: dict[str, float], tau_rotor: float = 0.0) -> np.ndarray:
+    if not (tau_rotor == 0.0 or ROTOR_LAG_MIN <= tau_rotor <= 1.0):
+        raise ConfigError(f"rotor time constant {tau_rotor:g} s is outside 0 (no lag) or {ROTOR_LAG_MIN:g}..1 s: "
+                          f"below {ROTOR_LAG_MIN * 1e3:g} ms the plant's RK4 at {PLANT_STEP * 1e6:g} us is unstable on it")
     return np.array([quad[k] for k in QUAD_KEYS] + [tau_rotor], dtype=float)
 
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from quadgen.codegen import robust
+from quadgen.errors import ConfigError
 from quadgen.codegen.metrics import compute_metrics, position_error
 from quadgen.codegen.robust_report import smc_predicted_offset
 from quadgen.codegen.scenarios import make_scenario
@@ -155,14 +156,20 @@ def test_dask_executor_flies_the_same_runs(tmp_path):
 
 
 def test_rotor_lag_below_four_plant_steps_is_flown_as_instant(laws, config):
-    """Why TAU_ROTOR_MIN: RK4 at 100 us is unstable on the rotor lag for tau < 36 us."""
+    """Why TAU_ROTOR_MIN: RK4 at 100 us is unstable on the rotor lag for tau < 36 us (the vector is
+    built by hand: plant_param_vector refuses it)."""
     law = laws["backstepping"]
-    fast = simulate(law, make_scenario("hover"), 1.0, plant_params=plant_param_vector(config.quad, 3e-5))
+    too_fast = np.append(plant_param_vector(config.quad)[:-1], 3e-5)
+    fast = simulate(law, make_scenario("hover"), 1.0, plant_params=too_fast)
     ok = simulate(law, make_scenario("hover"), 1.0, plant_params=plant_param_vector(config.quad, robust.TAU_ROTOR_MIN))
     assert not np.all(np.isfinite(fast.state)) and np.all(np.isfinite(ok.state))
     # seed 0, run 425 drew tau = 30 us and diverged for all three laws before the floor
     d = robust.draw(robust.make_settings(), 425, config.quad, 60.0)
     assert d.tau_rotor == 0.0
+    with pytest.raises(ConfigError, match=r"rotor time constant 3e-05 s .* unstable"):
+        plant_param_vector(config.quad, 3e-5)
+    with pytest.raises(ConfigError, match="rotor time constant nan"):
+        plant_param_vector(config.quad, float("nan"))
     short = robust.make_settings(mismatch=0.0, tau_max=robust.TAU_ROTOR_MAX * 0.999 / 1000)
     assert all(robust.draw(short, k, config.quad, 60.0).tau_rotor == 0.0 for k in range(20))
 
