@@ -99,6 +99,7 @@ int main(void)
         emit((uint32_t)qg_mulw(a, (int16_t)b));
         emit((uint32_t)qg_mul((int16_t)a, (int16_t)(b >> 16)));
         emit((uint32_t)qg_shr_var(a >> 2, (int8_t)(j % 29 - 8)));
+        emit((uint32_t)(int32_t)qg_mulhi_su((int16_t)a, (uint16_t)b));
     }
     for (k = 0; k < NK; ++k) {
         qg_state_t x;

@@ -276,9 +276,10 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
     for n, t in bank.tables.values():
         preamble.append(f"/* {t.func} on [{_g(t.lo)}, {_g(t.hi)}], {t.cells} cells, entries at frac {t.frac}, "
                         f"error <= {_g(t.method_error)} */")
-        preamble.append(f"static const int32_t {n}[{len(t.entries)}] QG_ROM = {{")
-        for k in range(0, len(t.entries), 8):
-            preamble.append("    " + ", ".join(int_literal(e, 32) for e in t.entries[k:k + 8]) + ",")
+        preamble.append(f"static const qg_cell_t {n}[{t.cells}] QG_ROM = {{")
+        cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
+        for k in range(0, len(cells), 6):
+            preamble.append("    " + ", ".join(cells[k:k + 6]) + ",")
         preamble.append("};")
     preamble += [
         "",

@@ -417,12 +417,10 @@ class FixedEmitter:
         lo_raw, _ = const_raw(lo - offset, a.frac, 32)
         n, bits = t.span_bits, t.bits
         d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
-        idx = self.temp(f"(uint16_t)qg_asr({d}, {n - bits})", "uint16_t")
-        fs = n - bits - 15
-        fr_expr = f"qg_asr({d}, {fs})" if fs >= 0 else f"QG_SHL({d}, {-fs})"
-        fr = self.temp(f"(int16_t)({fr_expr} & 0x7FFF)", "int16_t")
+        # one shift puts the cell index in the high half and the 16-bit fraction in the low half
+        cell, _ = shift(d, n - bits - 16, 0)
         err = t.method_error + t.slope * (a.err + lsb(a.frac))  # lo rounded to the input grid
-        return f"qg_lut({name}, {idx}, {fr})", t.frac, err, t
+        return f"qg_lut({name}, {cell})", t.frac, err, t
 
     def _quadrant_trig(self, a: Sig, func: str) -> tuple[str, int, float] | None:
         """sin or cos of a wide angle range by quadrant: u = 2a/pi (+1 for cos) + 4, one quarter-wave

@@ -1,10 +1,12 @@
 """Tables with linear interpolation for sin, cos, asin and 1/x over an analysed input range.
 
-A table covers [lo, lo + span), span = 2^n input LSBs (so the cell index and the 15-bit fraction
-inside the cell are plain shifts of x - lo), with 2^bits cells and int32 entries. Beyond the
+A table covers [lo, lo + span), span = 2^n input LSBs (so the cell index and the 16-bit fraction
+inside the cell are the two halves of one shift of x - lo), with 2^bits cells. A cell is an int32
+entry and the int16 difference to the next one (the entries' format is chosen so that it fits): the
+interpolation is one 16 x 16 multiply whose high half is the correction, no shift. Beyond the
 analysed hi the entries continue f linearly (C1), so every cell that meets [lo, hi] interpolates
 a function whose |f''| is bounded by max |f''| on [lo, hi]. Stated error bound: h^2/8 max|f''|
-+ entry rounding + the interpolation multiply's truncation + the 2^-15-cell fraction truncation.
++ entry rounding + the interpolation multiply's truncation + the 2^-16-cell fraction truncation.
 """
 from __future__ import annotations
 
@@ -48,6 +50,11 @@ class Table:
         return 1 << self.bits
 
     @property
+    def deltas(self) -> tuple[int, ...]:
+        """int16 difference of each cell's entry to the next (the interpolation's slope)."""
+        return tuple(b - a for a, b in zip(self.entries, self.entries[1:]))
+
+    @property
     def step(self) -> float:
         return 2.0 ** (self.span_bits - self.in_frac) / self.cells
 
@@ -64,19 +71,22 @@ def make_table(func: str, lo: float, hi: float, in_frac: int, target: float) -> 
     curv = _max_on(d2, lo, hi)
     slope = _max_on(lambda x: np.abs(d1(x)), lo, hi)
     fmax = _max_on(lambda x: np.abs(f(x)), lo, hi)
-    frac = frac_bits(fmax + slope * 2.0 ** (n - in_frac), 30)
+    top = frac_bits(fmax + slope * 2.0 ** (n - in_frac), 30)
     for bits in range(MIN_BITS, min(MAX_BITS, n) + 1):
         h = 2.0 ** (n - in_frac) / (1 << bits)
-        err = (h * h / 8.0 * curv + 2.0 ** -(frac + 1) + 2.0 ** -frac + slope * h * 2.0 ** -15
+        grid = lo + h * np.arange((1 << bits) + 1)
+        inside = np.minimum(grid, hi)
+        values = f(inside) + d1(np.full_like(grid, hi)) * (grid - inside)  # C1 linear continuation beyond hi
+        frac = top
+        while True:  # the finest format whose entry differences fit the int16 of a cell
+            entries = tuple(int(round(v)) for v in values * 2.0 ** frac)
+            if max(abs(b - a) for a, b in zip(entries, entries[1:])) < 2 ** 15:
+                break
+            frac -= 1
+        err = (h * h / 8.0 * curv + 2.0 ** -(frac + 1) + 2.0 ** -frac + slope * h * 2.0 ** -16
                + slope * 2.0 ** -in_frac)  # the clamp of x - lo to 2^n - 1
         if err <= target:
             break
-    grid = lo + h * np.arange((1 << bits) + 1)
-    inside = np.minimum(grid, hi)
-    values = f(inside) + d1(np.full_like(grid, hi)) * (grid - inside)  # C1 linear continuation beyond hi
-    entries = tuple(int(round(v)) for v in values * 2.0 ** frac)
-    if max(abs(b - a) for a, b in zip(entries, entries[1:])) >= 2 ** 30:
-        raise ValueError(f"{func} table on [{lo}, {hi}]: entry differences exceed the interpolation's 2^30")
     return Table(func, float(lo), float(hi), in_frac, n, bits, frac, entries, err, slope, fmax)
 
 

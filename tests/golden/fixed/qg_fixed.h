@@ -8,11 +8,19 @@
 #ifdef __AVR__
 #include <avr/pgmspace.h>
 #define QG_ROM PROGMEM
-#define QG_ROM_READ32(t, i) ((int32_t)pgm_read_dword(&(t)[i]))
+#define QG_ROM_READ32(p) ((int32_t)pgm_read_dword(p))
+#define QG_ROM_READ16(p) ((int16_t)pgm_read_word(p))
 #else
 #define QG_ROM
-#define QG_ROM_READ32(t, i) ((t)[i])
+#define QG_ROM_READ32(p) (*(p))
+#define QG_ROM_READ16(p) (*(p))
 #endif
+
+/* one table cell: the entry and its difference to the next entry (fits int16 by construction) */
+typedef struct {
+    int32_t y;
+    int16_t d;
+} qg_cell_t;
 
 /* The AVR has no barrel shifter and avr-gcc loops over 32-bit shifts by anything but 1, 2 and
    multiples of 8. Shifts are therefore taken apart into byte moves and single steps; the empty asm
@@ -280,11 +288,40 @@ static inline int32_t qg_span(int32_t x, int32_t hi)
     return x < 0 ? 0 : (x > hi ? hi : x);
 }
 
-/* linear interpolation between entries i and i + 1 of an int32 table, fr in [0, 2^15) */
-static inline int32_t qg_lut(const int32_t *t, uint16_t i, int16_t fr)
+/* floor(d * fr / 2^16) of a signed d and an unsigned fr: the high half of one 16 x 16 product */
+static inline __attribute__((always_inline)) int16_t qg_mulhi_su(int16_t d, uint16_t fr)
 {
-    const int32_t y0 = QG_ROM_READ32(t, i);
-    return y0 + qg_mulw(QG_ROM_READ32(t, i + 1) - y0, fr);
+#ifdef __AVR__
+    int16_t h;
+    uint8_t l, z;
+    __asm__("clr %[z]\n\t"
+            "mulsu %B[d], %B[f]\n\t"
+            "movw %A[h], r0\n\t"
+            "mul %A[d], %A[f]\n\t"
+            "mov %[l], r1\n\t"
+            "mul %A[d], %B[f]\n\t"
+            "add %[l], r0\n\t"
+            "adc %A[h], r1\n\t"
+            "adc %B[h], %[z]\n\t"
+            "mulsu %B[d], %A[f]\n\t"
+            "sbc %B[h], %[z]\n\t"
+            "add %[l], r0\n\t"
+            "adc %A[h], r1\n\t"
+            "adc %B[h], %[z]\n\t"
+            "clr __zero_reg__"
+            : [h] "=&r"(h), [l] "=&r"(l), [z] "=&r"(z)
+            : [d] "a"(d), [f] "a"(fr));
+    return h;
+#else
+    return (int16_t)(((int32_t)d * fr) >> 16);
+#endif
+}
+
+/* linear interpolation in cell e >> 16 of a table at the 16-bit fraction e & 0xFFFF of the cell */
+static inline int32_t qg_lut(const qg_cell_t *t, uint32_t e)
+{
+    const qg_cell_t *c = &t[(uint16_t)(e >> 16)];
+    return QG_ROM_READ32(&c->y) + qg_mulhi_su(QG_ROM_READ16(&c->d), (uint16_t)e);
 }
 
 /* floor(sqrt(v)) of v in [0, 2^30), bit by bit (no multiply, no division) */
