@@ -66,3 +66,27 @@ uint16_t qg_esc_us_from_w2(float w2)
         return QG_ESC_US_MAX;
     return (uint16_t)(us + 0.5f);
 }
+
+void qg_esc_q_init(qg_esc_q_t *q, uint8_t frac)
+{
+    float full = (float)(QG_ESC_W2_FULL) * (float)(1UL << frac);   /* raw w2 at full output */
+    uint8_t shift = 0;
+    while (full >= 16384.0f) {
+        full *= 0.5f;
+        shift++;
+    }
+    q->shift = shift;
+    q->full = (uint16_t)full;
+    q->mul = (uint16_t)((float)(QG_ESC_US_MAX - QG_ESC_US_MIN) * 262144.0f / full + 0.5f);
+}
+
+uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2)
+{
+    uint16_t x;
+    if (w2 <= 0)
+        return QG_ESC_US_MIN;
+    if ((uint32_t)w2 >> q->shift >= q->full)
+        return QG_ESC_US_MAX;
+    x = (uint16_t)((uint32_t)w2 >> q->shift);
+    return (uint16_t)(QG_ESC_US_MIN + (((uint32_t)x * q->mul + (1UL << 17)) >> 18));
+}

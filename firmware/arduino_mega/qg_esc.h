@@ -9,6 +9,15 @@ void qg_esc_init(void);                          /* all outputs QG_ESC_US_MIN */
 void qg_esc_write_us(const uint16_t us[4]);      /* clamped to [QG_ESC_US_MIN, QG_ESC_US_MAX] */
 void qg_esc_off(void);                           /* all outputs QG_ESC_US_MIN */
 uint16_t qg_esc_us_from_w2(float w2);
+/* The same map on a fixed-point w2 with `frac` fractional bits, in integers: a shift and a
+ * 16 x 16 multiply (error < 0.2 us before rounding). qg_esc_q_init() once per format. */
+typedef struct {
+    uint16_t full;   /* QG_ESC_W2_FULL >> shift, in 8192..16383 */
+    uint16_t mul;    /* (QG_ESC_US_MAX - QG_ESC_US_MIN) / full in Q18 */
+    uint8_t shift;
+} qg_esc_q_t;
+void qg_esc_q_init(qg_esc_q_t *q, uint8_t frac);
+uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2);
 extern uint16_t qg_esc_us[4];                    /* what is on the pins now */
 
 #endif

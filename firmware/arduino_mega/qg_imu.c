@@ -71,22 +71,44 @@ qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
     return QG_TWI_OK;
 }
 
+void qg_imu_si(qg_imu_sample_t *s)
+{
+    const float as = acc_scale(), gs = gyro_scale();
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        s->acc[i] = (float)qg_imu_raw(s, i) * as;
+        s->gyro[i] = (float)qg_imu_raw(s, 4 + i) * gs;
+    }
+}
+
 qg_twi_status_t qg_imu_read(qg_imu_sample_t *s)
 {
     qg_twi_status_t st = qg_twi_read_regs(QG_MPU_ADDR, R_ACCEL_XOUT_H, s->raw, 14);
+    if (st == QG_TWI_OK)
+        qg_imu_si(s);
+    return st;
+}
+
+/* the transfer in flight writes here, never into the caller's sample */
+static uint8_t burst[14], who_byte;
+static const qg_twi_read_t reads[2] = {{R_ACCEL_XOUT_H, 14, burst}, {R_WHO_AM_I, 1, &who_byte}};
+static uint8_t who_requested;
+
+qg_twi_status_t qg_imu_request(uint8_t with_whoami)
+{
+    who_requested = with_whoami;
+    return qg_twi_async_start(QG_MPU_ADDR, reads, with_whoami ? 2 : 1);
+}
+
+qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who)
+{
+    qg_twi_status_t st = qg_twi_async_finish();
+    *who = -1;
     if (st != QG_TWI_OK)
         return st;
-    {
-        const float as = acc_scale(), gs = gyro_scale();
-        uint8_t i;
-        for (i = 0; i < 3; i++) {
-            int16_t a = (int16_t)((s->raw[2 * i] << 8) | s->raw[2 * i + 1]);
-            int16_t g = (int16_t)((s->raw[8 + 2 * i] << 8) | s->raw[8 + 2 * i + 1]);
-            s->acc[i] = (float)a * as;
-            s->gyro[i] = (float)g * gs;
-        }
-        s->temp_c = (float)(int16_t)((s->raw[6] << 8) | s->raw[7]) / 340.0f + 36.53f;
-    }
+    memcpy(s->raw, burst, sizeof burst);
+    if (who_requested)
+        *who = who_byte;
     return QG_TWI_OK;
 }
 

@@ -1,4 +1,5 @@
-/* MPU-6050 driver on qg_twi: configuration, 14-byte burst from ACCEL_XOUT_H (0x3B),
+/* MPU-6050 driver on qg_twi: configuration, 14-byte burst from ACCEL_XOUT_H (0x3B) (polled or
+ * interrupt-driven),
  * conversion to SI with the configured full-scale ranges, frozen-data detection. */
 #ifndef QG_IMU_H
 #define QG_IMU_H
@@ -9,14 +10,27 @@
 typedef struct {
     float acc[3];    /* m/s^2, body frame (specific force) */
     float gyro[3];   /* rad/s, body frame, raw (bias not removed) */
-    float temp_c;
-    uint8_t raw[14];
+    uint8_t raw[14]; /* the burst as read: ax ay az temp gx gy gz, big-endian int16 */
 } qg_imu_sample_t;
+
+/* raw word k of the burst: 0..2 accel x/y/z, 3 temperature, 4..6 gyro x/y/z (LSB) */
+static inline int16_t qg_imu_raw(const qg_imu_sample_t *s, uint8_t k)
+{
+    return (int16_t)((s->raw[2 * k] << 8) | s->raw[2 * k + 1]);
+}
 
 /* WHO_AM_I check, reset, wake on the X-gyro PLL, DLPF, sample rate, ranges, read-back.
  * Returns QG_TWI_OK, a bus error, or QG_TWI_ERROR with *whoami != 0x68 on a mismatch. */
 qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami);
-qg_twi_status_t qg_imu_read(qg_imu_sample_t *s);      /* one 14-byte burst */
+qg_twi_status_t qg_imu_read(qg_imu_sample_t *s);      /* one 14-byte burst, polled */
+/* The loop's read, interrupt-driven (qg_twi_async_*): qg_imu_request() starts the burst (and,
+ * with_whoami, a WHO_AM_I read after it) and returns at once (QG_TWI_BUS_STUCK if the lines
+ * are not idle: no recovery here, it may run in an interrupt); qg_imu_collect() takes its
+ * result, raw[] only (QG_TWI_TIMEOUT if it has not finished: it is then aborted). *who = the
+ * WHO_AM_I read, or -1 when none was requested or the transfer failed. */
+qg_twi_status_t qg_imu_request(uint8_t with_whoami);
+qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who);
+void qg_imu_si(qg_imu_sample_t *s);                   /* raw[] -> acc[], gyro[] */
 qg_twi_status_t qg_imu_whoami(uint8_t *who);
 uint8_t qg_imu_same_as_last(const qg_imu_sample_t *s); /* bit-identical to the previous read */
 

@@ -13,9 +13,17 @@
 #ifndef QG_OUTER_RATE_HZ
 #define QG_OUTER_RATE_HZ 100UL
 #endif
-/* The measured loop must fit in this fraction of the period (start-up rate check). */
+/* Start-up rate check over the first QG_RATE_CHECK_MS of full ticks: the longest tick (+10 %)
+ * must fit in QG_LOOP_BUDGET_PCT of the period, and the background must leave at least
+ * QG_IDLE_MIN_PCT of the CPU idle. */
 #ifndef QG_LOOP_BUDGET_PCT
 #define QG_LOOP_BUDGET_PCT 80
+#endif
+#ifndef QG_RATE_CHECK_MS
+#define QG_RATE_CHECK_MS 150
+#endif
+#ifndef QG_IDLE_MIN_PCT
+#define QG_IDLE_MIN_PCT 10
 #endif
 
 /* MPU-6050 */

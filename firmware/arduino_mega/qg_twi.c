@@ -1,8 +1,10 @@
-/* Polled TWI master with bounded waits. See qg_twi.h. */
+/* TWI master: polled transfers with bounded waits, interrupt-driven reads. See qg_twi.h. */
 #include "qg_twi.h"
 #include "qg_platform_config.h"
 
+#include <avr/interrupt.h>
 #include <avr/io.h>
+#include <util/atomic.h>
 #include <util/delay.h>
 #include <util/twi.h>
 
@@ -75,15 +77,20 @@ static void stop(void)
         ;
 }
 
+/* bus idle: both lines high (checked only before the first START: during a transfer the TWI
+   itself holds SCL low while TWINT is set); else clock the slave free. 0: still stuck */
+static uint8_t bus_idle_or_recovered(void)
+{
+    if ((PIND & ((1 << SCL_BIT) | (1 << SDA_BIT))) == ((1 << SCL_BIT) | (1 << SDA_BIT)))
+        return 1;
+    return qg_twi_recover();
+}
+
 static qg_twi_status_t start(uint8_t sla, uint8_t idle)
 {
     uint8_t st;
-    /* bus idle: both lines high (only before the first START: during a transfer the
-       TWI itself holds SCL low while TWINT is set) */
-    if (idle && (PIND & ((1 << SCL_BIT) | (1 << SDA_BIT))) != ((1 << SCL_BIT) | (1 << SDA_BIT))) {
-        if (!qg_twi_recover())
-            return QG_TWI_BUS_STUCK;
-    }
+    if (idle && !bus_idle_or_recovered())
+        return QG_TWI_BUS_STUCK;
     TWCR = (1 << TWINT) | (1 << TWSTA) | (1 << TWEN);
     st = wait_for(idle ? TW_START : TW_REP_START, TW_START);
     if (st == 0xFF) {
@@ -158,5 +165,122 @@ qg_twi_status_t qg_twi_read_regs(uint8_t addr7, uint8_t reg, uint8_t *buf, uint8
     }
     if (s != QG_TWI_BUS_STUCK)
         stop();
+    return s;
+}
+
+/* ---- interrupt-driven reads ----
+ * One state per bus event; each interrupt checks the status the TWI reports against the one
+ * the state expects, so a NACK ends the transfer (QG_TWI_NACK) and anything else unexpected
+ * (arbitration lost, bus error) ends it with QG_TWI_ERROR. Either way a STOP is sent and the
+ * interrupt is switched off. */
+enum { A_IDLE, A_START, A_SLAW, A_REG, A_RSTART, A_SLAR, A_DATA };
+static volatile uint8_t a_state = A_IDLE;
+static volatile qg_twi_status_t a_status = QG_TWI_TIMEOUT;   /* nothing read yet */
+static const qg_twi_read_t *a_reads;
+static uint8_t a_count, a_index, a_pos, a_sla;
+extern volatile uint8_t qg_part;          /* the PIL profiler's tag of the running part (qg_platform.c) */
+
+#define GO(extra) (TWCR = (uint8_t)((1 << TWINT) | (1 << TWEN) | (1 << TWIE) | (extra)))
+
+static void a_end(qg_twi_status_t s)
+{
+    a_status = s;
+    a_state = A_IDLE;
+    TWCR = (1 << TWINT) | (1 << TWEN) | (1 << TWSTO);   /* STOP, interrupt off */
+}
+
+static void a_step(void)
+{
+    uint8_t st = TW_STATUS;
+    const qg_twi_read_t *r = &a_reads[a_index];
+    switch (a_state) {
+    case A_START:                                   /* START or repeated START sent */
+        if (st != TW_START && st != TW_REP_START) break;
+        TWDR = a_sla;
+        GO(0);
+        a_state = A_SLAW;
+        return;
+    case A_SLAW:   /* simavr 1.6 reports SLA+W like a data byte (0x28/0x30): see start() */
+        if (st == TW_MT_SLA_NACK || st == TW_MT_DATA_NACK) { a_end(QG_TWI_NACK); return; }
+        if (st != TW_MT_SLA_ACK && st != TW_MT_DATA_ACK) break;
+        TWDR = r->reg;
+        GO(0);
+        a_state = A_REG;
+        return;
+    case A_REG:
+        if (st == TW_MT_DATA_NACK) { a_end(QG_TWI_NACK); return; }
+        if (st != TW_MT_DATA_ACK) break;
+        GO(1 << TWSTA);                             /* repeated START */
+        a_state = A_RSTART;
+        return;
+    case A_RSTART:
+        if (st != TW_REP_START && st != TW_START) break;
+        TWDR = (uint8_t)(a_sla | 1);
+        GO(0);
+        a_state = A_SLAR;
+        return;
+    case A_SLAR:
+        if (st == TW_MR_SLA_NACK) { a_end(QG_TWI_NACK); return; }
+        if (st != TW_MR_SLA_ACK) break;
+        a_pos = 0;
+        GO(r->n > 1 ? (1 << TWEA) : 0);             /* ACK every byte but the last */
+        a_state = A_DATA;
+        return;
+    case A_DATA:
+        if (st != (a_pos + 1 < r->n ? TW_MR_DATA_ACK : TW_MR_DATA_NACK)) break;
+        r->buf[a_pos++] = TWDR;
+        if (a_pos < r->n) {
+            GO(a_pos + 1 < r->n ? (1 << TWEA) : 0);
+            return;
+        }
+        if (++a_index < a_count) {                  /* next read: repeated START */
+            GO(1 << TWSTA);
+            a_state = A_START;
+            return;
+        }
+        a_end(QG_TWI_OK);
+        return;
+    }
+    a_end(QG_TWI_ERROR);
+}
+
+ISR(TWI_vect)
+{
+    uint8_t part = qg_part;
+    qg_part = 1;
+    a_step();
+    qg_part = part;
+}
+
+qg_twi_status_t qg_twi_async_start(uint8_t addr7, const qg_twi_read_t *reads, uint8_t count)
+{
+    qg_twi_async_finish();                          /* never two at once */
+    if ((PIND & ((1 << SCL_BIT) | (1 << SDA_BIT))) != ((1 << SCL_BIT) | (1 << SDA_BIT))) {
+        a_status = QG_TWI_BUS_STUCK;
+        return QG_TWI_BUS_STUCK;
+    }
+    a_reads = reads;
+    a_count = count > QG_TWI_ASYNC_MAX ? QG_TWI_ASYNC_MAX : count;
+    a_index = 0;
+    a_sla = (uint8_t)(addr7 << 1);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        a_state = A_START;
+        GO(1 << TWSTA);
+    }
+    return QG_TWI_OK;
+}
+
+qg_twi_status_t qg_twi_async_finish(void)
+{
+    qg_twi_status_t s;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (a_state != A_IDLE) {                    /* past its deadline: abort, lines released */
+            TWCR = 0;
+            TWCR = (1 << TWEN);
+            a_state = A_IDLE;
+            a_status = QG_TWI_TIMEOUT;
+        }
+        s = a_status;
+    }
     return s;
 }
