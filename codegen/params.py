@@ -115,7 +115,43 @@ def lqi_weights(where: str, value: Any) -> dict[str, Any]:
     return {"Q": non_negative_triple(f"{where}.Q", value["Q"]), "R": positive(f"{where}.R", value["R"])}
 
 
+def estimator_tau(where: str, value: Any) -> float:
+    value = positive(where, value)
+    if value > 60.0:
+        raise ConfigError(f"{where}: must be at most 60 s, got {value:g}")
+    return value
+
+
+def acc_rate(where: str, value: Any) -> float:
+    # the firmware corrects at most once per tick (a background job), at least once a second
+    value = positive(where, value)
+    if not 1.0 <= value <= 1000.0:
+        raise ConfigError(f"{where}: must be between 1 and 1000 Hz, got {value:g}")
+    return value
+
+
+def acc_gate(where: str, value: Any) -> tuple[float, float]:
+    """[lo, hi] in g: the accelerometer corrects only while lo <= |a| <= hi (1 g inside)."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise ConfigError(f"{where}: expected [lo, hi] in g with 0 < lo < 1 < hi <= 2, got {value!r}")
+    lo, hi = (positive(f"{where}[{i}]", v) for i, v in enumerate(value))
+    if not (lo < 1.0 < hi <= 2.0):
+        raise ConfigError(f"{where}: expected [lo, hi] in g with 0 < lo < 1 < hi <= 2, got [{lo:g}, {hi:g}]")
+    return lo, hi
+
+
 Validator = Callable[[str, Any], Any]
+
+
+def one_of(*choices: float) -> Validator:
+    def check(where: str, value: Any) -> float:
+        value = _number(where, value)
+        if value not in choices:
+            raise ConfigError(f"{where}: must be one of {', '.join(f'{c:g}' for c in choices)}, got {value:g}")
+        return value
+    return check
+
+
 
 # section -> key -> validator. Nested gain tables are "gains.<law>".
 SCHEMA: dict[str, dict[str, Validator]] = {
@@ -130,6 +166,13 @@ SCHEMA: dict[str, dict[str, Validator]] = {
     "gains.backstepping": {ch: positive_triple for ch in CHANNELS},
     "gains.smc": {"switch": smc_switch, "boundary": positive, **{ch: smc_channel for ch in CHANNELS}},
     "gains.fl_lqi": {ch: lqi_weights for ch in CHANNELS},
+    "estimator": {
+        "tau_s": estimator_tau,
+        "acc_rate_hz": acc_rate,
+        "acc_gate": acc_gate,
+        "gyro_fs_dps": one_of(250.0, 500.0, 1000.0, 2000.0),
+        "accel_fs_g": one_of(2.0, 4.0, 8.0, 16.0),
+    },
     "envelope": {
         "max_rate": positive,
         "max_pos_error": positive,
@@ -148,6 +191,7 @@ class Config:
     controller: dict[str, float]
     gains: dict[str, dict[str, Any]]
     envelope: dict[str, float]
+    estimator: dict[str, Any]
     source: str = "os4.toml (default)"
 
     def law_gains(self, law: str) -> dict[str, Any]:
@@ -214,6 +258,16 @@ def _check_consistency(cfg: dict[str, dict[str, Any]], origin: str) -> None:
         )
 
 
+def _check_estimator(cfg: dict[str, dict[str, Any]], origin: str) -> None:
+    est, rate = cfg["estimator"], cfg["envelope"]["max_rate"]
+    if est["acc_gate"][1] >= est["accel_fs_g"]:
+        raise ConfigError(f"{origin}: [estimator] acc_gate upper end ({est['acc_gate'][1]:g} g) must be below "
+                          f"accel_fs_g ({est['accel_fs_g']:g} g), where the accelerometer clips")
+    if math.radians(est["gyro_fs_dps"]) <= rate:
+        raise ConfigError(f"{origin}: [estimator] gyro_fs_dps ({est['gyro_fs_dps']:g} deg/s) does not cover "
+                          f"[envelope] max_rate ({rate:g} rad/s = {math.degrees(rate):.0f} deg/s)")
+
+
 def load_config(path: str | Path | None = None) -> Config:
     """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
     default_path = default_config_path()
@@ -232,11 +286,13 @@ def load_config(path: str | Path | None = None) -> Config:
         for name, body in user.items():
             merged.setdefault(name, {}).update(_validate_section(name, body, origin))
     _check_consistency(merged, origin)
+    _check_estimator(merged, origin)
     gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
     return Config(
         quad=merged["quad"],
         controller=merged["controller"],
         gains=gains,
         envelope=merged["envelope"],
+        estimator=merged["estimator"],
         source=str(path) if path is not None else origin,
     )

@@ -95,3 +95,29 @@ def test_cli_unstabilisable_lqi_weights(tmp_path):
     path = write(tmp_path, GOOD_QUAD + "[gains.fl_lqi]\nz = { Q = [100.0, 10.0, 0.0], R = 1.0 }\n")
     result = run_cli("sim", "--law", "fl-lqi", "--params", str(path), "--out", str(tmp_path / "o"))
     assert result.returncode == 2 and "LQI design" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("line,message", [
+    ("tau_s = 0.0", r"\[estimator\] tau_s: must be > 0, got 0"),
+    ("tau_s = 100.0", r"\[estimator\] tau_s: must be at most 60 s"),
+    ("acc_rate_hz = 5000.0", r"\[estimator\] acc_rate_hz: must be between 1 and 1000 Hz"),
+    ("acc_gate = [1.1, 1.25]", r"\[estimator\] acc_gate: expected \[lo, hi\] in g with 0 < lo < 1 < hi <= 2"),
+    ("acc_gate = [0.75]", r"\[estimator\] acc_gate: expected \[lo, hi\]"),
+    ("acc_gate = [0.75, nan]", r"\[estimator\] acc_gate\[1\]: must be finite"),
+    ("gyro_fs_dps = 300.0", r"\[estimator\] gyro_fs_dps: must be one of 250, 500, 1000, 2000, got 300"),
+    ("gyro_fs_dps = 250.0", r"gyro_fs_dps \(250 deg/s\) does not cover \[envelope\] max_rate"),
+    ("accel_fs_g = 2.0\nacc_gate = [0.5, 2.0]", r"acc_gate upper end \(2 g\) must be below accel_fs_g \(2 g\)"),
+    ("bogus = 1.0", r"unknown key 'bogus' in \[estimator\]"),
+])
+def test_bad_estimator_keys_are_named(tmp_path, line, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(write(tmp_path, GOOD_QUAD + "[estimator]\n" + line + "\n"))
+
+
+def test_estimator_defaults_reach_the_generated_params_header():
+    from quadgen.codegen.emit.sources import estimator_macros
+    cfg = load_config()
+    assert cfg.estimator == {"tau_s": 0.5, "acc_rate_hz": 100.0, "acc_gate": (0.75, 1.25),
+                             "gyro_fs_dps": 1000.0, "accel_fs_g": 8.0}
+    macros = dict(estimator_macros(cfg))
+    assert macros["QG_EST_TAU_S"] == "0.5f" and macros["QG_MPU_GYRO_FS"] == "2" and macros["QG_MPU_ACCEL_FS"] == "2"

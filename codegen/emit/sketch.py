@@ -55,6 +55,9 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     files = law_sources(law, numeric)
     platform = platform_sources()
+    if platform:  # the platform's estimator, in the law's numeric back end
+        from .estimator_c import estimator_sources
+        files.update(estimator_sources(law, numeric, banner(law.name, numeric, law.config, ".estimator_c")))
     files[f"{name}.ino"] = sketch_ino(law, numeric, bool(platform))
     files["sketch.yaml"] = render("sketch.yaml.j2", banner=banner(law.name, numeric, law.config), fqbn=FQBN)
     for src in platform:

@@ -51,7 +51,20 @@ def params_header(law, numeric: str) -> str:
     gains = [item for ch, v in law.channel_gains.items() for item in _flat_gains(ch.upper(), v, f"{law.name} gain")]
     rate_hz = f"{rate:.0f}UL" if rate == int(rate) else float_literal(rate, "ctrl_rate")
     return render("qg_params.h.j2", banner=banner(law.name, numeric, config), ctrl_rate_hz=rate_hz,
-                  ctrl_dt=float_literal(1.0 / rate, "1/ctrl_rate"), quad=quad, controller=ctrl, gains=gains)
+                  ctrl_dt=float_literal(1.0 / rate, "1/ctrl_rate"), quad=quad, controller=ctrl, gains=gains,
+                  estimator=estimator_macros(config))
+
+
+def estimator_macros(config: Config) -> list[tuple[str, str]]:
+    """[estimator] as the firmware's macros: the filter's gains and the MPU-6050 register codes."""
+    from quadgen.codegen.estimator import fs_code
+    est = config.estimator
+    return [("QG_EST_TAU_S", float_literal(est["tau_s"], "[estimator] tau_s")),
+            ("QG_EST_ACC_HZ", float_literal(est["acc_rate_hz"], "[estimator] acc_rate_hz")),
+            ("QG_EST_ACC_GATE_LO", float_literal(est["acc_gate"][0], "[estimator] acc_gate")),
+            ("QG_EST_ACC_GATE_HI", float_literal(est["acc_gate"][1], "[estimator] acc_gate")),
+            ("QG_MPU_GYRO_FS", str(fs_code(est["gyro_fs_dps"], 250.0))),
+            ("QG_MPU_ACCEL_FS", str(fs_code(est["accel_fs_g"], 2.0)))]
 
 
 def law_sources(law, numeric: str = "float") -> dict[str, str]:

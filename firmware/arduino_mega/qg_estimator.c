@@ -1,14 +1,227 @@
-/* Complementary filter. See qg_estimator.h. */
+/* Complementary filter: the platform's side of it. See qg_estimator.h. */
 #include "qg_estimator.h"
 #include "qg_platform_config.h"
+#if QG_EST_FIXED
+#include "qg_fixed.h"
+#endif
 
-#include <avr/pgmspace.h>
 #include <math.h>
 #include <stdint.h>
 
 #define QG_PI 3.14159265f
 #define QG_HALF_PI 1.57079633f
 
+#if QG_EST_GYRO_FS != QG_MPU_GYRO_FS || QG_EST_ACCEL_FS != QG_MPU_ACCEL_FS
+#error "the estimator was generated for other MPU-6050 full scales than the driver configures"
+#endif
+
+static inline int16_t word(const qg_imu_sample_t *s, uint8_t k)   /* big-endian int16 k of the burst */
+{
+    return (int16_t)(((uint16_t)s->raw[2 * k] << 8) | s->raw[2 * k + 1]);
+}
+
+void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3])
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++)
+        acc[i] = word(s, i);
+}
+
+static uint8_t in_gate(const int16_t a[3])
+{
+    uint32_t a2 = (uint32_t)((int32_t)a[0] * a[0]) + (uint32_t)((int32_t)a[1] * a[1]) +
+                  (uint32_t)((int32_t)a[2] * a[2]);
+    /* a_z >= QG_EST_AZ_MIN keeps the generated code inside its declared input range */
+    return a2 >= QG_EST_GATE_LO2 && a2 <= QG_EST_GATE_HI2 && a[2] >= QG_EST_AZ_MIN;
+}
+
+#if QG_EST_FIXED
+/* value <-> raw at f fraction bits (constant f: folded by the compiler) */
+#define RAW(v, f) ((int32_t)((v) * (float)(1UL << (f))))
+#define TO_FLOAT(x, f) ((float)(x) * (1.0f / (float)(1UL << (f))))
+/* raw at f_from -> raw at f_to */
+#define RESHIFT(x, f_from, f_to) ((f_to) >= (f_from) ? qg_shl((x), (uint8_t)((f_to) - (f_from))) \
+                                                     : qg_asr((x), (uint8_t)((f_from) - (f_to))))
+#define GYRO_F QG_EST_PROPAGATE_IN0_FRAC_0
+#define ANG_F(i) QG_EST_PROPAGATE_IN1_FRAC_##i
+#define RATE_F(i) QG_EST_PROPAGATE_OUT1_FRAC_##i
+#if QG_EST_PROPAGATE_IN0_FRAC_1 != GYRO_F || QG_EST_PROPAGATE_IN0_FRAC_2 != GYRO_F || \
+    QG_EST_BLEND_IN0_FRAC_0 != ANG_F(0) || QG_EST_BLEND_IN0_FRAC_1 != ANG_F(1)
+#error "estimator formats do not chain (codegen/emit/estimator_c.py)"
+#endif
+#define GYRO_LIM (32767L << GYRO_F)
+#define PSI_PI RAW(QG_PI, ANG_F(2))
+
+/* x clamped to +-lim (raw at f_from), then at f_to; *clamped set if it was beyond */
+static inline int32_t to_law(int32_t x, int32_t lim, uint8_t *clamped)
+{
+    if (x > lim || x < -lim) {
+        *clamped = 1;
+        x = x > 0 ? lim : -lim;
+    }
+    return x;
+}
+
+static void refresh(qg_estimator_t *e)
+{
+    e->phi = TO_FLOAT(e->att[0], ANG_F(0));
+    e->theta = TO_FLOAT(e->att[1], ANG_F(1));
+}
+
+void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks)
+{
+    int32_t g[3], n[1];
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        int32_t v = ((int32_t)word(s, (uint8_t)(4 + i)) << GYRO_F) - e->bias[i];
+        g[i] = v > GYRO_LIM ? GYRO_LIM : (v < -GYRO_LIM ? -GYRO_LIM : v);
+    }
+    n[0] = (int32_t)(ticks < 1 ? 1 : (ticks > QG_EST_MAX_TICKS ? QG_EST_MAX_TICKS : ticks)) << QG_EST_PROPAGATE_IN2_FRAC_0;
+    qg_est_propagate(g, e->att, n, e->att, e->rate);   /* the generated code stores after all reads */
+    if (e->att[2] > PSI_PI) e->att[2] -= 2 * PSI_PI;
+    if (e->att[2] < -PSI_PI) e->att[2] += 2 * PSI_PI;
+    refresh(e);
+}
+
+uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
+{
+    int32_t a[3];
+    if (!in_gate(acc))
+        return 0;
+    a[0] = (int32_t)acc[0] << QG_EST_ACCEL_ANGLES_IN0_FRAC_0;
+    a[1] = (int32_t)acc[1] << QG_EST_ACCEL_ANGLES_IN0_FRAC_1;
+    a[2] = (int32_t)acc[2] << QG_EST_ACCEL_ANGLES_IN0_FRAC_2;
+    qg_est_accel_angles(a, out->v);
+    return 1;
+}
+
+void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
+{
+    int16_t acc[3];
+    qg_est_acc_t a;
+    uint8_t i;
+    for (i = 0; i < 3; i++) {   /* once, at the end of the calibration: float is fine here */
+        e->bias[i] = (int32_t)lroundf(e->gyro_bias[i] * (1.0f / QG_EST_GYRO_RAD_PER_COUNT) * (float)(1UL << GYRO_F));
+        e->rate[i] = 0;
+    }
+    qg_estimator_acc_counts(s, acc);
+    if (qg_estimator_accel_angles(acc, &a)) {   /* accel angles are at the blend's input format */
+        e->att[0] = RESHIFT(a.v[0], QG_EST_BLEND_IN1_FRAC_0, ANG_F(0));
+        e->att[1] = RESHIFT(a.v[1], QG_EST_BLEND_IN1_FRAC_1, ANG_F(1));
+    } else {
+        e->att[0] = e->att[1] = 0;
+    }
+    e->att[2] = 0;
+    refresh(e);
+}
+
+void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
+{
+    qg_est_blend(e->att, a->v, e->att);
+    refresh(e);
+}
+
+uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x)
+{
+    uint8_t clamped = 0, ignored = 0;
+    x->v[6] = RESHIFT(to_law(e->att[0], RAW(QG_EST_LAW_TILT, ANG_F(0)), &clamped), ANG_F(0), QG_STATE_FRAC_BITS_6);
+    x->v[7] = RESHIFT(to_law(e->att[1], RAW(QG_EST_LAW_TILT, ANG_F(1)), &clamped), ANG_F(1), QG_STATE_FRAC_BITS_7);
+    /* yaw wraps at +-pi, which [envelope] max_yaw may round just below: clamped, not a fault */
+    x->v[8] = RESHIFT(to_law(e->att[2], RAW(QG_EST_LAW_YAW, ANG_F(2)), &ignored), ANG_F(2), QG_STATE_FRAC_BITS_8);
+    x->v[9] = RESHIFT(to_law(e->rate[0], RAW(QG_EST_LAW_RATE, RATE_F(0)), &clamped), RATE_F(0), QG_STATE_FRAC_BITS_9);
+    x->v[10] = RESHIFT(to_law(e->rate[1], RAW(QG_EST_LAW_RATE, RATE_F(1)), &clamped), RATE_F(1), QG_STATE_FRAC_BITS_10);
+    x->v[11] = RESHIFT(to_law(e->rate[2], RAW(QG_EST_LAW_RATE, RATE_F(2)), &clamped), RATE_F(2), QG_STATE_FRAC_BITS_11);
+    return clamped;
+}
+
+void qg_estimator_floats(const qg_estimator_t *e, float att[6])
+{
+    att[0] = TO_FLOAT(e->att[0], ANG_F(0));
+    att[1] = TO_FLOAT(e->att[1], ANG_F(1));
+    att[2] = TO_FLOAT(e->att[2], ANG_F(2));
+    att[3] = TO_FLOAT(e->rate[0], RATE_F(0));
+    att[4] = TO_FLOAT(e->rate[1], RATE_F(1));
+    att[5] = TO_FLOAT(e->rate[2], RATE_F(2));
+}
+
+#else /* float law: the same generated equations in float */
+
+void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks)
+{
+    float g[3], n[1], att[3];
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        g[i] = (float)word(s, (uint8_t)(4 + i)) - e->bias[i];
+        att[i] = e->att[i];   /* the float code may store an output before its last read */
+    }
+    n[0] = (float)(ticks < 1 ? 1 : (ticks > QG_EST_MAX_TICKS ? QG_EST_MAX_TICKS : ticks));
+    qg_est_propagate(g, att, n, e->att, e->rate);
+    if (e->att[2] > QG_PI) e->att[2] -= 2.0f * QG_PI;
+    if (e->att[2] < -QG_PI) e->att[2] += 2.0f * QG_PI;
+    e->phi = e->att[0];
+    e->theta = e->att[1];
+}
+
+uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
+{
+    float a[3];
+    if (!in_gate(acc))
+        return 0;
+    a[0] = (float)acc[0]; a[1] = (float)acc[1]; a[2] = (float)acc[2];
+    qg_est_accel_angles(a, out->v);
+    return 1;
+}
+
+void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
+{
+    int16_t acc[3];
+    qg_est_acc_t a;
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        e->bias[i] = e->gyro_bias[i] * (1.0f / QG_EST_GYRO_RAD_PER_COUNT);
+        e->rate[i] = 0.0f;
+    }
+    qg_estimator_acc_counts(s, acc);
+    if (qg_estimator_accel_angles(acc, &a)) {
+        e->att[0] = a.v[0];
+        e->att[1] = a.v[1];
+    } else {
+        e->att[0] = e->att[1] = 0.0f;
+    }
+    e->att[2] = 0.0f;
+    e->phi = e->att[0];
+    e->theta = e->att[1];
+}
+
+void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
+{
+    float att[2] = {e->att[0], e->att[1]};
+    qg_est_blend(att, a->v, e->att);
+    e->phi = e->att[0];
+    e->theta = e->att[1];
+}
+
+uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x)
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        x->v[6 + i] = e->att[i];
+        x->v[9 + i] = e->rate[i];
+    }
+    return 0;
+}
+
+void qg_estimator_floats(const qg_estimator_t *e, float att[6])
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        att[i] = e->att[i];
+        att[3 + i] = e->rate[i];
+    }
+}
+#endif
+
+/* Fast float trigonometry for the telemetry's quaternion <-> Euler conversions. */
 float qg_fast_sin(float x)
 {
     float x2;
@@ -47,99 +260,4 @@ float qg_fast_atan2(float y, float x)
     return y < 0.0f ? -a : a;
 }
 
-/* sin on [0, pi/2] sampled at 128 + 1 points (+1 guard), linear interpolation: |error| < 2e-5 */
-#define SIN_LUT_N 128
-static const float sin_lut[130] PROGMEM = {
-    0.000000000e+00f, 1.227153829e-02f, 2.454122852e-02f, 3.680722294e-02f, 4.906767433e-02f, 6.132073630e-02f,
-    7.356456360e-02f, 8.579731234e-02f, 9.801714033e-02f, 1.102222073e-01f, 1.224106752e-01f, 1.345807085e-01f,
-    1.467304745e-01f, 1.588581433e-01f, 1.709618888e-01f, 1.830398880e-01f, 1.950903220e-01f, 2.071113762e-01f,
-    2.191012402e-01f, 2.310581083e-01f, 2.429801799e-01f, 2.548656596e-01f, 2.667127575e-01f, 2.785196894e-01f,
-    2.902846773e-01f, 3.020059493e-01f, 3.136817404e-01f, 3.253102922e-01f, 3.368898534e-01f, 3.484186802e-01f,
-    3.598950365e-01f, 3.713171940e-01f, 3.826834324e-01f, 3.939920401e-01f, 4.052413140e-01f, 4.164295601e-01f,
-    4.275550934e-01f, 4.386162385e-01f, 4.496113297e-01f, 4.605387110e-01f, 4.713967368e-01f, 4.821837721e-01f,
-    4.928981922e-01f, 5.035383837e-01f, 5.141027442e-01f, 5.245896827e-01f, 5.349976199e-01f, 5.453249884e-01f,
-    5.555702330e-01f, 5.657318108e-01f, 5.758081914e-01f, 5.857978575e-01f, 5.956993045e-01f, 6.055110414e-01f,
-    6.152315906e-01f, 6.248594881e-01f, 6.343932842e-01f, 6.438315429e-01f, 6.531728430e-01f, 6.624157776e-01f,
-    6.715589548e-01f, 6.806009978e-01f, 6.895405447e-01f, 6.983762494e-01f, 7.071067812e-01f, 7.157308253e-01f,
-    7.242470830e-01f, 7.326542717e-01f, 7.409511254e-01f, 7.491363945e-01f, 7.572088465e-01f, 7.651672656e-01f,
-    7.730104534e-01f, 7.807372286e-01f, 7.883464276e-01f, 7.958369046e-01f, 8.032075315e-01f, 8.104571983e-01f,
-    8.175848132e-01f, 8.245893028e-01f, 8.314696123e-01f, 8.382247056e-01f, 8.448535652e-01f, 8.513551931e-01f,
-    8.577286100e-01f, 8.639728561e-01f, 8.700869911e-01f, 8.760700942e-01f, 8.819212643e-01f, 8.876396204e-01f,
-    8.932243012e-01f, 8.986744657e-01f, 9.039892931e-01f, 9.091679831e-01f, 9.142097557e-01f, 9.191138517e-01f,
-    9.238795325e-01f, 9.285060805e-01f, 9.329927988e-01f, 9.373390119e-01f, 9.415440652e-01f, 9.456073254e-01f,
-    9.495281806e-01f, 9.533060404e-01f, 9.569403357e-01f, 9.604305194e-01f, 9.637760658e-01f, 9.669764710e-01f,
-    9.700312532e-01f, 9.729399522e-01f, 9.757021300e-01f, 9.783173707e-01f, 9.807852804e-01f, 9.831054874e-01f,
-    9.852776424e-01f, 9.873014182e-01f, 9.891765100e-01f, 9.909026354e-01f, 9.924795346e-01f, 9.939069700e-01f,
-    9.951847267e-01f, 9.963126122e-01f, 9.972904567e-01f, 9.981181129e-01f, 9.987954562e-01f, 9.993223846e-01f,
-    9.996988187e-01f, 9.999247018e-01f, 1.000000000e+00f, 9.999247018e-01f, 
-};
 
-static float lut_sin(float a)   /* 0 <= a <= pi/2 */
-{
-    float pos = a * ((float)SIN_LUT_N / QG_HALF_PI), f, y0, y1;
-    uint8_t i = (uint8_t)pos;           /* truncation = floor for pos >= 0 */
-    if (i >= SIN_LUT_N) i = SIN_LUT_N - 1;
-    f = pos - (float)i;
-    y0 = pgm_read_float(&sin_lut[i]);
-    y1 = pgm_read_float(&sin_lut[i + 1]);
-    return y0 + f * (y1 - y0);
-}
-
-void qg_fast_sincos(float x, float *s, float *c)
-{
-    float ax;
-    if (x > QG_HALF_PI || x < -QG_HALF_PI) {
-        *s = qg_fast_sin(x);
-        *c = qg_fast_cos(x);
-        return;
-    }
-    ax = x < 0.0f ? -x : x;
-    *s = x < 0.0f ? -lut_sin(ax) : lut_sin(ax);
-    *c = lut_sin(QG_HALF_PI - ax);       /* cos is even and positive on [-pi/2, pi/2] */
-}
-
-unsigned char qg_estimator_accel_angles(const float acc[3], float *phi, float *theta)
-{
-    float a2 = acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2];
-    if (!(a2 > 0.5625f * 96.17f && a2 < 1.5625f * 96.17f))
-        return 0;
-    *phi = qg_fast_atan2(acc[1], acc[2]);
-    *theta = qg_fast_atan2(-acc[0], sqrtf(acc[1] * acc[1] + acc[2] * acc[2]));
-    return 1;
-}
-
-void qg_estimator_reset(qg_estimator_t *e, const float acc[3])
-{
-    if (!qg_estimator_accel_angles(acc, &e->phi, &e->theta))
-        e->phi = e->theta = 0.0f;
-    e->psi = 0.0f;
-    e->dphi = e->dtheta = e->dpsi = 0.0f;
-}
-
-void qg_estimator_update(qg_estimator_t *e, const float gyro[3], float dt)
-{
-    float p = gyro[0] - e->gyro_bias[0], q = gyro[1] - e->gyro_bias[1], r = gyro[2] - e->gyro_bias[2];
-    float sf, cf, st, ct, inv_ct, qr;
-    qg_fast_sincos(e->phi, &sf, &cf);
-    qg_fast_sincos(e->theta, &st, &ct);
-    if (ct < 0.05f) ct = 0.05f;   /* never at +-90 deg on a bench; keeps 1/cos finite */
-    inv_ct = 1.0f / ct;
-    qr = sf * q + cf * r;
-    /* body rates -> Euler rates (Z-Y-X) */
-    e->dphi = p + qr * st * inv_ct;
-    e->dtheta = cf * q - sf * r;
-    e->dpsi = qr * inv_ct;
-    e->phi += e->dphi * dt;
-    e->theta += e->dtheta * dt;
-    e->psi += e->dpsi * dt;
-    if (e->psi > QG_PI) e->psi -= 2.0f * QG_PI;
-    if (e->psi < -QG_PI) e->psi += 2.0f * QG_PI;
-}
-
-void qg_estimator_correct(qg_estimator_t *e, float phi_acc, float theta_acc, float age_s)
-{
-    float k = age_s * (1.0f / QG_EST_TAU_S);   /* first order: dt / tau for dt << tau */
-    if (k > 0.2f) k = 0.2f;
-    e->phi += k * (phi_acc - e->phi);
-    e->theta += k * (theta_acc - e->theta);
-}

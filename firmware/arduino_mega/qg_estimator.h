@@ -1,30 +1,50 @@
 /* Complementary attitude filter: roll/pitch from gyro integration corrected by the
- * accelerometer's gravity direction (time constant QG_EST_TAU_S), yaw from integrated rate.
- * Outputs Euler angles and Euler angle rates (the law's state order). Float arithmetic;
- * trigonometry by a flash lookup table (sin/cos) and polynomials (atan2), |error| < 2e-5, to fit
- * the loop budget.
+ * accelerometer's gravity direction ([estimator] tau_s), yaw from integrated rate. Outputs Euler
+ * angles and Euler angle rates (the law's state order).
+ *
+ * The arithmetic is generated (qg_est_gen.c, from codegen/estimator.py) in the law's numeric back
+ * end: for a fixed-point law it runs in integers from the MPU-6050's raw counts and hands the law
+ * its state elements in the law's raw formats (no float conversion in the tick); for a float law
+ * it is float. This file: gyro bias, accelerometer gate, yaw wrap, the hand-over to the law.
  *
  * Split for the loop budget: qg_estimator_update() (gyro propagation, in the fixed-rate tick)
- * and qg_estimator_accel_angles() (two atan2 + sqrt: run in the background by the platform),
- * whose result is blended in by qg_estimator_correct() at the next tick. */
+ * and qg_estimator_accel_angles() (two square roots and two asin: run in the background by the
+ * platform), whose result is blended in by qg_estimator_correct() at the next tick. */
 #ifndef QG_ESTIMATOR_H
 #define QG_ESTIMATOR_H
 
+#include <stdint.h>
+
+#include "qg_est_gen.h"
+#include "qg_imu.h"
+#include "qg_law.h"
+
 typedef struct {
-    float phi, theta, psi;        /* rad */
-    float dphi, dtheta, dpsi;     /* rad/s (Euler rates) */
-    float gyro_bias[3];           /* rad/s, from calibration */
+    qg_est_real_t att[3];         /* phi, theta, psi (fixed: at QG_EST_PROPAGATE_IN1_FRAC_i) */
+    qg_est_real_t rate[3];        /* dphi, dtheta, dpsi (fixed: at QG_EST_PROPAGATE_OUT1_FRAC_i) */
+    qg_est_real_t bias[3];        /* gyro bias in counts (fixed: at QG_EST_PROPAGATE_IN0_FRAC_i) */
+    float phi, theta;             /* rad, refreshed by every update (tilt and arming checks) */
+    float gyro_bias[3];           /* rad/s: set by the calibration before qg_estimator_reset() */
 } qg_estimator_t;
 
-void qg_estimator_reset(qg_estimator_t *e, const float acc[3]);   /* level from gravity */
-void qg_estimator_update(qg_estimator_t *e, const float gyro[3], float dt);
-/* roll/pitch of the gravity vector; returns 0 (no correction) if |a| is not within 0.75..1.25 g */
-unsigned char qg_estimator_accel_angles(const float acc[3], float *phi, float *theta);
-/* blend accelerometer angles taken `age_s` of filter time after the last correction */
-void qg_estimator_correct(qg_estimator_t *e, float phi_acc, float theta_acc, float age_s);
+typedef struct { qg_est_real_t v[2]; } qg_est_acc_t;   /* roll, pitch of the gravity vector */
+
+/* level from gravity (0 if the accelerometer is outside the gate); takes gyro_bias */
+void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s);
+/* propagate `ticks` periods (1 normally, more after an overrun; at most QG_EST_MAX_TICKS) */
+void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks);
+void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3]);
+/* roll/pitch of the gravity vector; returns 0 (no correction) outside [estimator] acc_gate */
+uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out);
+/* blend one accelerometer result in (weight: the correction period over tau) */
+void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a);
+/* the law's phi, theta, psi, dphi, dtheta, dpsi (state 6..11) in its own format; returns 1 if an
+   element was beyond the law's declared range (clamped; the law's own converters flag that too) */
+uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x);
+void qg_estimator_floats(const qg_estimator_t *e, float att[6]);   /* the six in rad, rad/s */
+
 float qg_fast_sin(float x);
 float qg_fast_cos(float x);
-void qg_fast_sincos(float x, float *s, float *c);
 float qg_fast_atan2(float y, float x);
 
 #endif

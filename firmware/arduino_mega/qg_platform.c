@@ -45,8 +45,8 @@
 #else
 #define U1_MIN 0.0f
 #endif
-/* accelerometer correction rate (background job): QG_EST_ACC_HZ */
-#define ACC_DIV ((QG_INNER_RATE_HZ) / (QG_EST_ACC_HZ) ? (QG_INNER_RATE_HZ) / (QG_EST_ACC_HZ) : 1)
+/* accelerometer correction period in ticks (background job): [estimator] acc_rate_hz at the law's rate */
+#define ACC_DIV QG_EST_ACC_DIV
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
@@ -88,7 +88,8 @@ static uint16_t imu_errors;
 static uint8_t imu_fresh;
 static uint8_t whoami_due;
 /* accelerometer angles: the tick hands a sample to the background, which hands back angles */
-static float acc_copy[3], acc_phi, acc_theta;
+static int16_t acc_copy[3];               /* raw counts */
+static qg_est_acc_t acc_ang;
 static uint8_t acc_state;                 /* 0 idle, 1 sample waiting, 2 angles ready */
 static uint32_t acc_tick, last_correction_tick;
 static uint32_t faults_active, faults_latched, faults_reported, faults_boot;
@@ -290,7 +291,7 @@ static void calibrate(void)
     }
     for (i = 0; i < 3; i++)
         est.gyro_bias[i] = gsum[i] / (float)CALIB_TICKS;
-    qg_estimator_reset(&est, imu.acc);
+    qg_estimator_reset(&est, &imu);
     /* start-up rate check: the measured loop (calibration ran the whole pipeline) must fit */
     /* a simulator may move the TWI faster than the wire: never count less than the bus time
        of the 17-byte burst transaction (2 addresses + register + 14 data, 9 bits each) */
@@ -314,24 +315,17 @@ static void run_law(void)
     }
     qg_state_t x;
     qg_attitude_reference_t a;
-    /* Convert only what the attitude step reads (QG_ATTITUDE_READS_STATE; position and velocity
-       are not estimated here and enter as 0 if a law reads them) and what the platform uses. */
+    uint8_t clamped;
+    /* position and velocity are not estimated here: 0 (all-zero bits in both back ends); the
+       attitude comes from the estimator in the law's own format (no conversion for a fixed law) */
     memset(&x, 0, sizeof x);
-    for (i = 0; i < 6; i++)
-        if (QG_ATTITUDE_READS_STATE & (1u << i))
-            qg_state_elem_from_float(&x, i, 0.0f);
-    qg_state_elem_from_float(&x, 6, est.phi);
-    qg_state_elem_from_float(&x, 7, est.theta);
-    qg_state_elem_from_float(&x, 8, est.psi);
-    qg_state_elem_from_float(&x, 9, est.dphi);
-    qg_state_elem_from_float(&x, 10, est.dtheta);
-    qg_state_elem_from_float(&x, 11, est.dpsi);
+    clamped = qg_estimator_to_state(&est, &x);
     qg_attitude_reference_elem_from_float(&a, 0, ref_phi);
     qg_attitude_reference_elem_from_float(&a, 1, ref_theta);
     qg_attitude_reference_elem_from_float(&a, 2, ref_psi);
     qg_attitude_reference_elem_from_float(&a, 3, ref_u1);
     qg_attitude_step(&x, &a, &qg_platform_memory, &cmd);
-    law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0);
+    law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
     /* u: U1..U4 (telemetry) and w2_1..w2_4 (the ESCs); phi_d, theta_d (4, 5) are not used */
     for (i = 0; i < 4; i++) {
         u[i] = qg_command_elem_to_float(&cmd, i);
@@ -379,8 +373,7 @@ static uint8_t send_one(uint8_t m)
     switch (m) {
     case M_HB: return qg_tlm_heartbeat(armed, faults_latched | faults_active);
     case M_ATT:
-        att[0] = est.phi; att[1] = est.theta; att[2] = est.psi;
-        att[3] = est.dphi; att[4] = est.dtheta; att[5] = est.dpsi;
+        qg_estimator_floats(&est, att);
         return qg_tlm_attitude(now_ms, att);
     case M_ATT_T: return qg_tlm_attitude_target(now_ms, ref_phi, ref_theta, ref_psi, qg_tlm.thrust);
     case M_SERVO: return qg_tlm_servo(now_ms, qg_esc_us);
@@ -471,7 +464,7 @@ static void background(void)
     if (acc_state == 1 && fits(J_ACC)) {
         c0 = cycles_since(last_tick);
         qg_part = 2;
-        acc_state = qg_estimator_accel_angles(acc_copy, &acc_phi, &acc_theta) ? 2 : 0;
+        acc_state = qg_estimator_accel_angles(acc_copy, &acc_ang) ? 2 : 0;
         qg_part = 0;
         job_done(J_ACC, c0);
     }
@@ -588,15 +581,14 @@ void qg_platform_loop(void)
     qg_part = 2;
     if (imu_fresh) {
         if (running) {
-            qg_estimator_update(&est, imu.gyro, (float)elapsed * (1.0f / (float)QG_INNER_RATE_HZ));
+            qg_estimator_update(&est, &imu, (uint8_t)(elapsed > 255 ? 255 : elapsed));
             if (acc_state == 2) {
-                qg_estimator_correct(&est, acc_phi, acc_theta,
-                                     (float)(acc_tick - last_correction_tick) * (1.0f / (float)QG_INNER_RATE_HZ));
+                qg_estimator_correct(&est, &acc_ang);
                 last_correction_tick = acc_tick;
                 acc_state = 0;
             }
             if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
-                acc_copy[0] = imu.acc[0]; acc_copy[1] = imu.acc[1]; acc_copy[2] = imu.acc[2];
+                qg_estimator_acc_counts(&imu, acc_copy);
                 acc_tick = tk;
                 acc_state = 1;
             }
@@ -604,13 +596,13 @@ void qg_platform_loop(void)
             /* the estimator runs on a scratch copy so the calibration window measures the
                whole pipeline for the start-up rate check */
             static qg_estimator_t scratch;
-            qg_estimator_update(&scratch, imu.gyro, (float)elapsed * (1.0f / (float)QG_INNER_RATE_HZ));
+            qg_estimator_update(&scratch, &imu, (uint8_t)(elapsed > 255 ? 255 : elapsed));
             if (acc_state == 2) {
-                qg_estimator_correct(&scratch, acc_phi, acc_theta, 0.0f);
+                qg_estimator_correct(&scratch, &acc_ang);
                 acc_state = 0;
             }
             if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
-                acc_copy[0] = imu.acc[0]; acc_copy[1] = imu.acc[1]; acc_copy[2] = imu.acc[2];
+                qg_estimator_acc_counts(&imu, acc_copy);
                 acc_state = 1;
             }
             calibrate();

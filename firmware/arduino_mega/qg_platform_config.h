@@ -34,10 +34,10 @@
 #define QG_MPU_DLPF 2           /* CONFIG.DLPF_CFG: 2 = 94/98 Hz, 1 kHz gyro output rate */
 #endif
 #ifndef QG_MPU_GYRO_FS
-#define QG_MPU_GYRO_FS 2        /* 0..3 = 250/500/1000/2000 deg/s */
+#define QG_MPU_GYRO_FS 2        /* 0..3 = 250/500/1000/2000 deg/s ([estimator] gyro_fs_dps in qg_params.h) */
 #endif
 #ifndef QG_MPU_ACCEL_FS
-#define QG_MPU_ACCEL_FS 2       /* 0..3 = 2/4/8/16 g */
+#define QG_MPU_ACCEL_FS 2       /* 0..3 = 2/4/8/16 g ([estimator] accel_fs_g in qg_params.h) */
 #endif
 #ifndef QG_TWI_HZ
 #define QG_TWI_HZ 400000UL
@@ -61,13 +61,8 @@
 #define QG_CALIB_MAX_GYRO_SPREAD 0.05f   /* rad/s max-min during calibration: else "not still" */
 #endif
 
-/* Estimator (complementary filter): accelerometer correction time constant. */
-#ifndef QG_EST_TAU_S
-#define QG_EST_TAU_S 0.5f
-#endif
-#ifndef QG_EST_ACC_HZ
-#define QG_EST_ACC_HZ 100UL     /* accelerometer correction rate (background job) */
-#endif
+/* Estimator (complementary filter): its gains are config keys ([estimator] tau_s, acc_rate_hz,
+ * acc_gate, in qg_params.h as QG_EST_*), built into the generated qg_est_gen.c. */
 
 /* ESC outputs: w2 (rad^2/s^2) -> pulse width, linear: QG_ESC_US_MIN at 0, QG_ESC_US_MAX at QG_ESC_W2_FULL */
 #ifndef QG_ESC_US_MIN

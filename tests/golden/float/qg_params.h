@@ -20,6 +20,13 @@
 #define QG_CTRL_INTEGRATOR_LIMIT 2.0f
 #define QG_CTRL_MIN_THRUST_RATIO 0.1f
 #define QG_CTRL_MIN_COS_TILT 0.2f
+/* [estimator]: the attitude filter's gains (built into the generated qg_est_gen.c) and the MPU-6050 full scales */
+#define QG_EST_TAU_S 0.5f
+#define QG_EST_ACC_HZ 100.0f
+#define QG_EST_ACC_GATE_LO 0.75f
+#define QG_EST_ACC_GATE_HI 1.25f
+#define QG_MPU_GYRO_FS 2
+#define QG_MPU_ACCEL_FS 2
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f

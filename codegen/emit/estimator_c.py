@@ -1,0 +1,177 @@
+"""The estimator's C (qg_est_gen.h, qg_est_gen.c) in the law's numeric back end.
+
+The three CasADi Functions of codegen/estimator.py go through the law's back ends unchanged:
+cfloat for a float law, fixed_ops.FixedEmitter (used as a library) for a fixed-point law, with
+input formats from the declared ranges. Outputs that feed the estimator's own state are stored
+in the format of the input they feed (propagate -> propagate, accel_angles -> blend -> propagate),
+so the firmware moves raws around without shifts; the Euler rates keep their own format and the
+firmware shifts them once into the law's. Every output's error bound (for inputs inside the
+declared ranges) is stated in the header.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadgen.codegen.estimator import MAX_TICKS, Estimator, build_estimator
+from quadgen.errors import EmitError
+
+from . import cfloat
+from .cnames import float_literal, int_literal
+from .fixed_ops import FixedEmitter, TableBank
+from .qformat import frac_bits, lsb, shift
+from .render import render
+from .rewrite import strength_reduce
+from .walk import Op, walk
+
+FUNCTIONS = ("propagate", "accel_angles", "blend")
+# Error budgets per output port: the multiply precision is raised until every bound is below its
+# budget. A rate: half a gyro count. An angle step: that rate error over the longest step, plus
+# 1e-6 rad (a bias of that a tick at 1 kHz, held by the correction with tau 0.5 s, is 0.03 deg).
+# Accelerometer angles: far below the accelerometer's noise (0.003 rad at 0.03 m/s^2).
+def budgets(est: Estimator) -> dict[str, tuple[float, ...]]:
+    rate = est.gyro_scale / 2
+    step = rate * MAX_TICKS * est.dt + 1e-6
+    return {"propagate": (step, rate), "accel_angles": (1e-4,), "blend": (1e-6,)}
+
+
+PRODUCTS = ("mul", "div", "sq")
+
+
+@dataclass
+class FixedEstimator:
+    in_fracs: dict[str, list[list[int]]]
+    out_fracs: dict[str, list[list[int]]]
+    bounds: dict[str, list[np.ndarray]]     # per function, per output port: error bound per element
+    level: int                               # multiply precision used (0: 16x16, 1: 32x16, 2: 32x32)
+    functions: list[dict]
+    tables: list[str]
+
+
+class _Refit(Exception):
+    """An output did not fit the input format it feeds: that format was lowered, emit again."""
+
+
+def _in_fracs(est: Estimator) -> dict[str, list[list[int]]]:
+    return {k: [[frac_bits(max(abs(a), abs(b))) for a, b in zip(lo, hi)] for lo, hi in ports]
+          for k, ports in est.ranges.items()}
+
+
+def _targets(fr: dict) -> dict[str, list[list[int] | None]]:
+    """Output formats fixed by the input they feed (None: the output's own format)."""
+    return {"propagate": [fr["propagate"][1], None], "accel_angles": [fr["blend"][1]],
+            "blend": [fr["propagate"][1][:2]]}
+
+
+def _emit_fixed(est: Estimator, level: int, bank: TableBank, fr: dict) -> tuple[dict, dict, dict, dict]:
+    ems, outs, bounds, codes = {}, {}, {}, {}
+    for key in FUNCTIONS:
+        fn = getattr(est, key)
+        prog = strength_reduce(walk(fn))
+        levels = {ins.out: level for ins in prog.body if isinstance(ins, Op) and ins.op in PRODUCTS}
+        rng = [(np.array(lo, float), np.array(hi, float)) for lo, hi in est.ranges[key]]
+        em = FixedEmitter(prog, rng, fr[key], bank, levels).run()
+        if em.failures:
+            raise EmitError(f"estimator {key}: {em.failures[0]}")
+        lines, fracs, errs = [], [], []
+        for port, target in enumerate(_targets(fr)[key]):
+            pf, pe = [], []
+            for elem in range(fn.numel_out(port)):
+                s = em.outputs[(port, elem)]
+                own = FixedEmitter.out_frac(s.mag, s.err)
+                f = own if target is None else target[elem]
+                if own < f:  # e.g. yaw before its wrap: the input it feeds takes the output's format
+                    target[elem] = own
+                    raise _Refit()
+                expr, t = shift(s.name, s.frac, f)
+                lines.append(f"out{port}[{elem}] = {expr};")
+                pf.append(f)
+                pe.append(s.err + t)
+            fracs.append(pf)
+            errs.append(np.array(pe))
+        ems[key], outs[key], bounds[key], codes[key] = em, fracs, errs, em.lines + lines
+    return ems, outs, bounds, codes
+
+
+def analyse_fixed(est: Estimator) -> FixedEstimator:
+    """The cheapest multiply precision (one for all products) that keeps every bound in budgets()."""
+    fr = _in_fracs(est)
+    for level in (0, 1, 2):
+        for _ in range(8):
+            try:
+                bank = TableBank()
+                ems, outs, bounds, codes = _emit_fixed(est, level, bank, fr)
+                break
+            except _Refit:
+                continue
+        else:
+            raise EmitError("estimator: the output formats do not settle (codegen/emit/estimator_c.py)")
+        if all(float(b.max()) <= budget for k, bs in bounds.items() for b, budget in zip(bs, budgets(est)[k])):
+            break
+    else:
+        raise EmitError(f"estimator: error bounds {bounds} above the budgets even with 32 x 32 products")
+    functions = [{"name": getattr(est, k).name(), "key": k, "ctype": "int32_t", "n_in": len(est.ranges[k]),
+                  "n_out": getattr(est, k).n_out(), "body": codes[k]} for k in FUNCTIONS]
+    tables = []
+    # the law's table layout (cfixed.context writes the same for the law's tables; lane F was asked
+    # for a shared helper in /tmp/qg_lanes.md)
+    for name, t in bank.tables.values():
+        tables.append(f"/* {t.func} on [{t.lo:.4g}, {t.hi:.4g}], {t.cells} cells, error <= {t.method_error:.3g} */")
+        tables.append(f"static const qg_cell_t {name}[{t.cells}] QG_ROM = {{")
+        cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
+        for i in range(0, len(cells), 6):
+            tables.append("    " + ", ".join(cells[i:i + 6]) + ",")
+        tables.append("};")
+    return FixedEstimator(fr, outs, bounds, level, functions, tables)
+
+
+def _float_functions(est: Estimator) -> list[dict]:
+    out = []
+    for k in FUNCTIONS:
+        fn = getattr(est, k)
+        prog = strength_reduce(walk(fn))
+        body = cfloat.statements(prog, [f"in{i}" for i in range(fn.n_in())], [f"out{i}" for i in range(fn.n_out())])
+        out.append({"name": fn.name(), "key": k, "ctype": "float", "n_in": fn.n_in(), "n_out": fn.n_out(), "body": body})
+    return out
+
+
+def _macros(est: Estimator, law) -> list[tuple[str, str]]:
+    lo, hi = est.gate
+    env = law.config.envelope
+    return [
+        ("QG_EST_GYRO_FS", str(est.gyro_fs)),      # the MPU-6050 codes the scales were generated for
+        ("QG_EST_ACCEL_FS", str(est.accel_fs)),
+        ("QG_EST_ACC_DIV", f"{est.acc_div}u"),
+        ("QG_EST_MAX_TICKS", f"{MAX_TICKS}u"),
+        ("QG_EST_GATE_LO2", f"{int(lo * lo)}UL"),
+        ("QG_EST_GATE_HI2", f"{int(hi * hi) + 1}UL"),
+        ("QG_EST_AZ_MIN", f"{int(np.ceil(est.az_min))}"),
+        ("QG_EST_GYRO_RAD_PER_COUNT", float_literal(est.gyro_scale)),
+        ("QG_EST_ANGLE_MAX", float_literal(est.angle_max)),
+        ("QG_EST_LAW_TILT", float_literal(float(law.envelope()["state"][1][6]))),
+        ("QG_EST_LAW_YAW", float_literal(env["max_yaw"])),
+        ("QG_EST_LAW_RATE", float_literal(env["max_rate"])),
+    ]
+
+
+def estimator_sources(law, numeric: str, banner: str) -> dict[str, str]:
+    """{"qg_est_gen.h": ..., "qg_est_gen.c": ...} of a Law's estimator in `numeric`."""
+    est = build_estimator(law.config, float(law.ctrl_rate))
+    macros = _macros(est, law)
+    formats, bound_lines, tables = [], [], []
+    if numeric == "fixed":
+        fx = analyse_fixed(est)
+        functions, tables = fx.functions, fx.tables
+        for k in FUNCTIONS:
+            for port, fr in enumerate(fx.in_fracs[k]):
+                formats += [(f"QG_EST_{k.upper()}_IN{port}_FRAC_{i}", str(f)) for i, f in enumerate(fr)]
+            for port, fr in enumerate(fx.out_fracs[k]):
+                formats += [(f"QG_EST_{k.upper()}_OUT{port}_FRAC_{i}", str(f)) for i, f in enumerate(fr)]
+                bound_lines.append(f"{k} out{port}: |error| <= " + ", ".join(f"{b:.3g}" for b in fx.bounds[k][port]))
+        bound_lines.append(f"(multiply precision level {fx.level}; inputs inside the declared ranges)")
+    else:
+        functions = _float_functions(est)
+    ctx = {"banner": banner, "fixed": numeric == "fixed", "macros": macros, "formats": formats,
+           "bounds": bound_lines, "functions": functions, "tables": tables}
+    return {"qg_est_gen.h": render("qg_est_gen.h.j2", **ctx), "qg_est_gen.c": render("qg_est_gen.c.j2", **ctx)}
