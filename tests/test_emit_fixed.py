@@ -95,6 +95,7 @@ int main(void)
         if (j < 4) { a = (j & 1) ? 0x3FFFFFFFL : -0x3FFFFFFFL; b = (j & 2) ? 0x3FFFFFFFL : -0x40000000L; }
         if (j == 4) { a = 0; b = -1; }
         emit((uint32_t)qg_mulf(a, b));
+        emit((uint32_t)qg_mulk(a, (int16_t)(b >> 16), (int16_t)(b & 0x7FFF)));
         emit((uint32_t)qg_sqf(a));
         emit((uint32_t)qg_mulw(a, (int16_t)b));
         emit((uint32_t)qg_mul((int16_t)a, (int16_t)(b >> 16)));

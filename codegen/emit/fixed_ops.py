@@ -83,6 +83,13 @@ def _csd(n: int) -> list[tuple[int, int]]:
     return out
 
 
+def _mulk(name: str, k32: int) -> str:
+    """qg_mulf(name, k32) of a constant k32 (|k32| < 2^30) with its halves split at generation time."""
+    kh = ((k32 << 1) & 0xFFFFFFFF) >> 16
+    kh = kh - (1 << 16) if kh >= 1 << 15 else kh
+    return f"qg_mulk({name}, {kh}, {k32 & 0x7FFF})"
+
+
 def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
     """|a + sign*b| = |a| + |b| everywhere on the ranges."""
     bl, bh = (b.lo, b.hi) if sign > 0 else (-b.hi, -b.lo)
@@ -279,8 +286,7 @@ class FixedEmitter:
             g32 = frac_bits(k)
             k32, kerr32 = const_raw(k, g32, 32)
             fr = a.frac + g32 - 30
-            return (f"qg_mulf({a.name}, {int_literal(k32, 32)})", fr, abs(k) * a.alpha + 3 * lsb(fr),
-                    a.beta + kerr32 / abs(k))
+            return f"{_mulk(a.name, k32)}", fr, abs(k) * a.alpha + 2 * lsb(fr), a.beta + kerr32 / abs(k)
         if level == 0:
             xa, fa, qa = self._operand(a)
             xb, fb, qb = self._operand(b)
@@ -295,7 +301,7 @@ class FixedEmitter:
             qp = lsb(fp)
         else:
             fp = a.frac + b.frac - 30
-            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, 3 * lsb(fp)
+            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, 2 * lsb(fp)
         alpha, beta = self._propagate(a, b, qa, qb, qp)
         ideal_a, ideal_b = self._propagate(a, b, 0.0, 0.0, 0.0)
         mc = a.mag * b.mag
@@ -428,15 +434,15 @@ class FixedEmitter:
         negated in quadrants 2 and 3). The table is shared by every sin and cos of the law."""
         g = frac_bits(2.0 / math.pi)
         k32, kerr = const_raw(2.0 / math.pi, g, 32)
-        fu = a.frac + g - 30  # qg_mulf(a, k32) is raw at a.frac + g - 30
+        fu = a.frac + g - 30  # qg_mulk(a, k32) is raw at a.frac + g - 30
         off = 4.0 + (1.0 if func == "cos" else 0.0)
         u_lo, u_hi = 2.0 / math.pi * a.lo + off, 2.0 / math.pi * a.hi + off
         if u_lo < 0.5 or u_hi > 7.5 or not 12 <= fu <= 28 or a.mag * 2.0 ** a.frac >= 2.0 ** 30:
             return None
-        u_err = 2.0 / math.pi * a.err + kerr * a.mag + 3.0 * lsb(fu) + lsb(fu)  # + the mirror's lsb
+        u_err = 2.0 / math.pi * a.err + kerr * a.mag + 2.0 * lsb(fu) + lsb(fu)  # + the mirror's lsb
         mask = (1 << fu) - 1
         if a.name not in self.quadrant_base:  # 2a/pi once per angle: sin and cos of it differ by the offset
-            self.quadrant_base[a.name] = self.temp(f"qg_mulf({a.name}, {int_literal(k32, 32)})")
+            self.quadrant_base[a.name] = self.temp(_mulk(a.name, k32))
         u = self.temp(f"{self.quadrant_base[a.name]} + {int_literal(int(off) << fu, 32)}")
         q = self.temp(f"(uint8_t)qg_asr({u}, {fu})", "uint8_t")
         r = self.temp(f"({q} & 1u) ? {int_literal(mask, 32)} - ({u} & {int_literal(mask, 32)}) : ({u} & {int_literal(mask, 32)})")

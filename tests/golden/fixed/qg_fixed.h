@@ -171,11 +171,14 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
 #endif
 }
 
-/* (a * b) >> 30 for |a|, |b| < 2^30, within three units (three 16 x 16 products) */
-static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t b)
+/* (a * k) >> 30 for |a| < 2^30 and k = kh 2^15 + kl (kl in [0, 2^15)), floor of the three larger
+   16 x 16 products: ah kh + floor((ah kl + al kh) / 2^15), within two units (the two cross
+   products sum inside int32 and are truncated once) */
+static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t kh, int16_t kl)
 {
 #ifdef __AVR__
-    /* the same three products and truncations in one block: operands split once into r16..r23 */
+    /* a split once into r16..r17 (ah) and r20..r21 (al); kh, kl in the other upper registers */
+    int32_t c;
     uint8_t z;
     __asm__("mov r20, %A[a]\n\t"
             "mov r21, %B[a]\n\t"
@@ -185,87 +188,80 @@ static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t 
             "rol %D[a]\n\t"
             "mov r16, %C[a]\n\t"
             "mov r17, %D[a]\n\t"
-            "mov r22, %A[b]\n\t"
-            "mov r23, %B[b]\n\t"
-            "andi r23, 0x7F\n\t"
-            "lsl %B[b]\n\t"
-            "rol %C[b]\n\t"
-            "rol %D[b]\n\t"
-            "mov r18, %C[b]\n\t"
-            "mov r19, %D[b]\n\t"
             "clr %[z]\n\t"
-            "muls r17, r19\n\t"
+            /* a = ah kh */
+            "muls r17, %B[kh]\n\t"
             "movw %C[a], r0\n\t"
-            "mul r16, r18\n\t"
+            "mul r16, %A[kh]\n\t"
             "movw %A[a], r0\n\t"
-            "mulsu r17, r18\n\t"
+            "mulsu r17, %A[kh]\n\t"
             "sbc %D[a], %[z]\n\t"
             "add %B[a], r0\n\t"
             "adc %C[a], r1\n\t"
             "adc %D[a], %[z]\n\t"
-            "mulsu r19, r16\n\t"
+            "mulsu %B[kh], r16\n\t"
             "sbc %D[a], %[z]\n\t"
             "add %B[a], r0\n\t"
             "adc %C[a], r1\n\t"
             "adc %D[a], %[z]\n\t"
-            "muls r17, r23\n\t"
-            "movw %C[b], r0\n\t"
-            "mul r16, r22\n\t"
-            "movw %A[b], r0\n\t"
-            "mulsu r17, r22\n\t"
-            "sbc %D[b], %[z]\n\t"
-            "add %B[b], r0\n\t"
-            "adc %C[b], r1\n\t"
-            "adc %D[b], %[z]\n\t"
-            "mulsu r23, r16\n\t"
-            "sbc %D[b], %[z]\n\t"
-            "add %B[b], r0\n\t"
-            "adc %C[b], r1\n\t"
-            "adc %D[b], %[z]\n\t"
-            "lsl %B[b]\n\t"
-            "rol %C[b]\n\t"
-            "rol %D[b]\n\t"
-            "clr %A[b]\n\t"
-            "sbrc %D[b], 7\n\t"
-            "com %A[b]\n\t"
-            "add %A[a], %C[b]\n\t"
-            "adc %B[a], %D[b]\n\t"
-            "adc %C[a], %A[b]\n\t"
-            "adc %D[a], %A[b]\n\t"
-            "muls r21, r19\n\t"
-            "movw %C[b], r0\n\t"
-            "mul r20, r18\n\t"
-            "movw %A[b], r0\n\t"
-            "mulsu r21, r18\n\t"
-            "sbc %D[b], %[z]\n\t"
-            "add %B[b], r0\n\t"
-            "adc %C[b], r1\n\t"
-            "adc %D[b], %[z]\n\t"
-            "mulsu r19, r20\n\t"
-            "sbc %D[b], %[z]\n\t"
-            "add %B[b], r0\n\t"
-            "adc %C[b], r1\n\t"
-            "adc %D[b], %[z]\n\t"
-            "lsl %B[b]\n\t"
-            "rol %C[b]\n\t"
-            "rol %D[b]\n\t"
-            "clr %A[b]\n\t"
-            "sbrc %D[b], 7\n\t"
-            "com %A[b]\n\t"
-            "add %A[a], %C[b]\n\t"
-            "adc %B[a], %D[b]\n\t"
-            "adc %C[a], %A[b]\n\t"
-            "adc %D[a], %A[b]\n\t"
+            /* c = ah kl */
+            "muls r17, %B[kl]\n\t"
+            "movw %C[c], r0\n\t"
+            "mul r16, %A[kl]\n\t"
+            "movw %A[c], r0\n\t"
+            "mulsu r17, %A[kl]\n\t"
+            "sbc %D[c], %[z]\n\t"
+            "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t"
+            "mulsu %B[kl], r16\n\t"
+            "sbc %D[c], %[z]\n\t"
+            "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t"
+            /* c += al kh */
+            "muls r21, %B[kh]\n\t"
+            "add %C[c], r0\n\t"
+            "adc %D[c], r1\n\t"
+            "mul r20, %A[kh]\n\t"
+            "add %A[c], r0\n\t"
+            "adc %B[c], r1\n\t"
+            "adc %C[c], %[z]\n\t"
+            "adc %D[c], %[z]\n\t"
+            "mulsu %B[kh], r20\n\t"
+            "sbc %D[c], %[z]\n\t"
+            "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t"
+            "mulsu r21, %A[kh]\n\t"
+            "sbc %D[c], %[z]\n\t"
+            "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t"
+            /* a += c >> 15: c's bits 15..30 in C, D after one step left, the sign (carry) above */
+            "lsl %B[c]\n\t"
+            "rol %C[c]\n\t"
+            "rol %D[c]\n\t"
+            "sbc %A[c], %A[c]\n\t"
+            "add %A[a], %C[c]\n\t"
+            "adc %B[a], %D[c]\n\t"
+            "adc %C[a], %A[c]\n\t"
+            "adc %D[a], %A[c]\n\t"
             "clr __zero_reg__"
-            : [a] "+r"(a), [b] "+r"(b), [z] "=&r"(z)
-            :
-            : "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23");
+            : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+            : [kh] "a"(kh), [kl] "a"(kl)
+            : "r16", "r17", "r20", "r21");
     return a;
 #else
-    const int16_t ah = QG_HI15(a), bh = QG_HI15(b);
-    const int16_t al = (int16_t)(a & 0x7FFF), bl = (int16_t)(b & 0x7FFF);
-    return qg_mul(ah, bh) + QG_SR15(qg_mul(ah, bl)) + QG_SR15(qg_mul(al, bh));
+    const int16_t ah = QG_HI15(a), al = (int16_t)(a & 0x7FFF);
+    return qg_mul(ah, kh) + ((qg_mul(ah, kl) + qg_mul(al, kh)) >> 15);
 #endif
+}
+
+/* (a * b) >> 30 for |a|, |b| < 2^30, within two units: qg_mulk with b split at run time */
+static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t b)
+{
+    return qg_mulk(a, QG_HI15(b), (int16_t)(b & 0x7FFF));
 }
 
 /* qg_mulf(a, a) with two products (its two cross products are the same one) */

@@ -1685,7 +1685,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v32 = in1[8];
     const int32_t v33 = qg_asr((v31 + v32), 1);
     const int32_t v34 = in1[3];
-    const int32_t t8 = qg_mulf(v34, 683565276L);
+    const int32_t t8 = qg_mulk(v34, 20860, 24796);
     const int32_t t9 = t8 + 1073741824L;
     const uint8_t t10 = (uint8_t)qg_asr(t9, 28);
     const int32_t t11 = (t10 & 1u) ? 268435455L - (t9 & 268435455L) : (t9 & 268435455L);
