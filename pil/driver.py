@@ -45,6 +45,7 @@ GCS_SYSID, GCS_COMPID = 255, 190
 # Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
 from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
+RATE_REFUSED_TEXT = "FAULT loop rate refused"   # the firmware's STATUSTEXT for fault 128
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
@@ -472,11 +473,13 @@ class Board:
     def boot_and_arm(self, timeout: float = 4.0) -> float:
         """Wait for the calibration, then arm (thrust 0, level) and raise thrust to hover."""
         self.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        if not self.run_for(timeout, until=lambda b: any("calibrated" in s for _, s in b.texts())):
+        # the rate check ends ~0.15 s after the first tick, long before the calibration
+        if not self.run_for(timeout, until=lambda b: any("calibrated" in s or s == RATE_REFUSED_TEXT
+                                                         for _, s in b.texts())):
             raise PilError(f"firmware did not finish its gyro calibration in {timeout:g} s "
                            f"(texts: {[s for _, s in self.texts()]})")
         self.run_for(0.05)
-        if self.faults() & 128:
+        if self.faults() & 128 or any(s == RATE_REFUSED_TEXT for _, s in self.texts()):
             raise PilError(f"firmware refused the loop rate {self.law.ctrl_rate:g} Hz (fault 128); "
                            "choose a lower --ctrl-rate")
         deadline = self.t + 2.0
@@ -665,10 +668,11 @@ def _named(board: Board, name: str) -> list[tuple[float, float]]:
     return [(t, m.value) for t, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
 
-def highest_rate_held(law_name: str, numeric: str = "float", rates=(1000, 500, 400, 250, 200, 125, 100),
+def highest_rate_held(law_name: str, numeric: str = "float", rates=(1000, 800, 500, 400, 250, 200, 125, 100),
                       seconds: float = 10.0, params: str | None = None, out: Path | None = None):
-    """The highest inner-loop rate (of `rates`, each dividing 10 kHz) whose firmware is not refused
-    and runs `seconds` armed with zero overruns; returns (rate or None, [LoopBudget per rate tried])."""
+    """The highest inner-loop rate (of `rates`) whose firmware is not refused and runs `seconds`
+    armed with zero overruns; returns (rate or None, [LoopBudget per rate tried]). A refused rate
+    costs ~0.4 s of simulation (the firmware's rate check ends 0.15 s after its first tick)."""
     tried = []
     for rate in sorted(rates, reverse=True):
         fw = build_firmware(law_name, numeric, params, float(rate), Path(out) / f"{rate:g}" if out else None)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from quadgen.pil.driver import PARTS, highest_rate_held
 
-RATES = (500, 400, 250, 200)  # at 1000 Hz the firmware does not finish calibrating in 4 s (see the issue note)
+RATES = (1000, 800, 500, 400, 250, 200)  # tried from the top: a refused rate costs ~0.4 s simulated
 
 
 def loop_rows(laws, numerics, seconds: float = 10.0, rates=RATES) -> list[dict]:

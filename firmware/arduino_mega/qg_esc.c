@@ -82,11 +82,14 @@ void qg_esc_q_init(qg_esc_q_t *q, uint8_t frac)
 
 uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2)
 {
-    uint16_t x;
+    uint32_t v = (uint32_t)w2;
+    uint8_t s = q->shift;
     if (w2 <= 0)
         return QG_ESC_US_MIN;
-    if ((uint32_t)w2 >> q->shift >= q->full)
+    if (s >= 16) { v >>= 16; s -= 16; }   /* whole bytes first: a variable shift is a bit loop */
+    if (s >= 8) { v >>= 8; s -= 8; }
+    v >>= s;
+    if (v >= q->full)
         return QG_ESC_US_MAX;
-    x = (uint16_t)((uint32_t)w2 >> q->shift);
-    return (uint16_t)(QG_ESC_US_MIN + (((uint32_t)x * q->mul + (1UL << 17)) >> 18));
+    return (uint16_t)(QG_ESC_US_MIN + (((uint32_t)(uint16_t)v * q->mul + (1UL << 17)) >> 18));
 }

@@ -1,6 +1,13 @@
 /* quadgen firmware platform: fixed-rate loop, IMU, estimator, law, mixer/ESC, arming,
  * failsafes and telemetry scheduling. Entry points in qg_platform.h; configuration in
- * qg_platform_config.h; telemetry contract in docs/telemetry.md. */
+ * qg_platform_config.h; telemetry contract in docs/telemetry.md.
+ *
+ * Two contexts: the tick (tick(), run from the Timer1 compare interrupt with interrupts enabled
+ * again) and the background (qg_platform_loop(): RX parsing, accelerometer angles, texts,
+ * telemetry frames). The tick preempts the background, never the reverse, so: what the
+ * background reads of the tick's state it copies with interrupts off (snapshot()); what it
+ * hands to the tick it publishes with interrupts off; the tick never calls qg_tlm_* (the TX
+ * ring is not re-entrant): it leaves texts and the arming ACK to the background. */
 #include "qg_platform.h"
 #include "qg_platform_config.h"
 #include "qg_law.h"
@@ -38,6 +45,15 @@
 #define IMU_FAIL_N (ticks_for_ms(QG_IMU_FAULT_MS) ? ticks_for_ms(QG_IMU_FAULT_MS) : 1)
 #define IMU_FROZEN_N (ticks_for_ms(QG_IMU_FROZEN_MS) > 2 ? ticks_for_ms(QG_IMU_FROZEN_MS) : 3)
 #define WHOAMI_DIV (ticks_for_ms(QG_WHOAMI_PERIOD_MS) ? ticks_for_ms(QG_WHOAMI_PERIOD_MS) : 1)
+/* The IMU burst (3 address/register bytes + 14 data, 9 bits each) and, every WHOAMI_DIV ticks,
+   the WHO_AM_I read chained to it (4 more bytes), at QG_TWI_HZ on a real wire. Compare B starts
+   it this long (plus 25 % and the interrupt latency) before the tick, so the tick finds a sample
+   about one transfer old, not a whole period old, and the CPU never waits on the bus. */
+#define IMU_BUS_CYC ((17UL + 4UL) * 9UL * (F_CPU / (QG_TWI_HZ)))
+#define IMU_LEAD_CYC (IMU_BUS_CYC + IMU_BUS_CYC / 4UL + 800UL)
+#define T1_COMPB ((uint16_t)(IMU_LEAD_CYC < PERIOD_CYC ? (PERIOD_CYC - IMU_LEAD_CYC) / T1_PRESCALE : 0))
+#define CHECK_TICKS (ticks_for_ms(QG_RATE_CHECK_MS) > 10 ? ticks_for_ms(QG_RATE_CHECK_MS) : 10)
+#define BG_QUIET_MAX ticks_for_ms(40)   /* background silent this long: stop feeding the watchdog */
 #define DEG2RAD 0.0174532925f
 /* lowest U1 the laws are built for: min_thrust_ratio x m g */
 #ifdef QG_CTRL_MIN_THRUST_RATIO
@@ -55,9 +71,41 @@
                      QG_FAULT_TILT | QG_FAULT_LAW_INVALID | QG_FAULT_HEARTBEAT | QG_FAULT_RATE_REFUSED)
 
 static inline float absf(float x) { return x < 0.0f ? -x : x; }   /* avr-libc's fabsf is double */
+/* |x| > lim (lim > 0) on the bit patterns: non-negative IEEE floats order like their bits, and
+   a NaN compares beyond; an integer compare per tick instead of a float compare */
+static inline uint8_t beyond(float x, float lim)
+{
+    uint32_t bx, bl;
+    memcpy(&bx, &x, sizeof bx);
+    memcpy(&bl, &lim, sizeof bl);
+    return (bx & 0x7FFFFFFFUL) > bl;
+}
 
 static volatile uint32_t g_tick;
-ISR(TIMER1_COMPA_vect) { g_tick++; }
+volatile uint8_t qg_part;          /* part now running: 0 idle, 1 imu, 2 est, 3 law, 4 mix, 5 tlm (PIL profiler) */
+static void tick(void);
+static void start_imu_burst(void);
+
+/* The tick runs inside the compare interrupt with interrupts enabled again: the UART and TWI
+ * interrupts keep their latency and the background is preempted. A tick still running at the
+ * next compare (an overrun) is not re-entered; the next tick counts the ticks missed. */
+ISR(TIMER1_COMPA_vect)
+{
+    static uint8_t in_tick;
+    uint8_t part;
+    g_tick++;
+    if (in_tick)
+        return;
+    in_tick = 1;
+    part = qg_part;
+    sei();
+    tick();
+    cli();
+    qg_part = part;
+    in_tick = 0;
+}
+
+ISR(TIMER1_COMPB_vect) { start_imu_burst(); }
 
 /* MCUSR is read before anything else (it says whether the watchdog reset us) */
 uint8_t qg_mcusr __attribute__((section(".noinit")));
@@ -86,36 +134,41 @@ static uint16_t imu_fail_n, frozen_n, whoami_bad_n, whoami_div, outer_div;
 static uint8_t imu_last_err;
 static uint16_t imu_errors;
 static uint8_t imu_fresh;
-static uint8_t whoami_due;
+static volatile uint8_t whoami_next;      /* the next burst also reads WHO_AM_I */
 /* accelerometer angles: the tick hands a sample to the background, which hands back angles */
 static int16_t acc_copy[3];               /* raw counts */
 static qg_est_acc_t acc_ang;
-static uint8_t acc_state;                 /* 0 idle, 1 sample waiting, 2 angles ready */
+static volatile uint8_t acc_state;        /* 0 idle, 1 sample waiting, 2 angles ready */
 static uint32_t acc_tick, last_correction_tick;
 static uint32_t faults_active, faults_latched, faults_reported, faults_boot;
 static uint8_t law_valid = 1;
 static uint32_t overruns;
 static float ref_phi, ref_theta, ref_psi, ref_u1 = U1_MIN;
-static float u[QG_NU];
+static volatile uint8_t ack_pending;      /* arming COMMAND_ACK result + 1, sent by the background */
 
-/* cycle budget per part: last and max over the current 1 s window */
+/* cycle budget per part: max over the current 1 s window, and the last window's */
 enum { P_IMU, P_EST, P_LAW, P_MIX, P_TLM, P_LOOP, P_N };
-static uint32_t part_max[P_N], part_report[P_N], loop_max_200ms, loop_report_200ms, calib_loop_max;
-static uint32_t calib_overruns;
-static uint16_t calib_starved;
-static uint32_t calib_imu_max;
-#define IMU_BUS_CYCLES (17UL * 9UL * (F_CPU / (QG_TWI_HZ)))
+static uint32_t part_max[P_N], part_report[P_N], loop_max_200ms, loop_report_200ms;
+static uint16_t ms_to_200, ms_to_1000;
 static uint16_t bg_starved_ticks;        /* ticks with a telemetry frame 200 ms overdue */
+static volatile uint32_t tick_busy;      /* cycles spent in ticks since boot */
+static volatile uint32_t idle_cycles;    /* cycles the background found nothing to do */
+static volatile uint8_t bg_alive;        /* set by every background pass, cleared by the tick */
+static uint16_t bg_quiet;
+/* start-up rate check (check_rate()): 0 waiting for a full tick, 1 measuring, 2 done */
+static uint8_t check_state;
+static uint16_t check_n;
+static uint32_t check_max, check_ovr, check_c0, check_idle0;
 
-/* telemetry schedule */
+/* telemetry schedule (background only) */
 enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_N };
 static const uint16_t m_period_ms[M_N] = {1000, 20, 40, 40, 40, 40, 200, 200, 500, 1000};
 static uint32_t m_due[M_N];
-uint32_t qg_tlm_cycles[M_N];
-volatile uint8_t qg_part;          /* part now running: 0 idle, 1 imu, 2 est, 3 law, 4 mix, 5 tlm (PIL profiler) */      /* max cycles per message type (read by the PIL harness) */
+static volatile uint32_t oldest_due;     /* earliest m_due[], published for the tick's starvation count */
+uint32_t qg_tlm_cycles[M_N];             /* max cycles per message type (read by the PIL harness) */
 static uint8_t cyc_index;
 static uint8_t text_pending[8];
-static uint8_t text_head, text_len;
+static volatile uint8_t text_head, text_len;
 
 static const char t_imu_timeout[] PROGMEM = "FAULT imu timeout/bus stuck";
 static const char t_imu_nack[] PROGMEM = "FAULT imu nack";
@@ -136,7 +189,7 @@ static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami,
                                             t_rate, t_wdt, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot};
 enum { TX_ARMED = 9, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT };
 
-static void say(uint8_t id)
+static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
     if (text_len < sizeof text_pending) {
         text_pending[(text_head + text_len) % sizeof text_pending] = id;
@@ -157,7 +210,16 @@ static uint32_t cycles_since(uint32_t t0)
             tk++;
         }
     }
+    if (tk == t0)                        /* the usual case in a tick: no multiply */
+        return (uint32_t)c * T1_PRESCALE;
     return (tk - t0) * PERIOD_CYC + (uint32_t)c * T1_PRESCALE;
+}
+
+static uint32_t rd32(const volatile uint32_t *p)   /* a tick-written word, read whole */
+{
+    uint32_t v;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { v = *p; }
+    return v;
 }
 
 static void disarm(void)
@@ -176,7 +238,7 @@ static void update_faults(void)
         a |= imu_last_err == QG_TWI_NACK ? QG_FAULT_IMU_NACK : QG_FAULT_IMU_TIMEOUT;
     if (frozen_n >= IMU_FROZEN_N) a |= QG_FAULT_IMU_FROZEN;
     if (whoami_bad_n >= 2) a |= QG_FAULT_WHOAMI;
-    if (running && (absf(est.phi) > QG_TILT_LIMIT_DEG * DEG2RAD || absf(est.theta) > QG_TILT_LIMIT_DEG * DEG2RAD))
+    if (running && (beyond(est.phi, QG_TILT_LIMIT_DEG * DEG2RAD) || beyond(est.theta, QG_TILT_LIMIT_DEG * DEG2RAD)))
         a |= QG_FAULT_TILT;
     if (!law_valid) a |= QG_FAULT_LAW_INVALID;
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
@@ -185,12 +247,14 @@ static void update_faults(void)
 #endif
     faults_active = a;
     faults_latched |= a;
-    for (i = 0; i < 9; i++) {
-        uint32_t bit = 1UL << i;
-        if ((a & bit) && !(faults_reported & bit))
-            say(i);
+    if (a & ~faults_reported) {               /* a new fault: name it once */
+        for (i = 0; i < 9; i++) {
+            uint32_t bit = 1UL << i;
+            if ((a & bit) && !(faults_reported & bit))
+                say(i);
+        }
     }
-    faults_reported = (faults_reported & a) | a;
+    faults_reported = a;
     if (armed && (a & DISARM_MASK))
         disarm();
 }
@@ -201,18 +265,19 @@ static void handle_arm_request(void)
     qg_tlm.arm_request = 0;
     if (req == 2) {
         disarm();
-        qg_tlm_command_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
+        ack_pending = RESULT_ACCEPTED + 1;
         return;
     }
     if (req != 1)
         return;
     if (armed) {
-        qg_tlm_command_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
+        ack_pending = RESULT_ACCEPTED + 1;
         return;
     }
     {
         uint8_t level = absf(est.phi) < QG_ARM_LEVEL_DEG * DEG2RAD && absf(est.theta) < QG_ARM_LEVEL_DEG * DEG2RAD;
-        uint8_t ok = running && qg_tlm_available && level && qg_tlm.thrust == 0.0f && !(faults_active & DISARM_MASK);
+        uint8_t ok = running && check_state == 2 && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
+                     !(faults_active & DISARM_MASK);
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
         ok = ok && qg_tlm.hb_seen;
 #endif
@@ -224,17 +289,25 @@ static void handle_arm_request(void)
             ref_psi = qg_tlm.psi_d;
             armed = 1;
             say(TX_ARMED);
-            qg_tlm_command_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
+            ack_pending = RESULT_ACCEPTED + 1;
         } else {
             say(TX_DENY);
-            qg_tlm_command_ack(CMD_ARM_DISARM, RESULT_REJECTED);
+            ack_pending = RESULT_REJECTED + 1;
         }
     }
 }
 
+/* compare B, IMU_LEAD_CYC before the tick: the burst runs on TWI interrupts from here */
+static void start_imu_burst(void)
+{
+    qg_imu_request(whoami_next);
+}
+
+/* the sample the burst started by compare B read (see IMU_LEAD_CYC) */
 static void read_imu(void)
 {
-    qg_twi_status_t st = qg_imu_read(&imu);
+    int16_t who;
+    qg_twi_status_t st = qg_imu_collect(&imu, &who);
     imu_fresh = 0;
     if (st == QG_TWI_OK) {
         imu_fail_n = 0;
@@ -244,18 +317,23 @@ static void read_imu(void)
             frozen_n = 0;
         }
         imu_fresh = frozen_n < IMU_FROZEN_N;
+        if (who >= 0)
+            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
+        if (!running)
+            qg_imu_si(&imu);              /* gyro floats for the calibration only */
     } else {
         imu_last_err = (uint8_t)st;
         imu_errors++;
         if (imu_fail_n < 0xFFFF) imu_fail_n++;
+        if (st == QG_TWI_BUS_STUCK)
+            qg_twi_recover();             /* here, not in compare B: it takes ~100 us */
     }
+    whoami_next = 0;
     if (running && ++whoami_div >= WHOAMI_DIV) {
         whoami_div = 0;
-        whoami_due = 1;                   /* checked in the background */
+        whoami_next = 1;
     }
 }
-
-static uint32_t bg_need(void);
 
 static void calibrate(void)
 {
@@ -269,10 +347,6 @@ static void calibrate(void)
             gsum[i] = 0.0f;
             gmin[i] = gmax[i] = imu.gyro[i];
         }
-        calib_loop_max = 0;
-        calib_imu_max = 0;
-        calib_overruns = overruns;
-        calib_starved = bg_starved_ticks;
     }
     for (i = 0; i < 3; i++) {
         gsum[i] += imu.gyro[i];
@@ -292,24 +366,45 @@ static void calibrate(void)
     for (i = 0; i < 3; i++)
         est.gyro_bias[i] = gsum[i] / (float)CALIB_TICKS;
     qg_estimator_reset(&est, &imu);
-    /* start-up rate check: the measured loop (calibration ran the whole pipeline) must fit */
-    /* a simulator may move the TWI faster than the wire: never count less than the bus time
-       of the 17-byte burst transaction (2 addresses + register + 14 data, 9 bits each) */
-    if (calib_imu_max < IMU_BUS_CYCLES)
-        calib_loop_max += IMU_BUS_CYCLES - calib_imu_max;
-    if (calib_loop_max > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT || overruns != calib_overruns ||
-        bg_starved_ticks != calib_starved ||
-        calib_loop_max + calib_loop_max / 10UL + bg_need() > PERIOD_CYC)   /* 10 %: armed costs more */
-        faults_boot |= QG_FAULT_RATE_REFUSED;
     running = 1;
     say(TX_CALIB);
 }
 
+/* Start-up rate check, from the first full tick (IMU sample, estimator, law) on, independent
+ * of the calibration: over CHECK_TICKS full ticks (QG_RATE_CHECK_MS) the longest tick plus 10 %
+ * (armed costs a little more) must stay within QG_LOOP_BUDGET_PCT of the period, no tick may
+ * be missed, and the background (telemetry, RX) must have left QG_IDLE_MIN_PCT of the CPU
+ * idle. Else the rate is refused (fault 128, never arms). An overrun refuses at once. */
+static void check_rate(uint32_t loop_cycles)
+{
+    if (check_state == 2 || !imu_fresh)
+        return;
+    if (check_state == 0) {
+        check_state = 1;
+        check_n = 0;
+        check_max = 0;
+        check_ovr = overruns;
+        check_c0 = cycles_since(0);
+        check_idle0 = idle_cycles;
+        return;
+    }
+    if (loop_cycles > check_max)
+        check_max = loop_cycles;
+    if (++check_n < CHECK_TICKS && overruns == check_ovr)
+        return;
+    {
+        uint32_t window = cycles_since(0) - check_c0, idle = idle_cycles - check_idle0;
+        if (overruns != check_ovr || check_max + check_max / 10UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
+            idle < window / 100UL * QG_IDLE_MIN_PCT)
+            faults_boot |= QG_FAULT_RATE_REFUSED;
+    }
+    check_state = 2;
+}
+
 static void run_law(void)
 {
-    uint8_t i;
     if (faults_boot & QG_FAULT_RATE_REFUSED) {   /* never armed: free the CPU for telemetry */
-        memset(u, 0, sizeof u);
+        memset(&cmd, 0, sizeof cmd);
         law_valid = 1;
         return;
     }
@@ -326,11 +421,8 @@ static void run_law(void)
     qg_attitude_reference_elem_from_float(&a, 3, ref_u1);
     qg_attitude_step(&x, &a, &qg_platform_memory, &cmd);
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
-    /* u: U1..U4 (telemetry) and w2_1..w2_4 (the ESCs); phi_d, theta_d (4, 5) are not used */
-    for (i = 0; i < 4; i++) {
-        u[i] = qg_command_elem_to_float(&cmd, i);
-        u[6 + i] = qg_command_elem_to_float(&cmd, (uint8_t)(6 + i));
-    }
+    /* cmd: w2_1..w2_4 (6..9) go to the ESCs (mix()), U1..U4 to telemetry (converted by the
+       background); phi_d, theta_d (4, 5) are not used */
     if (!armed)
         qg_law_init(&qg_platform_memory);   /* no integrator wind-up on the ground */
 }
@@ -351,6 +443,21 @@ static void latch_setpoints(void)
         ref_u1 = U1_MIN;     /* the law's declared envelope (the fixed back end clamps below it) */
 }
 
+#if QG_NUMERIC_FIXED
+static qg_esc_q_t esc_q[4];                  /* the ESC map on the law's raw w2 (no float) */
+static void mix_init(void)
+{
+    qg_esc_q_init(&esc_q[0], QG_COMMAND_FRAC_BITS_6);
+    qg_esc_q_init(&esc_q[1], QG_COMMAND_FRAC_BITS_7);
+    qg_esc_q_init(&esc_q[2], QG_COMMAND_FRAC_BITS_8);
+    qg_esc_q_init(&esc_q[3], QG_COMMAND_FRAC_BITS_9);
+}
+#define ESC_US(i) qg_esc_us_from_w2_q(&esc_q[i], cmd.v[6 + (i)])
+#else
+static void mix_init(void) {}
+#define ESC_US(i) qg_esc_us_from_w2(cmd.v[6 + (i)])
+#endif
+
 static void mix(void)
 {
     uint16_t us[4];
@@ -362,86 +469,82 @@ static void mix(void)
         return;
     }
     for (i = 0; i < 4; i++)
-        us[i] = qg_esc_us_from_w2(u[6 + i]);
+        us[i] = ESC_US(i);
     qg_esc_write_us(us);
+}
+
+/* ---- background (qg_platform_loop): preempted by the tick, so no job has to fit between
+ * two ticks; a pass runs one job and returns ---- */
+
+/* what a frame reads of the tick's state, copied with interrupts off: a frame never mixes two
+   ticks and never sees a half-written word */
+static struct {
+    qg_estimator_t est;
+    qg_command_t cmd;
+    float ref[3];
+    uint16_t esc[4];
+    uint32_t faults, loop_cyc, ovr, part[P_N], now;
+    uint16_t starved;
+    uint8_t armed;
+} snap;
+
+static void snapshot(void)
+{
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        snap.est = est;
+        snap.cmd = cmd;
+        snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi;
+        memcpy(snap.esc, qg_esc_us, sizeof snap.esc);
+        snap.faults = faults_latched | faults_active;
+        snap.loop_cyc = loop_report_200ms;
+        snap.ovr = overruns;
+        memcpy(snap.part, part_report, sizeof snap.part);
+        snap.now = now_ms;
+        snap.starved = bg_starved_ticks;
+        snap.armed = armed;
+    }
 }
 
 static uint8_t send_one(uint8_t m)
 {
     static const char *const cyc_names[P_N] = {"c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop"};
     float att[6];
+    const uint32_t ms = snap.now;
     switch (m) {
-    case M_HB: return qg_tlm_heartbeat(armed, faults_latched | faults_active);
+    case M_HB: return qg_tlm_heartbeat(snap.armed, snap.faults);
     case M_ATT:
-        qg_estimator_floats(&est, att);
-        return qg_tlm_attitude(now_ms, att);
-    case M_ATT_T: return qg_tlm_attitude_target(now_ms, ref_phi, ref_theta, ref_psi, qg_tlm.thrust);
-    case M_SERVO: return qg_tlm_servo(now_ms, qg_esc_us);
-    case M_U234: return qg_tlm_debug_vect(now_ms, "U234", u[1], u[2], u[3]);
-    case M_U1: return qg_tlm_named_float(now_ms, "U1", u[0]);
-    case M_LOOP: {
-        uint8_t r = qg_tlm_named_float(now_ms, "loop_us", (float)loop_report_200ms * (1e6f / (float)F_CPU));
-        return r;
-    }
-    case M_OVR: return qg_tlm_named_float(now_ms, "ovr", (float)overruns);
+        qg_estimator_floats(&snap.est, att);
+        return qg_tlm_attitude(ms, att);
+    case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
+    case M_SERVO: return qg_tlm_servo(ms, snap.esc);
+    case M_U234:
+        return qg_tlm_debug_vect(ms, "U234", qg_command_elem_to_float(&snap.cmd, 1),
+                                 qg_command_elem_to_float(&snap.cmd, 2), qg_command_elem_to_float(&snap.cmd, 3));
+    case M_U1: return qg_tlm_named_float(ms, "U1", qg_command_elem_to_float(&snap.cmd, 0));
+    case M_LOOP: return qg_tlm_named_float(ms, "loop_us", (float)snap.loop_cyc * (1e6f / (float)F_CPU));
+    case M_OVR: return qg_tlm_named_float(ms, "ovr", (float)snap.ovr);
     case M_SYS: {
-        uint32_t load = part_report[P_LOOP] * 1000UL / PERIOD_CYC;
+        uint32_t load = snap.part[P_LOOP] * 1000UL / PERIOD_CYC;
         return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), qg_tlm.frames_dropped,
-                                 (uint16_t)(qg_tlm.rx_frames_bad + qg_tlm.rx_overflow), bg_starved_ticks,
-                                 faults_latched | faults_active);
+                                 (uint16_t)(qg_tlm.rx_frames_bad + qg_tlm.rx_overflow), snap.starved, snap.faults);
     }
     case M_CYC: {
         uint8_t i = cyc_index;
         cyc_index = (uint8_t)((cyc_index + 1) % P_N);
         if (cyc_index != 0)
             m_due[M_CYC] -= m_period_ms[M_CYC] - 10;   /* the six values 10 ms apart, once a second */
-        return qg_tlm_named_float(now_ms, cyc_names[i], (float)part_report[i]);
+        return qg_tlm_named_float(ms, cyc_names[i], (float)snap.part[i]);
     }
     }
     return 0;
 }
 
-/* ---- background: runs between ticks, each job only if it fits before the next tick ---- */
-enum { J_RX, J_TEXT, J_ACC, J_WHO, J_FRAME, J_N };
-static uint32_t job_max[J_N] = {2500, 5000, 5000, 2000, 6000};   /* learnt: max cycles seen */
-uint16_t qg_bg_skipped;                   /* jobs postponed because they did not fit */
-#define BG_GUARD 600UL                    /* cycles kept free before the tick */
-
-/* what one period must leave free for the background: an RX pass and one telemetry frame */
-static uint32_t bg_need(void)
-{
-    return job_max[J_RX] + job_max[J_FRAME] + 2UL * BG_GUARD;
-}
-
-static uint32_t cycles_left(void)
-{
-    uint32_t used = cycles_since(last_tick);
-    return used >= PERIOD_CYC ? 0 : PERIOD_CYC - used;
-}
-
-static uint8_t fits(uint8_t j)
-{
-    if (cycles_left() > job_max[j] + BG_GUARD)
-        return 1;
-    qg_bg_skipped++;
-    return 0;
-}
-
-static void job_done(uint8_t j, uint32_t c0)
-{
-    uint32_t c = cycles_since(last_tick) - c0;
-    if (c > job_max[j] || job_max[j] > 2UL * c + 8000UL)   /* first measurement replaces the guess */
-        job_max[j] = c;
-    if ((j == J_FRAME || j == J_TEXT) && c > part_max[P_TLM])
-        part_max[P_TLM] = c;
-}
-
-static uint8_t frame_due(void)   /* 1 + the most overdue message, or 0 */
+static uint8_t frame_due(uint32_t now)   /* 1 + the most overdue message, or 0 */
 {
     uint8_t m, best = 0;
     int32_t late = -1;
     for (m = 0; m < M_N; m++) {
-        int32_t d = (int32_t)(now_ms - m_due[m]);
+        int32_t d = (int32_t)(now - m_due[m]);
         if (d >= 0 && d > late) {
             late = d;
             best = (uint8_t)(m + 1);
@@ -450,64 +553,96 @@ static uint8_t frame_due(void)   /* 1 + the most overdue message, or 0 */
     return best;
 }
 
-static void background(void)
+static void publish_oldest_due(void)
 {
-    uint32_t c0;
+    uint32_t o = m_due[0];
     uint8_t m;
-    if (qg_tlm_rx_pending() && fits(J_RX)) {
-        c0 = cycles_since(last_tick);
-        qg_part = 5;
-        qg_tlm_poll_rx(16, now_ms);
-        qg_part = 0;
-        job_done(J_RX, c0);
+    for (m = 1; m < M_N; m++)
+        if ((int32_t)(m_due[m] - o) < 0)
+            o = m_due[m];
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { oldest_due = o; }
+}
+
+/* cycles of the background's own work since (c0, b0): wall time minus the ticks within (a
+   tick counts from its compare match, which may come a few cycles before c0 was read) */
+static uint32_t own_cycles(uint32_t c0, uint32_t b0)
+{
+    int32_t c = (int32_t)((cycles_since(0) - c0) - (rd32(&tick_busy) - b0));
+    return c > 0 ? (uint32_t)c : 0;
+}
+
+static void send_text(void)
+{
+    char buf[50];
+    uint8_t id;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        id = text_pending[text_head];
+        text_head = (uint8_t)((text_head + 1) % sizeof text_pending);
+        text_len--;
     }
-    if (acc_state == 1 && fits(J_ACC)) {
-        c0 = cycles_since(last_tick);
+    strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
+    buf[sizeof buf - 1] = 0;
+    qg_tlm_statustext(id < 9 ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
+}
+
+static void send_frame(uint8_t m, uint32_t now)
+{
+    m_due[m] += m_period_ms[m];
+    if ((int32_t)(now - m_due[m]) > 0)
+        m_due[m] = now + m_period_ms[m];    /* fell behind: no burst catch-up */
+    snapshot();
+    send_one(m);
+    publish_oldest_due();
+}
+
+/* one background job; 0 when there was nothing to do */
+static uint8_t background(void)
+{
+    static uint32_t scanned_ms = 0xFFFFFFFFUL;
+    uint32_t now = rd32(&now_ms), c0 = cycles_since(0), b0 = rd32(&tick_busy), c;
+    uint8_t m, ack;
+    if (qg_tlm_rx_pending()) {
+        qg_part = 5;
+        qg_tlm_poll_rx(16, now);
+        qg_part = 0;
+        return 1;
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        ack = ack_pending;
+        ack_pending = 0;
+    }
+    if (ack) {
+        qg_part = 5;
+        qg_tlm_command_ack(CMD_ARM_DISARM, (uint8_t)(ack - 1));
+        qg_part = 0;
+        return 1;
+    }
+    if (acc_state == 1) {
+        /* the tick reads the angles only once acc_state is 2, stored after them */
         qg_part = 2;
         acc_state = qg_estimator_accel_angles(acc_copy, &acc_ang) ? 2 : 0;
         qg_part = 0;
-        job_done(J_ACC, c0);
+        return 1;
     }
-    if (whoami_due && fits(J_WHO)) {
-        uint8_t who = 0;
-        c0 = cycles_since(last_tick);
-        qg_part = 1;
-        whoami_due = 0;
-        if (imu_fail_n == 0 && qg_imu_whoami(&who) == QG_TWI_OK)
-            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
-        qg_part = 0;
-        job_done(J_WHO, c0);
-    }
-    if (text_len && fits(J_TEXT)) {
-        char buf[50];
-        uint8_t id = text_pending[text_head];
-        c0 = cycles_since(last_tick);
+    if (text_len) {
         qg_part = 5;
-        strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
-        buf[sizeof buf - 1] = 0;
-        text_head = (uint8_t)((text_head + 1) % sizeof text_pending);
-        text_len--;
-        qg_tlm_statustext(id < 9 ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
+        send_text();
         qg_part = 0;
-        job_done(J_TEXT, c0);
-        return;
-    }
-    m = frame_due();
-    if (m && fits(J_FRAME)) {
-        m--;
-        c0 = cycles_since(last_tick);
+    } else if (now != scanned_ms && (m = frame_due(now)) != 0) {
         qg_part = 5;
-        m_due[m] += m_period_ms[m];
-        if ((int32_t)(now_ms - m_due[m]) > 0)
-            m_due[m] = now_ms + m_period_ms[m];    /* fell behind: no burst catch-up */
-        send_one(m);
+        send_frame((uint8_t)(m - 1), now);
         qg_part = 0;
-        {
-            uint32_t c1 = cycles_since(last_tick) - c0;
-            if (c1 > qg_tlm_cycles[m]) qg_tlm_cycles[m] = c1;
-        }
-        job_done(J_FRAME, c0);
+        c = own_cycles(c0, b0);
+        if (c > qg_tlm_cycles[m - 1]) qg_tlm_cycles[m - 1] = c;
+    } else {
+        scanned_ms = now;                     /* nothing more due this millisecond */
+        return 0;
     }
+    c = own_cycles(c0, b0);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (c > part_max[P_TLM]) part_max[P_TLM] = c;
+    }
+    return 1;
 }
 
 void qg_platform_setup(void)
@@ -537,40 +672,66 @@ void qg_platform_setup(void)
         }
     }
     qg_law_init(&qg_platform_memory);
+    mix_init();
     for (i = 0; i < M_N; i++)
         m_due[i] = 5UL * i;            /* staggered */
-    /* loop timer */
+    publish_oldest_due();
+    ms_to_200 = 200;
+    ms_to_1000 = 1000;
+    /* the wire cannot bring a sample each period (plus margin) at this rate: refused */
+    if (IMU_LEAD_CYC >= PERIOD_CYC)
+        faults_boot |= QG_FAULT_RATE_REFUSED;
+    /* loop timer: compare A = the tick, compare B = the IMU burst ahead of it */
     TCCR1A = 0;
     TCCR1B = 0;
     TCNT1 = 0;
     OCR1A = T1_TOP;
-    TIFR1 = (1 << OCF1A);
-    TIMSK1 = (1 << OCIE1A);
-    TCCR1B = (1 << WGM12) | T1_CS;
+    OCR1B = T1_COMPB;
+    TIFR1 = (1 << OCF1A) | (1 << OCF1B);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { last_tick = g_tick; }
+    start_imu_burst();                 /* the first tick's sample */
     wdt_enable(WDTO_60MS);
+    TIMSK1 = (1 << OCIE1A) | (1 << OCIE1B);
+    TCCR1B = (1 << WGM12) | T1_CS;
 }
 
+/* background: one job per pass; the idle passes are timed for the start-up rate check */
 void qg_platform_loop(void)
 {
-    uint32_t tk, t0, t1, t2, t3, t4, t5, elapsed;
+    uint32_t c0 = cycles_since(0), b0 = rd32(&tick_busy);
+    uint8_t worked = background();
+    if (!worked) {
+        uint32_t c = own_cycles(c0, b0);
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { idle_cycles += c; }
+    }
+    bg_alive = 1;
+}
 
+static void tick(void)
+{
+    uint32_t tk, t0, t1, t2, t3, t4, elapsed;
     uint8_t i;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { tk = g_tick; }
-    if (tk == last_tick) {
-        background();
-        return;
-    }
-    if (tk - last_tick > 1)
-        overruns += tk - last_tick - 1;
     elapsed = tk - last_tick;
+    if (elapsed > 1)
+        overruns += elapsed - 1;
     last_tick = tk;
-    wdt_reset();
+    /* the watchdog wants both contexts alive: a background silent for 40 ms stops feeding it */
+    if (bg_alive) {
+        bg_alive = 0;
+        bg_quiet = 0;
+    } else if (bg_quiet < 0xFFFF) {
+        bg_quiet++;
+    }
+    if (bg_quiet < BG_QUIET_MAX)
+        wdt_reset();
     for (i = 0; i < elapsed && i < 100; i++) {
         ms_acc += 1000;
         while (ms_acc >= QG_INNER_RATE_HZ) {
             ms_acc -= QG_INNER_RATE_HZ;
             now_ms++;
+            ms_to_200--;
+            ms_to_1000--;
         }
     }
 
@@ -619,35 +780,33 @@ void qg_platform_loop(void)
     run_law();
     t3 = cycles_since(tk);
     qg_part = 4;
-    {
-        uint8_t m = frame_due();
-        if (m && (int32_t)(now_ms - m_due[m - 1]) > 200 && bg_starved_ticks < 0xFFFF)
-            bg_starved_ticks++;
-    }
+    if ((int32_t)(now_ms - oldest_due) > 200 && bg_starved_ticks < 0xFFFF)
+        bg_starved_ticks++;
     if (qg_tlm.arm_request)
         handle_arm_request();
     update_faults();
     mix();
     t4 = cycles_since(tk);
-    qg_part = 0;
-    t5 = t4;
 
     {
         uint32_t p[P_N];
         p[P_IMU] = t1 - t0; p[P_EST] = t2 - t1; p[P_LAW] = t3 - t2;
-        p[P_MIX] = t4 - t3; p[P_TLM] = 0; p[P_LOOP] = t5 - t0;
+        p[P_MIX] = t4 - t3; p[P_TLM] = 0; p[P_LOOP] = t4 - t0;
         for (i = 0; i < P_N; i++)
-            if (p[i] > part_max[i]) part_max[i] = p[i];
-        if (t5 - t0 > loop_max_200ms) loop_max_200ms = t5 - t0;
-        if (!running && calib_n > 1 && t5 - t0 > calib_loop_max) calib_loop_max = t5 - t0;
-        if (!running && calib_n > 1 && p[P_IMU] > calib_imu_max) calib_imu_max = p[P_IMU];
-        if (now_ms % 200 == 0) {
+            if (i != P_TLM && p[i] > part_max[i]) part_max[i] = p[i];
+        if (t4 - t0 > loop_max_200ms) loop_max_200ms = t4 - t0;
+        if ((int16_t)ms_to_200 <= 0) {
+            ms_to_200 += 200;
             loop_report_200ms = loop_max_200ms;
             loop_max_200ms = 0;
         }
-        if (now_ms % 1000 == 0) {
+        if ((int16_t)ms_to_1000 <= 0) {
+            ms_to_1000 += 1000;
             memcpy(part_report, part_max, sizeof part_report);
             memset(part_max, 0, sizeof part_max);
         }
     }
+    check_rate(t4 - t0);
+    tick_busy += cycles_since(tk);
 }
+

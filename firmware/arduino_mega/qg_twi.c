@@ -176,79 +176,74 @@ qg_twi_status_t qg_twi_read_regs(uint8_t addr7, uint8_t reg, uint8_t *buf, uint8
 enum { A_IDLE, A_START, A_SLAW, A_REG, A_RSTART, A_SLAR, A_DATA };
 static volatile uint8_t a_state = A_IDLE;
 static volatile qg_twi_status_t a_status = QG_TWI_TIMEOUT;   /* nothing read yet */
-static const qg_twi_read_t *a_reads;
-static uint8_t a_count, a_index, a_pos, a_sla;
+static const qg_twi_read_t *a_next;       /* the read after this one, if any */
+static uint8_t a_left, a_reg, a_sla;      /* bytes still to read, register, SLA+W */
+static uint8_t *a_ptr;                    /* where the next byte goes */
 extern volatile uint8_t qg_part;          /* the PIL profiler's tag of the running part (qg_platform.c) */
 
 #define GO(extra) (TWCR = (uint8_t)((1 << TWINT) | (1 << TWEN) | (1 << TWIE) | (extra)))
 
-static void a_end(qg_twi_status_t s)
+static void a_load(const qg_twi_read_t *r, const qg_twi_read_t *next)
 {
-    a_status = s;
-    a_state = A_IDLE;
-    TWCR = (1 << TWINT) | (1 << TWEN) | (1 << TWSTO);   /* STOP, interrupt off */
+    a_reg = r->reg;
+    a_left = r->n;
+    a_ptr = r->buf;
+    a_next = next;
 }
 
-static void a_step(void)
-{
-    uint8_t st = TW_STATUS;
-    const qg_twi_read_t *r = &a_reads[a_index];
-    switch (a_state) {
-    case A_START:                                   /* START or repeated START sent */
-        if (st != TW_START && st != TW_REP_START) break;
-        TWDR = a_sla;
-        GO(0);
-        a_state = A_SLAW;
-        return;
-    case A_SLAW:   /* simavr 1.6 reports SLA+W like a data byte (0x28/0x30): see start() */
-        if (st == TW_MT_SLA_NACK || st == TW_MT_DATA_NACK) { a_end(QG_TWI_NACK); return; }
-        if (st != TW_MT_SLA_ACK && st != TW_MT_DATA_ACK) break;
-        TWDR = r->reg;
-        GO(0);
-        a_state = A_REG;
-        return;
-    case A_REG:
-        if (st == TW_MT_DATA_NACK) { a_end(QG_TWI_NACK); return; }
-        if (st != TW_MT_DATA_ACK) break;
-        GO(1 << TWSTA);                             /* repeated START */
-        a_state = A_RSTART;
-        return;
-    case A_RSTART:
-        if (st != TW_REP_START && st != TW_START) break;
-        TWDR = (uint8_t)(a_sla | 1);
-        GO(0);
-        a_state = A_SLAR;
-        return;
-    case A_SLAR:
-        if (st == TW_MR_SLA_NACK) { a_end(QG_TWI_NACK); return; }
-        if (st != TW_MR_SLA_ACK) break;
-        a_pos = 0;
-        GO(r->n > 1 ? (1 << TWEA) : 0);             /* ACK every byte but the last */
-        a_state = A_DATA;
-        return;
-    case A_DATA:
-        if (st != (a_pos + 1 < r->n ? TW_MR_DATA_ACK : TW_MR_DATA_NACK)) break;
-        r->buf[a_pos++] = TWDR;
-        if (a_pos < r->n) {
-            GO(a_pos + 1 < r->n ? (1 << TWEA) : 0);
-            return;
-        }
-        if (++a_index < a_count) {                  /* next read: repeated START */
-            GO(1 << TWSTA);
-            a_state = A_START;
-            return;
-        }
-        a_end(QG_TWI_OK);
-        return;
-    }
-    a_end(QG_TWI_ERROR);
-}
-
+/* Each of the ~20 interrupts of a burst costs the ISR's register saves: the data bytes (most of
+ * them) take the short path first, the other states follow; every path ends in one TWCR write. */
 ISR(TWI_vect)
 {
-    uint8_t part = qg_part;
+    uint8_t st = TW_STATUS, state = a_state, part = qg_part;
     qg_part = 1;
-    a_step();
+    if (state == A_DATA && st == (a_left > 1 ? TW_MR_DATA_ACK : TW_MR_DATA_NACK)) {
+        *a_ptr++ = TWDR;
+        if (--a_left) {
+            GO(a_left > 1 ? (1 << TWEA) : 0);      /* ACK every byte but the last */
+        } else if (a_next) {
+            a_load(a_next, 0);
+            GO(1 << TWSTA);                         /* next read: repeated START */
+            a_state = A_START;
+        } else {
+            a_status = QG_TWI_OK;
+            goto stop;
+        }
+        goto out;
+    }
+    switch (state) {
+    case A_START:                                   /* START or repeated START sent */
+    case A_RSTART:
+        if (st != TW_START && st != TW_REP_START) break;
+        TWDR = state == A_START ? a_sla : (uint8_t)(a_sla | 1);
+        GO(0);
+        a_state = state == A_START ? A_SLAW : A_SLAR;
+        goto out;
+    case A_SLAW:   /* simavr 1.6 reports SLA+W like a data byte (0x28/0x30): see start() */
+    case A_REG:
+        if (st == TW_MT_SLA_NACK || st == TW_MT_DATA_NACK) { a_status = QG_TWI_NACK; goto stop; }
+        if (st != TW_MT_DATA_ACK && (state == A_REG || st != TW_MT_SLA_ACK)) break;
+        if (state == A_SLAW) {
+            TWDR = a_reg;
+            GO(0);
+            a_state = A_REG;
+        } else {
+            GO(1 << TWSTA);                         /* repeated START */
+            a_state = A_RSTART;
+        }
+        goto out;
+    case A_SLAR:
+        if (st == TW_MR_SLA_NACK) { a_status = QG_TWI_NACK; goto stop; }
+        if (st != TW_MR_SLA_ACK) break;
+        GO(a_left > 1 ? (1 << TWEA) : 0);
+        a_state = A_DATA;
+        goto out;
+    }
+    a_status = QG_TWI_ERROR;                        /* arbitration lost, bus error, stale status */
+stop:
+    a_state = A_IDLE;
+    TWCR = (1 << TWINT) | (1 << TWEN) | (1 << TWSTO);   /* STOP, interrupt off */
+out:
     qg_part = part;
 }
 
@@ -259,9 +254,7 @@ qg_twi_status_t qg_twi_async_start(uint8_t addr7, const qg_twi_read_t *reads, ui
         a_status = QG_TWI_BUS_STUCK;
         return QG_TWI_BUS_STUCK;
     }
-    a_reads = reads;
-    a_count = count > QG_TWI_ASYNC_MAX ? QG_TWI_ASYNC_MAX : count;
-    a_index = 0;
+    a_load(&reads[0], count > 1 ? &reads[1] : 0);
     a_sla = (uint8_t)(addr7 << 1);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         a_state = A_START;

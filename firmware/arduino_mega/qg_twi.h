@@ -23,11 +23,10 @@ extern uint16_t qg_twi_recoveries;
 
 /* Interrupt-driven reads (the loop's IMU sample), so the CPU does not wait on the bus:
  * qg_twi_async_start() sends START and returns; TWI_vect walks SLA+W, register, repeated START,
- * SLA+R, the bytes, then the next queued read (repeated START) or STOP. At most
- * QG_TWI_ASYNC_MAX reads per transfer; `reads` must stay valid until the transfer is over.
+ * SLA+R, the bytes, then the second read if any (repeated START) or STOP. One or two reads per
+ * transfer; `reads` and the buffers must stay valid until the transfer is over.
  * Bounded: the caller gives every transfer a deadline (the loop: one tick) and calls
  * qg_twi_async_finish(), which aborts a transfer still running (QG_TWI_TIMEOUT). */
-#define QG_TWI_ASYNC_MAX 2
 typedef struct {
     uint8_t reg, n;
     uint8_t *buf;
