@@ -112,16 +112,13 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
     /* the same two products and truncation in one block (operands split into r16..r21) */
     int32_t t;
     uint8_t z;
-    __asm__("mov r18, %A[a]\n\t"
-            "mov r19, %B[a]\n\t"
+    __asm__("movw r18, %A[a]\n\t"
             "andi r19, 0x7F\n\t"
             "lsl %B[a]\n\t"
             "rol %C[a]\n\t"
             "rol %D[a]\n\t"
-            "mov r16, %C[a]\n\t"
-            "mov r17, %D[a]\n\t"
-            "mov r20, %A[b]\n\t"
-            "mov r21, %B[b]\n\t"
+            "movw r16, %C[a]\n\t"
+            "movw r20, %A[b]\n\t"
             "clr %[z]\n\t"
             "muls r17, r21\n\t"
             "movw %C[a], r0\n\t"
@@ -180,14 +177,12 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
     /* a split once into r16..r17 (ah) and r20..r21 (al); kh, kl in the other upper registers */
     int32_t c;
     uint8_t z;
-    __asm__("mov r20, %A[a]\n\t"
-            "mov r21, %B[a]\n\t"
+    __asm__("movw r20, %A[a]\n\t"
             "andi r21, 0x7F\n\t"
             "lsl %B[a]\n\t"
             "rol %C[a]\n\t"
             "rol %D[a]\n\t"
-            "mov r16, %C[a]\n\t"
-            "mov r17, %D[a]\n\t"
+            "movw r16, %C[a]\n\t"
             "clr %[z]\n\t"
             /* a = ah kh */
             "muls r17, %B[kh]\n\t"
