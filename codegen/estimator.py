@@ -43,7 +43,8 @@ def euler_rates(phi, theta, p, q, r):
     """Body rates (p, q, r) -> Euler angle rates, Z-Y-X (the inverse of pil.driver.body_rates)."""
     sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
     qr = sf * q + cf * r
-    return p + qr * st / ct, cf * q - sf * r, qr / ct
+    sec = 1 / ct   # one reciprocal for both quotients (a division costs ~500 cycles on the AVR)
+    return p + qr * st * sec, cf * q - sf * r, qr * sec
 
 
 def gravity_angles(ax, ay, az):

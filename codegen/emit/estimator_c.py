@@ -10,6 +10,8 @@ declared ranges) is stated in the header.
 """
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +21,8 @@ from quadgen.errors import EmitError
 
 from . import cfloat
 from .cnames import float_literal, int_literal
-from .fixed_ops import FixedEmitter, TableBank
+from .fixed_ops import LUT_TARGET, FixedEmitter, TableBank
+from .luts import Table, make_table
 from .qformat import frac_bits, lsb, shift
 from .render import render
 from .rewrite import strength_reduce
@@ -49,6 +52,24 @@ class FixedEstimator:
     tables: list[str]
 
 
+COARSE = 16.0  # accel_angles' tables: this much above the law's table target (its budget is 1e-4 rad)
+
+
+class CoarseBank(TableBank):
+    """The background job's tables (sqrt, 1/x, asin of the accelerometer angles): a 16 x looser
+    target than the law's keeps them ~4 x smaller in flash, far inside the 1e-4 rad budget."""
+
+    def get(self, func: str, lo: float, hi: float, in_frac: int) -> tuple[str, Table]:
+        key = (func, lo, hi, in_frac)
+        if key not in self.tables:
+            target = LUT_TARGET * COARSE
+            t = make_table(func, lo, hi, in_frac, target)
+            if t.method_error > target * t.fmax:
+                t = make_table(func, lo, hi, in_frac, target * t.fmax)
+            self.tables[key] = (f"qg_lutc{len(self.tables)}_{func}", t)
+        return self.tables[key]
+
+
 class _Refit(Exception):
     """An output did not fit the input format it feeds: that format was lowered, emit again."""
 
@@ -64,14 +85,15 @@ def _targets(fr: dict) -> dict[str, list[list[int] | None]]:
             "blend": [fr["propagate"][1][:2]]}
 
 
-def _emit_fixed(est: Estimator, level: int, bank: TableBank, fr: dict) -> tuple[dict, dict, dict, dict]:
+def _emit_fixed(est: Estimator, level: int, banks: list[TableBank], fr: dict) -> tuple[dict, dict, dict, dict]:
+    """banks: [the tick's tables, the background's (accel_angles)]."""
     ems, outs, bounds, codes = {}, {}, {}, {}
     for key in FUNCTIONS:
         fn = getattr(est, key)
         prog = strength_reduce(walk(fn))
         levels = {ins.out: level for ins in prog.body if isinstance(ins, Op) and ins.op in PRODUCTS}
         rng = [(np.array(lo, float), np.array(hi, float)) for lo, hi in est.ranges[key]]
-        em = FixedEmitter(prog, rng, fr[key], bank, levels).run()
+        em = FixedEmitter(prog, rng, fr[key], banks[key == "accel_angles"], levels).run()
         if em.failures:
             raise EmitError(f"estimator {key}: {em.failures[0]}")
         lines, fracs, errs = [], [], []
@@ -100,8 +122,8 @@ def analyse_fixed(est: Estimator) -> FixedEstimator:
     for level in (0, 1, 2):
         for _ in range(8):
             try:
-                bank = TableBank()
-                ems, outs, bounds, codes = _emit_fixed(est, level, bank, fr)
+                banks = [TableBank(), CoarseBank()]
+                ems, outs, bounds, codes = _emit_fixed(est, level, banks, fr)
                 break
             except _Refit:
                 continue
@@ -116,7 +138,7 @@ def analyse_fixed(est: Estimator) -> FixedEstimator:
     tables = []
     # the law's table layout (cfixed.context writes the same for the law's tables; lane F was asked
     # for a shared helper in /tmp/qg_lanes.md)
-    for name, t in bank.tables.values():
+    for name, t in [nt for b in banks for nt in b.tables.values()]:
         tables.append(f"/* {t.func} on [{t.lo:.4g}, {t.hi:.4g}], {t.cells} cells, error <= {t.method_error:.3g} */")
         tables.append(f"static const qg_cell_t {name}[{t.cells}] QG_ROM = {{")
         cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
@@ -126,12 +148,23 @@ def analyse_fixed(est: Estimator) -> FixedEstimator:
     return FixedEstimator(fr, outs, bounds, level, functions, tables)
 
 
+SIN_CELLS = 256   # sin on [0, pi/2]: linear interpolation error <= (pi/2 / 256)^2 / 8 = 4.7e-6
+
+
+def sin_table() -> list[str]:
+    """The float back end's sin/cos of roll and pitch (|angle| <= angle_max < pi/2): a table, as
+    avr-libc's sinf/cosf cost ~1,700 cycles each and the tick takes four."""
+    return [float_literal(math.sin(math.pi / 2 * i / SIN_CELLS)) for i in range(SIN_CELLS + 1)] + ["1.0f"]
+
+
 def _float_functions(est: Estimator) -> list[dict]:
     out = []
     for k in FUNCTIONS:
         fn = getattr(est, k)
         prog = strength_reduce(walk(fn))
         body = cfloat.statements(prog, [f"in{i}" for i in range(fn.n_in())], [f"out{i}" for i in range(fn.n_out())])
+        if k == "propagate":  # its sin and cos take roll and pitch only, held within +-angle_max
+            body = [re.sub(r"\b(sin|cos)f\(", r"qg_est_\1(", line) for line in body]
         out.append({"name": fn.name(), "key": k, "ctype": "float", "n_in": fn.n_in(), "n_out": fn.n_out(), "body": body})
     return out
 
@@ -173,5 +206,6 @@ def estimator_sources(law, numeric: str, banner: str) -> dict[str, str]:
     else:
         functions = _float_functions(est)
     ctx = {"banner": banner, "fixed": numeric == "fixed", "macros": macros, "formats": formats,
-           "bounds": bound_lines, "functions": functions, "tables": tables}
+           "bounds": bound_lines, "functions": functions, "tables": tables, "sin_table": sin_table(),
+           "sin_cells": SIN_CELLS}
     return {"qg_est_gen.h": render("qg_est_gen.h.j2", **ctx), "qg_est_gen.c": render("qg_est_gen.c.j2", **ctx)}
