@@ -49,6 +49,27 @@ def test_platform_builds_without_mavlink_headers_but_cannot_arm(tmp_path):
     assert "mavlink_msg" not in nm and "qg_platform_loop" in nm
 
 
+@pytest.mark.parametrize("rate,within_s", [(1000.0, 0.05), (500.0, 0.25)])
+def test_impossible_rate_is_refused_in_the_first_ticks(tmp_path_factory, rate, within_s):
+    """The float law's tick is longer than a 1 kHz period: the first overrun refuses at once; at
+    500 Hz it fits the period but not the budget: refused when the 150 ms window closes. Either
+    way long before the 1 s gyro calibration ends (the check does not wait for it)."""
+    from quadgen.pil.driver import RATE_REFUSED_TEXT, Board
+    board = Board(build(tmp_path_factory, rate=rate), bench=True)
+    try:
+        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+        assert board.run_for(1.0, until=lambda b: RATE_REFUSED_TEXT in [s for _, s in b.texts()])
+        first = {text: t for t, text in reversed(board.texts())}
+        t_boot = first["quadgen smc boot"]               # sent as the loop timer starts
+        assert first[RATE_REFUSED_TEXT] - t_boot < within_s, first
+        assert "gyro calibrated" not in first
+        board.run_for(1.2)
+        assert board.faults() & 128 and not board.armed() and outputs_off(board)
+        print(f"{rate:g} Hz refused {1000 * (first[RATE_REFUSED_TEXT] - t_boot):.0f} ms after the first tick")
+    finally:
+        board.close()
+
+
 def test_refuses_a_rate_its_loop_cannot_hold(tmp_path_factory):
     from quadgen.pil.driver import Board, PilError
     fast = build(tmp_path_factory, rate=500.0)
@@ -109,7 +130,23 @@ def test_highest_rate_held_and_loop_budget(tmp_path):
     assert tried[0].refused and not tried[1].refused and tried[1].overruns == 0
     b = tried[1]
     period = 16e6 / 250.0
-    assert 0 < b.max_cycles["c_loop"] < 0.8 * period
+    assert 0 < b.max_cycles["c_loop"] * 1.05 < 0.9 * period          # what the start-up check promised
     assert b.mean_cycles["law"] > 1000 and b.mean_cycles["imu"] > 1000
     assert sum(b.mean_cycles.values()) == pytest.approx(period, rel=0.01)
     print({k: round(v) for k, v in b.max_cycles.items()}, {k: round(v) for k, v in b.mean_cycles.items()})
+
+
+def test_fixed_law_holds_at_least_500_hz(tmp_path):
+    """The fixed-point law with the interrupt-driven IMU and the preemptible background: at least
+    twice the old 250 Hz, zero overruns armed; every higher rate tried was refused at start-up."""
+    require_toolchain()
+    from quadgen.pil.driver import highest_rate_held
+    rate, tried = highest_rate_held("smc", "fixed", rates=(1000, 500, 250), seconds=2.0, out=tmp_path)
+    assert rate is not None and rate >= 500.0, [(b.rate_hz, b.refused, b.overruns) for b in tried]
+    held = tried[-1]
+    assert all(b.refused for b in tried[:-1])
+    assert held.overruns == 0
+    period = 16e6 / rate
+    assert held.max_cycles["c_loop"] * 1.05 < 0.9 * period
+    assert held.max_cycles["c_imu"] < 2000        # the CPU no longer waits on the bus (polled: ~5200)
+    print(f"smc fixed holds {rate:g} Hz;", {k: round(v) for k, v in held.max_cycles.items()})

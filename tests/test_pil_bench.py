@@ -148,10 +148,15 @@ def test_loop_budget_per_part_is_reported(runs):
     parts = {n: run.named(n)[-1][1] for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")}
     period = 16e6 / RATE_HZ
     assert all(v > 0 for v in parts.values()), parts
-    # a 14-byte burst at 400 kHz alone is about 17 x 9 bits / 400 kHz = 0.38 ms = 6100 cycles... in
-    # simavr 1.6 TWI bits are faster; at least the transfer's byte count must show
-    assert parts["c_imu"] > 2000
-    assert parts["c_loop"] < 0.8 * period                  # what the start-up check promised
+    # the 14-byte burst (17 x 9 bits at 400 kHz = 6100 cycles on the wire) runs on TWI interrupts
+    # started ahead of the tick: the tick only takes the sample (the polled read took ~5200)
+    assert parts["c_imu"] < 1500
+    assert parts["c_loop"] * 1.05 < 0.9 * period           # what the start-up check promised
+    # per tick one burst and the WHO_AM_I read chained to it (every 2 ms: every tick at 250 Hz),
+    # from the first tick on (the boot text goes out as the loop timer starts)
+    t_first = next(t for t, m in run.messages("STATUSTEXT"))
+    ticks = (float(run.harness_stats["t_us"]) * 1e-6 - t_first) * RATE_HZ
+    assert int(run.harness_stats["mpu_bursts"]) == pytest.approx(2 * ticks, rel=0.02)
     assert parts["c_loop"] >= max(parts["c_imu"], parts["c_law"])
 
 

@@ -45,6 +45,29 @@ FAULTS = {
 }
 
 
+@pytest.fixture(scope="module")
+def fw_fast(tmp_path_factory):
+    """The fixed-point law at 500 Hz: the interrupt-driven IMU read at a rate the old polled
+    loop could not hold."""
+    return build(tmp_path_factory, numeric="fixed", rate=500.0)
+
+
+@pytest.mark.parametrize("name", ["imu_nack", "sda_held_low", "frozen_data", "whoami_mismatch"])
+def test_imu_fault_disarms_within_20ms_at_500hz(fw_fast, name):
+    inject, bit, text = FAULTS[name]
+    board = armed_board(fw_fast)
+    try:
+        inject(board, fw_fast)
+        dt = _time_to_off(board)
+        assert dt <= DEADLINE_S, f"{name}: outputs off after {dt * 1000:.1f} ms"
+        hbs = _after(board)
+        assert hbs and hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
+        assert text in [s for _, s in board.texts()]
+        print(f"{name} at 500 Hz: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
+    finally:
+        board.close()
+
+
 @pytest.mark.parametrize("name", sorted(FAULTS))
 def test_fault_disarms_within_20ms(fw, name):
     inject, bit, text = FAULTS[name]
@@ -184,7 +207,7 @@ def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
     board = armed_board(fw)
     try:
         TIMSK1 = 0x6F
-        assert board.harness.peek(TIMSK1, 1) == b"\x02"     # OCIE1A: the loop tick
+        assert board.harness.peek(TIMSK1, 1) == b"\x06"     # OCIE1A: the loop tick, OCIE1B: the IMU burst
         board.harness.poke(TIMSK1, b"\x00")
         dt = _time_to_off(board)
         assert 0.055 <= dt <= 0.075, f"off {dt * 1000:.0f} ms after the tick stopped"
@@ -192,7 +215,7 @@ def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
         assert "reset by watchdog" in [s for _, s in board.texts()]
         hbs = _after(board)
         assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
-        assert board.harness.peek(TIMSK1, 1) == b"\x02"     # the reset re-initialised the timer
+        assert board.harness.peek(TIMSK1, 1) == b"\x06"     # the reset re-initialised the timer
         print(f"lost tick: watchdog reset, outputs off {dt * 1000:.0f} ms after")
     finally:
         board.close()

@@ -16,12 +16,7 @@
 
 static uint8_t last_raw[14];
 
-static float acc_scale(void)   /* m/s^2 per LSB */
-{
-    return 9.80665f / (16384.0f / (float)(1 << QG_MPU_ACCEL_FS));
-}
-
-static float gyro_scale(void)  /* rad/s per LSB */
+float qg_imu_gyro_scale(void)  /* rad/s per LSB */
 {
     return (3.14159265f / 180.0f) / (131.0f / (float)(1 << QG_MPU_GYRO_FS));
 }
@@ -69,24 +64,6 @@ qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
     wait_ms(20);                                 /* first samples through the DLPF */
     memset(last_raw, 0, sizeof last_raw);
     return QG_TWI_OK;
-}
-
-void qg_imu_si(qg_imu_sample_t *s)
-{
-    const float as = acc_scale(), gs = gyro_scale();
-    uint8_t i;
-    for (i = 0; i < 3; i++) {
-        s->acc[i] = (float)qg_imu_raw(s, i) * as;
-        s->gyro[i] = (float)qg_imu_raw(s, 4 + i) * gs;
-    }
-}
-
-qg_twi_status_t qg_imu_read(qg_imu_sample_t *s)
-{
-    qg_twi_status_t st = qg_twi_read_regs(QG_MPU_ADDR, R_ACCEL_XOUT_H, s->raw, 14);
-    if (st == QG_TWI_OK)
-        qg_imu_si(s);
-    return st;
 }
 
 /* the transfer in flight writes here, never into the caller's sample */

@@ -1,6 +1,5 @@
-/* MPU-6050 driver on qg_twi: configuration, 14-byte burst from ACCEL_XOUT_H (0x3B) (polled or
- * interrupt-driven),
- * conversion to SI with the configured full-scale ranges, frozen-data detection. */
+/* MPU-6050 driver on qg_twi: configuration (polled), the loop's 14-byte burst from ACCEL_XOUT_H
+ * (0x3B) on TWI interrupts, the gyro's scale for the configured range, frozen-data detection. */
 #ifndef QG_IMU_H
 #define QG_IMU_H
 
@@ -8,9 +7,7 @@
 #include "qg_twi.h"
 
 typedef struct {
-    float acc[3];    /* m/s^2, body frame (specific force) */
-    float gyro[3];   /* rad/s, body frame, raw (bias not removed) */
-    uint8_t raw[14]; /* the burst as read: ax ay az temp gx gy gz, big-endian int16 */
+    uint8_t raw[14]; /* the burst as read: ax ay az temp gx gy gz, big-endian int16 (body frame) */
 } qg_imu_sample_t;
 
 /* raw word k of the burst: 0..2 accel x/y/z, 3 temperature, 4..6 gyro x/y/z (LSB) */
@@ -22,7 +19,6 @@ static inline int16_t qg_imu_raw(const qg_imu_sample_t *s, uint8_t k)
 /* WHO_AM_I check, reset, wake on the X-gyro PLL, DLPF, sample rate, ranges, read-back.
  * Returns QG_TWI_OK, a bus error, or QG_TWI_ERROR with *whoami != 0x68 on a mismatch. */
 qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami);
-qg_twi_status_t qg_imu_read(qg_imu_sample_t *s);      /* one 14-byte burst, polled */
 /* The loop's read, interrupt-driven (qg_twi_async_*): qg_imu_request() starts the burst (and,
  * with_whoami, a WHO_AM_I read after it) and returns at once (QG_TWI_BUS_STUCK if the lines
  * are not idle: no recovery here, it may run in an interrupt); qg_imu_collect() takes its
@@ -30,7 +26,7 @@ qg_twi_status_t qg_imu_read(qg_imu_sample_t *s);      /* one 14-byte burst, poll
  * WHO_AM_I read, or -1 when none was requested or the transfer failed. */
 qg_twi_status_t qg_imu_request(uint8_t with_whoami);
 qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who);
-void qg_imu_si(qg_imu_sample_t *s);                   /* raw[] -> acc[], gyro[] */
+float qg_imu_gyro_scale(void);                        /* rad/s per gyro LSB (QG_MPU_GYRO_FS) */
 qg_twi_status_t qg_imu_whoami(uint8_t *who);
 uint8_t qg_imu_same_as_last(const qg_imu_sample_t *s); /* bit-identical to the previous read */
 

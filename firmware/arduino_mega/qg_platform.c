@@ -129,7 +129,8 @@ static uint32_t last_tick;
 static uint32_t now_ms;                 /* chip time base of all telemetry; read by name (avr-nm + peek) in host tests */
 static uint16_t ms_acc;
 static uint16_t calib_n, calib_attempts;
-static float gsum[3], gmin[3], gmax[3];
+static int32_t gsum[3];                 /* gyro counts: integer sums, no float in the tick */
+static int16_t gmin[3], gmax[3];
 static uint16_t imu_fail_n, frozen_n, whoami_bad_n, whoami_div, outer_div;
 static uint8_t imu_last_err;
 static uint16_t imu_errors;
@@ -319,8 +320,6 @@ static void read_imu(void)
         imu_fresh = frozen_n < IMU_FROZEN_N;
         if (who >= 0)
             whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
-        if (!running)
-            qg_imu_si(&imu);              /* gyro floats for the calibration only */
     } else {
         imu_last_err = (uint8_t)st;
         imu_errors++;
@@ -329,7 +328,7 @@ static void read_imu(void)
             qg_twi_recover();             /* here, not in compare B: it takes ~100 us */
     }
     whoami_next = 0;
-    if (running && ++whoami_div >= WHOAMI_DIV) {
+    if (++whoami_div >= WHOAMI_DIV) {     /* from the start: the rate check sees its bus load */
         whoami_div = 0;
         whoami_next = 1;
     }
@@ -344,19 +343,20 @@ static void calibrate(void)
     }
     if (calib_n == 0) {
         for (i = 0; i < 3; i++) {
-            gsum[i] = 0.0f;
-            gmin[i] = gmax[i] = imu.gyro[i];
+            gsum[i] = 0;
+            gmin[i] = gmax[i] = qg_imu_raw(&imu, (uint8_t)(4 + i));
         }
     }
     for (i = 0; i < 3; i++) {
-        gsum[i] += imu.gyro[i];
-        if (imu.gyro[i] < gmin[i]) gmin[i] = imu.gyro[i];
-        if (imu.gyro[i] > gmax[i]) gmax[i] = imu.gyro[i];
+        int16_t g = qg_imu_raw(&imu, (uint8_t)(4 + i));
+        gsum[i] += g;
+        if (g < gmin[i]) gmin[i] = g;
+        if (g > gmax[i]) gmax[i] = g;
     }
     if (++calib_n < CALIB_TICKS)
         return;
     for (i = 0; i < 3; i++) {
-        if (gmax[i] - gmin[i] > QG_CALIB_MAX_GYRO_SPREAD) {
+        if ((float)(gmax[i] - gmin[i]) * qg_imu_gyro_scale() > QG_CALIB_MAX_GYRO_SPREAD) {
             calib_n = 0;
             calib_attempts++;
             say(TX_NOTSTILL);
@@ -364,17 +364,18 @@ static void calibrate(void)
         }
     }
     for (i = 0; i < 3; i++)
-        est.gyro_bias[i] = gsum[i] / (float)CALIB_TICKS;
+        est.gyro_bias[i] = (float)gsum[i] * (qg_imu_gyro_scale() / (float)CALIB_TICKS);
     qg_estimator_reset(&est, &imu);
     running = 1;
     say(TX_CALIB);
 }
 
-/* Start-up rate check, from the first full tick (IMU sample, estimator, law) on, independent
- * of the calibration: over CHECK_TICKS full ticks (QG_RATE_CHECK_MS) the longest tick plus 10 %
- * (armed costs a little more) must stay within QG_LOOP_BUDGET_PCT of the period, no tick may
- * be missed, and the background (telemetry, RX) must have left QG_IDLE_MIN_PCT of the CPU
- * idle. Else the rate is refused (fault 128, never arms). An overrun refuses at once. */
+/* Start-up rate check, from the first full tick (IMU sample, estimator, law, ESC map) on,
+ * independent of the calibration: over CHECK_TICKS full ticks (QG_RATE_CHECK_MS) the longest
+ * tick plus 5 % must stay within QG_LOOP_BUDGET_PCT of the period, no tick may be missed, and
+ * the background (telemetry, RX) must have left QG_IDLE_MIN_PCT of the CPU idle. Else the rate
+ * is refused (fault 128, never arms). An overrun refuses at once. A disarmed tick does what an
+ * armed one does (the law runs, the ESC values are computed) but for the 100 Hz setpoint latch. */
 static void check_rate(uint32_t loop_cycles)
 {
     if (check_state == 2 || !imu_fresh)
@@ -394,7 +395,7 @@ static void check_rate(uint32_t loop_cycles)
         return;
     {
         uint32_t window = cycles_since(0) - check_c0, idle = idle_cycles - check_idle0;
-        if (overruns != check_ovr || check_max + check_max / 10UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
+        if (overruns != check_ovr || check_max + check_max / 20UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
             idle < window / 100UL * QG_IDLE_MIN_PCT)
             faults_boot |= QG_FAULT_RATE_REFUSED;
     }
@@ -462,14 +463,14 @@ static void mix(void)
 {
     uint16_t us[4];
     uint8_t i;
+    for (i = 0; i < 4; i++)             /* also disarmed: the rate check times an armed tick */
+        us[i] = ESC_US(i);
     if (!armed || !law_valid) {
         if (armed)
             disarm();
         qg_esc_off();
         return;
     }
-    for (i = 0; i < 4; i++)
-        us[i] = ESC_US(i);
     qg_esc_write_us(us);
 }
 

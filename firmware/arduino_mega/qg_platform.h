@@ -6,9 +6,10 @@
  *
  * What the platform owns on the chip (a sketch must not use them):
  *   USART0 (MAVLink v2 at 115200 baud, own ISRs: do not use Serial), TWI (own driver at
- *   400 kHz: do not use Wire), Timer1 (loop tick, TIMER1_COMPA_vect), Timer3 and Timer4
- *   (ESC PWM at 400 Hz: OC3A = D5 motor 1, OC3B = D2 motor 2, OC3C = D3 motor 3, OC4A = D6
- *   motor 4), the watchdog (60 ms). Timer0 stays with the Arduino core (millis/micros).
+ *   400 kHz, TWI_vect: do not use Wire), Timer1 (loop tick TIMER1_COMPA_vect, IMU burst start
+ *   TIMER1_COMPB_vect), Timer3 and Timer4 (ESC PWM at 400 Hz: OC3A = D5 motor 1, OC3B = D2
+ *   motor 2, OC3C = D3 motor 3, OC4A = D6 motor 4), the watchdog (60 ms; the tick feeds it only
+ *   while the background runs too). Timer0 stays with the Arduino core (millis/micros).
  *
  * Build requirements:
  *   - the law's qg_law.h / qg_law.c / qg_params.h (docs/c_api.md) in the sketch folder;
@@ -21,14 +22,19 @@
  * Configuration: every QG_* macro of qg_platform_config.h can be overridden with -D or by a
  * definition in qg_params.h. Telemetry contract: docs/telemetry.md. PIL: docs/pil.md.
  *
- * What one tick does (Timer1 at QG_INNER_RATE_HZ = the law's QG_CTRL_RATE_HZ): watchdog reset,
- * one 14-byte MPU-6050 burst, gyro propagation of the complementary filter, qg_attitude_step
- * (bench mode: the board has no position sensor, so qg_law_step's outer loops are not flown;
- * host setpoints are latched into the attitude reference at QG_OUTER_RATE_HZ), fault checks,
- * ESC update. Between ticks, background jobs run only if they fit before the next tick: MAVLink
- * RX parsing, the accelerometer angles (QG_EST_ACC_HZ), the WHO_AM_I re-check, telemetry frames.
- * Start-up: 1 s gyro calibration while still, during which the whole pipeline is timed; a rate
- * whose tick plus the background's need does not fit is refused (fault 128, never arms).
+ * What one tick does (Timer1 compare A at QG_INNER_RATE_HZ = the law's QG_CTRL_RATE_HZ, run inside
+ * the interrupt with interrupts enabled again): watchdog reset, take the MPU-6050 sample (the
+ * 14-byte burst, and every 2 ms a WHO_AM_I read, were started by compare B ahead of the tick and
+ * ran on TWI interrupts: the CPU never waits on the bus), gyro propagation of the estimator,
+ * qg_attitude_step (bench mode: the board has no position sensor, so qg_law_step's outer loops
+ * are not flown; host setpoints are latched into the attitude reference at QG_OUTER_RATE_HZ),
+ * fault checks, ESC update. The background (loop()) is preempted by the tick: MAVLink RX
+ * parsing, the accelerometer angles, texts, telemetry frames (which read the tick's state
+ * through one copy taken with interrupts off).
+ * Start-up: the rate check times the first 150 ms of full ticks (longest tick + 5 % within
+ * QG_LOOP_BUDGET_PCT of the period, no overrun, >= QG_IDLE_MIN_PCT of the CPU idle with the
+ * background running) and refuses a rate that fails (fault 128, never arms), independent of the
+ * 1 s gyro calibration while still that follows.
  */
 #ifndef QG_PLATFORM_H
 #define QG_PLATFORM_H

@@ -188,8 +188,10 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
     }
     switch (m->msgid) {
     case MAVLINK_MSG_ID_HEARTBEAT:
-        qg_tlm.hb_seen = 1;
-        qg_tlm.hb_last_ms = now_ms;
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {   /* the loop tick reads it between any two instructions */
+            qg_tlm.hb_last_ms = now_ms;
+            qg_tlm.hb_seen = 1;
+        }
         break;
     case MAVLINK_MSG_ID_COMMAND_LONG: {
         mavlink_command_long_t c;
@@ -214,18 +216,29 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
             qg_tlm.rx_frames_foreign++;
             return;
         }
-        if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)) {
-            float n2 = s.q[0] * s.q[0] + s.q[1] * s.q[1] + s.q[2] * s.q[2] + s.q[3] * s.q[3];
-            if (!(n2 > 0.9f && n2 < 1.1f))
-                return;                       /* not a unit quaternion (or NaN): ignore */
-            euler_from_quat(s.q, &qg_tlm.phi_d, &qg_tlm.theta_d, &qg_tlm.psi_d);
+        {
+            /* decoded into locals, then published with interrupts off: the loop tick never
+               latches half of a new setpoint */
+            float phi = qg_tlm.phi_d, theta = qg_tlm.theta_d, psi = qg_tlm.psi_d, thrust = qg_tlm.thrust;
+            if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)) {
+                float n2 = s.q[0] * s.q[0] + s.q[1] * s.q[1] + s.q[2] * s.q[2] + s.q[3] * s.q[3];
+                if (!(n2 > 0.9f && n2 < 1.1f))
+                    return;                       /* not a unit quaternion (or NaN): ignore */
+                euler_from_quat(s.q, &phi, &theta, &psi);
+            }
+            if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)) {
+                if (!(s.thrust >= 0.0f && s.thrust <= 1.0f))
+                    return;
+                thrust = s.thrust;
+            }
+            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+                qg_tlm.phi_d = phi;
+                qg_tlm.theta_d = theta;
+                qg_tlm.psi_d = psi;
+                qg_tlm.thrust = thrust;
+                qg_tlm.setpoint_new = 1;
+            }
         }
-        if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)) {
-            if (!(s.thrust >= 0.0f && s.thrust <= 1.0f))
-                return;
-            qg_tlm.thrust = s.thrust;
-        }
-        qg_tlm.setpoint_new = 1;
         break;
     }
     default:
