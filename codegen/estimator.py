@@ -72,6 +72,7 @@ class Estimator:
     dt: float
     gyro_fs: int         # MPU-6050 register codes of the full scales
     accel_fs: int
+    acc_offset: tuple[int, int, int]   # counts: [estimator] acc_offset, subtracted by the firmware
 
 
 def build_estimator(config, ctrl_rate: float) -> Estimator:
@@ -108,4 +109,5 @@ def build_estimator(config, ctrl_rate: float) -> Estimator:
     }
     gate = (est["acc_gate"][0] / ag, top)
     return Estimator(propagate, accel, blend, ranges, angle_max, acc_div, k, gate, az_min, gs, dt,
-                     fs_code(est["gyro_fs_dps"], 250.0), fs_code(est["accel_fs_g"], 2.0))
+                     fs_code(est["gyro_fs_dps"], 250.0), fs_code(est["accel_fs_g"], 2.0),
+                     tuple(int(round(v / G_MPU / ag)) for v in est["acc_offset"]))

@@ -143,6 +143,17 @@ def acc_gate(where: str, value: Any) -> tuple[float, float]:
 Validator = Callable[[str, Any], Any]
 
 
+def accel_offset(where: str, value: Any) -> tuple[float, float, float]:
+    """[x, y, z] m/s^2: the board's accelerometer bias, measured once, subtracted before the angles."""
+    if not isinstance(value, list) or len(value) != 3:
+        raise ConfigError(f"{where}: expected [x, y, z] in m/s^2 (each within +-2), got {value!r}")
+    out = tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
+    for i, v in enumerate(out):
+        if abs(v) > 2.0:   # the MPU-6050's zero-g offset is specified within 0.15 g
+            raise ConfigError(f"{where}[{i}]: must be within +-2 m/s^2, got {v:g}")
+    return out  # type: ignore[return-value]
+
+
 def one_of(*choices: float) -> Validator:
     def check(where: str, value: Any) -> float:
         value = _number(where, value)
@@ -172,6 +183,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "acc_gate": acc_gate,
         "gyro_fs_dps": one_of(250.0, 500.0, 1000.0, 2000.0),
         "accel_fs_g": one_of(2.0, 4.0, 8.0, 16.0),
+        "acc_offset": accel_offset,
     },
     "envelope": {
         "max_rate": positive,

@@ -108,6 +108,8 @@ def test_cli_unstabilisable_lqi_weights(tmp_path):
     ("gyro_fs_dps = 250.0", r"gyro_fs_dps \(250 deg/s\) does not cover \[envelope\] max_rate"),
     ("accel_fs_g = 2.0\nacc_gate = [0.5, 2.0]", r"acc_gate upper end \(2 g\) must be below accel_fs_g \(2 g\)"),
     ("bogus = 1.0", r"unknown key 'bogus' in \[estimator\]"),
+    ("acc_offset = [0.0, 0.0]", r"\[estimator\] acc_offset: expected \[x, y, z\] in m/s\^2"),
+    ("acc_offset = [0.0, 3.0, 0.0]", r"\[estimator\] acc_offset\[1\]: must be within \+-2 m/s\^2, got 3"),
 ])
 def test_bad_estimator_keys_are_named(tmp_path, line, message):
     with pytest.raises(ConfigError, match=message):
@@ -118,6 +120,6 @@ def test_estimator_defaults_reach_the_generated_params_header():
     from quadgen.codegen.emit.sources import estimator_macros
     cfg = load_config()
     assert cfg.estimator == {"tau_s": 0.5, "acc_rate_hz": 100.0, "acc_gate": (0.75, 1.25),
-                             "gyro_fs_dps": 1000.0, "accel_fs_g": 8.0}
+                             "gyro_fs_dps": 1000.0, "accel_fs_g": 8.0, "acc_offset": (0.0, 0.0, 0.0)}
     macros = dict(estimator_macros(cfg))
     assert macros["QG_EST_TAU_S"] == "0.5f" and macros["QG_MPU_GYRO_FS"] == "2" and macros["QG_MPU_ACCEL_FS"] == "2"

@@ -180,6 +180,7 @@ def _macros(est: Estimator, law) -> list[tuple[str, str]]:
         ("QG_EST_GATE_LO2", f"{int(lo * lo)}UL"),
         ("QG_EST_GATE_HI2", f"{int(hi * hi) + 1}UL"),
         ("QG_EST_AZ_MIN", f"{int(np.ceil(est.az_min))}"),
+        *((f"QG_EST_ACC_OFFSET_{i}", str(c)) for i, c in enumerate(est.acc_offset)),
         ("QG_EST_GYRO_RAD_PER_COUNT", float_literal(est.gyro_scale)),
         ("QG_EST_ANGLE_MAX", float_literal(est.angle_max)),
         ("QG_EST_LAW_TILT", float_literal(float(law.envelope()["state"][1][6]))),

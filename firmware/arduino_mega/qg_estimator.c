@@ -20,11 +20,16 @@ static inline int16_t word(const qg_imu_sample_t *s, uint8_t k)   /* big-endian 
     return (int16_t)(((uint16_t)s->raw[2 * k] << 8) | s->raw[2 * k + 1]);
 }
 
+/* the board's accelerometer bias ([estimator] acc_offset) in counts */
+static const int16_t acc_offset[3] = {QG_EST_ACC_OFFSET_0, QG_EST_ACC_OFFSET_1, QG_EST_ACC_OFFSET_2};
+
 void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3])
 {
     uint8_t i;
-    for (i = 0; i < 3; i++)
-        acc[i] = word(s, i);
+    for (i = 0; i < 3; i++) {
+        int32_t v = (int32_t)word(s, i) - acc_offset[i];
+        acc[i] = (int16_t)(v > 32767 ? 32767 : (v < -32768 ? -32768 : v));
+    }
 }
 
 static uint8_t in_gate(const int16_t a[3])

@@ -33,6 +33,7 @@ typedef struct { qg_est_real_t v[2]; } qg_est_acc_t;   /* roll, pitch of the gra
 void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s);
 /* propagate `ticks` periods (1 normally, more after an overrun; at most QG_EST_MAX_TICKS) */
 void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks);
+/* accelerometer counts of a sample, less the board's bias ([estimator] acc_offset) */
 void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3]);
 /* roll/pitch of the gravity vector; returns 0 (no correction) outside [estimator] acc_gate */
 uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out);
