@@ -19,6 +19,7 @@ from .fixed_ops import FixedEmitter, TableBank
 from .luts import check_table
 from .qformat import frac_bits, shift
 from .render import render
+from .rewrite import table_fusions
 from .walk import Op, Output, Program
 
 FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
@@ -239,6 +240,7 @@ def _converters(rng: dict, fracs: dict) -> list[dict]:
 
 
 def context(law, step: Program, attitude: Program, banner: str) -> dict:
+    step, attitude = table_fusions(step), table_fusions(attitude)
     rng, fracs, bank, ems = analyse(law, step, attitude)
     functions, bounds = [], {}
     for key, cname, ref in (("step", "qg_eval_step", "const int32_t *in1"),

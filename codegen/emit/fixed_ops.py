@@ -467,6 +467,9 @@ class FixedEmitter:
     def op_asin(self, ins, rng, a):
         self._trig(ins, rng, a, "asin")
 
+    def op_sqrt1msq(self, ins, rng, a):
+        self._trig(ins, rng, a, "sqrt1msq")
+
     # reciprocal / division -----------------------------------------------------------------
     def recip(self, b: Sig, where: str) -> Sig:
         """1/b for b of one sign: normalise b's raw into [2^29, 2^30) by a short binary search of

@@ -1,4 +1,4 @@
-"""Tables with linear interpolation for sin, cos, asin and 1/x over an analysed input range.
+"""Interpolated tables (sin, cos, asin, 1/x, sqrt, sqrt(1 - y^2)) over an analysed input range.
 
 A table covers [lo, lo + span), span = 2^n input LSBs (so the cell index and the 16-bit fraction
 inside the cell are the two halves of one shift of x - lo), with 2^bits cells. A cell is an int32
@@ -26,6 +26,8 @@ FUNCS = {
     "qsin": (lambda r: np.sin(np.pi / 2 * r), lambda r: np.pi / 2 * np.cos(np.pi / 2 * r),
              lambda r: (np.pi / 2) ** 2 * np.abs(np.sin(np.pi / 2 * r))),  # quarter wave, r in [0, 1]
     "sqrt": (np.sqrt, lambda x: 0.5 / np.sqrt(x), lambda x: 0.25 * x ** -1.5),
+    "sqrt1msq": (lambda y: np.sqrt(1.0 - y * y), lambda y: -y / np.sqrt(1.0 - y * y),
+                 lambda y: (1.0 - y * y) ** -1.5),  # sqrt(1 - y^2), y inside (-1, 1)
 }
 MIN_BITS, MAX_BITS = 4, 12
 DENSE = 8193

@@ -66,6 +66,11 @@ def op_range(op: str, a: Interval, b: Interval | None, where: str) -> Interval:
         if al < -1.0 or ah > 1.0:
             raise EmitError(f"{where}: asin argument may leave [-1, 1] ([{al:.6g}, {ah:.6g}])")
         return math.asin(al), math.asin(ah)
+    if op == "sqrt1msq":  # sqrt(1 - a^2)
+        if al < -1.0 or ah > 1.0:
+            raise EmitError(f"{where}: sqrt(1 - y^2) argument may leave [-1, 1] ([{al:.6g}, {ah:.6g}])")
+        sq_lo, sq_hi = op_range("sq", a, None, where)
+        return math.sqrt(1.0 - sq_hi), math.sqrt(1.0 - sq_lo)
     if op == "assign":
         return a
     if op == "inv":
