@@ -473,13 +473,16 @@ class Board:
     def boot_and_arm(self, timeout: float = 4.0) -> float:
         """Wait for the calibration, then arm (thrust 0, level) and raise thrust to hover."""
         self.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        # the rate check ends ~0.15 s after the first tick, long before the calibration
-        if not self.run_for(timeout, until=lambda b: any("calibrated" in s or s == RATE_REFUSED_TEXT
-                                                         for _, s in b.texts())):
+
+        def refused(b) -> bool:
+            return any(s == RATE_REFUSED_TEXT for _, s in b.texts())
+        # the rate check's first window ends ~0.15 s after the first tick, its second 0.15 s
+        # after the calibration; arming waits for both
+        if not self.run_for(timeout, until=lambda b: refused(b) or any("calibrated" in s for _, s in b.texts())):
             raise PilError(f"firmware did not finish its gyro calibration in {timeout:g} s "
                            f"(texts: {[s for _, s in self.texts()]})")
-        self.run_for(0.05)
-        if self.faults() & 128 or any(s == RATE_REFUSED_TEXT for _, s in self.texts()):
+        self.run_for(0.25, until=refused)
+        if self.faults() & 128 or refused(self):
             raise PilError(f"firmware refused the loop rate {self.law.ctrl_rate:g} Hz (fault 128); "
                            "choose a lower --ctrl-rate")
         deadline = self.t + 2.0

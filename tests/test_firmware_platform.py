@@ -130,7 +130,7 @@ def test_highest_rate_held_and_loop_budget(tmp_path):
     assert tried[0].refused and not tried[1].refused and tried[1].overruns == 0
     b = tried[1]
     period = 16e6 / 250.0
-    assert 0 < b.max_cycles["c_loop"] * 1.05 < 0.9 * period          # what the start-up check promised
+    assert 0 < b.max_cycles["c_loop"] < 0.9 * period          # what the start-up check promised
     assert b.mean_cycles["law"] > 1000 and b.mean_cycles["imu"] > 1000
     assert sum(b.mean_cycles.values()) == pytest.approx(period, rel=0.01)
     print({k: round(v) for k, v in b.max_cycles.items()}, {k: round(v) for k, v in b.mean_cycles.items()})
@@ -147,6 +147,24 @@ def test_fixed_law_holds_at_least_500_hz(tmp_path):
     assert all(b.refused for b in tried[:-1])
     assert held.overruns == 0
     period = 16e6 / rate
-    assert held.max_cycles["c_loop"] * 1.05 < 0.9 * period
+    assert held.max_cycles["c_loop"] < 0.9 * period
     assert held.max_cycles["c_imu"] < 2000        # the CPU no longer waits on the bus (polled: ~5200)
     print(f"smc fixed holds {rate:g} Hz;", {k: round(v) for k, v in held.max_cycles.items()})
+
+
+def test_fixed_esc_map_gives_the_hover_pulse(tmp_path_factory):
+    """The integer ESC map (fixed-point w2 -> us, no float) against the linear map the platform
+    declares: at level hover the four pulses average 1000 + 1000 U1 / (4 b omega_max^2) us
+    (the torques cancel in the sum), U1 = m g."""
+    import numpy as np
+    from pil_support import armed_board
+    board = armed_board(build(tmp_path_factory, numeric="fixed", rate=500.0))
+    try:
+        board.run_for(1.0)
+        pulses = []
+        board.on_step = lambda b: pulses.append(np.mean(b.pwm.us))
+        board.run_for(0.5)
+        hover_us = 1000.0 + 1000.0 * board.hover_thrust()
+        assert np.mean(pulses) == pytest.approx(hover_us, abs=1.0), (np.mean(pulses), hover_us)
+    finally:
+        board.close()

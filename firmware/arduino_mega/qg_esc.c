@@ -91,5 +91,6 @@ uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2)
     v >>= s;
     if (v >= q->full)
         return QG_ESC_US_MAX;
-    return (uint16_t)(QG_ESC_US_MIN + (((uint32_t)(uint16_t)v * q->mul + (1UL << 17)) >> 18));
+    v = (uint32_t)(uint16_t)v * q->mul + (1UL << 17);
+    return (uint16_t)(QG_ESC_US_MIN + ((uint16_t)(v >> 16) >> 2));   /* >> 18 as a word move + 2 */
 }

@@ -156,7 +156,9 @@ static volatile uint32_t tick_busy;      /* cycles spent in ticks since boot */
 static volatile uint32_t idle_cycles;    /* cycles the background found nothing to do */
 static volatile uint8_t bg_alive;        /* set by every background pass, cleared by the tick */
 static uint16_t bg_quiet;
-/* start-up rate check (check_rate()): 0 waiting for a full tick, 1 measuring, 2 done */
+/* start-up rate check (check_rate()): two measuring windows, the second after the calibration */
+enum { CK_WAIT1, CK_WINDOW1, CK_WAIT2, CK_WINDOW2, CK_DONE };
+#define CHECK_WINDOW() (check_state == CK_WINDOW1 || check_state == CK_WINDOW2)
 static uint8_t check_state;
 static uint16_t check_n;
 static uint32_t check_max, check_ovr, check_c0, check_idle0;
@@ -277,7 +279,7 @@ static void handle_arm_request(void)
     }
     {
         uint8_t level = absf(est.phi) < QG_ARM_LEVEL_DEG * DEG2RAD && absf(est.theta) < QG_ARM_LEVEL_DEG * DEG2RAD;
-        uint8_t ok = running && check_state == 2 && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
+        uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
                      !(faults_active & DISARM_MASK);
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
         ok = ok && qg_tlm.hb_seen;
@@ -370,18 +372,22 @@ static void calibrate(void)
     say(TX_CALIB);
 }
 
-/* Start-up rate check, from the first full tick (IMU sample, estimator, law, ESC map) on,
- * independent of the calibration: over CHECK_TICKS full ticks (QG_RATE_CHECK_MS) the longest
- * tick plus 5 % must stay within QG_LOOP_BUDGET_PCT of the period, no tick may be missed, and
- * the background (telemetry, RX) must have left QG_IDLE_MIN_PCT of the CPU idle. Else the rate
- * is refused (fault 128, never arms). An overrun refuses at once. A disarmed tick does what an
- * armed one does (the law runs, the ESC values are computed) but for the 100 Hz setpoint latch. */
+/* Start-up rate check, in two windows of CHECK_TICKS full ticks (QG_RATE_CHECK_MS): the first
+ * from the first full tick (IMU sample, estimator, law, ESC map) on, so an impossible rate is
+ * refused long before the 1 s calibration ends; the second right after the calibration, with
+ * the estimator's flight path (corrections, the real state) that the calibration ticks do not
+ * run. In each: the longest tick plus 10 % (flight moves the float arithmetic's operands, the
+ * rig sits still here) within QG_LOOP_BUDGET_PCT of the period, no tick
+ * missed (the first overrun refuses at once), and at least QG_IDLE_MIN_PCT of the CPU left idle
+ * by the background (telemetry, RX). Else the rate is refused (fault 128, never arms). Arming
+ * waits for both. In a window the disarmed tick does an armed tick's work (setpoint latch, the
+ * law with its integrators running, the ESC values); only the pins stay off. */
 static void check_rate(uint32_t loop_cycles)
 {
-    if (check_state == 2 || !imu_fresh)
+    if (check_state == CK_DONE || !imu_fresh)
         return;
-    if (check_state == 0) {
-        check_state = 1;
+    if (check_state == CK_WAIT1 || (check_state == CK_WAIT2 && running)) {
+        check_state++;
         check_n = 0;
         check_max = 0;
         check_ovr = overruns;
@@ -389,17 +395,22 @@ static void check_rate(uint32_t loop_cycles)
         check_idle0 = idle_cycles;
         return;
     }
+    if (check_state == CK_WAIT2)
+        return;
     if (loop_cycles > check_max)
         check_max = loop_cycles;
     if (++check_n < CHECK_TICKS && overruns == check_ovr)
         return;
     {
         uint32_t window = cycles_since(0) - check_c0, idle = idle_cycles - check_idle0;
-        if (overruns != check_ovr || check_max + check_max / 20UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
-            idle < window / 100UL * QG_IDLE_MIN_PCT)
+        if (overruns != check_ovr || check_max + check_max / 10UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
+            idle < window / 100UL * QG_IDLE_MIN_PCT) {
             faults_boot |= QG_FAULT_RATE_REFUSED;
+            check_state = CK_DONE;
+            return;
+        }
     }
-    check_state = 2;
+    check_state++;
 }
 
 static void run_law(void)
@@ -424,8 +435,10 @@ static void run_law(void)
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
     /* cmd: w2_1..w2_4 (6..9) go to the ESCs (mix()), U1..U4 to telemetry (converted by the
        background); phi_d, theta_d (4, 5) are not used */
-    if (!armed)
-        qg_law_init(&qg_platform_memory);   /* no integrator wind-up on the ground */
+    /* no integrator wind-up on the ground; during the rate check they run as in flight (the
+       outputs stay off) so that the check times flight-like arithmetic */
+    if (!armed && !CHECK_WINDOW())
+        qg_law_init(&qg_platform_memory);
 }
 
 static void latch_setpoints(void)
@@ -775,7 +788,7 @@ static void tick(void)
     qg_part = 3;
     if (++outer_div >= OUTER_DIV) {
         outer_div = 0;
-        if (armed)
+        if (armed || CHECK_WINDOW())        /* timed by the rate check as in flight */
             latch_setpoints();
     }
     run_law();

@@ -13,9 +13,10 @@
 #ifndef QG_OUTER_RATE_HZ
 #define QG_OUTER_RATE_HZ 100UL
 #endif
-/* Start-up rate check over the first QG_RATE_CHECK_MS of full ticks: the longest tick (+5 %)
- * must fit in QG_LOOP_BUDGET_PCT of the period, and the background (preempted by the tick, so
- * it needs CPU on average, not a gap in every period) must leave QG_IDLE_MIN_PCT of it idle. */
+/* Start-up rate check over two windows of QG_RATE_CHECK_MS of full ticks (from the first tick,
+ * and after the calibration): the longest tick (+10 %) must fit in QG_LOOP_BUDGET_PCT of the
+ * period, and the background (preempted by the tick, so it needs CPU on average, not a gap in
+ * every period) must leave QG_IDLE_MIN_PCT of it idle. */
 #ifndef QG_LOOP_BUDGET_PCT
 #define QG_LOOP_BUDGET_PCT 90
 #endif
