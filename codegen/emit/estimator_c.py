@@ -52,22 +52,50 @@ class FixedEstimator:
     tables: list[str]
 
 
-COARSE = 16.0  # accel_angles' tables: this much above the law's table target (its budget is 1e-4 rad)
+# table targets over the law's (LUT_TARGET), see CoarseBank: the tick's sin, cos and 1/x as the law's
+# (4 x looser puts the rates at 0.85 gyro count, above their budget), the background's 16 x
+TICK_COARSE, BACKGROUND_COARSE = 1.0, 16.0
 
 
+@dataclass
 class CoarseBank(TableBank):
-    """The background job's tables (sqrt, 1/x, asin of the accelerometer angles): a 16 x looser
-    target than the law's keeps them ~4 x smaller in flash, far inside the 1e-4 rad budget."""
+    """Tables looser than the law's by `scale` where the estimator's budgets allow it (the
+    background's sqrt, 1/x, asin: 16 x, < 1e-4 rad in the angles): ~4 x less flash, and all
+    PROGMEM tables of the firmware must sit in the low 64 kB that pgm_read reaches."""
+    scale: float = 1.0
+    prefix: str = "qg_lute"
 
-    def get(self, func: str, lo: float, hi: float, in_frac: int) -> tuple[str, Table]:
-        key = (func, lo, hi, in_frac)
+    def get(self, func: str, lo: float, hi: float, in_frac: int, absolute: float | None = None) -> tuple[str, Table]:
+        key = (func, lo, hi, in_frac, absolute)
         if key not in self.tables:
-            target = LUT_TARGET * COARSE
-            t = make_table(func, lo, hi, in_frac, target)
-            if t.method_error > target * t.fmax:
+            target = LUT_TARGET * self.scale
+            t = make_table(func, lo, hi, in_frac, absolute if absolute is not None else target)  # an emitter's own
+            if absolute is None and t.method_error > target * t.fmax:
                 t = make_table(func, lo, hi, in_frac, target * t.fmax)
-            self.tables[key] = (f"qg_lutc{len(self.tables)}_{func}", t)
+            self.tables[key] = (f"{self.prefix}{len(self.tables)}_{func}", t)
         return self.tables[key]
+
+
+def table_lines(banks: list[TableBank]) -> list[str]:
+    """The tables as C, in the layout of the law's qg_fixed.h: int32 entries, or cells of entry and
+    int16 difference where luts.Table has `deltas` (lane F has moved between the two)."""
+    lines = []
+    for name, t in [nt for b in banks for nt in b.tables.values()]:
+        lines.append(f"/* {t.func} on [{t.lo:.4g}, {t.hi:.4g}], {t.cells} cells, error <= {t.method_error:.3g} */")
+        if hasattr(t, "deltas"):
+            lines.append(f"static const qg_cell_t {name}[{t.cells}] QG_ROM = {{")
+            cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
+        else:
+            lines.append(f"static const int32_t {name}[{len(t.entries)}] QG_ROM = {{")
+            cells = [int_literal(y, 32) for y in t.entries]
+        for i in range(0, len(cells), 8):
+            lines.append("    " + ", ".join(cells[i:i + 8]) + ",")
+        lines.append("};")
+    return lines
+
+
+class _Failed(Exception):
+    """The fixed-point emitter could not bound an instruction at this precision."""
 
 
 class _Refit(Exception):
@@ -94,8 +122,8 @@ def _emit_fixed(est: Estimator, level: int, banks: list[TableBank], fr: dict) ->
         levels = {ins.out: level for ins in prog.body if isinstance(ins, Op) and ins.op in PRODUCTS}
         rng = [(np.array(lo, float), np.array(hi, float)) for lo, hi in est.ranges[key]]
         em = FixedEmitter(prog, rng, fr[key], banks[key == "accel_angles"], levels).run()
-        if em.failures:
-            raise EmitError(f"estimator {key}: {em.failures[0]}")
+        if em.failures:  # e.g. a denominator's bound reaching zero: a higher precision may do
+            raise _Failed(f"estimator {key}: {em.failures[0]}")
         lines, fracs, errs = [], [], []
         for port, target in enumerate(_targets(fr)[key]):
             pf, pe = [], []
@@ -119,32 +147,29 @@ def _emit_fixed(est: Estimator, level: int, banks: list[TableBank], fr: dict) ->
 def analyse_fixed(est: Estimator) -> FixedEstimator:
     """The cheapest multiply precision (one for all products) that keeps every bound in budgets()."""
     fr = _in_fracs(est)
+    failed = None
     for level in (0, 1, 2):
         for _ in range(8):
             try:
-                banks = [TableBank(), CoarseBank()]
+                banks = [CoarseBank(scale=TICK_COARSE, prefix="qg_lute"),
+                         CoarseBank(scale=BACKGROUND_COARSE, prefix="qg_lutb")]
                 ems, outs, bounds, codes = _emit_fixed(est, level, banks, fr)
+                failed = None
                 break
             except _Refit:
                 continue
+            except _Failed as exc:
+                failed = str(exc)
+                break
         else:
             raise EmitError("estimator: the output formats do not settle (codegen/emit/estimator_c.py)")
-        if all(float(b.max()) <= budget for k, bs in bounds.items() for b, budget in zip(bs, budgets(est)[k])):
+        if failed is None and all(float(b.max()) <= budget for k, bs in bounds.items() for b, budget in zip(bs, budgets(est)[k])):
             break
     else:
-        raise EmitError(f"estimator: error bounds {bounds} above the budgets even with 32 x 32 products")
+        raise EmitError(failed or f"estimator: error bounds {bounds} above the budgets even with 32 x 32 products")
     functions = [{"name": getattr(est, k).name(), "key": k, "ctype": "int32_t", "n_in": len(est.ranges[k]),
                   "n_out": getattr(est, k).n_out(), "body": codes[k]} for k in FUNCTIONS]
-    tables = []
-    # the law's table layout (cfixed.context writes the same for the law's tables; lane F was asked
-    # for a shared helper in /tmp/qg_lanes.md)
-    for name, t in [nt for b in banks for nt in b.tables.values()]:
-        tables.append(f"/* {t.func} on [{t.lo:.4g}, {t.hi:.4g}], {t.cells} cells, error <= {t.method_error:.3g} */")
-        tables.append(f"static const qg_cell_t {name}[{t.cells}] QG_ROM = {{")
-        cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
-        for i in range(0, len(cells), 6):
-            tables.append("    " + ", ".join(cells[i:i + 6]) + ",")
-        tables.append("};")
+    tables = table_lines(banks)
     return FixedEstimator(fr, outs, bounds, level, functions, tables)
 
 
