@@ -386,7 +386,9 @@ static void check_rate(uint32_t loop_cycles)
 {
     if (check_state == CK_DONE || !imu_fresh)
         return;
-    if (check_state == CK_WAIT1 || (check_state == CK_WAIT2 && running)) {
+    /* the second window opens two ticks after the calibration's last one, which may overrun
+       once (its estimator reset) while disarmed: that is not the loop's steady state */
+    if (check_state == CK_WAIT1 || (check_state == CK_WAIT2 && running && ++check_n > 2)) {
         check_state++;
         check_n = 0;
         check_max = 0;
@@ -411,6 +413,7 @@ static void check_rate(uint32_t loop_cycles)
         }
     }
     check_state++;
+    check_n = 0;
 }
 
 static void run_law(void)

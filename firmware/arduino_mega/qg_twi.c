@@ -191,9 +191,58 @@ static void a_load(const qg_twi_read_t *r, const qg_twi_read_t *next)
     a_next = next;
 }
 
-/* Each of the ~20 interrupts of a burst costs the ISR's register saves: the data bytes (most of
- * them) take the short path first, the other states follow; every path ends in one TWCR write. */
-ISR(TWI_vect)
+/* The ~20 interrupts of a burst land inside the 1 kHz tick, so their cost counts. 12 of the 14
+ * data bytes (acknowledged, not the last) take a hand-written path that saves 3 registers
+ * (~30 cycles instead of ~110; the profiler counts it in the part it interrupts); every other
+ * event jumps to the C handler below with the registers as they were at the interrupt. */
+void __vector_twi_slow(void) __attribute__((signal, used, externally_visible));
+ISR(TWI_vect, ISR_NAKED)
+{
+    asm volatile(
+        "push r24\n\t"
+        "in r24, __SREG__\n\t"
+        "push r24\n\t"
+        "lds r24, %[state]\n\t"
+        "cpi r24, %[data]\n\t"
+        "brne 1f\n\t"
+        "lds r24, %[left]\n\t"
+        "cpi r24, 3\n\t"                 /* >= 3 left: this byte and the next are ACKed */
+        "brlo 1f\n\t"
+        "lds r24, %[twsr]\n\t"
+        "andi r24, 0xF8\n\t"
+        "cpi r24, %[ack]\n\t"
+        "brne 1f\n\t"
+        "push r30\n\t"
+        "push r31\n\t"
+        "lds r30, %[ptr]\n\t"
+        "lds r31, %[ptr]+1\n\t"
+        "lds r24, %[twdr]\n\t"
+        "st Z+, r24\n\t"
+        "sts %[ptr], r30\n\t"
+        "sts %[ptr]+1, r31\n\t"
+        "pop r31\n\t"
+        "pop r30\n\t"
+        "lds r24, %[left]\n\t"
+        "dec r24\n\t"
+        "sts %[left], r24\n\t"
+        "ldi r24, %[go_ack]\n\t"         /* >= 2 left: the next byte is ACKed too */
+        "sts %[twcr], r24\n\t"
+        "pop r24\n\t"
+        "out __SREG__, r24\n\t"
+        "pop r24\n\t"
+        "reti\n"
+        "1:\n\t"
+        "pop r24\n\t"
+        "out __SREG__, r24\n\t"
+        "pop r24\n\t"
+        "jmp __vector_twi_slow\n\t"
+        :
+        : [state] "i"(&a_state), [data] "M"(A_DATA), [left] "i"(&a_left), [twsr] "n"(_SFR_MEM_ADDR(TWSR)),
+          [ack] "M"(TW_MR_DATA_ACK), [ptr] "i"(&a_ptr), [twdr] "n"(_SFR_MEM_ADDR(TWDR)),
+          [go_ack] "M"((1 << TWINT) | (1 << TWEN) | (1 << TWIE) | (1 << TWEA)), [twcr] "n"(_SFR_MEM_ADDR(TWCR)));
+}
+
+void __vector_twi_slow(void)
 {
     uint8_t st = TW_STATUS, state = a_state, part = qg_part;
     qg_part = 1;
