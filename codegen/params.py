@@ -68,13 +68,19 @@ def tilt_degrees(where: str, value: Any) -> float:
     return value
 
 
-def control_rate(where: str, value: Any) -> float:
-    # the simulator unrolls plant_rate / ctrl_rate RK4 steps per tick: below 100 Hz its build
-    # runs for minutes (1e-300 Hz passed the loader and hung `quadgen sim`)
-    value = positive(where, value)
-    if not 100.0 <= value <= 10000.0:
-        raise ConfigError(f"{where}: must be between 100 and 10000 Hz, got {value:g}")
-    return value
+def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
+    """A validator of a positive number in [lo, hi] (`unit` for the message)."""
+    def check(where: str, value: Any) -> float:
+        value = positive(where, value)
+        if not lo <= value <= hi:
+            raise ConfigError(f"{where}: must be between {lo:g} and {hi:g} {unit}, got {value:g}")
+        return value
+    return check
+
+
+# the simulator unrolls plant_rate / ctrl_rate RK4 steps per tick: below 100 Hz its build
+# runs for minutes (1e-300 Hz passed the loader and hung `quadgen sim`)
+control_rate = between(100.0, 10000.0, "Hz")
 
 
 def positive_triple(where: str, value: Any) -> tuple[float, float, float]:
@@ -115,19 +121,9 @@ def lqi_weights(where: str, value: Any) -> dict[str, Any]:
     return {"Q": non_negative_triple(f"{where}.Q", value["Q"]), "R": positive(f"{where}.R", value["R"])}
 
 
-def estimator_tau(where: str, value: Any) -> float:
-    value = positive(where, value)
-    if value > 60.0:
-        raise ConfigError(f"{where}: must be at most 60 s, got {value:g}")
-    return value
-
-
-def acc_rate(where: str, value: Any) -> float:
-    # the firmware corrects at most once per tick (a background job), at least once a second
-    value = positive(where, value)
-    if not 1.0 <= value <= 1000.0:
-        raise ConfigError(f"{where}: must be between 1 and 1000 Hz, got {value:g}")
-    return value
+estimator_tau = between(0.001, 60.0, "s")
+# the firmware corrects at most once per tick (a background job), at least once a second
+acc_rate = between(1.0, 1000.0, "Hz")
 
 
 def acc_gate(where: str, value: Any) -> tuple[float, float]:

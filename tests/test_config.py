@@ -99,7 +99,7 @@ def test_cli_unstabilisable_lqi_weights(tmp_path):
 
 @pytest.mark.parametrize("line,message", [
     ("tau_s = 0.0", r"\[estimator\] tau_s: must be > 0, got 0"),
-    ("tau_s = 100.0", r"\[estimator\] tau_s: must be at most 60 s"),
+    ("tau_s = 100.0", r"\[estimator\] tau_s: must be between 0.001 and 60 s, got 100"),
     ("acc_rate_hz = 5000.0", r"\[estimator\] acc_rate_hz: must be between 1 and 1000 Hz"),
     ("acc_gate = [1.1, 1.25]", r"\[estimator\] acc_gate: expected \[lo, hi\] in g with 0 < lo < 1 < hi <= 2"),
     ("acc_gate = [0.75]", r"\[estimator\] acc_gate: expected \[lo, hi\]"),

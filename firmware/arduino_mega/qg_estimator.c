@@ -100,31 +100,9 @@ uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
     return 1;
 }
 
-void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
-{
-    int16_t acc[3];
-    qg_est_acc_t a;
-    uint8_t i;
-    for (i = 0; i < 3; i++) {   /* once, at the end of the calibration: float is fine here */
-        e->bias[i] = (int32_t)lroundf(e->gyro_bias[i] * (1.0f / QG_EST_GYRO_RAD_PER_COUNT) * (float)(1UL << GYRO_F));
-        e->rate[i] = 0;
-    }
-    qg_estimator_acc_counts(s, acc);
-    if (qg_estimator_accel_angles(acc, &a)) {   /* accel angles are at the blend's input format */
-        e->att[0] = RESHIFT(a.v[0], QG_EST_BLEND_IN1_FRAC_0, ANG_F(0));
-        e->att[1] = RESHIFT(a.v[1], QG_EST_BLEND_IN1_FRAC_1, ANG_F(1));
-    } else {
-        e->att[0] = e->att[1] = 0;
-    }
-    e->att[2] = 0;
-    refresh(e);
-}
-
-void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
-{
-    qg_est_blend(e->att, a->v, e->att);
-    refresh(e);
-}
+/* gyro bias in counts, an accelerometer angle as the estimator's angle i (0, 1) */
+#define BIAS_COUNTS(rad) ((int32_t)lroundf((rad) * (1.0f / QG_EST_GYRO_RAD_PER_COUNT) * (float)(1UL << GYRO_F)))
+#define ACC_ANGLE(a, i) RESHIFT((a).v[i], QG_EST_BLEND_IN1_FRAC_##i, ANG_F(i))
 
 uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x)
 {
@@ -151,6 +129,12 @@ void qg_estimator_floats(const qg_estimator_t *e, float att[6])
 
 #else /* float law: the same generated equations in float */
 
+static void refresh(qg_estimator_t *e)
+{
+    e->phi = e->att[0];
+    e->theta = e->att[1];
+}
+
 void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks)
 {
     float g[3], n[1], att[3];
@@ -163,8 +147,7 @@ void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ti
     qg_est_propagate(g, att, n, e->att, e->rate);
     if (e->att[2] > QG_PI) e->att[2] -= 2.0f * QG_PI;
     if (e->att[2] < -QG_PI) e->att[2] += 2.0f * QG_PI;
-    e->phi = e->att[0];
-    e->theta = e->att[1];
+    refresh(e);
 }
 
 uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
@@ -177,34 +160,8 @@ uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
     return 1;
 }
 
-void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
-{
-    int16_t acc[3];
-    qg_est_acc_t a;
-    uint8_t i;
-    for (i = 0; i < 3; i++) {
-        e->bias[i] = e->gyro_bias[i] * (1.0f / QG_EST_GYRO_RAD_PER_COUNT);
-        e->rate[i] = 0.0f;
-    }
-    qg_estimator_acc_counts(s, acc);
-    if (qg_estimator_accel_angles(acc, &a)) {
-        e->att[0] = a.v[0];
-        e->att[1] = a.v[1];
-    } else {
-        e->att[0] = e->att[1] = 0.0f;
-    }
-    e->att[2] = 0.0f;
-    e->phi = e->att[0];
-    e->theta = e->att[1];
-}
-
-void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
-{
-    float att[2] = {e->att[0], e->att[1]};
-    qg_est_blend(att, a->v, e->att);
-    e->phi = e->att[0];
-    e->theta = e->att[1];
-}
+#define BIAS_COUNTS(rad) ((rad) * (1.0f / QG_EST_GYRO_RAD_PER_COUNT))
+#define ACC_ANGLE(a, i) ((a).v[i])
 
 uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x)
 {
@@ -225,6 +182,36 @@ void qg_estimator_floats(const qg_estimator_t *e, float att[6])
     }
 }
 #endif
+
+/* both back ends */
+void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
+{
+    int16_t acc[3];
+    qg_est_acc_t a;
+    uint8_t i;
+    for (i = 0; i < 3; i++) {   /* once, at the end of the calibration: float is fine here */
+        e->bias[i] = BIAS_COUNTS(e->gyro_bias[i]);
+        e->rate[i] = 0;
+    }
+    qg_estimator_acc_counts(s, acc);
+    if (qg_estimator_accel_angles(acc, &a)) {
+        e->att[0] = ACC_ANGLE(a, 0);
+        e->att[1] = ACC_ANGLE(a, 1);
+    } else {
+        e->att[0] = e->att[1] = 0;
+    }
+    e->att[2] = 0;
+    refresh(e);
+}
+
+void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
+{
+    qg_est_real_t att[2];   /* the float code may store an output before its last read */
+    att[0] = e->att[0];
+    att[1] = e->att[1];
+    qg_est_blend(att, a->v, e->att);
+    refresh(e);
+}
 
 /* Fast float trigonometry for the telemetry's quaternion <-> Euler conversions. */
 float qg_fast_sin(float x)
