@@ -178,6 +178,10 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
         pytest.skip(str(exc))
     fw = avrbuild.compile_program([avr / "onchip_main.c", avr / "qg_law.c"], avr / "onchip.elf", [avr],
                                   werror={"qg_law.c", "onchip_main.c"})
+    # the tables are read with lpm, which reaches the first 64 KB of flash only
+    nm = subprocess.run(["avr-nm", "-S", str(fw.elf)], capture_output=True, text=True, check=True).stdout
+    ends = [int(addr, 16) + int(size, 16) for addr, size, _, sym in (ln.split() for ln in nm.splitlines() if "qg_lut" in ln)]
+    assert ends and max(ends) <= 0x10000, f"tables end at {max(ends):#x}, beyond lpm's 64 KB"
     pulses = np.array(chipbench.count_cycles(run, fw.elf))
     assert len(pulses) == 32 * len(want)
     one, zero = pulses[0], pulses[1]

@@ -26,6 +26,7 @@ FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
 UPGRADE_SHARE = 0.1          # ... of the products whose own truncation is at least this share of their error
 BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
 DOWNGRADE_SLACK = 0.02       # ... and lower it again where an output's bound grows by at most this share
+TABLE_FLASH = 56 * 1024      # bytes of all tables: lpm reads only the first 64 KB of flash (vectors, other PROGMEM)
 
 
 @dataclass
@@ -274,14 +275,17 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
                                 "q": _q(s.frac), "err": _g(s.err)})
     report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
                     signals=signals, budget=f"{100 * BUDGET:g} %")
+    table_bytes = sum(4 * len(t.entries) for _, t in bank.tables.values())
+    if table_bytes > TABLE_FLASH:
+        raise EmitError(f"fixed point: the tables take {table_bytes} bytes of flash, more than the {TABLE_FLASH} "
+                        "that lpm reaches beside the vectors and other PROGMEM")
     preamble = []
     for n, t in bank.tables.values():
         preamble.append(f"/* {t.func} on [{_g(t.lo)}, {_g(t.hi)}], {t.cells} cells, entries at frac {t.frac}, "
                         f"error <= {_g(t.method_error)} */")
-        preamble.append(f"static const qg_cell_t {n}[{t.cells}] QG_ROM = {{")
-        cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
-        for k in range(0, len(cells), 6):
-            preamble.append("    " + ", ".join(cells[k:k + 6]) + ",")
+        preamble.append(f"static const int32_t {n}[{len(t.entries)}] QG_ROM = {{")
+        for k in range(0, len(t.entries), 8):
+            preamble.append("    " + ", ".join(int_literal(e, 32) for e in t.entries[k:k + 8]) + ",")
         preamble.append("};")
     preamble += [
         "",

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from quadgen.errors import EmitError
 
 from .cnames import int_literal
-from .luts import Table, make_table
+from .luts import MAX_BITS, Table, make_table
 from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shift
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
@@ -26,6 +26,8 @@ LUT_TARGET_SCALE = {"qsin": 0.1}  # the quarter-wave table serves every wide-ran
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
+DIRECT_SQRT_RATIO = 32.0  # sqrt by one direct table when its error is this far below the carried error
+DIRECT_SQRT_BITS = 10     # ... of 2^10 cells (4 KB of flash)
 
 
 @dataclass
@@ -59,12 +61,13 @@ class TableBank:
     """Tables shared by both step functions of a law (identical tables emitted once)."""
     tables: dict[tuple, tuple[str, Table]] = field(default_factory=dict)
 
-    def get(self, func: str, lo: float, hi: float, in_frac: int) -> tuple[str, Table]:
-        key = (func, lo, hi, in_frac)
+    def get(self, func: str, lo: float, hi: float, in_frac: int, bits: int | None = None) -> tuple[str, Table]:
+        """The table of func on [lo, hi] at the method error target (or of exactly 2^bits cells)."""
+        key = (func, lo, hi, in_frac, bits)
         if key not in self.tables:
             target = LUT_TARGET * LUT_TARGET_SCALE.get(func, 1.0)
-            t = make_table(func, lo, hi, in_frac, target)
-            if t.method_error > target * t.fmax:
+            t = make_table(func, lo, hi, in_frac, 0.0 if bits else target, bits or MAX_BITS)
+            if bits is None and t.method_error > target * t.fmax:
                 t = make_table(func, lo, hi, in_frac, target * t.fmax)
             self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
         return self.tables[key]
@@ -393,6 +396,8 @@ class FixedEmitter:
         A = a.alpha + ta
         lo = max(a.lo, 0.0)
         mag = max(abs(rng[0]), abs(rng[1]))
+        if lo > 0.0 and self._direct_sqrt(ins, rng, a, lo):
+            return
         if lo > 2 * (A + a.beta * lo):  # |sqrt x~ - sqrt x| = |x~ - x| / (sqrt x~ + sqrt x)
             den = math.sqrt(lo) + math.sqrt(max(lo - A - a.beta * lo, min(a.stored_lo, lo)))
             alpha, beta = A / den, a.beta / (1.0 + math.sqrt(max(0.0, 1.0 - a.beta - A / lo)))
@@ -416,10 +421,24 @@ class FixedEmitter:
         alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
         self.finish(ins, rng, f"qg_isqrt({ea})", fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
 
+    def _direct_sqrt(self, ins, rng, a: Sig, lo: float) -> bool:
+        """sqrt from one table of 2^DIRECT_SQRT_BITS cells over a's own range (shared by every root
+        of that range), when its error is within 1/DIRECT_SQRT_RATIO of the error a already carries
+        into the root: no normalisation, no run-time shift. Else False."""
+        carried = (a.err + lsb(a.frac)) / (2.0 * math.sqrt(lo))
+        t = make_table("sqrt", lo, a.hi, a.frac, 0.0, DIRECT_SQRT_BITS)
+        if t.method_error > carried / DIRECT_SQRT_RATIO:
+            return False
+        expr, fr, err, _ = self.lookup("sqrt", a, lo, a.hi, bits=DIRECT_SQRT_BITS)
+        self.finish(ins, rng, expr, fr, err, 0.0, "sqrt")
+        return True
+
     # tables --------------------------------------------------------------------------------
-    def lookup(self, func: str, a: Sig, lo: float, hi: float, offset: float = 0.0) -> tuple[str, int, float, Table]:
-        """func(a + offset) from a table over [lo, hi]: (expr, frac, absolute error incl. a's error, table)."""
-        name, t = self.bank.get(func, lo, hi, a.frac)
+    def lookup(self, func: str, a: Sig, lo: float, hi: float, offset: float = 0.0,
+               bits: int | None = None) -> tuple[str, int, float, Table]:
+        """func(a + offset) from a table over [lo, hi] (of 2^bits cells if given): (expr, frac,
+        absolute error incl. a's error, table)."""
+        name, t = self.bank.get(func, lo, hi, a.frac, bits)
         lo_raw, _ = const_raw(lo - offset, a.frac, 32)
         n, bits = t.span_bits, t.bits
         d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")

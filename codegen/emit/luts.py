@@ -1,9 +1,9 @@
 """Interpolated tables (sin, cos, asin, 1/x, sqrt, sqrt(1 - y^2)) over an analysed input range.
 
 A table covers [lo, lo + span), span = 2^n input LSBs (so the cell index and the 16-bit fraction
-inside the cell are the two halves of one shift of x - lo), with 2^bits cells. A cell is an int32
-entry and the int16 difference to the next one (the entries' format is chosen so that it fits): the
-interpolation is one 16 x 16 multiply whose high half is the correction, no shift. Beyond the
+inside the cell are the two halves of one shift of x - lo), with 2^bits cells and int32 entries
+whose format is chosen so that consecutive entries differ by less than 2^15: the interpolation
+is one 16 x 16 multiply of that difference whose high half is the correction, no shift. Beyond the
 analysed hi the entries continue f linearly (C1), so every cell that meets [lo, hi] interpolates
 a function whose |f''| is bounded by max |f''| on [lo, hi]. Stated error bound: h^2/8 max|f''|
 + entry rounding + the interpolation multiply's truncation + the 2^-16-cell fraction truncation.
@@ -52,11 +52,6 @@ class Table:
         return 1 << self.bits
 
     @property
-    def deltas(self) -> tuple[int, ...]:
-        """int16 difference of each cell's entry to the next (the interpolation's slope)."""
-        return tuple(b - a for a, b in zip(self.entries, self.entries[1:]))
-
-    @property
     def step(self) -> float:
         return 2.0 ** (self.span_bits - self.in_frac) / self.cells
 
@@ -65,8 +60,8 @@ def _max_on(fn, lo: float, hi: float) -> float:
     return float(np.max(fn(np.linspace(lo, hi, DENSE))))
 
 
-def make_table(func: str, lo: float, hi: float, in_frac: int, target: float) -> Table:
-    """The smallest table whose method error is below `target` (else the largest)."""
+def make_table(func: str, lo: float, hi: float, in_frac: int, target: float, max_bits: int = MAX_BITS) -> Table:
+    """The smallest table of at most 2^max_bits cells whose method error is below `target` (else the largest)."""
     f, d1, d2 = FUNCS[func]
     span_raw = (hi - lo) * 2.0 ** in_frac
     n = max(MIN_BITS, math.ceil(math.log2(max(span_raw, 2.0))))
@@ -74,7 +69,7 @@ def make_table(func: str, lo: float, hi: float, in_frac: int, target: float) -> 
     slope = _max_on(lambda x: np.abs(d1(x)), lo, hi)
     fmax = _max_on(lambda x: np.abs(f(x)), lo, hi)
     top = frac_bits(fmax + slope * 2.0 ** (n - in_frac), 30)
-    for bits in range(MIN_BITS, min(MAX_BITS, n) + 1):
+    for bits in range(MIN_BITS, min(max_bits, n) + 1):
         h = 2.0 ** (n - in_frac) / (1 << bits)
         grid = lo + h * np.arange((1 << bits) + 1)
         inside = np.minimum(grid, hi)

@@ -9,18 +9,13 @@
 #include <avr/pgmspace.h>
 #define QG_ROM PROGMEM
 #define QG_ROM_READ32(p) ((int32_t)pgm_read_dword(p))
-#define QG_ROM_READ16(p) ((int16_t)pgm_read_word(p))
+#define QG_ROM_LOW16(p) ((uint16_t)pgm_read_word(p))   /* the low half of an int32 (little endian) */
 #else
 #define QG_ROM
 #define QG_ROM_READ32(p) (*(p))
-#define QG_ROM_READ16(p) (*(p))
+#define QG_ROM_LOW16(p) ((uint16_t)*(p))
 #endif
 
-/* one table cell: the entry and its difference to the next entry (fits int16 by construction) */
-typedef struct {
-    int32_t y;
-    int16_t d;
-} qg_cell_t;
 
 /* The AVR has no barrel shifter and avr-gcc loops over 32-bit shifts by anything but 1, 2 and
    multiples of 8. Shifts are therefore taken apart into byte moves and single steps; the empty asm
@@ -308,11 +303,14 @@ static inline __attribute__((always_inline)) int16_t qg_mulhi_su(int16_t d, uint
 #endif
 }
 
-/* linear interpolation in cell e >> 16 of a table at the 16-bit fraction e & 0xFFFF of the cell */
-static inline int32_t qg_lut(const qg_cell_t *t, uint32_t e)
+/* linear interpolation in cell e >> 16 of an int32 table at the 16-bit fraction e & 0xFFFF of the
+   cell (consecutive entries differ by less than 2^15 by construction). The tables are read with
+   lpm: they must lie in the first 64 KB of flash (the generator bounds their total size). */
+static inline int32_t qg_lut(const int32_t *t, uint32_t e)
 {
-    const qg_cell_t *c = &t[(uint16_t)(e >> 16)];
-    return QG_ROM_READ32(&c->y) + qg_mulhi_su(QG_ROM_READ16(&c->d), (uint16_t)e);
+    const int32_t *c = &t[(uint16_t)(e >> 16)];
+    const int32_t y0 = QG_ROM_READ32(c);
+    return y0 + qg_mulhi_su((int16_t)(uint16_t)(QG_ROM_LOW16(c + 1) - (uint16_t)y0), (uint16_t)e);
 }
 
 /* floor(sqrt(v)) of v in [0, 2^30), bit by bit (no multiply, no division) */
