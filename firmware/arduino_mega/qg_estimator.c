@@ -67,25 +67,18 @@ static inline int32_t to_law(int32_t x, int32_t lim, uint8_t *clamped)
     return x;
 }
 
-static void refresh(qg_estimator_t *e)
-{
-    e->phi = TO_FLOAT(e->att[0], ANG_F(0));
-    e->theta = TO_FLOAT(e->att[1], ANG_F(1));
-}
-
 void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks)
 {
     int32_t g[3], n[1];
     uint8_t i;
     for (i = 0; i < 3; i++) {
-        int32_t v = ((int32_t)word(s, (uint8_t)(4 + i)) << GYRO_F) - e->bias[i];
+        int32_t v = qg_shl(word(s, (uint8_t)(4 + i)), GYRO_F) - e->bias[i];   /* byte moves, no loop */
         g[i] = v > GYRO_LIM ? GYRO_LIM : (v < -GYRO_LIM ? -GYRO_LIM : v);
     }
-    n[0] = (int32_t)(ticks < 1 ? 1 : (ticks > QG_EST_MAX_TICKS ? QG_EST_MAX_TICKS : ticks)) << QG_EST_PROPAGATE_IN2_FRAC_0;
+    n[0] = qg_shl(ticks < 1 ? 1 : (ticks > QG_EST_MAX_TICKS ? QG_EST_MAX_TICKS : ticks), QG_EST_PROPAGATE_IN2_FRAC_0);
     qg_est_propagate(g, e->att, n, e->att, e->rate);   /* the generated code stores after all reads */
     if (e->att[2] > PSI_PI) e->att[2] -= 2 * PSI_PI;
     if (e->att[2] < -PSI_PI) e->att[2] += 2 * PSI_PI;
-    refresh(e);
 }
 
 uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
@@ -93,9 +86,9 @@ uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
     int32_t a[3];
     if (!in_gate(acc))
         return 0;
-    a[0] = (int32_t)acc[0] << QG_EST_ACCEL_ANGLES_IN0_FRAC_0;
-    a[1] = (int32_t)acc[1] << QG_EST_ACCEL_ANGLES_IN0_FRAC_1;
-    a[2] = (int32_t)acc[2] << QG_EST_ACCEL_ANGLES_IN0_FRAC_2;
+    a[0] = qg_shl(acc[0], QG_EST_ACCEL_ANGLES_IN0_FRAC_0);
+    a[1] = qg_shl(acc[1], QG_EST_ACCEL_ANGLES_IN0_FRAC_1);
+    a[2] = qg_shl(acc[2], QG_EST_ACCEL_ANGLES_IN0_FRAC_2);
     qg_est_accel_angles(a, out->v);
     return 1;
 }
@@ -129,11 +122,6 @@ void qg_estimator_floats(const qg_estimator_t *e, float att[6])
 
 #else /* float law: the same generated equations in float */
 
-static void refresh(qg_estimator_t *e)
-{
-    e->phi = e->att[0];
-    e->theta = e->att[1];
-}
 
 void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks)
 {
@@ -147,7 +135,6 @@ void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ti
     qg_est_propagate(g, att, n, e->att, e->rate);
     if (e->att[2] > QG_PI) e->att[2] -= 2.0f * QG_PI;
     if (e->att[2] < -QG_PI) e->att[2] += 2.0f * QG_PI;
-    refresh(e);
 }
 
 uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
@@ -201,7 +188,6 @@ void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
         e->att[0] = e->att[1] = 0;
     }
     e->att[2] = 0;
-    refresh(e);
 }
 
 void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
@@ -210,7 +196,6 @@ void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
     att[0] = e->att[0];
     att[1] = e->att[1];
     qg_est_blend(att, a->v, e->att);
-    refresh(e);
 }
 
 /* Fast float trigonometry for the telemetry's quaternion <-> Euler conversions. */

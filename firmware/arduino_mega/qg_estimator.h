@@ -23,7 +23,6 @@ typedef struct {
     qg_est_real_t att[3];         /* phi, theta, psi (fixed: at QG_EST_PROPAGATE_IN1_FRAC_i) */
     qg_est_real_t rate[3];        /* dphi, dtheta, dpsi (fixed: at QG_EST_PROPAGATE_OUT1_FRAC_i) */
     qg_est_real_t bias[3];        /* gyro bias in counts (fixed: at QG_EST_PROPAGATE_IN0_FRAC_i) */
-    float phi, theta;             /* rad, refreshed by every update (tilt and arming checks) */
     float gyro_bias[3];           /* rad/s: set by the calibration before qg_estimator_reset() */
 } qg_estimator_t;
 
@@ -43,6 +42,19 @@ void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a);
    element was beyond the law's declared range (clamped; the law's own converters flag that too) */
 uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x);
 void qg_estimator_floats(const qg_estimator_t *e, float att[6]);   /* the six in rad, rad/s */
+
+/* |roll| or |pitch| beyond lim (rad, a constant: folded into a raw compare for a fixed law; a
+   float NaN counts as beyond) - the tilt and arming checks, every tick, without a conversion */
+static inline uint8_t qg_estimator_beyond(const qg_estimator_t *e, float lim)
+{
+#if QG_EST_FIXED
+    const int32_t l0 = (int32_t)(lim * (float)(1UL << QG_EST_PROPAGATE_IN1_FRAC_0));
+    const int32_t l1 = (int32_t)(lim * (float)(1UL << QG_EST_PROPAGATE_IN1_FRAC_1));
+    return e->att[0] > l0 || e->att[0] < -l0 || e->att[1] > l1 || e->att[1] < -l1;
+#else
+    return !(e->att[0] <= lim && e->att[0] >= -lim && e->att[1] <= lim && e->att[1] >= -lim);
+#endif
+}
 
 float qg_fast_sin(float x);
 float qg_fast_cos(float x);

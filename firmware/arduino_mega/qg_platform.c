@@ -241,7 +241,7 @@ static void update_faults(void)
         a |= imu_last_err == QG_TWI_NACK ? QG_FAULT_IMU_NACK : QG_FAULT_IMU_TIMEOUT;
     if (frozen_n >= IMU_FROZEN_N) a |= QG_FAULT_IMU_FROZEN;
     if (whoami_bad_n >= 2) a |= QG_FAULT_WHOAMI;
-    if (running && (beyond(est.phi, QG_TILT_LIMIT_DEG * DEG2RAD) || beyond(est.theta, QG_TILT_LIMIT_DEG * DEG2RAD)))
+    if (running && qg_estimator_beyond(&est, QG_TILT_LIMIT_DEG * DEG2RAD))
         a |= QG_FAULT_TILT;
     if (!law_valid) a |= QG_FAULT_LAW_INVALID;
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
@@ -278,7 +278,7 @@ static void handle_arm_request(void)
         return;
     }
     {
-        uint8_t level = absf(est.phi) < QG_ARM_LEVEL_DEG * DEG2RAD && absf(est.theta) < QG_ARM_LEVEL_DEG * DEG2RAD;
+        uint8_t level = !qg_estimator_beyond(&est, QG_ARM_LEVEL_DEG * DEG2RAD);
         uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
                      !(faults_active & DISARM_MASK);
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
