@@ -23,7 +23,6 @@ import casadi as ca
 G_MPU = 9.80665          # m/s^2 per g of the MPU-6050 (the firmware's qg_imu.c scale)
 MAX_TICKS = 4            # the firmware integrates at most this many ticks at once (after an overrun)
 AZ_MIN_G = 0.25          # accelerometer corrections need a_z >= this (tilt below ~75 deg at the gate's top)
-ASIN_CLAMP = 0.97        # asin's argument is held here: sin(76 deg), beyond the gate's reach
 
 
 def fs_code(full_scale: float, lowest: float) -> int:
@@ -47,12 +46,14 @@ def euler_rates(phi, theta, p, q, r):
     return p + qr * st * sec, cf * q - sf * r, qr * sec
 
 
-def gravity_angles(ax, ay, az):
+def gravity_angles(ax, ay, az, clamp: float = 1.0):
     """Roll and pitch of the measured specific force (z up): atan2(ay, az) and
     atan2(-ax, sqrt(ay^2 + az^2)) for az > 0, written as asin of normalised components (the
-    fixed-point back end has asin and sqrt, not atan2)."""
+    fixed-point back end has asin and sqrt, not atan2). The asin arguments are held within
+    +-clamp: the blend holds the angles within +-angle_max anyway, and a smaller clamp keeps asin's
+    table (its slope, hence its cells) small."""
     def asin_clamped(v):
-        return ca.asin(ca.fmin(ca.fmax(v, -ASIN_CLAMP), ASIN_CLAMP))
+        return ca.asin(ca.fmin(ca.fmax(v, -clamp), clamp))
     yz = ca.sqrt(ay * ay + az * az)
     return asin_clamped(ay / yz), asin_clamped(-ax / ca.sqrt(ax * ax + yz * yz))
 
@@ -91,7 +92,8 @@ def build_estimator(config, ctrl_rate: float) -> Estimator:
     propagate = ca.Function("qg_est_propagate", [g, ang, n], [ca.vertcat(*nxt), ca.vertcat(*rates)])
 
     a = ca.SX.sym("acc", 3)
-    accel = ca.Function("qg_est_accel_angles", [a], [ca.vertcat(*gravity_angles(a[0], a[1], a[2]))])
+    accel = ca.Function("qg_est_accel_angles", [a],
+                        [ca.vertcat(*gravity_angles(a[0], a[1], a[2], math.sin(angle_max)))])
 
     x, m = ca.SX.sym("angles", 2), ca.SX.sym("acc_angles", 2)
     mixed = x + k * (m - x)
@@ -100,12 +102,11 @@ def build_estimator(config, ctrl_rate: float) -> Estimator:
     full_g = 32767.0
     top = est["acc_gate"][1] / ag            # counts: no component beyond the gate's top
     az_min = AZ_MIN_G / ag
-    lim = math.asin(ASIN_CLAMP)
     ranges = {
         "propagate": [([-full_g] * 3, [full_g] * 3), ([-angle_max, -angle_max, -math.pi], [angle_max, angle_max, math.pi]),
                       ([1.0], [float(MAX_TICKS)])],
         "accel_angles": [([-top, -top, az_min], [top, top, top])],
-        "blend": [([-angle_max] * 2, [angle_max] * 2), ([-lim] * 2, [lim] * 2)],
+        "blend": [([-angle_max] * 2, [angle_max] * 2)] * 2,
     }
     gate = (est["acc_gate"][0] / ag, top)
     return Estimator(propagate, accel, blend, ranges, angle_max, acc_div, k, gate, az_min, gs, dt,

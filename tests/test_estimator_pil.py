@@ -31,13 +31,25 @@ def _settled_pitch(fw) -> float:
         board.close()
 
 
+def _tables_within_lpm_reach(elf):
+    """The law's and the estimator's tables are read with lpm: all must end in the first 64 KB."""
+    import subprocess
+    nm = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
+    ends = {sym: int(addr, 16) + int(size, 16) for addr, size, _, sym in
+            (ln.split() for ln in nm.splitlines() if "qg_lut" in ln and len(ln.split()) == 4)}
+    assert any(s.startswith("qg_lute") for s in ends) and any(s.startswith("qg_lutb") for s in ends)
+    assert max(ends.values()) <= 0x10000, f"tables end at {max(ends.values()):#x}, beyond lpm's 64 KB"
+
+
 def test_accelerometer_bias_explains_the_offset_and_acc_offset_removes_it(tmp_path):
     from quadgen.codegen.params import default_config_path
     from quadgen.pil.driver import build_firmware
     require_toolchain()
     g = 9.81
     predicted = (BIAS[0] * math.cos(STEP) + BIAS[2] * math.sin(STEP)) / g   # 0.0064 rad
-    plain = _settled_pitch(build_firmware("smc", "fixed", None, RATE_HZ, tmp_path / "plain"))
+    fw = build_firmware("smc", "fixed", None, RATE_HZ, tmp_path / "plain")
+    _tables_within_lpm_reach(fw.elf)
+    plain = _settled_pitch(fw)
     cfg = tmp_path / "calibrated.toml"
     text = default_config_path().read_text()
     cfg.write_text(text.replace("acc_offset = [0.0, 0.0, 0.0]", f"acc_offset = {list(BIAS)}"))
