@@ -47,13 +47,13 @@ FAULTS = {
 
 @pytest.fixture(scope="module")
 def fw_fast(tmp_path_factory):
-    """The fixed-point law at 500 Hz: the interrupt-driven IMU read at a rate the old polled
+    """The fixed-point law at 800 Hz: the interrupt-driven IMU read at a rate the old polled
     loop could not hold."""
-    return build(tmp_path_factory, numeric="fixed", rate=500.0)
+    return build(tmp_path_factory, numeric="fixed", rate=800.0)
 
 
 @pytest.mark.parametrize("name", ["imu_nack", "sda_held_low", "frozen_data", "whoami_mismatch"])
-def test_imu_fault_disarms_within_20ms_at_500hz(fw_fast, name):
+def test_imu_fault_disarms_within_20ms_at_800hz(fw_fast, name):
     inject, bit, text = FAULTS[name]
     board = armed_board(fw_fast)
     try:
@@ -63,7 +63,7 @@ def test_imu_fault_disarms_within_20ms_at_500hz(fw_fast, name):
         hbs = _after(board)
         assert hbs and hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
         assert text in [s for _, s in board.texts()]
-        print(f"{name} at 500 Hz: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
+        print(f"{name} at 800 Hz: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
     finally:
         board.close()
 
