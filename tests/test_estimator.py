@@ -165,3 +165,15 @@ def test_blend_weight_is_the_correction_period_over_tau():
     assert est.acc_div == round(250.0 / cfg.estimator["acc_rate_hz"])
     assert est.k == pytest.approx(est.acc_div / 250.0 / cfg.estimator["tau_s"])
     assert math.degrees(est.angle_max) > cfg.controller["max_tilt_deg"]   # the tilt fault still sees it
+
+
+def test_a_config_beyond_the_budgets_is_refused_in_one_line():
+    import copy
+    from quadgen.errors import EmitError
+    cfg = copy.deepcopy(load_config())
+    cfg.controller["max_tilt_deg"] = 79.0       # accepted by the loader, asin's slope at the clamp is ~6
+    cfg.envelope["max_rate"] = 4.0
+    cfg.estimator.update(gyro_fs_dps=250.0, accel_fs_g=2.0, acc_gate=(0.5, 1.9))
+    with pytest.raises(EmitError, match=r"^estimator: accel_angles output 0 bound [\d.e-]+ above its budget") as err:
+        estimator_c.analyse_fixed(build_estimator(cfg, 1000.0))
+    assert "\n" not in str(err.value)

@@ -30,11 +30,11 @@ from .walk import Op, walk
 
 FUNCTIONS = ("propagate", "accel_angles", "blend")
 # Error budgets per output port: the multiply precision is raised until every bound is below its
-# budget. A rate: half a gyro count. An angle step: that rate error over the longest step, plus
+# budget. A rate: half a gyro count (as an Euler rate at the largest pitch). An angle step: that rate error over the longest step, plus
 # 1e-6 rad (a bias of that a tick at 1 kHz, held by the correction with tau 0.5 s, is 0.03 deg).
 # Accelerometer angles: far below the accelerometer's noise (0.003 rad at 0.03 m/s^2).
 def budgets(est: Estimator) -> dict[str, tuple[float, ...]]:
-    rate = est.gyro_scale / 2
+    rate = est.gyro_scale / 2 / math.cos(est.angle_max)   # a count's worth of Euler rate grows with sec(theta)
     step = rate * MAX_TICKS * est.dt + 1e-6
     return {"propagate": (step, rate), "accel_angles": (1e-4,), "blend": (1e-6,)}
 
@@ -144,29 +144,43 @@ def _emit_fixed(est: Estimator, level: int, banks: list[TableBank], fr: dict) ->
     return ems, outs, bounds, codes
 
 
+def _attempt(est: Estimator, level: int, bg_scale: float, fr: dict):
+    """One emission: (banks, outs, bounds, codes), or the reason it failed (str)."""
+    for _ in range(8):
+        try:
+            banks = [CoarseBank(scale=TICK_COARSE, prefix="qg_lute"), CoarseBank(scale=bg_scale, prefix="qg_lutb")]
+            return (banks, *_emit_fixed(est, level, banks, fr)[1:])
+        except _Refit:
+            continue
+        except _Failed as exc:
+            return str(exc)
+    raise EmitError("estimator: the output formats do not settle (codegen/emit/estimator_c.py)")
+
+
 def analyse_fixed(est: Estimator) -> FixedEstimator:
-    """The cheapest multiply precision (one for all products) that keeps every bound in budgets()."""
+    """The cheapest multiply precision (one for all products) and the coarsest background tables
+    that keep every bound in budgets()."""
     fr = _in_fracs(est)
-    failed = None
-    for level in (0, 1, 2):
-        for _ in range(8):
-            try:
-                banks = [CoarseBank(scale=TICK_COARSE, prefix="qg_lute"),
-                         CoarseBank(scale=BACKGROUND_COARSE, prefix="qg_lutb")]
-                ems, outs, bounds, codes = _emit_fixed(est, level, banks, fr)
-                failed = None
-                break
-            except _Refit:
+    why = ""
+    for bg_scale in (BACKGROUND_COARSE, TICK_COARSE):
+        for level in (0, 1, 2):
+            got = _attempt(est, level, bg_scale, fr)
+            if isinstance(got, str):
+                why = got
                 continue
-            except _Failed as exc:
-                failed = str(exc)
+            banks, outs, bounds, codes = got
+            over = [(float(b.max()) / budget, k, p, float(b.max()), budget) for k, bs in bounds.items()
+                    for p, (b, budget) in enumerate(zip(bs, budgets(est)[k]))]
+            worst = max(over)
+            if worst[0] <= 1.0:
                 break
+            why = (f"estimator: {worst[1]} output {worst[2]} bound {worst[3]:.3g} above its budget {worst[4]:.3g} "
+                   "even with 32 x 32 products (lower max_tilt_deg or the gyro full scale)")
         else:
-            raise EmitError("estimator: the output formats do not settle (codegen/emit/estimator_c.py)")
-        if failed is None and all(float(b.max()) <= budget for k, bs in bounds.items() for b, budget in zip(bs, budgets(est)[k])):
-            break
+            continue
+        break
     else:
-        raise EmitError(failed or f"estimator: error bounds {bounds} above the budgets even with 32 x 32 products")
+        raise EmitError(why)
     functions = [{"name": getattr(est, k).name(), "key": k, "ctype": "int32_t", "n_in": len(est.ranges[k]),
                   "n_out": getattr(est, k).n_out(), "body": codes[k]} for k in FUNCTIONS]
     tables = table_lines(banks)
