@@ -42,6 +42,7 @@ class Sig:
     op: str = ""
     stored_lo: float = -math.inf  # a proven lower bound of the stored value (after a clamp)
     src: tuple[int, int] | None = None  # (port, elem) of an input
+    full: int | None = None  # a product kept in its natural format: the finer one its raw fits (see finish)
 
     @property
     def mag(self) -> float:
@@ -116,6 +117,7 @@ class FixedEmitter:
         self.share: dict[int, float] = {}  # products: share of their error due to their own truncation
         self.last_share = 0.0
         self.quadrant_base: dict[str, str] = {}  # angle's C name -> temp holding 2 angle / pi
+        self.widened: dict[str, Sig] = {}  # a kept product's C name -> the same value at its finer format
 
     # --- helpers -------------------------------------------------------------------------
     def where(self, ins) -> str:
@@ -139,11 +141,32 @@ class FixedEmitter:
         return frac_bits(mag + err + 1e-300)
 
     def finish(self, ins, rng, expr: str, f_from: int, alpha: float, beta: float, op: str) -> Sig:
-        """Re-format `expr` (raw at f_from) to the result's own format and define the signal."""
+        """Re-format `expr` (raw at f_from) to the result's own format and define the signal. A
+        product whose format is finer than its natural one stays natural (a left shift adds no
+        information): adds and stores align it anyway, and `fine` shifts it once where an operand
+        needs every bit (multiplies, tables, roots, reciprocals)."""
         mag = max(abs(rng[0]), abs(rng[1]))
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(f_from, 60)))
+        if f_c > f_from and op in ("mul", "sq", "div"):
+            sig = self.define(ins.out, expr, f_from, rng, alpha, beta, op)
+            sig.full = f_c
+            return sig
         expr, t = shift(expr, f_from, f_c)
         return self.define(ins.out, expr, f_c, rng, alpha + t, beta, op)
+
+    def fine(self, s: Sig) -> Sig:
+        """s at its finest format (a kept product shifted left once; the shifted copy is shared)."""
+        if s.full is None or s.const is not None:
+            return s
+        if s.name not in self.widened:
+            name = self.temp(f"QG_SHL({s.name}, {s.full - s.frac})")
+            self.widened[s.name] = Sig(name, s.full, s.lo, s.hi, s.alpha, s.beta, op=s.op, stored_lo=s.stored_lo)
+        return self.widened[s.name]
+
+    def keep(self, out: Sig, a: Sig) -> Sig:
+        """`out` has a's raw (up to sign or selection): it can be widened like a."""
+        out.full = a.full
+        return out
 
     # --- instructions --------------------------------------------------------------------
     def run(self) -> "FixedEmitter":
@@ -221,10 +244,10 @@ class FixedEmitter:
         self._add(ins, rng, a, b, -1, "sub")
 
     def op_neg(self, ins, rng, a):
-        self.define(ins.out, f"(-{a.name})", a.frac, rng, a.alpha, a.beta, "neg")
+        self.keep(self.define(ins.out, f"(-{a.name})", a.frac, rng, a.alpha, a.beta, "neg"), a)
 
     def op_assign(self, ins, rng, a):
-        self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, "assign")
+        self.keep(self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, "assign"), a)
 
     def op_twice(self, ins, rng, a):
         # 2a: the same raw read with one fractional bit less (exact), then re-formatted
@@ -244,7 +267,9 @@ class FixedEmitter:
             return None
         kq = abs(k32) * 2.0 ** -g
         weight = sum(2.0 ** (p - g) for p, _ in digits)
-        f_w = frac_bits((a.mag + a.err) * weight)
+        # the terms' partial sums only need to fit int32 (< 2^31); the result, at most the product's
+        # own format (|raw| < 2^30), so that no shift follows the sum when the two agree
+        f_w = min(frac_bits((a.mag + a.err) * weight, 31), self.out_frac(kq * (a.mag + a.err), 0.0))
         terms, trunc = [], 0
         for p, d in sorted(digits, reverse=True):
             sh = a.frac - f_w - (p - g)
@@ -266,6 +291,7 @@ class FixedEmitter:
 
     def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
+        a, b = self.fine(a), self.fine(b)
         if a.const is not None:
             a, b = b, a
         if b.const is not None:
@@ -331,6 +357,7 @@ class FixedEmitter:
         self.finish(ins, rng, expr, fp, alpha, beta, "mul")
 
     def op_sq(self, ins, rng, a):
+        a = self.fine(a)
         level = self.levels.get(ins.out, 0)
         if level == 0:
             x, fx, q = self._operand(a)
@@ -384,13 +411,15 @@ class FixedEmitter:
         self._minmax(ins, rng, a, b, "fmax")
 
     def op_fabs(self, ins, rng, a):
-        self.define(ins.out, f"(({a.name} < 0) ? -{a.name} : {a.name})", a.frac, rng, a.alpha, a.beta, "fabs")
+        self.keep(self.define(ins.out, f"(({a.name} < 0) ? -{a.name} : {a.name})", a.frac, rng, a.alpha, a.beta,
+                              "fabs"), a)
 
     # sqrt ----------------------------------------------------------------------------------
     def op_sqrt(self, ins, rng, a):
         """sqrt: when the range keeps away from zero, the raw is normalised into [2^28, 2^30) by even
         constant shifts and sqrt(M), M in [0.25, 1), read from a table (relative-accurate); else the
         bit-by-bit integer square root (absolute, floor)."""
+        a = self.fine(a)
         fe = a.frac - (a.frac % 2)
         ea, ta = shift(a.name, a.frac, fe)
         A = a.alpha + ta
@@ -438,6 +467,7 @@ class FixedEmitter:
                bits: int | None = None) -> tuple[str, int, float, Table]:
         """func(a + offset) from a table over [lo, hi] (of 2^bits cells if given): (expr, frac,
         absolute error incl. a's error, table)."""
+        a = self.fine(a)
         name, t = self.bank.get(func, lo, hi, a.frac, bits)
         lo_raw, _ = const_raw(lo - offset, a.frac, 32)
         n, bits = t.span_bits, t.bits
@@ -451,6 +481,7 @@ class FixedEmitter:
         """sin or cos of a wide angle range by quadrant: u = 2a/pi (+1 for cos) + 4, one quarter-wave
         table sin(pi/2 r) on r in [0, 1) read at the fraction of u (mirrored in odd quadrants,
         negated in quadrants 2 and 3). The table is shared by every sin and cos of the law."""
+        a = self.fine(a)
         g = frac_bits(2.0 / math.pi)
         k32, kerr = const_raw(2.0 / math.pi, g, 32)
         fu = a.frac + g - 30  # qg_mulk(a, k32) is raw at a.frac + g - 30
@@ -493,6 +524,7 @@ class FixedEmitter:
     def recip(self, b: Sig, where: str) -> Sig:
         """1/b for b of one sign: normalise b's raw into [2^29, 2^30) by a short binary search of
         constant shifts (k), look 1/M up in the shared table on M in [0.5, 1), shift by k."""
+        b = self.fine(b)
         neg = b.hi < 0
         lo, hi = (-b.hi, -b.lo) if neg else (b.lo, b.hi)
         e_lo = b.alpha + b.beta * lo
@@ -562,4 +594,5 @@ class FixedEmitter:
                         abs(x.const) if c.err > 0 else 0.0, 0.0, "if_else_zero")
             return
         flip = x.mag if c.err > 0 else 0.0
-        self.define(ins.out, f"(({c.name} != 0) ? {x.name} : 0L)", x.frac, rng, x.err + flip, 0.0, "if_else_zero")
+        self.keep(self.define(ins.out, f"(({c.name} != 0) ? {x.name} : 0L)", x.frac, rng, x.err + flip, 0.0,
+                              "if_else_zero"), x)
