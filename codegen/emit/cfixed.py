@@ -26,7 +26,8 @@ FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
 UPGRADE_SHARE = 0.1          # ... of the products whose own truncation is at least this share of their error
 BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
 DOWNGRADE_SLACK = 0.02       # ... and lower it again where an output's bound grows by at most this share
-TABLE_FLASH = 56 * 1024      # bytes of all tables: lpm reads only the first 64 KB of flash (vectors, other PROGMEM)
+TABLE_FLASH = 40 * 1024      # bytes of the law's tables: lpm reads only the first 64 KB of flash, shared with
+                             # the vectors, the estimator's tables (~16 KB) and other PROGMEM
 
 
 @dataclass

@@ -21,7 +21,7 @@ from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shif
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
-LUT_TARGET = 4.0 ** -10  # method error target of tables, relative to max |f| (~1e-6)
+LUT_TARGET = 2.0 ** -19  # method error target of tables, relative to max |f| (~2e-6: flash, see cfixed.TABLE_FLASH)
 LUT_TARGET_SCALE = {"qsin": 0.1}  # the quarter-wave table serves every wide-range sin and cos: tighter
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
