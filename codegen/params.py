@@ -184,6 +184,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
     "envelope": {
         "max_rate": positive,
         "max_pos_error": positive,
+        "max_position": positive,
         "max_vel_error": positive,
         "max_ref_accel": positive,
         "max_yaw": positive,

@@ -16,16 +16,16 @@ def thrust_range(law) -> tuple[float, float]:
 
 
 # Absolute positions only enter the laws as errors (x_d - x), whose range is [envelope]
-# max_pos_error; the positions themselves get this range (the config declares none).
-POSITION_RANGE = 512.0  # m
+# max_pos_error; the positions themselves get [envelope] max_position.
 POSITIONS = (0, 1, 2)   # x, y, z in the state; x_d, y_d, z_d in the reference
 
 
 def input_ranges(law) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{vector key: (lo, hi)} for state, reference, attitude_reference, memory."""
     env = {k: (np.array(lo, float), np.array(hi, float)) for k, (lo, hi) in law.envelope().items()}
+    reach = law.config.envelope["max_position"]
     for key in ("state", "reference"):
-        env[key][0][list(POSITIONS)], env[key][1][list(POSITIONS)] = -POSITION_RANGE, POSITION_RANGE
+        env[key][0][list(POSITIONS)], env[key][1][list(POSITIONS)] = -reach, reach
     tilt = math.radians(law.config.controller["max_tilt_deg"])
     yaw = law.config.envelope["max_yaw"]
     t_lo, t_hi = thrust_range(law)
