@@ -131,7 +131,8 @@ def test_highest_rate_held_and_loop_budget(tmp_path):
     b = tried[1]
     period = 16e6 / 250.0
     assert 0 < b.max_cycles["c_loop"] < 0.9 * period          # what the start-up check promised
-    assert b.mean_cycles["law"] > 1000 and b.mean_cycles["imu"] > 1000
+    assert b.mean_cycles["law"] > 1000
+    assert 200 < b.mean_cycles["imu"] < 2000        # takes the sample, does not wait on the bus (polled: ~5000)
     assert sum(b.mean_cycles.values()) == pytest.approx(period, rel=0.01)
     print({k: round(v) for k, v in b.max_cycles.items()}, {k: round(v) for k, v in b.mean_cycles.items()})
 

@@ -69,22 +69,36 @@ qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
 /* the transfer in flight writes here, never into the caller's sample */
 static uint8_t burst[14], who_byte;
 static const qg_twi_read_t reads[2] = {{R_ACCEL_XOUT_H, 14, burst}, {R_WHO_AM_I, 1, &who_byte}};
-static uint8_t who_requested;
+static uint8_t who_mode;                  /* 0 none, 1 chained to the burst, 2 a transfer of its own */
+static qg_twi_status_t burst_status;      /* the burst's, when WHO_AM_I ran on its own */
 
-qg_twi_status_t qg_imu_request(uint8_t with_whoami)
+qg_twi_status_t qg_imu_request(void)
 {
-    who_requested = with_whoami;
-    return qg_twi_async_start(QG_MPU_ADDR, reads, with_whoami ? 2 : 1);
+    who_mode = 0;
+    return qg_twi_async_start(QG_MPU_ADDR, reads, 1);
+}
+
+void qg_imu_request_whoami(void)
+{
+    qg_twi_status_t prev;
+    if (qg_twi_async_then(QG_MPU_ADDR, &reads[1], &prev)) {
+        who_mode = 1;
+    } else {
+        who_mode = 2;
+        burst_status = prev;
+    }
 }
 
 qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who)
 {
-    qg_twi_status_t st = qg_twi_async_finish();
+    qg_twi_status_t st = qg_twi_async_finish(), who_st = st;
     *who = -1;
+    if (who_mode == 2)
+        st = burst_status;                /* a failed WHO_AM_I read alone: the next burst says */
     if (st != QG_TWI_OK)
         return st;
     memcpy(s->raw, burst, sizeof burst);
-    if (who_requested)
+    if (who_mode && who_st == QG_TWI_OK)
         *who = who_byte;
     return QG_TWI_OK;
 }

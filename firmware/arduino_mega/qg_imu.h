@@ -19,12 +19,14 @@ static inline int16_t qg_imu_raw(const qg_imu_sample_t *s, uint8_t k)
 /* WHO_AM_I check, reset, wake on the X-gyro PLL, DLPF, sample rate, ranges, read-back.
  * Returns QG_TWI_OK, a bus error, or QG_TWI_ERROR with *whoami != 0x68 on a mismatch. */
 qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami);
-/* The loop's read, interrupt-driven (qg_twi_async_*): qg_imu_request() starts the burst (and,
- * with_whoami, a WHO_AM_I read after it) and returns at once (QG_TWI_BUS_STUCK if the lines
- * are not idle: no recovery here, it may run in an interrupt); qg_imu_collect() takes its
- * result, raw[] only (QG_TWI_TIMEOUT if it has not finished: it is then aborted). *who = the
- * WHO_AM_I read, or -1 when none was requested or the transfer failed. */
-qg_twi_status_t qg_imu_request(uint8_t with_whoami);
+/* The loop's read, interrupt-driven (qg_twi_async_*): qg_imu_request() starts the burst and
+ * returns at once (QG_TWI_BUS_STUCK if the lines are not idle: no recovery here, it may run in
+ * an interrupt); qg_imu_request_whoami() adds a WHO_AM_I read, chained to the burst if it is
+ * still on the bus, else on its own; qg_imu_collect() takes the result, raw[] only
+ * (QG_TWI_TIMEOUT if the transfer has not finished: it is then aborted). *who = the WHO_AM_I
+ * read, or -1 when none was requested or it failed. */
+qg_twi_status_t qg_imu_request(void);
+void qg_imu_request_whoami(void);
 qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who);
 float qg_imu_gyro_scale(void);                        /* rad/s per gyro LSB (QG_MPU_GYRO_FS) */
 qg_twi_status_t qg_imu_whoami(uint8_t *who);

@@ -46,11 +46,13 @@
 #define IMU_FROZEN_N (ticks_for_ms(QG_IMU_FROZEN_MS) > 2 ? ticks_for_ms(QG_IMU_FROZEN_MS) : 3)
 #define WHOAMI_DIV (ticks_for_ms(QG_WHOAMI_PERIOD_MS) ? ticks_for_ms(QG_WHOAMI_PERIOD_MS) : 1)
 /* The IMU burst (3 address/register bytes + 14 data, 9 bits each) and, every WHOAMI_DIV ticks,
-   the WHO_AM_I read chained to it (4 more bytes), at QG_TWI_HZ on a real wire. Compare B starts
-   it this long (plus 25 % and the interrupt latency) before the tick, so the tick finds a sample
-   about one transfer old, not a whole period old, and the CPU never waits on the bus. */
+   the WHO_AM_I read (4 more bytes; started when the tick's work is done, so its interrupts fall
+   outside the tick), at QG_TWI_HZ on a real wire. Compare B starts the burst this long (plus
+   25 % and the interrupt latency) before the tick, so the tick finds a sample about one transfer
+   old, not a whole period old, and the CPU never waits on the bus. */
 #define IMU_BUS_CYC ((17UL + 4UL) * 9UL * (F_CPU / (QG_TWI_HZ)))
 #define IMU_LEAD_CYC (IMU_BUS_CYC + IMU_BUS_CYC / 4UL + 800UL)
+#define WHOAMI_CYC (2UL * 4UL * 9UL * (F_CPU / (QG_TWI_HZ)))   /* its 4 bytes on the wire, twice */
 #define T1_COMPB ((uint16_t)(IMU_LEAD_CYC < PERIOD_CYC ? (PERIOD_CYC - IMU_LEAD_CYC) / T1_PRESCALE : 0))
 #define CHECK_TICKS (ticks_for_ms(QG_RATE_CHECK_MS) > 10 ? ticks_for_ms(QG_RATE_CHECK_MS) : 10)
 #define BG_QUIET_MAX ticks_for_ms(40)   /* background silent this long: stop feeding the watchdog */
@@ -69,17 +71,6 @@
 
 #define DISARM_MASK (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN | \
                      QG_FAULT_TILT | QG_FAULT_LAW_INVALID | QG_FAULT_HEARTBEAT | QG_FAULT_RATE_REFUSED)
-
-static inline float absf(float x) { return x < 0.0f ? -x : x; }   /* avr-libc's fabsf is double */
-/* |x| > lim (lim > 0) on the bit patterns: non-negative IEEE floats order like their bits, and
-   a NaN compares beyond; an integer compare per tick instead of a float compare */
-static inline uint8_t beyond(float x, float lim)
-{
-    uint32_t bx, bl;
-    memcpy(&bx, &x, sizeof bx);
-    memcpy(&bl, &lim, sizeof bl);
-    return (bx & 0x7FFFFFFFUL) > bl;
-}
 
 static volatile uint32_t g_tick;
 volatile uint8_t qg_part;          /* part now running: 0 idle, 1 imu, 2 est, 3 law, 4 mix, 5 tlm (PIL profiler) */
@@ -135,7 +126,9 @@ static uint16_t imu_fail_n, frozen_n, whoami_bad_n, whoami_div, outer_div;
 static uint8_t imu_last_err;
 static uint16_t imu_errors;
 static uint8_t imu_fresh;
-static volatile uint8_t whoami_next;      /* the next burst also reads WHO_AM_I */
+static uint8_t whoami_next;               /* this period's WHO_AM_I read is due */
+static volatile uint8_t whoami_bg;        /* ... and left to the background (see background()) */
+static volatile uint8_t burst_started;    /* compare B came in this period */
 /* accelerometer angles: the tick hands a sample to the background, which hands back angles */
 static int16_t acc_copy[3];               /* raw counts */
 static qg_est_acc_t acc_ang;
@@ -144,6 +137,16 @@ static uint32_t acc_tick, last_correction_tick;
 static uint32_t faults_active, faults_latched, faults_reported, faults_boot;
 static uint8_t law_valid = 1;
 static uint32_t overruns;
+/* The attitude reference: the background prepares it from the host's setpoint (clamped, thrust
+   -> U1, converted to the law's format: four conversions, ~1k cycles, kept out of the tick) and
+   the tick latches it at QG_OUTER_RATE_HZ; ref_* are its floats (telemetry). */
+typedef struct {
+    float f[4];                           /* phi_d, theta_d, psi_d, U1 */
+    qg_attitude_reference_t a;
+} setpoint_t;
+static setpoint_t sp_next;                /* background-written, published with sp_ready */
+static volatile uint8_t sp_ready, sp_wanted;
+static qg_attitude_reference_t aref;      /* what the law flies (tick) */
 static float ref_phi, ref_theta, ref_psi, ref_u1 = U1_MIN;
 static volatile uint8_t ack_pending;      /* arming COMMAND_ACK result + 1, sent by the background */
 
@@ -290,6 +293,10 @@ static void handle_arm_request(void)
             law_valid = 1;
             ref_phi = ref_theta = 0.0f;
             ref_psi = qg_tlm.psi_d;
+            qg_attitude_reference_elem_from_float(&aref, 0, ref_phi);
+            qg_attitude_reference_elem_from_float(&aref, 1, ref_theta);
+            qg_attitude_reference_elem_from_float(&aref, 2, ref_psi);
+            sp_wanted = 1;                /* the host's setpoint again at the next latch */
             armed = 1;
             say(TX_ARMED);
             ack_pending = RESULT_ACCEPTED + 1;
@@ -303,7 +310,8 @@ static void handle_arm_request(void)
 /* compare B, IMU_LEAD_CYC before the tick: the burst runs on TWI interrupts from here */
 static void start_imu_burst(void)
 {
-    qg_imu_request(whoami_next);
+    qg_imu_request();
+    burst_started = 1;
 }
 
 /* the sample the burst started by compare B read (see IMU_LEAD_CYC) */
@@ -311,6 +319,7 @@ static void read_imu(void)
 {
     int16_t who;
     qg_twi_status_t st = qg_imu_collect(&imu, &who);
+    burst_started = 0;
     imu_fresh = 0;
     if (st == QG_TWI_OK) {
         imu_fail_n = 0;
@@ -424,17 +433,12 @@ static void run_law(void)
         return;
     }
     qg_state_t x;
-    qg_attitude_reference_t a;
     uint8_t clamped;
     /* position and velocity are not estimated here: 0 (all-zero bits in both back ends); the
        attitude comes from the estimator in the law's own format (no conversion for a fixed law) */
     memset(&x, 0, sizeof x);
     clamped = qg_estimator_to_state(&est, &x);
-    qg_attitude_reference_elem_from_float(&a, 0, ref_phi);
-    qg_attitude_reference_elem_from_float(&a, 1, ref_theta);
-    qg_attitude_reference_elem_from_float(&a, 2, ref_psi);
-    qg_attitude_reference_elem_from_float(&a, 3, ref_u1);
-    qg_attitude_step(&x, &a, &qg_platform_memory, &cmd);
+    qg_attitude_step(&x, &aref, &qg_platform_memory, &cmd);
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
     /* cmd: w2_1..w2_4 (6..9) go to the ESCs (mix()), U1..U4 to telemetry (converted by the
        background); phi_d, theta_d (4, 5) are not used */
@@ -444,20 +448,42 @@ static void run_law(void)
         qg_law_init(&qg_platform_memory);
 }
 
-static void latch_setpoints(void)
+/* background (and set-up): the host's setpoint as the law's reference */
+static void prepare_setpoint(void)
 {
     const float lim = 0.8f * QG_TILT_LIMIT_DEG * DEG2RAD;
+    setpoint_t n;
+    uint8_t i;
     float p = qg_tlm.phi_d, t = qg_tlm.theta_d;
     if (p > lim) p = lim;
     if (p < -lim) p = -lim;
     if (t > lim) t = lim;
     if (t < -lim) t = -lim;
-    ref_phi = p;
-    ref_theta = t;
-    ref_psi = qg_tlm.psi_d;
-    ref_u1 = qg_tlm.thrust * 4.0f * QG_PARAM_b * QG_PARAM_omega_max * QG_PARAM_omega_max;
-    if (ref_u1 < U1_MIN)
-        ref_u1 = U1_MIN;     /* the law's declared envelope (the fixed back end clamps below it) */
+    n.f[0] = p;
+    n.f[1] = t;
+    n.f[2] = qg_tlm.psi_d;
+    n.f[3] = qg_tlm.thrust * 4.0f * QG_PARAM_b * QG_PARAM_omega_max * QG_PARAM_omega_max;
+    if (n.f[3] < U1_MIN)
+        n.f[3] = U1_MIN;     /* the law's declared envelope (the fixed back end clamps below it) */
+    for (i = 0; i < 4; i++)
+        qg_attitude_reference_elem_from_float(&n.a, i, n.f[i]);
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        sp_next = n;
+        sp_ready = 1;
+    }
+}
+
+/* tick: take the prepared reference, if there is a new one */
+static void latch_setpoints(void)
+{
+    if (!sp_ready)
+        return;
+    ref_phi = sp_next.f[0];
+    ref_theta = sp_next.f[1];
+    ref_psi = sp_next.f[2];
+    ref_u1 = sp_next.f[3];
+    aref = sp_next.a;
+    sp_ready = 0;
 }
 
 #if QG_NUMERIC_FIXED
@@ -505,20 +531,23 @@ static struct {
     uint8_t armed;
 } snap;
 
-static void snapshot(void)
+/* only what message m reads: the interrupts-off time delays the next tick (and counts in it) */
+static void snapshot(uint8_t m)
 {
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        snap.est = est;
-        snap.cmd = cmd;
-        snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi;
-        memcpy(snap.esc, qg_esc_us, sizeof snap.esc);
-        snap.faults = faults_latched | faults_active;
-        snap.loop_cyc = loop_report_200ms;
-        snap.ovr = overruns;
-        memcpy(snap.part, part_report, sizeof snap.part);
         snap.now = now_ms;
-        snap.starved = bg_starved_ticks;
+        snap.faults = faults_latched | faults_active;
         snap.armed = armed;
+        switch (m) {
+        case M_ATT: snap.est = est; break;
+        case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
+        case M_SERVO: memcpy(snap.esc, qg_esc_us, sizeof snap.esc); break;
+        case M_U234: case M_U1: snap.cmd = cmd; break;
+        case M_LOOP: snap.loop_cyc = loop_report_200ms; break;
+        case M_OVR: snap.ovr = overruns; break;
+        case M_SYS: snap.part[P_LOOP] = part_report[P_LOOP]; snap.starved = bg_starved_ticks; break;
+        case M_CYC: memcpy(snap.part, part_report, sizeof snap.part); break;
+        }
     }
 }
 
@@ -607,7 +636,7 @@ static void send_frame(uint8_t m, uint32_t now)
     m_due[m] += m_period_ms[m];
     if ((int32_t)(now - m_due[m]) > 0)
         m_due[m] = now + m_period_ms[m];    /* fell behind: no burst catch-up */
-    snapshot();
+    snapshot(m);
     send_one(m);
     publish_oldest_due();
 }
@@ -618,6 +647,23 @@ static uint8_t background(void)
     static uint32_t scanned_ms = 0xFFFFFFFFUL;
     uint32_t now = rd32(&now_ms), c0 = cycles_since(0), b0 = rd32(&tick_busy), c;
     uint8_t m, ack;
+    if (whoami_bg) {
+        /* WHO_AM_I from here, so its ~6 bus interrupts fall in the background, not in a tick:
+           after this period's burst (chained if it is still on the bus), and only with the
+           wire time left before the next tick (an abort mid-byte could leave SDA held low) */
+        uint8_t go = 0;
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+            if (burst_started) {
+                if (cycles_since(last_tick) + WHOAMI_CYC < PERIOD_CYC) {
+                    qg_imu_request_whoami();
+                    go = 1;
+                }
+                whoami_bg = 0;            /* read now, or too late: a later period reads it */
+            }
+        }
+        if (go)
+            return 1;
+    }
     if (qg_tlm_rx_pending()) {
         qg_part = 5;
         qg_tlm_poll_rx(16, now);
@@ -631,6 +677,17 @@ static uint8_t background(void)
     if (ack) {
         qg_part = 5;
         qg_tlm_command_ack(CMD_ARM_DISARM, (uint8_t)(ack - 1));
+        qg_part = 0;
+        return 1;
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        m = (uint8_t)(sp_wanted | qg_tlm.setpoint_new);
+        sp_wanted = 0;
+        qg_tlm.setpoint_new = 0;
+    }
+    if (m) {
+        qg_part = 3;
+        prepare_setpoint();
         qg_part = 0;
         return 1;
     }
@@ -690,6 +747,8 @@ void qg_platform_setup(void)
     }
     qg_law_init(&qg_platform_memory);
     mix_init();
+    prepare_setpoint();                /* the first reference: level, U1 at the envelope's floor */
+    latch_setpoints();
     for (i = 0; i < M_N; i++)
         m_due[i] = 5UL * i;            /* staggered */
     publish_oldest_due();
@@ -804,6 +863,7 @@ static void tick(void)
     update_faults();
     mix();
     t4 = cycles_since(tk);
+    whoami_bg = whoami_next;
 
     {
         uint32_t p[P_N];
@@ -823,7 +883,10 @@ static void tick(void)
             memset(part_max, 0, sizeof part_max);
         }
     }
-    check_rate(t4 - t0);
-    tick_busy += cycles_since(tk);
+    {
+        uint32_t whole = cycles_since(tk);   /* from the compare match: entry and bookkeeping too */
+        check_rate(whole);
+        tick_busy += whole;
+    }
 }
 

@@ -24,13 +24,13 @@
  *
  * What one tick does (Timer1 compare A at QG_INNER_RATE_HZ = the law's QG_CTRL_RATE_HZ, run inside
  * the interrupt with interrupts enabled again): watchdog reset, take the MPU-6050 sample (the
- * 14-byte burst, and every 2 ms a WHO_AM_I read, were started by compare B ahead of the tick and
- * ran on TWI interrupts: the CPU never waits on the bus), gyro propagation of the estimator,
- * qg_attitude_step (bench mode: the board has no position sensor, so qg_law_step's outer loops
+ * 14-byte burst was started by compare B ahead of the tick and ran on TWI interrupts: the CPU
+ * never waits on the bus; the background adds a WHO_AM_I read every 2 ms), gyro propagation of
+ * the estimator, qg_attitude_step (bench mode: no position sensor, so qg_law_step's outer loops
  * are not flown; host setpoints are latched into the attitude reference at QG_OUTER_RATE_HZ),
  * fault checks, ESC update. The background (loop()) is preempted by the tick: MAVLink RX
- * parsing, the accelerometer angles, texts, telemetry frames (which read the tick's state
- * through one copy taken with interrupts off).
+ * parsing, the attitude reference from the host's setpoint, the accelerometer angles, texts,
+ * telemetry frames (which read the tick's state through a copy taken with interrupts off).
  * Start-up: the rate check times 150 ms of full ticks from the first tick on (an impossible rate
  * is refused long before the 1 s gyro calibration ends) and 150 ms after the calibration (the
  * estimator's flight path): longest tick + 10 % within QG_LOOP_BUDGET_PCT of the period, no

@@ -191,7 +191,7 @@ static void a_load(const qg_twi_read_t *r, const qg_twi_read_t *next)
     a_next = next;
 }
 
-/* The ~20 interrupts of a burst land inside the 1 kHz tick, so their cost counts. 12 of the 14
+/* The ~20 interrupts of a burst land inside the 1 kHz tick, so their cost counts. 13 of the 14
  * data bytes (acknowledged, not the last) take a hand-written path that saves 3 registers
  * (~30 cycles instead of ~110; the profiler counts it in the part it interrupts); every other
  * event jumps to the C handler below with the registers as they were at the interrupt. */
@@ -206,7 +206,7 @@ ISR(TWI_vect, ISR_NAKED)
         "cpi r24, %[data]\n\t"
         "brne 1f\n\t"
         "lds r24, %[left]\n\t"
-        "cpi r24, 3\n\t"                 /* >= 3 left: this byte and the next are ACKed */
+        "cpi r24, 2\n\t"                 /* >= 2 left: this byte was ACKed, it is not the last */
         "brlo 1f\n\t"
         "lds r24, %[twsr]\n\t"
         "andi r24, 0xF8\n\t"
@@ -225,7 +225,11 @@ ISR(TWI_vect, ISR_NAKED)
         "lds r24, %[left]\n\t"
         "dec r24\n\t"
         "sts %[left], r24\n\t"
+        "cpi r24, 2\n\t"
         "ldi r24, %[go_ack]\n\t"         /* >= 2 left: the next byte is ACKed too */
+        "brsh 2f\n\t"
+        "ldi r24, %[go_nack]\n"           /* the next one is the last: NACK it */
+        "2:\n\t"
         "sts %[twcr], r24\n\t"
         "pop r24\n\t"
         "out __SREG__, r24\n\t"
@@ -239,7 +243,8 @@ ISR(TWI_vect, ISR_NAKED)
         :
         : [state] "i"(&a_state), [data] "M"(A_DATA), [left] "i"(&a_left), [twsr] "n"(_SFR_MEM_ADDR(TWSR)),
           [ack] "M"(TW_MR_DATA_ACK), [ptr] "i"(&a_ptr), [twdr] "n"(_SFR_MEM_ADDR(TWDR)),
-          [go_ack] "M"((1 << TWINT) | (1 << TWEN) | (1 << TWIE) | (1 << TWEA)), [twcr] "n"(_SFR_MEM_ADDR(TWCR)));
+          [go_ack] "M"((1 << TWINT) | (1 << TWEN) | (1 << TWIE) | (1 << TWEA)),
+          [go_nack] "M"((1 << TWINT) | (1 << TWEN) | (1 << TWIE)), [twcr] "n"(_SFR_MEM_ADDR(TWCR)));
 }
 
 void __vector_twi_slow(void)
@@ -325,4 +330,19 @@ qg_twi_status_t qg_twi_async_finish(void)
         s = a_status;
     }
     return s;
+}
+
+uint8_t qg_twi_async_then(uint8_t addr7, const qg_twi_read_t *r, qg_twi_status_t *prev)
+{
+    uint8_t chained = 0;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        if (a_state != A_IDLE && !a_next) {   /* the ISR picks it up after the last byte */
+            a_next = r;
+            chained = 1;
+        }
+        *prev = a_status;
+    }
+    if (!chained)
+        qg_twi_async_start(addr7, r, 1);
+    return chained;
 }

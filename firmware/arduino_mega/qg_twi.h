@@ -36,5 +36,8 @@ typedef struct {
 qg_twi_status_t qg_twi_async_start(uint8_t addr7, const qg_twi_read_t *reads, uint8_t count);
 /* status of the transfer started last; aborts it (QG_TWI_TIMEOUT) if it is still running */
 qg_twi_status_t qg_twi_async_finish(void);
+/* one more read: chained to the transfer in flight (returns 1: one status for both), or started
+ * as a transfer of its own (returns 0; *prev = the status of the one that finished before) */
+uint8_t qg_twi_async_then(uint8_t addr7, const qg_twi_read_t *r, qg_twi_status_t *prev);
 
 #endif
