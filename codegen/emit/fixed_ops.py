@@ -24,6 +24,7 @@ from .walk import Const, Input, Op, Output, Program
 LUT_TARGET = 2.0 ** -19  # method error target of tables, relative to max |f| (~2e-6: flash, see cfixed.TABLE_FLASH)
 LUT_TARGET_SCALE = {"qsin": 0.1}  # the quarter-wave table serves every wide-range sin and cos: tighter
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
+MULK_UNITS = 6          # qg_mulk / qg_mulf: truncation bound in units of the result's last place
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
 DIRECT_SQRT_RATIO = 32.0  # sqrt by one direct table when its error is this far below the carried error
@@ -315,7 +316,7 @@ class FixedEmitter:
             g32 = frac_bits(k)
             k32, kerr32 = const_raw(k, g32, 32)
             fr = a.frac + g32 - 30
-            return f"{_mulk(a.name, k32)}", fr, abs(k) * a.alpha + 2 * lsb(fr), a.beta + kerr32 / abs(k)
+            return f"{_mulk(a.name, k32)}", fr, abs(k) * a.alpha + MULK_UNITS * lsb(fr), a.beta + kerr32 / abs(k)
         if level == 0:
             xa, fa, qa = self._operand(a)
             xb, fb, qb = self._operand(b)
@@ -330,7 +331,7 @@ class FixedEmitter:
             qp = lsb(fp)
         else:
             fp = a.frac + b.frac - 30
-            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, 2 * lsb(fp)
+            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, MULK_UNITS * lsb(fp)
         alpha, beta = self._propagate(a, b, qa, qb, qp)
         ideal_a, ideal_b = self._propagate(a, b, 0.0, 0.0, 0.0)
         mc = a.mag * b.mag
@@ -489,7 +490,7 @@ class FixedEmitter:
         u_lo, u_hi = 2.0 / math.pi * a.lo + off, 2.0 / math.pi * a.hi + off
         if u_lo < 0.5 or u_hi > 7.5 or not 12 <= fu <= 28 or a.mag * 2.0 ** a.frac >= 2.0 ** 30:
             return None
-        u_err = 2.0 / math.pi * a.err + kerr * a.mag + 2.0 * lsb(fu) + lsb(fu)  # + the mirror's lsb
+        u_err = 2.0 / math.pi * a.err + kerr * a.mag + MULK_UNITS * lsb(fu) + lsb(fu)  # + the mirror's lsb
         mask = (1 << fu) - 1
         if a.name not in self.quadrant_base:  # 2a/pi once per angle: sin and cos of it differ by the offset
             self.quadrant_base[a.name] = self.temp(_mulk(a.name, k32))

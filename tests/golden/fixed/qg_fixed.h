@@ -163,9 +163,10 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
 #endif
 }
 
-/* (a * k) >> 30 for |a| < 2^30 and k = kh 2^15 + kl (kl in [0, 2^15)), floor of the three larger
-   16 x 16 products: ah kh + floor((ah kl + al kh) / 2^15), within two units (the two cross
-   products sum inside int32 and are truncated once) */
+/* (a * k) >> 30 for |a| < 2^30 and k = kh 2^15 + kl (kl in [0, 2^15)), from the three larger
+   16 x 16 products: ah kh + floor((ah kl + al kh - lo) / 2^15), lo the two cross products' low-byte
+   products (each under 2^16, not computed); the cross sum fits int32 and is truncated once. The
+   result is at most six units below the exact one (and never above it). */
 static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t kh, int16_t kl)
 {
 #ifdef __AVR__
@@ -194,11 +195,10 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
             "add %B[a], r0\n\t"
             "adc %C[a], r1\n\t"
             "adc %D[a], %[z]\n\t"
-            /* c = ah kl */
+            /* c = ah kl, but for the low bytes' product */
             "muls r17, %B[kl]\n\t"
             "movw %C[c], r0\n\t"
-            "mul r16, %A[kl]\n\t"
-            "movw %A[c], r0\n\t"
+            "clr %B[c]\n\t"
             "mulsu r17, %A[kl]\n\t"
             "sbc %D[c], %[z]\n\t"
             "add %B[c], r0\n\t"
@@ -209,15 +209,10 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
-            /* c += al kh */
+            /* c += al kh, but for the low bytes' product */
             "muls r21, %B[kh]\n\t"
             "add %C[c], r0\n\t"
             "adc %D[c], r1\n\t"
-            "mul r20, %A[kh]\n\t"
-            "add %A[c], r0\n\t"
-            "adc %B[c], r1\n\t"
-            "adc %C[c], %[z]\n\t"
-            "adc %D[c], %[z]\n\t"
             "mulsu %B[kh], r20\n\t"
             "sbc %D[c], %[z]\n\t"
             "add %B[c], r0\n\t"
@@ -244,11 +239,12 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
     return a;
 #else
     const int16_t ah = QG_HI15(a), al = (int16_t)(a & 0x7FFF);
-    return qg_mul(ah, kh) + ((qg_mul(ah, kl) + qg_mul(al, kh)) >> 15);
+    const int32_t lo = (int32_t)((uint16_t)(uint8_t)ah * (uint8_t)kl) + (int32_t)((uint16_t)(uint8_t)al * (uint8_t)kh);
+    return qg_mul(ah, kh) + ((qg_mul(ah, kl) + qg_mul(al, kh) - lo) >> 15);
 #endif
 }
 
-/* (a * b) >> 30 for |a|, |b| < 2^30, within two units: qg_mulk with b split at run time */
+/* (a * b) >> 30 for |a|, |b| < 2^30, within six units: qg_mulk with b split at run time */
 static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t b)
 {
     return qg_mulk(a, QG_HI15(b), (int16_t)(b & 0x7FFF));
