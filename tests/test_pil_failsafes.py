@@ -45,31 +45,7 @@ FAULTS = {
 }
 
 
-@pytest.fixture(scope="module")
-def fw_fast(tmp_path_factory):
-    """The fixed-point law at 800 Hz: the interrupt-driven IMU read at a rate the old polled
-    loop could not hold."""
-    return build(tmp_path_factory, numeric="fixed", rate=800.0)
-
-
-@pytest.mark.parametrize("name", ["imu_nack", "sda_held_low", "frozen_data", "whoami_mismatch"])
-def test_imu_fault_disarms_within_20ms_at_800hz(fw_fast, name):
-    inject, bit, text = FAULTS[name]
-    board = armed_board(fw_fast)
-    try:
-        inject(board, fw_fast)
-        dt = _time_to_off(board)
-        assert dt <= DEADLINE_S, f"{name}: outputs off after {dt * 1000:.1f} ms"
-        hbs = _after(board)
-        assert hbs and hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
-        assert text in [s for _, s in board.texts()]
-        print(f"{name} at 800 Hz: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
-    finally:
-        board.close()
-
-
-@pytest.mark.parametrize("name", sorted(FAULTS))
-def test_fault_disarms_within_20ms(fw, name):
+def _fault_disarms_within_20ms(fw, name, label):
     inject, bit, text = FAULTS[name]
     board = armed_board(fw)
     try:
@@ -81,9 +57,26 @@ def test_fault_disarms_within_20ms(fw, name):
         assert hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
         assert text in [s for _, s in board.texts()]
         assert outputs_off(board)                       # and they stay off
-        print(f"{name}: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
+        print(f"{name}{label}: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
     finally:
         board.close()
+
+
+@pytest.mark.parametrize("name", sorted(FAULTS))
+def test_fault_disarms_within_20ms(fw, name):
+    _fault_disarms_within_20ms(fw, name, "")
+
+
+@pytest.fixture(scope="module")
+def fw_fast(tmp_path_factory):
+    """The fixed-point law at 800 Hz: the interrupt-driven IMU read at a rate the old polled
+    loop could not hold."""
+    return build(tmp_path_factory, numeric="fixed", rate=800.0)
+
+
+@pytest.mark.parametrize("name", ["imu_nack", "sda_held_low", "frozen_data", "whoami_mismatch"])
+def test_imu_fault_disarms_within_20ms_at_800hz(fw_fast, name):
+    _fault_disarms_within_20ms(fw_fast, name, " at 800 Hz")
 
 
 def test_single_nack_glitch_is_ridden_through(fw):
