@@ -104,59 +104,60 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t b)
 {
 #ifdef __AVR__
-    /* the same two products and truncation in one block (operands split into r16..r21) */
-    int32_t t;
+    /* the same two products and truncation in one block: a split once into r16..r17 (ah) and
+       r20..r21 (al), b in another upper register pair */
+    int32_t c;
     uint8_t z;
-    __asm__("movw r18, %A[a]\n\t"
-            "andi r19, 0x7F\n\t"
+    __asm__("movw r20, %A[a]\n\t"
+            "andi r21, 0x7F\n\t"
             "lsl %B[a]\n\t"
             "rol %C[a]\n\t"
             "rol %D[a]\n\t"
             "movw r16, %C[a]\n\t"
-            "movw r20, %A[b]\n\t"
             "clr %[z]\n\t"
-            "muls r17, r21\n\t"
+            /* a = ah b */
+            "muls r17, %B[b]\n\t"
             "movw %C[a], r0\n\t"
-            "mul r16, r20\n\t"
+            "mul r16, %A[b]\n\t"
             "movw %A[a], r0\n\t"
-            "mulsu r17, r20\n\t"
+            "mulsu r17, %A[b]\n\t"
             "sbc %D[a], %[z]\n\t"
             "add %B[a], r0\n\t"
             "adc %C[a], r1\n\t"
             "adc %D[a], %[z]\n\t"
-            "mulsu r21, r16\n\t"
+            "mulsu %B[b], r16\n\t"
             "sbc %D[a], %[z]\n\t"
             "add %B[a], r0\n\t"
             "adc %C[a], r1\n\t"
             "adc %D[a], %[z]\n\t"
-            "muls r19, r21\n\t"
-            "movw %C[t], r0\n\t"
-            "mul r18, r20\n\t"
-            "movw %A[t], r0\n\t"
-            "mulsu r19, r20\n\t"
-            "sbc %D[t], %[z]\n\t"
-            "add %B[t], r0\n\t"
-            "adc %C[t], r1\n\t"
-            "adc %D[t], %[z]\n\t"
-            "mulsu r21, r18\n\t"
-            "sbc %D[t], %[z]\n\t"
-            "add %B[t], r0\n\t"
-            "adc %C[t], r1\n\t"
-            "adc %D[t], %[z]\n\t"
-            "lsl %B[t]\n\t"
-            "rol %C[t]\n\t"
-            "rol %D[t]\n\t"
-            "clr %A[t]\n\t"
-            "sbrc %D[t], 7\n\t"
-            "com %A[t]\n\t"
-            "add %A[a], %C[t]\n\t"
-            "adc %B[a], %D[t]\n\t"
-            "adc %C[a], %A[t]\n\t"
-            "adc %D[a], %A[t]\n\t"
+            /* c = al b */
+            "muls r21, %B[b]\n\t"
+            "movw %C[c], r0\n\t"
+            "mul r20, %A[b]\n\t"
+            "movw %A[c], r0\n\t"
+            "mulsu r21, %A[b]\n\t"
+            "sbc %D[c], %[z]\n\t"
+            "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t"
+            "mulsu %B[b], r20\n\t"
+            "sbc %D[c], %[z]\n\t"
+            "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t"
+            /* a += c >> 15 */
+            "lsl %B[c]\n\t"
+            "rol %C[c]\n\t"
+            "rol %D[c]\n\t"
+            "sbc %A[c], %A[c]\n\t"
+            "add %A[a], %C[c]\n\t"
+            "adc %B[a], %D[c]\n\t"
+            "adc %C[a], %A[c]\n\t"
+            "adc %D[a], %A[c]\n\t"
             "clr __zero_reg__"
-            : [a] "+r"(a), [t] "=&r"(t), [z] "=&r"(z)
-            : [b] "r"(b)
-            : "r16", "r17", "r18", "r19", "r20", "r21");
+            : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+            : [b] "a"(b)
+            : "r16", "r17", "r20", "r21");
     return a;
 #else
     return qg_mul(QG_HI15(a), b) + QG_SR15(qg_mul((int16_t)(a & 0x7FFF), b));
