@@ -386,9 +386,10 @@ static void calibrate(void)
  * refused long before the 1 s calibration ends; the second right after the calibration, with
  * the estimator's flight path (corrections, the real state) that the calibration ticks do not
  * run. In each: the longest tick plus 10 % (flight moves the float arithmetic's operands, the
- * rig sits still here) within QG_LOOP_BUDGET_PCT of the period, no tick
- * missed (the first overrun refuses at once), and at least QG_IDLE_MIN_PCT of the CPU left idle
- * by the background (telemetry, RX). Else the rate is refused (fault 128, never arms). Arming
+ * rig sits still here) within QG_LOOP_BUDGET_PCT of the period and no tick missed (the first
+ * overrun refuses at once); in the second also at least QG_IDLE_MIN_PCT of the CPU left idle by
+ * the background (telemetry, RX: its average load, measured in the steady state, not in the
+ * boot's backlog of texts and frames). Else the rate is refused (fault 128, never arms). Arming
  * waits for both. In a window the disarmed tick does an armed tick's work (setpoint latch, the
  * law with its integrators running, the ESC values); only the pins stay off. */
 static void check_rate(uint32_t loop_cycles)
@@ -415,7 +416,7 @@ static void check_rate(uint32_t loop_cycles)
     {
         uint32_t window = cycles_since(0) - check_c0, idle = idle_cycles - check_idle0;
         if (overruns != check_ovr || check_max + check_max / 10UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
-            idle < window / 100UL * QG_IDLE_MIN_PCT) {
+            (check_state == CK_WINDOW2 && idle < window / 100UL * QG_IDLE_MIN_PCT)) {
             faults_boot |= QG_FAULT_RATE_REFUSED;
             check_state = CK_DONE;
             return;

@@ -34,8 +34,8 @@
  * Start-up: the rate check times 150 ms of full ticks from the first tick on (an impossible rate
  * is refused long before the 1 s gyro calibration ends) and 150 ms after the calibration (the
  * estimator's flight path): longest tick + 10 % within QG_LOOP_BUDGET_PCT of the period, no
- * overrun, >= QG_IDLE_MIN_PCT of the CPU idle with the background running. A rate that fails is
- * refused (fault 128, never arms); arming waits for both windows.
+ * overrun, and (second window) >= QG_IDLE_MIN_PCT of the CPU idle with the background running.
+ * A rate that fails is refused (fault 128, never arms); arming waits for both windows.
  */
 #ifndef QG_PLATFORM_H
 #define QG_PLATFORM_H
