@@ -331,3 +331,19 @@ def test_integer_converters_bit_identical_to_float_ones(analysed, name, tmp_path
     assert out.returncode == 0, out.stdout[-2000:]
     n, bad = map(int, out.stdout.split()[-2:])
     assert bad == 0 and n > 1_000_000
+
+
+def test_tables_beyond_the_flash_budget_are_refused_in_one_line(monkeypatch):
+    """lpm reads only the first 64 KB of flash: a law whose tables would not fit is refused, not built."""
+    import sys
+    from pathlib import Path
+
+    from quadgen.codegen.emit import cfixed, law_sources
+    from quadgen.errors import EmitError
+    sys.path.insert(0, str(Path(__file__).parent))
+    from fakelaw import fake_law
+
+    monkeypatch.setattr(cfixed, "TABLE_FLASH", 1024)
+    with pytest.raises(EmitError, match=r"^fixed point: the tables take \d+ bytes of flash, more than the 1024") as exc:
+        law_sources(fake_law(load_config()), "fixed")
+    assert "\n" not in str(exc.value)
