@@ -100,6 +100,24 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 #define QG_HI15(a) ((int16_t)(((uint32_t)(a) << 1) >> 16))
 #define QG_SR15(x) (((int32_t)((uint32_t)(x) << 1)) >> 16)
 
+#ifdef __AVR__
+/* Pieces of the 32 x 16 and 32 x 32 asm blocks (operands [a] int32, [c] int32 scratch, [z] zero):
+   a split into ah = bits 15..30 (r16..r17) and al = bits 0..14 (r20..r21) */
+#define QG_ASM_SPLIT_A \
+    "movw r20, %A[a]\n\t" "andi r21, 0x7F\n\t" "lsl %B[a]\n\t" "rol %C[a]\n\t" "rol %D[a]\n\t" \
+    "movw r16, %C[a]\n\t" "clr %[z]\n\t"
+/* a = ah * k (AVR201 muls16x16_32, k an int16 operand in an upper register pair) */
+#define QG_ASM_AH_TIMES(k) \
+    "muls r17, %B[" k "]\n\t" "movw %C[a], r0\n\t" "mul r16, %A[" k "]\n\t" "movw %A[a], r0\n\t" \
+    "mulsu r17, %A[" k "]\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" \
+    "adc %D[a], %[z]\n\t" "mulsu %B[" k "], r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" \
+    "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
+/* a += c >> 15 (c's bits 15..30 in C, D after one step left, the sign, from the carry, above) */
+#define QG_ASM_ADD_C15 \
+    "lsl %B[c]\n\t" "rol %C[c]\n\t" "rol %D[c]\n\t" "sbc %A[c], %A[c]\n\t" "add %A[a], %C[c]\n\t" \
+    "adc %B[a], %D[c]\n\t" "adc %C[a], %A[c]\n\t" "adc %D[a], %A[c]\n\t" "clr __zero_reg__"
+#endif
+
 /* (a * b) >> 15 for |a| < 2^30 and a 16-bit b, within one unit (two 16 x 16 products) */
 static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t b)
 {
@@ -108,28 +126,8 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
        r20..r21 (al), b in another upper register pair */
     int32_t c;
     uint8_t z;
-    __asm__("movw r20, %A[a]\n\t"
-            "andi r21, 0x7F\n\t"
-            "lsl %B[a]\n\t"
-            "rol %C[a]\n\t"
-            "rol %D[a]\n\t"
-            "movw r16, %C[a]\n\t"
-            "clr %[z]\n\t"
-            /* a = ah b */
-            "muls r17, %B[b]\n\t"
-            "movw %C[a], r0\n\t"
-            "mul r16, %A[b]\n\t"
-            "movw %A[a], r0\n\t"
-            "mulsu r17, %A[b]\n\t"
-            "sbc %D[a], %[z]\n\t"
-            "add %B[a], r0\n\t"
-            "adc %C[a], r1\n\t"
-            "adc %D[a], %[z]\n\t"
-            "mulsu %B[b], r16\n\t"
-            "sbc %D[a], %[z]\n\t"
-            "add %B[a], r0\n\t"
-            "adc %C[a], r1\n\t"
-            "adc %D[a], %[z]\n\t"
+    __asm__(QG_ASM_SPLIT_A
+            QG_ASM_AH_TIMES("b")  /* a = ah b */
             /* c = al b */
             "muls r21, %B[b]\n\t"
             "movw %C[c], r0\n\t"
@@ -145,16 +143,7 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
-            /* a += c >> 15 */
-            "lsl %B[c]\n\t"
-            "rol %C[c]\n\t"
-            "rol %D[c]\n\t"
-            "sbc %A[c], %A[c]\n\t"
-            "add %A[a], %C[c]\n\t"
-            "adc %B[a], %D[c]\n\t"
-            "adc %C[a], %A[c]\n\t"
-            "adc %D[a], %A[c]\n\t"
-            "clr __zero_reg__"
+            QG_ASM_ADD_C15
             : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
             : [b] "a"(b)
             : "r16", "r17", "r20", "r21");
@@ -174,28 +163,8 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
     /* a split once into r16..r17 (ah) and r20..r21 (al); kh, kl in the other upper registers */
     int32_t c;
     uint8_t z;
-    __asm__("movw r20, %A[a]\n\t"
-            "andi r21, 0x7F\n\t"
-            "lsl %B[a]\n\t"
-            "rol %C[a]\n\t"
-            "rol %D[a]\n\t"
-            "movw r16, %C[a]\n\t"
-            "clr %[z]\n\t"
-            /* a = ah kh */
-            "muls r17, %B[kh]\n\t"
-            "movw %C[a], r0\n\t"
-            "mul r16, %A[kh]\n\t"
-            "movw %A[a], r0\n\t"
-            "mulsu r17, %A[kh]\n\t"
-            "sbc %D[a], %[z]\n\t"
-            "add %B[a], r0\n\t"
-            "adc %C[a], r1\n\t"
-            "adc %D[a], %[z]\n\t"
-            "mulsu %B[kh], r16\n\t"
-            "sbc %D[a], %[z]\n\t"
-            "add %B[a], r0\n\t"
-            "adc %C[a], r1\n\t"
-            "adc %D[a], %[z]\n\t"
+    __asm__(QG_ASM_SPLIT_A
+            QG_ASM_AH_TIMES("kh")  /* a = ah kh */
             /* c = ah kl, but for the low bytes' product */
             "muls r17, %B[kl]\n\t"
             "movw %C[c], r0\n\t"
@@ -224,16 +193,7 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
-            /* a += c >> 15: c's bits 15..30 in C, D after one step left, the sign (carry) above */
-            "lsl %B[c]\n\t"
-            "rol %C[c]\n\t"
-            "rol %D[c]\n\t"
-            "sbc %A[c], %A[c]\n\t"
-            "add %A[a], %C[c]\n\t"
-            "adc %B[a], %D[c]\n\t"
-            "adc %C[a], %A[c]\n\t"
-            "adc %D[a], %A[c]\n\t"
-            "clr __zero_reg__"
+            QG_ASM_ADD_C15
             : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
             : [kh] "a"(kh), [kl] "a"(kl)
             : "r16", "r17", "r20", "r21");
