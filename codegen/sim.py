@@ -1,5 +1,6 @@
-"""The simulator: fixed-step RK4 of the model (Ts = 100 us, as the chapter), the controller at
-its own rate with a zero-order hold, compiled to native code.
+"""The simulator: fixed-step RK4 of the model (Ts = 100 us as the chapter, or the largest step under
+it that divides the controller period), the controller at its own rate with a zero-order hold,
+compiled to native code.
 
 One controller tick = the law's step on the (optionally noisy) state, the command disturbance
 added, the controller's mixer (saturated squared rotor speeds), then `substeps` RK4 steps of the
@@ -44,18 +45,20 @@ def plant_param_vector(quad: dict[str, float], tau_rotor: float = 0.0) -> np.nda
 
 
 def substeps_for(ctrl_rate: float) -> int:
+    """RK4 steps per controller period: the fewest that keep the step at or under PLANT_STEP (a rate
+    that divides 10 kHz flies exactly 100 us steps; 800 Hz flies 13 steps of 96.2 us)."""
     # the range is the config's rule (100..10000 Hz: the tick is unrolled, a slower rate only
-    # bloats the build); on top, the rate must divide the plant rate
+    # bloats the build)
     ctrl_rate = control_rate("controller rate", ctrl_rate)
-    n = round(1.0 / (ctrl_rate * PLANT_STEP))
-    if abs(n * PLANT_STEP * ctrl_rate - 1.0) > 1e-9:
-        raise ConfigError(f"controller rate {ctrl_rate:g} Hz must divide the plant rate of 10000 Hz "
-                          "(for example 10000, 5000, 2000, 1000, 500, 250 Hz)")
-    return n
+    return math.ceil(1.0 / (ctrl_rate * PLANT_STEP) - 1e-9)
 
 
-def _plant_rk4(bench: bool) -> ca.Function:
-    """One RK4 step of the true plant: (xp, w_cmd, disturbance[6], p) -> xp_next."""
+def plant_step_for(ctrl_rate: float) -> float:
+    return 1.0 / (ctrl_rate * substeps_for(ctrl_rate))
+
+
+def _plant_rk4(bench: bool, h: float = PLANT_STEP) -> ca.Function:
+    """One RK4 step of h seconds of the true plant: (xp, w_cmd, disturbance[6], p) -> xp_next."""
     xp, w_cmd = ca.SX.sym("xp", NXP), ca.SX.sym("w_cmd", 4)
     dist, pv = ca.SX.sym("dist", 6), ca.SX.sym("p", len(PLANT_PARAM_NAMES))
     p = dict(zip(PLANT_PARAM_NAMES, ca.vertsplit(pv)))
@@ -70,7 +73,6 @@ def _plant_rk4(bench: bool) -> ca.Function:
         dw = ca.if_else(tau > 0, (w_cmd - w) / ca.fmax(tau, 1e-9), ca.SX.zeros(4))
         return ca.vertcat(dX, dw)
 
-    h = PLANT_STEP
     k1 = f(xp)
     k2 = f(xp + h / 2 * k1)
     k3 = f(xp + h / 2 * k2)
@@ -89,11 +91,11 @@ def _advance(rk4: ca.Function, xp, w2, dist, pv, substeps: int):
     return xp
 
 
-def plant_tick_function(substeps: int, bench: bool = False) -> ca.Function:
+def plant_tick_function(ctrl_rate: float, bench: bool = False) -> ca.Function:
     """(xp, w2, dist, p) -> xp after one controller period with w2 held."""
     xp, w2 = ca.SX.sym("xp", NXP), ca.SX.sym("w2", 4)
     dist, pv = ca.SX.sym("dist", 6), ca.SX.sym("p", len(PLANT_PARAM_NAMES))
-    nxt = _advance(_plant_rk4(bench), xp, w2, dist, pv, substeps)
+    nxt = _advance(_plant_rk4(bench, plant_step_for(ctrl_rate)), xp, w2, dist, pv, substeps_for(ctrl_rate))
     return ca.Function("plant_tick", [xp, w2, dist, pv], [nxt])
 
 
@@ -106,7 +108,7 @@ def closed_loop_tick_function(law: Law, bench: bool = False) -> ca.Function:
     pv = ca.SX.sym("p", len(PLANT_PARAM_NAMES))
     command, mem_next = law.step(xp[:model.NX] + noise, ref, mem)
     w2 = model.mixer(command[:4] + dU, law.config.quad)  # disturbance added to the command signals
-    xp_next = _advance(_plant_rk4(bench), xp, w2, dist, pv, substeps)
+    xp_next = _advance(_plant_rk4(bench, plant_step_for(law.ctrl_rate)), xp, w2, dist, pv, substeps)
     command = ca.vertcat(command[:6], w2)
     return ca.Function("closed_loop_tick", [xp, mem, ref, dU, dist, noise, pv], [xp_next, mem_next, command])
 
@@ -201,7 +203,7 @@ class PlantStepper:
     """The true plant advanced one controller period at a time (for controllers outside CasADi)."""
 
     def __init__(self, ctrl_rate: float, plant_params: np.ndarray, bench: bool = False):
-        self.tick = compile_function(plant_tick_function(substeps_for(ctrl_rate), bench))
+        self.tick = compile_function(plant_tick_function(ctrl_rate, bench))
         self.params = np.asarray(plant_params, dtype=float)
 
     def advance(self, xp: np.ndarray, w2: np.ndarray, disturbance: np.ndarray) -> np.ndarray:

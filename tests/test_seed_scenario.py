@@ -109,16 +109,44 @@ def test_sim_cli_outputs(tmp_path):
         assert (out / png).stat().st_size > 20000
 
 
-def test_sim_cli_rejects_a_rate_that_does_not_divide_the_plant_rate(tmp_path):
-    result = run_cli("sim", "--law", "smc", "--ctrl-rate", "333", "--out", str(tmp_path / "o"))
-    assert result.returncode == 2 and "must divide the plant rate" in result.stderr
-    assert "Traceback" not in result.stderr
+def test_sim_cli_rejects_a_rate_outside_its_range(tmp_path):
     for rate, message in (("1e-300", "must be between 100 and 10000 Hz"), ("50", "must be between 100 and 10000 Hz"),
                           ("20000", "must be between 100 and 10000 Hz"), ("nan", "must be finite")):
         result = run_cli("sim", "--law", "smc", "--ctrl-rate", rate, "--out", str(tmp_path / "o"))
         assert result.returncode == 2 and f"--ctrl-rate: {message}" in result.stderr, rate
-        assert len(result.stderr.strip().splitlines()) == 1
+        assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "o").exists()
+
+
+def test_a_rate_that_does_not_divide_10_khz_flies_rk4_steps_under_100_us(config):
+    """800 Hz (a rate the fixed-point firmware holds) has 12.5 plant steps of 100 us a period: it flies
+    13 steps of 96.2 us. The plant is the same: a held command from the same state gives the same
+    motion at 800 Hz ticks as at 1000 Hz ticks (RK4's local error at these steps is ~1e-12)."""
+    from quadgen.codegen.model import NX
+    from quadgen.codegen.sim import PLANT_STEP, PlantStepper, plant_param_vector, plant_step_for, substeps_for
+    assert substeps_for(800.0) == 13 and plant_step_for(800.0) == pytest.approx(1 / 10400)
+    assert substeps_for(1000.0) == 10 and plant_step_for(1000.0) == pytest.approx(PLANT_STEP)
+    assert substeps_for(10000.0) == 1 and substeps_for(333.0) == 31
+    pv = plant_param_vector(config.quad, tau_rotor=0.02)
+    q = config.quad
+    w2 = np.array([1.05, 0.95, 1.02, 0.98]) * q["m"] * q["g"] / (4 * q["b"])   # tilting, climbing, spinning
+    x0 = np.zeros(NX + 4)
+    x0[NX:] = math.sqrt(w2.mean())
+    ends = []
+    for rate, ticks in ((800.0, 160), (1000.0, 200)):   # 0.2 s either way
+        stepper, x = PlantStepper(rate, pv), x0.copy()
+        for _ in range(ticks):
+            x = stepper.advance(x, w2, np.zeros(6))
+        ends.append(x)
+    assert np.max(np.abs(ends[0][:NX] - x0[:NX])) > 1e-2       # it moved
+    np.testing.assert_allclose(ends[0], ends[1], rtol=0, atol=1e-8)
+
+
+def test_sim_flies_the_seed_at_800_hz(laws):
+    from quadgen.codegen.laws import build_law
+    law = build_law("smc", laws["smc"].config, 800.0)
+    m = compute_metrics(simulate(law, make_scenario("seed")))
+    assert goal_failures(m) == [] and m["converge_time"] < 10.0
 
 
 @pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
