@@ -25,7 +25,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 log=.venv/pip-install.log
 if ! { .venv/bin/python -m pip install --disable-pip-version-check --upgrade pip &&
-       .venv/bin/python -m pip install --disable-pip-version-check -e ".[test]"; } >"$log" 2>&1; then
+       .venv/bin/python -m pip install --disable-pip-version-check -e ".[test,dask]"; } >"$log" 2>&1; then
     tail -n 30 "$log"; echo "setup: pip install failed (full log: $log)"; exit 1
 fi
 echo "setup: quadgen $(.venv/bin/quadgen --version | cut -d' ' -f2) installed in .venv (activate: source .venv/bin/activate)"
