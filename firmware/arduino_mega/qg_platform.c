@@ -74,7 +74,7 @@
 
 static volatile uint32_t g_tick;
 volatile uint8_t qg_part;          /* part now running: 0 idle, 1 imu, 2 est, 3 law, 4 mix, 5 tlm (PIL profiler) */
-static void tick(void);
+static void tick(uint32_t tk);
 static void start_imu_burst(void);
 
 /* The tick runs inside the compare interrupt with interrupts enabled again: the UART and TWI
@@ -84,13 +84,14 @@ ISR(TIMER1_COMPA_vect)
 {
     static uint8_t in_tick;
     uint8_t part;
-    g_tick++;
+    uint32_t tk = g_tick + 1;
+    g_tick = tk;
     if (in_tick)
         return;
     in_tick = 1;
     part = qg_part;
     sei();
-    tick();
+    tick(tk);                 /* this tick's number, read here with interrupts still off */
     cli();
     qg_part = part;
     in_tick = 0;
@@ -153,6 +154,9 @@ static volatile uint8_t ack_pending;      /* arming COMMAND_ACK result + 1, sent
 /* cycle budget per part: max over the current 1 s window, and the last window's */
 enum { P_IMU, P_EST, P_LAW, P_MIX, P_TLM, P_LOOP, P_N };
 static uint32_t part_max[P_N], part_report[P_N], loop_max_200ms, loop_report_200ms;
+/* the tick's four parts in Timer1 counts (16 bits: a part is shorter than a period); only
+   the tick writes them, so no ATOMIC block; part_max[] gets them once a second */
+static uint16_t part_max_t1[P_TLM];
 static uint16_t ms_to_200, ms_to_1000;
 static uint16_t bg_starved_ticks;        /* ticks with a telemetry frame 200 ms overdue */
 static volatile uint32_t tick_busy;      /* cycles spent in ticks since boot */
@@ -219,6 +223,16 @@ static uint32_t cycles_since(uint32_t t0)
     if (tk == t0)                        /* the usual case in a tick: no multiply */
         return (uint32_t)c * T1_PRESCALE;
     return (tk - t0) * PERIOD_CYC + (uint32_t)c * T1_PRESCALE;
+}
+
+/* Timer1 now, inside the tick: a plain read (no ATOMIC block; no interrupt reads a 16-bit
+   Timer1 register, so its TEMP byte is not shared). From a to b within one period: a part that
+   spans a compare match is an overrun (counted, refused by the rate check) and reads modulo
+   the period. */
+static inline uint16_t t1_now(void) { return TCNT1; }
+static inline uint16_t t1_span(uint16_t a, uint16_t b)
+{
+    return b >= a ? (uint16_t)(b - a) : (uint16_t)(b + (T1_TOP + 1U) - a);
 }
 
 static uint32_t rd32(const volatile uint32_t *p)   /* a tick-written word, read whole */
@@ -784,11 +798,11 @@ void qg_platform_loop(void)
     bg_alive = 1;
 }
 
-static void tick(void)
+static void tick(uint32_t tk)
 {
-    uint32_t tk, t0, t1, t2, t3, t4, elapsed;
+    uint32_t elapsed;
+    uint16_t t0, t1, t2, t3, t4;
     uint8_t i;
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { tk = g_tick; }
     elapsed = tk - last_tick;
     if (elapsed > 1)
         overruns += elapsed - 1;
@@ -812,10 +826,10 @@ static void tick(void)
         }
     }
 
-    t0 = cycles_since(tk);
+    t0 = t1_now();
     qg_part = 1;
     read_imu();
-    t1 = cycles_since(tk);
+    t1 = t1_now();
     qg_part = 2;
     if (imu_fresh) {
         if (running) {
@@ -847,7 +861,7 @@ static void tick(void)
             if (acc_state == 1) last_correction_tick = tk;
         }
     }
-    t2 = cycles_since(tk);
+    t2 = t1_now();
     qg_part = 3;
     if (++outer_div >= OUTER_DIV) {
         outer_div = 0;
@@ -855,7 +869,7 @@ static void tick(void)
             latch_setpoints();
     }
     run_law();
-    t3 = cycles_since(tk);
+    t3 = t1_now();
     qg_part = 4;
     if ((int32_t)(now_ms - oldest_due) > 200 && bg_starved_ticks < 0xFFFF)
         bg_starved_ticks++;
@@ -863,16 +877,23 @@ static void tick(void)
         handle_arm_request();
     update_faults();
     mix();
-    t4 = cycles_since(tk);
+    t4 = t1_now();
     whoami_bg = whoami_next;
 
     {
-        uint32_t p[P_N];
-        p[P_IMU] = t1 - t0; p[P_EST] = t2 - t1; p[P_LAW] = t3 - t2;
-        p[P_MIX] = t4 - t3; p[P_TLM] = 0; p[P_LOOP] = t4 - t0;
-        for (i = 0; i < P_N; i++)
-            if (i != P_TLM && p[i] > part_max[i]) part_max[i] = p[i];
-        if (t4 - t0 > loop_max_200ms) loop_max_200ms = t4 - t0;
+        uint16_t d;
+        d = t1_span(t0, t1); if (d > part_max_t1[P_IMU]) part_max_t1[P_IMU] = d;
+        d = t1_span(t1, t2); if (d > part_max_t1[P_EST]) part_max_t1[P_EST] = d;
+        d = t1_span(t2, t3); if (d > part_max_t1[P_LAW]) part_max_t1[P_LAW] = d;
+        d = t1_span(t3, t4); if (d > part_max_t1[P_MIX]) part_max_t1[P_MIX] = d;
+    }
+    {
+        /* from the compare match: entry and bookkeeping too; the one read with an ATOMIC block
+           (it must see a tick that spans a compare match, the overrun the check refuses) */
+        uint32_t whole = cycles_since(tk);
+        uint32_t loop = whole - (uint32_t)t0 * T1_PRESCALE;   /* c_loop: from the sample on */
+        if (loop > part_max[P_LOOP]) part_max[P_LOOP] = loop;
+        if (loop > loop_max_200ms) loop_max_200ms = loop;
         if ((int16_t)ms_to_200 <= 0) {
             ms_to_200 += 200;
             loop_report_200ms = loop_max_200ms;
@@ -880,12 +901,13 @@ static void tick(void)
         }
         if ((int16_t)ms_to_1000 <= 0) {
             ms_to_1000 += 1000;
+            for (i = 0; i < P_TLM; i++) {
+                part_max[i] = (uint32_t)part_max_t1[i] * T1_PRESCALE;
+                part_max_t1[i] = 0;
+            }
             memcpy(part_report, part_max, sizeof part_report);
             memset(part_max, 0, sizeof part_max);
         }
-    }
-    {
-        uint32_t whole = cycles_since(tk);   /* from the compare match: entry and bookkeeping too */
         check_rate(whole);
         tick_busy += whole;
     }
