@@ -42,8 +42,11 @@ def euler_rates(phi, theta, p, q, r):
     """Body rates (p, q, r) -> Euler angle rates, Z-Y-X (the inverse of pil.driver.body_rates)."""
     sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
     qr = sf * q + cf * r
-    sec = 1 / ct   # one reciprocal for both quotients (a division costs ~500 cycles on the AVR)
-    return p + qr * st * sec, cf * q - sf * r, qr * sec
+    # one reciprocal (a division costs ~500 cycles on the AVR) with one use: the yaw rate qr sec
+    # is also the roll rate's product with sin(theta) (qr tan = (qr sec) st), so the fixed-point
+    # back end emits the reciprocal once and one multiply fewer
+    dpsi = qr * (1 / ct)
+    return p + dpsi * st, cf * q - sf * r, dpsi
 
 
 def gravity_angles(ax, ay, az, clamp: float = 1.0):

@@ -137,15 +137,16 @@ def test_highest_rate_held_and_loop_budget(tmp_path):
     print({k: round(v) for k, v in b.max_cycles.items()}, {k: round(v) for k, v in b.mean_cycles.items()})
 
 
-def test_fixed_law_holds_at_least_800_hz(tmp_path):
-    """The fixed-point law with the interrupt-driven IMU and the preemptible background: 800 Hz
-    (the polled loop held 250), zero overruns armed; every higher rate tried was refused."""
+def test_fixed_law_holds_1000_hz(tmp_path):
+    """The fixed-point law with the interrupt-driven IMU, the preemptible background, the tick's
+    plain Timer1 part timing and the one-reciprocal Euler-rate map: 1000 Hz (the polled loop held
+    250, before the cheaper tick 800) passes the unchanged start-up check and runs with zero
+    overruns armed."""
     require_toolchain()
     from quadgen.pil.driver import highest_rate_held
-    rate, tried = highest_rate_held("smc", "fixed", rates=(1000, 800, 500), seconds=2.0, out=tmp_path)
-    assert rate is not None and rate >= 800.0, [(b.rate_hz, b.refused, b.overruns) for b in tried]
+    rate, tried = highest_rate_held("smc", "fixed", rates=(1000, 800), seconds=2.0, out=tmp_path)
+    assert rate == 1000.0, [(b.rate_hz, b.refused, b.overruns) for b in tried]
     held = tried[-1]
-    assert all(b.refused for b in tried[:-1])
     assert held.overruns == 0
     period = 16e6 / rate
     assert held.max_cycles["c_loop"] < 0.9 * period
