@@ -160,6 +160,29 @@ def one_of(*choices: float) -> Validator:
 
 
 
+def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
+    """A whole number in [lo, hi] (`off`: 0 is allowed too and means "off"): the firmware uses these
+    in preprocessor conditions and integer timer arithmetic."""
+    def check(where: str, value: Any) -> int:
+        value = _number(where, value)
+        if not (value == int(value) and (lo <= value <= hi or (off and value == 0))):
+            zero = "0 (off) or " if off else ""
+            raise ConfigError(f"{where}: must be {zero}a whole number of {unit} within {lo}..{hi}, got {value:g}")
+        return int(value)
+    return check
+
+
+def pulse_range(where: str, value: Any) -> tuple[int, int]:
+    """[min, max] ESC pulse in us: min at zero thrust (and disarmed), max at omega_max; both within one
+    400 Hz PWM period (2500 us)."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise ConfigError(f"{where}: expected [min, max] in us, for example [1000, 2000], got {value!r}")
+    lo, hi = (whole_between(500, 2400, "us")(f"{where}[{i}]", v) for i, v in enumerate(value))
+    if lo >= hi:
+        raise ConfigError(f"{where}: min ({lo}) must be below max ({hi})")
+    return lo, hi
+
+
 # section -> key -> validator. Nested gain tables are "gains.<law>".
 SCHEMA: dict[str, dict[str, Validator]] = {
     "quad": {key: positive for key in QUAD_KEYS},
@@ -181,6 +204,12 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "accel_fs_g": one_of(2.0, 4.0, 8.0, 16.0),
         "acc_offset": accel_offset,
     },
+    "firmware": {
+        "outer_rate_hz": whole_between(1, 1000, "Hz"),
+        "esc_us": pulse_range,
+        "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
+        "arm_level_deg": between(0.5, 30.0, "deg"),
+    },
     "envelope": {
         "max_rate": positive,
         "max_pos_error": positive,
@@ -201,6 +230,7 @@ class Config:
     gains: dict[str, dict[str, Any]]
     envelope: dict[str, float]
     estimator: dict[str, Any]
+    firmware: dict[str, Any]
     source: str = "os4.toml (default)"
 
     def law_gains(self, law: str) -> dict[str, Any]:
@@ -303,5 +333,6 @@ def load_config(path: str | Path | None = None) -> Config:
         gains=gains,
         envelope=merged["envelope"],
         estimator=merged["estimator"],
+        firmware=merged["firmware"],
         source=str(path) if path is not None else origin,
     )

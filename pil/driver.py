@@ -405,8 +405,8 @@ class Board:
         pwm = self.harness.step(STEP_US, acc, gyro)
         self.pwm = pwm
         self.link.poll(self.t)
-        omega_max = self.quad["omega_max"]
-        w2 = np.array([w2_from_us(us, omega_max) if us > 0 else 0.0 for us in pwm.us])
+        omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
+        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
         U = self.alloc @ w2
         self.rows.append(np.concatenate([[self.t], x[:12], [0, 0, 0, self.setpoint[2], self.setpoint[0],
                                                             self.setpoint[1]], U, np.sqrt(w2)]))

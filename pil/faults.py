@@ -53,8 +53,9 @@ class FaultRow:
 
 
 def outputs_off(board) -> bool:
-    """All four ESC outputs at the disarmed 1000 us."""
-    return board.pwm is not None and all(abs(us - 1000.0) < 0.01 for us in board.pwm.us)
+    """All four ESC outputs at the disarmed pulse ([firmware] esc_us min, 1000 us by default)."""
+    off = board.law.config.firmware["esc_us"][0]
+    return board.pwm is not None and all(abs(us - off) < 0.01 for us in board.pwm.us)
 
 
 def poison_law_memory(board) -> None:

@@ -123,3 +123,29 @@ def test_estimator_defaults_reach_the_generated_params_header():
                              "gyro_fs_dps": 1000.0, "accel_fs_g": 8.0, "acc_offset": (0.0, 0.0, 0.0)}
     macros = dict(estimator_macros(cfg))
     assert macros["QG_EST_TAU_S"] == "0.5f" and macros["QG_MPU_GYRO_FS"] == "2" and macros["QG_MPU_ACCEL_FS"] == "2"
+
+
+@pytest.mark.parametrize("line,message", [
+    ("outer_rate_hz = 0", r"\[firmware\] outer_rate_hz: must be a whole number of Hz within 1..1000, got 0"),
+    ("outer_rate_hz = 50.5", r"\[firmware\] outer_rate_hz: must be a whole number of Hz within 1..1000, got 50.5"),
+    ("esc_us = [2000, 1000]", r"\[firmware\] esc_us: min \(2000\) must be below max \(1000\)"),
+    ("esc_us = [1000]", r"\[firmware\] esc_us: expected \[min, max\] in us"),
+    ("esc_us = [1000, 2600]", r"\[firmware\] esc_us\[1\]: must be a whole number of us within 500..2400, got 2600"),
+    ("esc_us = [1000, nan]", r"\[firmware\] esc_us\[1\]: must be finite"),
+    ("heartbeat_timeout_ms = 50", r"heartbeat_timeout_ms: must be 0 \(off\) or a whole number of ms within 100..60000"),
+    ("arm_level_deg = 45.0", r"\[firmware\] arm_level_deg: must be between 0.5 and 30 deg, got 45"),
+    ("arm_level_deg = true", r"\[firmware\] arm_level_deg"),
+])
+def test_bad_firmware_keys_are_named(tmp_path, line, message):
+    with pytest.raises(ConfigError, match=message):
+        load_config(write(tmp_path, GOOD_QUAD + "[firmware]\n" + line + "\n"))
+
+
+def test_firmware_keys_reach_the_generated_params_header(tmp_path):
+    from quadgen.codegen.emit.sources import firmware_macros
+    assert dict(firmware_macros(load_config())) == {
+        "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
+        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f"}
+    cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"))
+    macros = dict(firmware_macros(cfg))
+    assert macros["QG_HEARTBEAT_TIMEOUT_MS"] == "0" and macros["QG_OUTER_RATE_HZ"] == "50UL"

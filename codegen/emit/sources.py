@@ -52,7 +52,17 @@ def params_header(law, numeric: str) -> str:
     rate_hz = f"{rate:.0f}UL" if rate == int(rate) else float_literal(rate, "ctrl_rate")
     return render("qg_params.h.j2", banner=banner(law.name, numeric, config), ctrl_rate_hz=rate_hz,
                   ctrl_dt=float_literal(1.0 / rate, "1/ctrl_rate"), quad=quad, controller=ctrl, gains=gains,
-                  estimator=estimator_macros(config))
+                  estimator=estimator_macros(config), firmware=firmware_macros(config))
+
+
+def firmware_macros(config: Config) -> list[tuple[str, str]]:
+    """[firmware] as the platform's macros (whole numbers: they enter #if and timer arithmetic)."""
+    fw = config.firmware
+    return [("QG_OUTER_RATE_HZ", f"{fw['outer_rate_hz']}UL"),
+            ("QG_ESC_US_MIN", str(fw["esc_us"][0])),
+            ("QG_ESC_US_MAX", str(fw["esc_us"][1])),
+            ("QG_HEARTBEAT_TIMEOUT_MS", str(fw["heartbeat_timeout_ms"])),
+            ("QG_ARM_LEVEL_DEG", float_literal(fw["arm_level_deg"], "[firmware] arm_level_deg"))]
 
 
 def estimator_macros(config: Config) -> list[tuple[str, str]]:

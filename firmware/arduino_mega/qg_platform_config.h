@@ -1,5 +1,7 @@
 /* Platform configuration: defaults for every tunable of the firmware platform.
- * Override with -DNAME=value or by defining NAME in qg_params.h. */
+ * Override with -DNAME=value or by defining NAME in qg_params.h. The generated qg_params.h defines
+ * the config file's [firmware] keys (QG_OUTER_RATE_HZ, QG_ESC_US_MIN/MAX, QG_HEARTBEAT_TIMEOUT_MS,
+ * QG_ARM_LEVEL_DEG) and [estimator] keys, so for a quadgen build these defaults are fallbacks. */
 #ifndef QG_PLATFORM_CONFIG_H
 #define QG_PLATFORM_CONFIG_H
 

@@ -27,6 +27,12 @@
 #define QG_EST_ACC_GATE_HI 1.25f
 #define QG_MPU_GYRO_FS 2
 #define QG_MPU_ACCEL_FS 2
+/* [firmware]: the MEGA platform's loop, ESC map and safety settings (qg_platform_config.h) */
+#define QG_OUTER_RATE_HZ 100UL
+#define QG_ESC_US_MIN 1000
+#define QG_ESC_US_MAX 2000
+#define QG_HEARTBEAT_TIMEOUT_MS 1500
+#define QG_ARM_LEVEL_DEG 5.0f
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f
