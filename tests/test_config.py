@@ -97,7 +97,7 @@ def test_cli_unstabilisable_lqi_weights(tmp_path):
     assert result.returncode == 2 and "LQI design" in result.stderr and "Traceback" not in result.stderr
 
 
-@pytest.mark.parametrize("line,message", [
+ESTIMATOR_CASES = [
     ("tau_s = 0.0", r"\[estimator\] tau_s: must be > 0, got 0"),
     ("tau_s = 100.0", r"\[estimator\] tau_s: must be between 0.001 and 60 s, got 100"),
     ("acc_rate_hz = 5000.0", r"\[estimator\] acc_rate_hz: must be between 1 and 1000 Hz"),
@@ -110,10 +110,25 @@ def test_cli_unstabilisable_lqi_weights(tmp_path):
     ("bogus = 1.0", r"unknown key 'bogus' in \[estimator\]"),
     ("acc_offset = [0.0, 0.0]", r"\[estimator\] acc_offset: expected \[x, y, z\] in m/s\^2"),
     ("acc_offset = [0.0, 3.0, 0.0]", r"\[estimator\] acc_offset\[1\]: must be within \+-2 m/s\^2, got 3"),
-])
-def test_bad_estimator_keys_are_named(tmp_path, line, message):
+]
+FIRMWARE_CASES = [
+    ("outer_rate_hz = 0", r"\[firmware\] outer_rate_hz: must be a whole number of Hz within 1..1000, got 0"),
+    ("outer_rate_hz = 50.5", r"\[firmware\] outer_rate_hz: must be a whole number of Hz within 1..1000, got 50.5"),
+    ("esc_us = [2000, 1000]", r"\[firmware\] esc_us: min \(2000\) must be below max \(1000\)"),
+    ("esc_us = [1000]", r"\[firmware\] esc_us: expected \[min, max\] in us"),
+    ("esc_us = [1000, 2600]", r"\[firmware\] esc_us\[1\]: must be a whole number of us within 500..2400, got 2600"),
+    ("esc_us = [1000, nan]", r"\[firmware\] esc_us\[1\]: must be finite"),
+    ("heartbeat_timeout_ms = 50", r"heartbeat_timeout_ms: must be 0 \(off\) or a whole number of ms within 100..60000"),
+    ("arm_level_deg = 45.0", r"\[firmware\] arm_level_deg: must be between 0.5 and 30 deg, got 45"),
+    ("arm_level_deg = true", r"\[firmware\] arm_level_deg"),
+]
+
+
+@pytest.mark.parametrize("section,line,message", [("estimator", *c) for c in ESTIMATOR_CASES]
+                         + [("firmware", *c) for c in FIRMWARE_CASES])
+def test_bad_estimator_and_firmware_keys_are_named(tmp_path, section, line, message):
     with pytest.raises(ConfigError, match=message):
-        load_config(write(tmp_path, GOOD_QUAD + "[estimator]\n" + line + "\n"))
+        load_config(write(tmp_path, GOOD_QUAD + f"[{section}]\n" + line + "\n"))
 
 
 def test_estimator_defaults_reach_the_generated_params_header():
@@ -124,21 +139,6 @@ def test_estimator_defaults_reach_the_generated_params_header():
     macros = dict(estimator_macros(cfg))
     assert macros["QG_EST_TAU_S"] == "0.5f" and macros["QG_MPU_GYRO_FS"] == "2" and macros["QG_MPU_ACCEL_FS"] == "2"
 
-
-@pytest.mark.parametrize("line,message", [
-    ("outer_rate_hz = 0", r"\[firmware\] outer_rate_hz: must be a whole number of Hz within 1..1000, got 0"),
-    ("outer_rate_hz = 50.5", r"\[firmware\] outer_rate_hz: must be a whole number of Hz within 1..1000, got 50.5"),
-    ("esc_us = [2000, 1000]", r"\[firmware\] esc_us: min \(2000\) must be below max \(1000\)"),
-    ("esc_us = [1000]", r"\[firmware\] esc_us: expected \[min, max\] in us"),
-    ("esc_us = [1000, 2600]", r"\[firmware\] esc_us\[1\]: must be a whole number of us within 500..2400, got 2600"),
-    ("esc_us = [1000, nan]", r"\[firmware\] esc_us\[1\]: must be finite"),
-    ("heartbeat_timeout_ms = 50", r"heartbeat_timeout_ms: must be 0 \(off\) or a whole number of ms within 100..60000"),
-    ("arm_level_deg = 45.0", r"\[firmware\] arm_level_deg: must be between 0.5 and 30 deg, got 45"),
-    ("arm_level_deg = true", r"\[firmware\] arm_level_deg"),
-])
-def test_bad_firmware_keys_are_named(tmp_path, line, message):
-    with pytest.raises(ConfigError, match=message):
-        load_config(write(tmp_path, GOOD_QUAD + "[firmware]\n" + line + "\n"))
 
 
 def test_firmware_keys_reach_the_generated_params_header(tmp_path):
