@@ -640,7 +640,7 @@ def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
             raise
         board.run_for(0.2)
         t0 = board.t
-        ovr0 = [v for _, v in _named(board, "ovr")]
+        ovr0 = [v for _, v in named_values(board, "ovr")]
         ovr0 = ovr0[-1] if ovr0 else 0.0
         addr = symbol_address(fw.elf, "qg_part")
         board.harness.request(f"prof on {addr}")
@@ -660,14 +660,14 @@ def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
         total = sum(hist.values()) or 1
         names = ("idle", "imu", "est", "law", "mix", "tlm")
         mean = {names[k]: hist[k] / total * F_CPU / rate for k in range(len(names))}
-        maxc = {p: max([v for t, v in _named(board, p) if t >= t0] or [float("nan")]) for p in PARTS}
-        ovr = [v for _, v in _named(board, "ovr")][-1] - ovr0
+        maxc = {p: max([v for t, v in named_values(board, p) if t >= t0] or [float("nan")]) for p in PARTS}
+        ovr = [v for _, v in named_values(board, "ovr")][-1] - ovr0
         return LoopBudget(rate, False, ovr, maxc, mean, seconds)
     finally:
         board.close()
 
 
-def _named(board: Board, name: str) -> list[tuple[float, float]]:
+def named_values(board: Board, name: str) -> list[tuple[float, float]]:
     return [(t, m.value) for t, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
 

@@ -73,27 +73,34 @@ def _stop_heartbeats(board) -> None:
     board.send_heartbeats = False
 
 
-# name: (inject, expect disarm, deadline in ms from the injection or None)
-FAULTS: dict[str, tuple[Callable, bool, float | None]] = {
-    "IMU stops answering (NACK)": (lambda b: b.harness.fault("nack", 1), True, DEADLINE_S * 1e3),
-    "SDA held low": (lambda b: b.harness.fault("sda", 1), True, DEADLINE_S * 1e3),
-    "frozen IMU data": (lambda b: b.harness.fault("freeze", 1), True, DEADLINE_S * 1e3),
-    "WHO_AM_I mismatch": (lambda b: b.harness.fault("whoami", 0x70), True, DEADLINE_S * 1e3),
-    "law output non-finite": (poison_law_memory, True, DEADLINE_S * 1e3),
-    "tilt beyond the limit": (_push_past_tilt, True, None),
-    "host heartbeat lost": (_stop_heartbeats, True, None),
-    "watchdog reset mid-flight": (lambda b: b.harness.fault("wdreset"), True, None),
-    "single I2C NACK (glitch)": (lambda b: b.harness.fault("glitch"), False, None),
-    "garbage flood on RX": (lambda b: b.harness.fault("rxflood", 20000), False, None),
-    "telemetry buffer full": (lambda b: b.harness.fault("uart_slow", SLOW_LINK_BAUD), False, None),
+@dataclass(frozen=True)
+class Fault:
+    inject: Callable
+    expect_disarm: bool
+    deadline_ms: float | None = None   # from the injection to outputs safe (None: no deadline)
+    clear: Callable | None = None      # lifts the fault after CLEAR_S (then it is watched WINDOW_S more)
+    must_drop: bool = False            # injected only if the firmware's TX drop counter moved
+
+
+FAULTS: dict[str, Fault] = {
+    "IMU stops answering (NACK)": Fault(lambda b: b.harness.fault("nack", 1), True, DEADLINE_S * 1e3),
+    "SDA held low": Fault(lambda b: b.harness.fault("sda", 1), True, DEADLINE_S * 1e3),
+    "frozen IMU data": Fault(lambda b: b.harness.fault("freeze", 1), True, DEADLINE_S * 1e3),
+    "WHO_AM_I mismatch": Fault(lambda b: b.harness.fault("whoami", 0x70), True, DEADLINE_S * 1e3),
+    "law output non-finite": Fault(poison_law_memory, True, DEADLINE_S * 1e3),
+    "tilt beyond the limit": Fault(_push_past_tilt, True),
+    "host heartbeat lost": Fault(_stop_heartbeats, True),
+    "watchdog reset mid-flight": Fault(lambda b: b.harness.fault("wdreset"), True),
+    "single I2C NACK (glitch)": Fault(lambda b: b.harness.fault("glitch"), False),
+    "garbage flood on RX": Fault(lambda b: b.harness.fault("rxflood", 20000), False),
+    "telemetry buffer full": Fault(lambda b: b.harness.fault("uart_slow", SLOW_LINK_BAUD), False,
+                                   clear=lambda b: b.harness.fault("uart_slow", 0), must_drop=True),
 }
-# faults lifted after CLEAR_S, and those whose proof of injection is the TX drop counter
-CLEARS: dict[str, Callable] = {"telemetry buffer full": lambda b: b.harness.fault("uart_slow", 0)}
-MUST_DROP = {"telemetry buffer full"}
 
 
 def _overruns(board) -> list[float]:
-    return [m.value for _, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]
+    from quadgen.pil.driver import named_values
+    return [v for _, v in named_values(board, "ovr")]
 
 
 def _drops(board) -> list[int]:
@@ -101,12 +108,12 @@ def _drops(board) -> list[int]:
 
 
 def measure(board, name: str) -> FaultRow:
-    inject, expect_disarm, deadline = FAULTS[name]
+    fault = FAULTS[name]
     n_msgs, n_texts = len(board.link.messages), len(board.texts())
     ovr_before, drops_before = _overruns(board), _drops(board)
     t0 = board.t
-    inject(board)
-    safe_at, clear = None, CLEARS.get(name)
+    fault.inject(board)
+    safe_at, clear = None, fault.clear
     beats_from = t0 + CLEAR_S + DRAIN_S if clear else t0
     window = WINDOW_S + (CLEAR_S if clear else 0.0)
     while board.t - t0 < window:
@@ -126,11 +133,11 @@ def measure(board, name: str) -> FaultRow:
         rate_held = rate_held and ovr_after[-1] == ovr_before[-1]
     drops_after = _drops(board)
     dropped = drops_after[-1] - drops_before[-1] if drops_before and drops_after else None
-    return FaultRow(fault=name, expect_disarm=expect_disarm,
+    return FaultRow(fault=name, expect_disarm=fault.expect_disarm,
                     detected_ms=(texts[0][0] - t0) * 1e3 if texts else None,
                     safe_ms=None if safe_at is None else (safe_at - t0) * 1e3,
-                    rate_held=rate_held, armed_after=board.armed(), deadline_ms=deadline,
-                    frames_dropped=dropped, must_drop=name in MUST_DROP)
+                    rate_held=rate_held, armed_after=board.armed(), deadline_ms=fault.deadline_ms,
+                    frames_dropped=dropped, must_drop=fault.must_drop)
 
 
 def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_hz: float = 250.0,
