@@ -832,31 +832,23 @@ static void tick(uint32_t tk)
     t1 = t1_now();
     qg_part = 2;
     if (imu_fresh) {
-        if (running) {
-            qg_estimator_update(&est, &imu, (uint8_t)(elapsed > 255 ? 255 : elapsed));
-            if (acc_state == 2) {
-                qg_estimator_correct(&est, &acc_ang);
-                last_correction_tick = acc_tick;
-                acc_state = 0;
-            }
-            if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
-                qg_estimator_acc_counts(&imu, acc_copy);
-                acc_tick = tk;
-                acc_state = 1;
-            }
-        } else {
-            /* the estimator runs on a scratch copy so the calibration window measures the
-               whole pipeline for the start-up rate check */
-            static qg_estimator_t scratch;
-            qg_estimator_update(&scratch, &imu, (uint8_t)(elapsed > 255 ? 255 : elapsed));
-            if (acc_state == 2) {
-                qg_estimator_correct(&scratch, &acc_ang);
-                acc_state = 0;
-            }
-            if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
-                qg_estimator_acc_counts(&imu, acc_copy);
-                acc_state = 1;
-            }
+        /* during the calibration the estimator runs on a scratch copy, so the calibration
+           window measures the whole pipeline for the start-up rate check */
+        static qg_estimator_t scratch;
+        uint8_t was_running = running;
+        qg_estimator_t *e = was_running ? &est : &scratch;
+        qg_estimator_update(e, &imu, (uint8_t)(elapsed > 255 ? 255 : elapsed));
+        if (acc_state == 2) {
+            qg_estimator_correct(e, &acc_ang);
+            if (was_running) last_correction_tick = acc_tick;
+            acc_state = 0;
+        }
+        if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
+            qg_estimator_acc_counts(&imu, acc_copy);
+            if (was_running) acc_tick = tk;
+            acc_state = 1;
+        }
+        if (!was_running) {
             calibrate();
             if (acc_state == 1) last_correction_tick = tk;
         }
