@@ -79,6 +79,19 @@ def _fan_in(prog: Program) -> dict[tuple[int, int], set[int]]:
     return out
 
 
+def table_lines(tables) -> list[str]:
+    """(name, luts.Table) pairs as C: int32 entries in flash (QG_ROM), 8 a line, with their range and bound."""
+    lines = []
+    for n, t in tables:
+        lines.append(f"/* {t.func} on [{_g(t.lo)}, {_g(t.hi)}], {t.cells} cells, entries at frac {t.frac}, "
+                     f"error <= {_g(t.method_error)} */")
+        lines.append(f"static const int32_t {n}[{len(t.entries)}] QG_ROM = {{")
+        for k in range(0, len(t.entries), 8):
+            lines.append("    " + ", ".join(int_literal(e, 32) for e in t.entries[k:k + 8]) + ",")
+        lines.append("};")
+    return lines
+
+
 def analyse(law, step: Program, attitude: Program):
     """Formats, precision levels and bounds: start with 16x16 products everywhere, then raise the
     precision of the products feeding any output whose bound exceeds BUDGET of its full scale."""
@@ -280,14 +293,7 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
     if table_bytes > TABLE_FLASH:
         raise EmitError(f"fixed point: the tables take {table_bytes} bytes of flash, more than the {TABLE_FLASH} "
                         "that lpm reaches beside the vectors and other PROGMEM")
-    preamble = []
-    for n, t in bank.tables.values():
-        preamble.append(f"/* {t.func} on [{_g(t.lo)}, {_g(t.hi)}], {t.cells} cells, entries at frac {t.frac}, "
-                        f"error <= {_g(t.method_error)} */")
-        preamble.append(f"static const int32_t {n}[{len(t.entries)}] QG_ROM = {{")
-        for k in range(0, len(t.entries), 8):
-            preamble.append("    " + ", ".join(int_literal(e, 32) for e in t.entries[k:k + 8]) + ",")
-        preamble.append("};")
+    preamble = table_lines(bank.tables.values())
     preamble += [
         "",
         "static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */",

@@ -20,7 +20,8 @@ from quadgen.codegen.estimator import MAX_TICKS, Estimator, build_estimator
 from quadgen.errors import EmitError
 
 from . import cfloat
-from .cnames import float_literal, int_literal
+from .cfixed import table_lines
+from .cnames import float_literal
 from .fixed_ops import LUT_TARGET, FixedEmitter, TableBank
 from .luts import Table, make_table
 from .qformat import frac_bits, lsb, shift
@@ -74,24 +75,6 @@ class CoarseBank(TableBank):
                 t = make_table(func, lo, hi, in_frac, target * t.fmax)
             self.tables[key] = (f"{self.prefix}{len(self.tables)}_{func}", t)
         return self.tables[key]
-
-
-def table_lines(banks: list[TableBank]) -> list[str]:
-    """The tables as C, in the layout of the law's qg_fixed.h: int32 entries, or cells of entry and
-    int16 difference where luts.Table has `deltas` (lane F has moved between the two)."""
-    lines = []
-    for name, t in [nt for b in banks for nt in b.tables.values()]:
-        lines.append(f"/* {t.func} on [{t.lo:.4g}, {t.hi:.4g}], {t.cells} cells, error <= {t.method_error:.3g} */")
-        if hasattr(t, "deltas"):
-            lines.append(f"static const qg_cell_t {name}[{t.cells}] QG_ROM = {{")
-            cells = [f"{{{int_literal(y, 32)}, {d}}}" for y, d in zip(t.entries, t.deltas)]
-        else:
-            lines.append(f"static const int32_t {name}[{len(t.entries)}] QG_ROM = {{")
-            cells = [int_literal(y, 32) for y in t.entries]
-        for i in range(0, len(cells), 8):
-            lines.append("    " + ", ".join(cells[i:i + 8]) + ",")
-        lines.append("};")
-    return lines
 
 
 class _Failed(Exception):
@@ -183,7 +166,7 @@ def analyse_fixed(est: Estimator) -> FixedEstimator:
         raise EmitError(why)
     functions = [{"name": getattr(est, k).name(), "key": k, "ctype": "int32_t", "n_in": len(est.ranges[k]),
                   "n_out": getattr(est, k).n_out(), "body": codes[k]} for k in FUNCTIONS]
-    tables = table_lines(banks)
+    tables = table_lines(nt for b in banks for nt in b.tables.values())
     return FixedEstimator(fr, outs, bounds, level, functions, tables)
 
 
