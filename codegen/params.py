@@ -109,6 +109,13 @@ def smc_switch(where: str, value: Any) -> str:
     return value
 
 
+def firmware_mode(where: str, value: Any) -> str:
+    if value not in ("bench", "flight"):
+        raise ConfigError(f"{where}: must be \"bench\" (attitude loops, the chapter's rig) or \"flight\" "
+                          f"(the full cascade on host position), got {value!r}")
+    return value
+
+
 def lqi_weights(where: str, value: Any) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise ConfigError(f"{where}: expected a table {{ Q = [q_e, q_de, q_int], R = r }}, got {value!r}")
@@ -209,6 +216,8 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "esc_us": pulse_range,
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
         "arm_level_deg": between(0.5, 30.0, "deg"),
+        "mode": firmware_mode,
+        "position_timeout_ms": whole_between(10, 5000, "ms"),
     },
     "envelope": {
         "max_rate": positive,

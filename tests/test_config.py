@@ -121,6 +121,9 @@ FIRMWARE_CASES = [
     ("heartbeat_timeout_ms = 50", r"heartbeat_timeout_ms: must be 0 \(off\) or a whole number of ms within 100..60000"),
     ("arm_level_deg = 45.0", r"\[firmware\] arm_level_deg: must be between 0.5 and 30 deg, got 45"),
     ("arm_level_deg = true", r"\[firmware\] arm_level_deg"),
+    ('mode = "free"', r'\[firmware\] mode: must be "bench" \(attitude loops, the chapter\'s rig\) or "flight"'),
+    ("mode = 1", r'\[firmware\] mode: must be "bench"'),
+    ("position_timeout_ms = 5", r"\[firmware\] position_timeout_ms: must be a whole number of ms within 10..5000, got 5"),
 ]
 
 
@@ -145,7 +148,10 @@ def test_firmware_keys_reach_the_generated_params_header(tmp_path):
     from quadgen.codegen.emit.sources import firmware_macros
     assert dict(firmware_macros(load_config())) == {
         "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
-        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f"}
-    cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"))
+        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_BENCH_MODE": "1",
+        "QG_POSITION_TIMEOUT_MS": "100"}
+    cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"
+                            'mode = "flight"\nposition_timeout_ms = 250\n'))
     macros = dict(firmware_macros(cfg))
     assert macros["QG_HEARTBEAT_TIMEOUT_MS"] == "0" and macros["QG_OUTER_RATE_HZ"] == "50UL"
+    assert macros["QG_BENCH_MODE"] == "0" and macros["QG_POSITION_TIMEOUT_MS"] == "250"

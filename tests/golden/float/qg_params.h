@@ -33,6 +33,8 @@
 #define QG_ESC_US_MAX 2000
 #define QG_HEARTBEAT_TIMEOUT_MS 1500
 #define QG_ARM_LEVEL_DEG 5.0f
+#define QG_BENCH_MODE 1
+#define QG_POSITION_TIMEOUT_MS 100
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f
