@@ -6,6 +6,8 @@ other section overlays the defaults of the bundled os4.toml key by key.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import tomllib
 from dataclasses import dataclass
@@ -244,6 +246,13 @@ class Config:
 
     def law_gains(self, law: str) -> dict[str, Any]:
         return self.gains[law_key(law)]
+
+
+def with_firmware_mode(cfg: Config, mode: str | None) -> Config:
+    """The config with [firmware] mode set from the command line (None: as it is)."""
+    if mode is None:
+        return cfg
+    return dataclasses.replace(cfg, firmware={**cfg.firmware, "mode": firmware_mode("--mode", mode)})
 
 
 def law_key(law: str) -> str:

@@ -11,6 +11,9 @@ MAVLINK_DIR = "mavlink"
 # The loop rate the MEGA firmware holds with every law in both back ends (highest rate with zero
 # overruns over 10 s in PIL, docs/pil.md); `quadgen build` and `quadgen pil` default to it.
 FIRMWARE_RATE_HZ = 250.0
+# Flight mode ([firmware] mode = "flight": the full cascade every tick on host position): the rate
+# the firmware holds per numeric back end with the seed scenario's host traffic (PIL, docs/pil.md).
+FLIGHT_RATE_HZ = {"fixed": 500.0, "float": 125.0}
 
 
 def mavlink_xml() -> Path:

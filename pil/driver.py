@@ -102,18 +102,19 @@ class BuiltFirmware:
 
 
 def build_firmware(law_name: str, numeric: str = "float", params: str | None = None,
-                   ctrl_rate: float | None = None, out: Path | None = None) -> BuiltFirmware:
+                   ctrl_rate: float | None = None, out: Path | None = None, mode: str | None = None) -> BuiltFirmware:
     """The real firmware: generated law + platform sketch + mavgen headers, compiled for the MEGA.
 
     ctrl_rate None means DEFAULT_RATE_HZ (not the config's 1000 Hz, which the float laws' loop
-    cannot hold: the firmware would refuse to arm)."""
+    cannot hold: the firmware would refuse to arm). mode "bench" or "flight" overrides the
+    config's [firmware] mode."""
     from quadgen.codegen import avrbuild
     from quadgen.codegen.emit.sketch import write_sketch
     from quadgen.codegen.laws import build_law
-    from quadgen.codegen.params import load_config
+    from quadgen.codegen.params import load_config, with_firmware_mode
     from quadgen.firmware import prepare_sketch
 
-    cfg = load_config(params)
+    cfg = with_firmware_mode(load_config(params), mode)
     law = build_law(law_name, cfg, DEFAULT_RATE_HZ if ctrl_rate is None else ctrl_rate)
     out = Path(out) if out else _cache_root() / "pil-fw"
     folder = write_sketch(law, numeric, out)
@@ -273,6 +274,17 @@ class MavLink:
              cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
         self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, q, 0, 0, 0, thrust))
 
+    # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
+    def local_position(self, t_ms: int, p, v) -> None:
+        self.send(self.m.MAVLink_local_position_ned_message(t_ms, p[0], -p[1], -p[2], v[0], -v[1], -v[2]))
+
+    def position_target(self, t_ms: int, ref) -> None:
+        """ref: one row of the law's reference (x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi)."""
+        r = [float(v) for v in ref]
+        self.send(self.m.MAVLink_set_position_target_local_ned_message(
+            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, r[0], -r[1], -r[2], r[4], -r[5], -r[6],
+            r[8], -r[9], -r[10], -r[3], -r[7]))
+
     def poll(self, t: float) -> list:
         """Read what the board sent; returns the new messages (stamped with sim time t)."""
         new = []
@@ -390,6 +402,8 @@ class Board:
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None
         self.disturbance = np.zeros(6)         # external force (N) and torque (N m) on the plant
+        self.command_disturbance = np.zeros(4)  # added to U1..U4 as the simulator adds it (w2 += A^-1 dU)
+        self.reference_row: np.ndarray | None = None   # flight mode: the trajectory point now (12)
 
     # -- one plant step
     def step(self) -> Pwm:
@@ -407,9 +421,12 @@ class Board:
         self.link.poll(self.t)
         omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
         w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
+        if self.command_disturbance.any():
+            w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2
-        self.rows.append(np.concatenate([[self.t], x[:12], [0, 0, 0, self.setpoint[2], self.setpoint[0],
-                                                            self.setpoint[1]], U, np.sqrt(w2)]))
+        ref = (0, 0, 0, self.setpoint[2]) if self.reference_row is None else self.reference_row[:4]
+        self.rows.append(np.concatenate([[self.t], x[:12], ref, [self.setpoint[0], self.setpoint[1]], U,
+                                         np.sqrt(w2)]))
         self.w2 = w2
         self.xp = self.stepper.advance(self.xp, w2, self.disturbance)
         if self.bench:
@@ -498,10 +515,13 @@ class Board:
         self.events.append((self.t, "thrust to hover"))
         return t_arm
 
-    def flight(self, scenario: str):
+    def flight(self, scenario: str, t0: float = 0.0, t1: float = math.inf, settle_time: float = 0.0):
+        """The rows as a Flight; sim time t0..t1, with t0 as time 0 (flight mode: from the arming)."""
         from quadgen.codegen.sim import Flight
         from quadgen.codegen.sim import PLANT_PARAM_NAMES
         rows = np.array(self.rows)
+        rows = rows[(rows[:, 0] >= t0 - 1e-9) & (rows[:, 0] < t1 - 1e-9)]
+        rows[:, 0] -= t0
         n = len(rows)
         ref = np.zeros((n, 12))
         ref[:, :4] = rows[:, 13:17]
@@ -511,7 +531,7 @@ class Board:
         command[:, 6:10] = rows[:, 23:27] ** 2
         params = {k: float(v) for k, v in zip(PLANT_PARAM_NAMES, self.stepper.params)}
         return Flight(law=self.law.name, scenario=scenario, t=rows[:, 0], state=rows[:, 1:13], reference=ref,
-                      command=command, params=params, settle_time=0.0, ctrl_rate=1e6 / STEP_US)
+                      command=command, params=params, settle_time=settle_time, ctrl_rate=1e6 / STEP_US)
 
     def close(self) -> None:
         try:
@@ -520,22 +540,74 @@ class Board:
             self.harness.close()
 
 
+FIX_PERIOD = 0.010      # s: LOCAL_POSITION_NED, as a 100 Hz motion-capture system sends it (40 B frames)
+TARGET_PERIOD = 0.100   # s: SET_POSITION_TARGET_LOCAL_NED at 10 Hz (65 B; the chip carries it forward to
+                        # second order: a spiral point 0.1 s old is off by jerk dt^3 / 6 ~ 5 um)
+
+
+class HostFeed:
+    """Flight mode's host side: the plant's true position/velocity (a motion-capture fix) and the
+    scenario's trajectory point, sent every FIX_PERIOD / TARGET_PERIOD; the scenario's clock starts
+    at `start` (the arming) and the trajectory waits at its first point before. Also applies the
+    scenario's command disturbances (on U1..U4, by scenario time) to the plant."""
+
+    def __init__(self, board: Board, scenario):
+        self.board, self.scenario = board, scenario
+        self.start: float | None = None
+        self.send_fix = self.send_target = True   # False: that stream stops (failsafe tests)
+        self._next_fix = self._next_target = 0.0
+
+    def scenario_time(self, t: float) -> float:
+        return 0.0 if self.start is None else max(0.0, t - self.start)
+
+    def __call__(self, board: Board) -> None:
+        t = board.t
+        ts = np.array([self.scenario_time(t)])
+        ref = self.scenario.references(ts)[0]
+        board.reference_row = ref
+        board.command_disturbance = self.scenario.command_disturbance(ts)[0] if self.start is not None else np.zeros(4)
+        t_ms = int(round(t * 1000))
+        if self.send_fix and t >= self._next_fix - 1e-9:
+            board.link.local_position(t_ms, board.xp[0:3], board.xp[3:6])
+            self._next_fix += FIX_PERIOD
+        if self.send_target and t >= self._next_target - 1e-9:
+            board.link.position_target(t_ms, ref)
+            self._next_target += TARGET_PERIOD
+
+
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float = 4.0,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
             amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
-    if scenario == "seed":
-        raise PilError("the seed scenario needs position feedback, which the MEGA firmware does not have "
-                       "(MPU-6050 only): use bench-pitch-step, bench-roll-step or hover")
-    fw = fw or build_firmware(law_name, numeric, params, ctrl_rate, Path(out) / "firmware" if out else None)
-    board = Board(fw, bench=scenario.startswith("bench"), out=out)
+    flight_mode = scenario == "seed"
+    fw = fw or build_firmware(law_name, numeric, params, ctrl_rate, Path(out) / "firmware" if out else None,
+                              mode="flight" if flight_mode else "bench")
+    built_mode = fw.law.config.firmware["mode"]
+    if built_mode != ("flight" if flight_mode else "bench"):
+        raise PilError(f"scenario {scenario} needs a firmware built in "
+                       f"{'flight' if flight_mode else 'bench'} mode, this one is in {built_mode} mode")
+    # flight mode flies a calibrated board: its accelerometer bias is the config's acc_offset, which
+    # the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate 0.3 deg: a steady
+    # 1.7 cm offset on the seed, measured); the bench keeps the default bias (docs/pil.md)
+    extra = {"acc_bias": tuple(fw.law.config.estimator["acc_offset"])} if flight_mode else {}
+    board = Board(fw, bench=scenario.startswith("bench"), out=out, **extra)
+    feed = None
     try:
+        if flight_mode:
+            from quadgen.codegen.scenarios import make_scenario
+            feed = HostFeed(board, make_scenario("seed"))
+            board.on_step = feed
         t_arm = board.boot_and_arm()
         step_time = axis = None
         amp = math.radians(amplitude_deg)
-        if scenario.startswith("bench"):
+        if flight_mode:
+            feed.start = t_arm
+            board.events.append((board.t, "trajectory starts (seed spiral), host position at 100 Hz"))
+            board.run_for(max(0.0, duration))
+            t_end = board.t
+        elif scenario.startswith("bench"):
             axis = "theta" if scenario == "bench-pitch-step" else "phi"
             board.run_for(0.5)
             step_time = board.t
@@ -562,7 +634,9 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         board.link.arm(False)
         board.run_for(0.05)
         stats = board.harness.stats()
-        return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=board.flight(scenario),
+        flight = (board.flight(scenario, t0=t_arm, t1=t_end, settle_time=feed.scenario.settle_time)
+                  if flight_mode else board.flight(scenario))
+        return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=flight,
                       telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,
                       step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats)
     finally:

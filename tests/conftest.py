@@ -19,8 +19,8 @@ def laws(config):
     return {name: build_law(name, config) for name in LAWS}
 
 
-def run_cli(*args, cwd=None):
+def run_cli(*args, cwd=None, timeout=600):
     """Run the installed console script as a user would; returns CompletedProcess."""
     import subprocess
     return subprocess.run([sys.executable, "-m", "quadgen.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
+                          cwd=cwd, timeout=timeout)

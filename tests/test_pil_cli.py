@@ -39,6 +39,8 @@ def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
     assert {"HEARTBEAT", "ATTITUDE", "SERVO_OUTPUT_RAW", "STATUSTEXT"} <= kinds
 
 
-def test_quadgen_pil_refuses_the_seed_scenario(tmp_path):
-    p = run_cli("pil", "--law", "smc", "--scenario", "seed", "--out", str(tmp_path))
-    assert p.returncode == 2 and "position feedback" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+def test_quadgen_pil_refuses_a_seed_flight_longer_than_two_minutes(tmp_path):
+    p = run_cli("pil", "--law", "smc", "--scenario", "seed", "--duration", "200", "--out", str(tmp_path))
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+    assert p.stderr.strip() == "quadgen pil: error: --duration 200: give 0 < S <= 120 seconds"
+    assert not any(tmp_path.iterdir())                       # nothing written

@@ -70,12 +70,16 @@
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
 #define DISARM_MASK (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN | \
-                     QG_FAULT_TILT | QG_FAULT_LAW_INVALID | QG_FAULT_HEARTBEAT | QG_FAULT_RATE_REFUSED)
+                     QG_FAULT_TILT | QG_FAULT_LAW_INVALID | QG_FAULT_HEARTBEAT | QG_FAULT_RATE_REFUSED | \
+                     QG_FAULT_POSITION_LOST)
 
 static volatile uint32_t g_tick;
 volatile uint8_t qg_part;          /* part now running: 0 idle, 1 imu, 2 est, 3 law, 4 mix, 5 tlm (PIL profiler) */
 static void tick(uint32_t tk);
 static void start_imu_burst(void);
+#if !QG_BENCH_MODE
+static void advance_flight_inputs(uint32_t tk);
+#endif
 
 /* The tick runs inside the compare interrupt with interrupts enabled again: the UART and TWI
  * interrupts keep their latency and the background is preempted. A tick still running at the
@@ -150,6 +154,31 @@ static volatile uint8_t sp_ready, sp_wanted;
 static qg_attitude_reference_t aref;      /* what the law flies (tick) */
 static float ref_phi, ref_theta, ref_psi, ref_u1 = U1_MIN;
 static volatile uint8_t ack_pending;      /* arming COMMAND_ACK result + 1, sent by the background */
+#if !QG_BENCH_MODE
+/* Flight mode: the law's position/velocity state and its reference at each tick's own time,
+   without float in the tick. For each new host fix (100 Hz) or trajectory point (10 Hz) the
+   background carries it to the next tick's compare match by its derivatives and converts the
+   values and their per-tick increments to the law's format once; the tick latches the newest and
+   then steps it by the increments (raw adds: the increments share their element's format). */
+typedef struct {
+    qg_state_t x, dx;                     /* x 0..5 at tick `at`; dx 0..2: per tick (velocity x period) */
+    float f[6];                           /* the floats at `at` (telemetry) */
+    uint32_t at;
+} fix_in_t;
+typedef struct {
+    qg_reference_t r, dr, ddr;            /* r at tick `at`; dr 0..7 per tick; ddr 0..2: dr's per tick */
+    float rf[12];
+    uint32_t at;
+} ref_in_t;
+static fix_in_t fix_next, fix_cur;        /* next: background-written, published with its flag */
+static ref_in_t ref_next, ref_cur;        /* cur: what the law flies (tick only) */
+static volatile uint8_t fix_ready, ref_ready;
+static volatile uint32_t fix_ms;          /* now_ms of the last fix (the tick's freshness check) */
+static volatile uint8_t have_fix;
+static uint8_t have_target;
+#define FIX_HOLD_TICKS ticks_for_ms(QG_POSITION_TIMEOUT_MS)   /* then fault 512 disarms */
+#define REF_HOLD_TICKS ticks_for_ms(500)  /* no trajectory point for 0.5 s: hold the last point */
+#endif
 
 /* cycle budget per part: max over the current 1 s window, and the last window's */
 enum { P_IMU, P_EST, P_LAW, P_MIX, P_TLM, P_LOOP, P_N };
@@ -171,8 +200,15 @@ static uint16_t check_n;
 static uint32_t check_max, check_ovr, check_c0, check_idle0;
 
 /* telemetry schedule (background only) */
-enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_N };
-static const uint16_t m_period_ms[M_N] = {1000, 20, 40, 40, 40, 40, 200, 200, 500, 1000};
+enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_POS, M_TGT, M_N };
+#if QG_BENCH_MODE
+#define FLIGHT_MS 60000U                 /* M_POS, M_TGT: flight mode only (a no-op here) */
+#define ATT_T_MS 40U
+#else
+#define FLIGHT_MS 100U
+#define ATT_T_MS 100U                    /* a new attitude target every frame: its trig costs ~25k cycles */
+#endif
+static const uint16_t m_period_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS};
 static uint32_t m_due[M_N];
 static volatile uint32_t oldest_due;     /* earliest m_due[], published for the tick's starvation count */
 uint32_t qg_tlm_cycles[M_N];             /* max cycles per message type (read by the PIL harness) */
@@ -189,6 +225,7 @@ static const char t_law[] PROGMEM = "FAULT law output invalid";
 static const char t_hb[] PROGMEM = "FAULT host heartbeat lost";
 static const char t_rate[] PROGMEM = "FAULT loop rate refused";
 static const char t_wdt[] PROGMEM = "reset by watchdog";
+static const char t_pos[] PROGMEM = "FAULT host position lost";
 static const char t_armed[] PROGMEM = "armed";
 static const char t_disarmed[] PROGMEM = "disarmed";
 static const char t_deny[] PROGMEM = "arm denied: not level/throttle/faults";
@@ -196,8 +233,8 @@ static const char t_calib[] PROGMEM = "gyro calibrated";
 static const char t_notstill[] PROGMEM = "calibration: not still, retrying";
 static const char t_boot[] PROGMEM = "quadgen " QG_LAW_NAME " boot";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
-                                            t_rate, t_wdt, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot};
-enum { TX_ARMED = 9, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT };
+                                            t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot};
+enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT };
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -265,10 +302,14 @@ static void update_faults(void)
     if (qg_tlm.hb_seen && (now_ms - qg_tlm.hb_last_ms) > QG_HEARTBEAT_TIMEOUT_MS)
         a |= QG_FAULT_HEARTBEAT;
 #endif
+#if !QG_BENCH_MODE
+    if (!have_fix || (now_ms - fix_ms) > QG_POSITION_TIMEOUT_MS)
+        a |= QG_FAULT_POSITION_LOST;
+#endif
     faults_active = a;
     faults_latched |= a;
     if (a & ~faults_reported) {               /* a new fault: name it once */
-        for (i = 0; i < 9; i++) {
+        for (i = 0; i < QG_N_FAULTS; i++) {
             uint32_t bit = 1UL << i;
             if ((a & bit) && !(faults_reported & bit))
                 say(i);
@@ -300,6 +341,9 @@ static void handle_arm_request(void)
                      !(faults_active & DISARM_MASK);
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
         ok = ok && qg_tlm.hb_seen;
+#endif
+#if !QG_BENCH_MODE
+        ok = ok && have_target;           /* a fix too: no fix is fault 512 */
 #endif
         if (ok) {
             faults_latched = faults_active;
@@ -449,11 +493,18 @@ static void run_law(void)
     }
     qg_state_t x;
     uint8_t clamped;
-    /* position and velocity are not estimated here: 0 (all-zero bits in both back ends); the
-       attitude comes from the estimator in the law's own format (no conversion for a fixed law) */
+#if QG_BENCH_MODE
+    /* position and velocity are not measured on the bench: 0 (all-zero bits in both back ends);
+       the attitude comes from the estimator in the law's own format (no conversion for a fixed law) */
     memset(&x, 0, sizeof x);
     clamped = qg_estimator_to_state(&est, &x);
     qg_attitude_step(&x, &aref, &qg_platform_memory, &cmd);
+#else
+    advance_flight_inputs(last_tick);
+    x = fix_cur.x;
+    clamped = qg_estimator_to_state(&est, &x);
+    qg_law_step(&x, &ref_cur.r, &qg_platform_memory, &cmd);
+#endif
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
     /* cmd: w2_1..w2_4 (6..9) go to the ESCs (mix()), U1..U4 to telemetry (converted by the
        background); phi_d, theta_d (4, 5) are not used */
@@ -487,6 +538,109 @@ static void prepare_setpoint(void)
         sp_ready = 1;
     }
 }
+
+uint32_t qg_tlm_clock(void) { return cycles_since(0); }
+
+#if !QG_BENCH_MODE
+#define TICK_S (1.0f / (float)(QG_INNER_RATE_HZ))
+
+/* seconds from the clock stamp c to the compare match of tick tk (cycles_since(0)'s clock) */
+static float seconds_to_tick(uint32_t tk, uint32_t c)
+{
+    return (float)(int32_t)(tk * PERIOD_CYC - c) * (1.0f / (float)F_CPU);
+}
+
+/* background, after the parser: a new fix or trajectory point, prepared for the next tick */
+static void take_host_samples(void)
+{
+    uint32_t tk;
+    uint8_t i;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { tk = g_tick + 1; }
+    if (qg_tlm.fix_new) {
+        fix_in_t *n = &fix_next;
+        const float *h = qg_tlm.fix;
+        float dt = seconds_to_tick(tk, qg_tlm.fix_clock);
+        qg_tlm.fix_new = 0;
+        fix_ready = 0;                    /* (one not latched yet is replaced by this newer one) */
+        for (i = 0; i < 3; i++) {
+            n->f[i] = h[i] + h[3 + i] * dt;
+            n->f[3 + i] = h[3 + i];
+            qg_state_elem_from_float(&n->dx, i, h[3 + i] * TICK_S);
+        }
+        for (i = 0; i < 6; i++)
+            qg_state_elem_from_float(&n->x, i, n->f[i]);
+        n->at = tk;
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+            fix_ready = 1;
+            fix_ms = now_ms;
+            have_fix = 1;
+        }
+    }
+    if (qg_tlm.target_new) {
+        ref_in_t *n = &ref_next;
+        const float *h = qg_tlm.target;   /* x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi */
+        float dt = seconds_to_tick(tk, qg_tlm.target_clock);
+        qg_tlm.target_new = 0;
+        ref_ready = 0;
+        for (i = 0; i < 3; i++) {
+            float v = h[4 + i] + h[8 + i] * dt, a = h[8 + i];
+            n->rf[i] = h[i] + (h[4 + i] + 0.5f * a * dt) * dt;
+            n->rf[4 + i] = v;
+            n->rf[8 + i] = a;
+            /* p(k+1) = p(k) + v(k) T + a T^2/2, v(k+1) = v(k) + a T: exact for a constant a */
+            qg_reference_elem_from_float(&n->dr, i, (v + 0.5f * a * TICK_S) * TICK_S);
+            qg_reference_elem_from_float(&n->ddr, i, a * TICK_S * TICK_S);
+            qg_reference_elem_from_float(&n->dr, (uint8_t)(4 + i), a * TICK_S);
+        }
+        n->rf[3] = h[3] + h[7] * dt;
+        n->rf[7] = h[7];
+        n->rf[11] = h[11];
+        qg_reference_elem_from_float(&n->dr, 3, h[7] * TICK_S);
+        qg_reference_elem_from_float(&n->dr, 7, h[11] * TICK_S);
+        for (i = 0; i < 12; i++)
+            qg_reference_elem_from_float(&n->r, i, n->rf[i]);
+        n->at = tk;
+        have_target = 1;
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { ref_ready = 1; }
+    }
+}
+
+/* tick: the newest prepared fix and trajectory point, stepped to tick tk (one step normally, more
+   after an overrun; the fix holds after FIX_HOLD_TICKS, the trajectory stops at its last point
+   after REF_HOLD_TICKS) */
+static void advance_flight_inputs(uint32_t tk)
+{
+    uint8_t i, n;
+    if (fix_ready) {                      /* the background never preempts the tick: no tearing */
+        fix_cur = fix_next;
+        fix_ready = 0;
+    }
+    if (ref_ready) {
+        ref_cur = ref_next;
+        ref_ready = 0;
+    }
+    for (n = 0; (int32_t)(tk - fix_cur.at) > 0 && n < 8; n++) {
+        if (tk - fix_cur.at > FIX_HOLD_TICKS)
+            break;
+        for (i = 0; i < 3; i++)
+            fix_cur.x.v[i] += fix_cur.dx.v[i];
+        fix_cur.at++;
+    }
+    for (n = 0; (int32_t)(tk - ref_cur.at) > 0 && n < 8; n++) {
+        if (tk - ref_cur.at > REF_HOLD_TICKS) {
+            memset(&ref_cur.r.v[4], 0, 8 * sizeof ref_cur.r.v[0]);   /* hold: no velocity, no acceleration */
+            memset(&ref_cur.dr, 0, sizeof ref_cur.dr);
+            memset(&ref_cur.ddr, 0, sizeof ref_cur.ddr);
+            break;
+        }
+        for (i = 0; i < 8; i++)
+            ref_cur.r.v[i] += ref_cur.dr.v[i];
+        for (i = 0; i < 3; i++)
+            ref_cur.dr.v[i] += ref_cur.ddr.v[i];
+        ref_cur.at++;
+    }
+}
+#endif
 
 /* tick: take the prepared reference, if there is a new one */
 static void latch_setpoints(void)
@@ -541,6 +695,9 @@ static struct {
     qg_command_t cmd;
     float ref[3];
     uint16_t esc[4];
+#if !QG_BENCH_MODE
+    float f[6], rf[12];
+#endif
     uint32_t faults, loop_cyc, ovr, part[P_N], now;
     uint16_t starved;
     uint8_t armed;
@@ -555,7 +712,13 @@ static void snapshot(uint8_t m)
         snap.armed = armed;
         switch (m) {
         case M_ATT: snap.est = est; break;
+#if QG_BENCH_MODE
         case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
+#else
+        case M_ATT_T: snap.cmd = cmd; snap.ref[2] = ref_cur.rf[3]; break;   /* phi_d, theta_d of the position loop */
+        case M_POS: memcpy(snap.f, fix_cur.f, sizeof snap.f); break;         /* the fix as latched */
+        case M_TGT: memcpy(snap.rf, ref_cur.rf, sizeof snap.rf); break;
+#endif
         case M_SERVO: memcpy(snap.esc, qg_esc_us, sizeof snap.esc); break;
         case M_U234: case M_U1: snap.cmd = cmd; break;
         case M_LOOP: snap.loop_cyc = loop_report_200ms; break;
@@ -576,7 +739,17 @@ static uint8_t send_one(uint8_t m)
     case M_ATT:
         qg_estimator_floats(&snap.est, att);
         return qg_tlm_attitude(ms, att);
+#if QG_BENCH_MODE
     case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
+    case M_POS: case M_TGT: return 0;
+#else
+    case M_ATT_T:
+        return qg_tlm_attitude_target(ms, qg_command_elem_to_float(&snap.cmd, 4), qg_command_elem_to_float(&snap.cmd, 5),
+                                      snap.ref[2], qg_command_elem_to_float(&snap.cmd, 0) *
+                                      (1.0f / (4.0f * QG_PARAM_b * QG_PARAM_omega_max * QG_PARAM_omega_max)));
+    case M_POS: return qg_tlm_local_position(ms, snap.f);
+    case M_TGT: return qg_tlm_position_target(ms, snap.rf);
+#endif
     case M_SERVO: return qg_tlm_servo(ms, snap.esc);
     case M_U234:
         return qg_tlm_debug_vect(ms, "U234", qg_command_elem_to_float(&snap.cmd, 1),
@@ -643,7 +816,7 @@ static void send_text(void)
     }
     strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
     buf[sizeof buf - 1] = 0;
-    qg_tlm_statustext(id < 9 ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
+    qg_tlm_statustext(id < QG_N_FAULTS ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
 }
 
 static void send_frame(uint8_t m, uint32_t now)
@@ -682,9 +855,13 @@ static uint8_t background(void)
     if (qg_tlm_rx_pending()) {
         qg_part = 5;
         qg_tlm_poll_rx(16, now);
+#if !QG_BENCH_MODE
+        take_host_samples();
+#endif
         qg_part = 0;
         return 1;
     }
+
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         ack = ack_pending;
         ack_pending = 0;
@@ -843,7 +1020,9 @@ static void tick(uint32_t tk)
             if (was_running) last_correction_tick = acc_tick;
             acc_state = 0;
         }
-        if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV) {
+        /* in free flight the accelerometer measures the thrust, not gravity: corrections only on the
+           bench and, in flight mode, while disarmed (on the ground); armed the gyro alone */
+        if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV && (QG_BENCH_MODE || !armed)) {
             qg_estimator_acc_counts(&imu, acc_copy);
             if (was_running) acc_tick = tk;
             acc_state = 1;

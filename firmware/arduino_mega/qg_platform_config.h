@@ -96,10 +96,16 @@
 #define QG_HEARTBEAT_TIMEOUT_MS 1500   /* host (sysid 255) heartbeat loss -> disarm; 0 = off */
 #endif
 
-/* Bench mode: attitude loops only (qg_attitude_step); thrust from SET_ATTITUDE_TARGET.thrust
- * in [0, 1] times the full thrust 4 b omega_max^2. */
+/* [firmware] mode. Bench mode (1): attitude loops only (qg_attitude_step); thrust from
+ * SET_ATTITUDE_TARGET.thrust in [0, 1] times the full thrust 4 b omega_max^2. Flight mode (0): the
+ * full cascade (qg_law_step) every tick on the host's position fix (LOCAL_POSITION_NED, as a
+ * motion-capture system sends it) and trajectory (SET_POSITION_TARGET_LOCAL_NED), both carried
+ * forward to the tick's time by their derivatives. */
 #ifndef QG_BENCH_MODE
 #define QG_BENCH_MODE 1
+#endif
+#ifndef QG_POSITION_TIMEOUT_MS
+#define QG_POSITION_TIMEOUT_MS 100   /* flight mode: no position fix for this long -> disarm */
 #endif
 
 /* MAVLink identity */
@@ -135,5 +141,7 @@
 #define QG_FAULT_HEARTBEAT 64u
 #define QG_FAULT_RATE_REFUSED 128u
 #define QG_FAULT_WATCHDOG_RESET 256u
+#define QG_FAULT_POSITION_LOST 512u   /* flight mode: no host position fix within QG_POSITION_TIMEOUT_MS */
+#define QG_N_FAULTS 10
 
 #endif

@@ -111,6 +111,8 @@ uint8_t qg_tlm_named_float(uint32_t ms, const char *n, float v) { (void)ms; (voi
 uint8_t qg_tlm_sys_status(uint16_t l, uint16_t d, uint16_t e, uint16_t s, uint32_t f) { (void)l; (void)d; (void)e; (void)s; (void)f; return 0; }
 uint8_t qg_tlm_statustext(uint8_t s, const char *t) { (void)s; (void)t; return 0; }
 uint8_t qg_tlm_command_ack(uint16_t c, uint8_t r) { (void)c; (void)r; return 0; }
+uint8_t qg_tlm_local_position(uint32_t ms, const float p[6]) { (void)ms; (void)p; return 0; }
+uint8_t qg_tlm_position_target(uint32_t ms, const float r[12]) { (void)ms; (void)r; return 0; }
 #else
 
 #define MAVLINK_COMM_NUM_BUFFERS 1
@@ -139,6 +141,9 @@ static const mavlink_msg_entry_t entries[] = {
     QG_ENTRY(DEBUG_VECT, 0, 0),
     QG_ENTRY(NAMED_VALUE_FLOAT, 0, 0),
     QG_ENTRY(STATUSTEXT, 0, 0),
+    QG_ENTRY(LOCAL_POSITION_NED, 0, 0),
+    QG_ENTRY(SET_POSITION_TARGET_LOCAL_NED, 0, 0),
+    QG_ENTRY(POSITION_TARGET_LOCAL_NED, 0, 0),
 };
 
 static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
@@ -178,6 +183,20 @@ static void euler_from_quat(const float q[4], float *phi, float *theta, float *p
     *phi = qg_fast_atan2(2.0f * (q[0] * q[1] + q[2] * q[3]), 1.0f - 2.0f * (q[1] * q[1] + q[2] * q[2]));
     *theta = asinf(s);
     *psi = qg_fast_atan2(2.0f * (q[0] * q[3] + q[1] * q[2]), 1.0f - 2.0f * (q[2] * q[2] + q[3] * q[3]));
+}
+
+static uint8_t all_finite(const float *v, uint8_t n)
+{
+    while (n--)
+        if (!isfinite(v[n]))
+            return 0;
+    return 1;
+}
+
+/* the clock at which a frame's values held: now, less the frame's bytes at 10 bits each */
+static uint32_t sample_clock(const mavlink_message_t *m)
+{
+    return qg_tlm_clock() - (uint32_t)(m->len + MAVLINK_NUM_NON_PAYLOAD_BYTES) * (10UL * F_CPU / QG_UART_BAUD);
 }
 
 static void handle(const mavlink_message_t *m, uint32_t now_ms)
@@ -241,6 +260,58 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         }
         break;
     }
+#if !QG_BENCH_MODE
+    case MAVLINK_MSG_ID_LOCAL_POSITION_NED: {
+        mavlink_local_position_ned_t p;
+        float v[6];
+        uint32_t clock = sample_clock(m);
+        mavlink_msg_local_position_ned_decode(m, &p);
+        v[0] = p.x; v[1] = -p.y; v[2] = -p.z;
+        v[3] = p.vx; v[4] = -p.vy; v[5] = -p.vz;
+        if (!all_finite(v, 6)) {
+            qg_tlm.rx_frames_bad++;
+            return;
+        }
+        memcpy(qg_tlm.fix, v, sizeof v);
+        qg_tlm.fix_clock = clock;
+        qg_tlm.fix_new = 1;
+        break;
+    }
+    case MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: {
+        /* position required; velocity, acceleration, yaw rate ignored by type_mask read as 0,
+           an ignored yaw keeps the last */
+        mavlink_set_position_target_local_ned_t s;
+        float r[12];
+        uint32_t clock = sample_clock(m);
+        uint16_t k;
+        mavlink_msg_set_position_target_local_ned_decode(m, &s);
+        k = s.type_mask;
+        if (s.target_system != QG_MAV_SYSID || s.coordinate_frame != MAV_FRAME_LOCAL_NED) {
+            qg_tlm.rx_frames_foreign++;
+            return;
+        }
+        if (k & (POSITION_TARGET_TYPEMASK_X_IGNORE | POSITION_TARGET_TYPEMASK_Y_IGNORE | POSITION_TARGET_TYPEMASK_Z_IGNORE))
+            return;
+        r[0] = s.x; r[1] = -s.y; r[2] = -s.z;
+        r[3] = (k & POSITION_TARGET_TYPEMASK_YAW_IGNORE) ? qg_tlm.target[3] : -s.yaw;
+        r[4] = (k & POSITION_TARGET_TYPEMASK_VX_IGNORE) ? 0.0f : s.vx;
+        r[5] = (k & POSITION_TARGET_TYPEMASK_VY_IGNORE) ? 0.0f : -s.vy;
+        r[6] = (k & POSITION_TARGET_TYPEMASK_VZ_IGNORE) ? 0.0f : -s.vz;
+        r[7] = (k & POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE) ? 0.0f : -s.yaw_rate;
+        r[8] = (k & POSITION_TARGET_TYPEMASK_AX_IGNORE) ? 0.0f : s.afx;
+        r[9] = (k & POSITION_TARGET_TYPEMASK_AY_IGNORE) ? 0.0f : -s.afy;
+        r[10] = (k & POSITION_TARGET_TYPEMASK_AZ_IGNORE) ? 0.0f : -s.afz;
+        r[11] = 0.0f;
+        if (!all_finite(r, 12)) {
+            qg_tlm.rx_frames_bad++;
+            return;
+        }
+        memcpy(qg_tlm.target, r, sizeof r);
+        qg_tlm.target_clock = clock;
+        qg_tlm.target_new = 1;
+        break;
+    }
+#endif
     default:
         break;
     }
@@ -273,7 +344,7 @@ uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t faults)
 {
     mavlink_msg_heartbeat_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC,
                                (uint8_t)(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (armed ? MAV_MODE_FLAG_SAFETY_ARMED : 0)),
-                               faults, armed ? MAV_STATE_ACTIVE : (faults & 0xFFu & ~QG_FAULT_WATCHDOG_RESET ? MAV_STATE_CRITICAL : MAV_STATE_STANDBY));
+                               faults, armed ? MAV_STATE_ACTIVE : (faults & ~QG_FAULT_WATCHDOG_RESET ? MAV_STATE_CRITICAL : MAV_STATE_STANDBY));
     return send_msg();
 }
 
@@ -342,6 +413,20 @@ uint8_t qg_tlm_statustext(uint8_t severity, const char *text)
 uint8_t qg_tlm_command_ack(uint16_t command, uint8_t result)
 {
     mavlink_msg_command_ack_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, command, result, 0, 0, QG_MAV_GCS_SYSID, 0);
+    return send_msg();
+}
+
+uint8_t qg_tlm_local_position(uint32_t ms, const float p[6])
+{
+    mavlink_msg_local_position_ned_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, p[0], -p[1], -p[2], p[3], -p[4], -p[5]);
+    return send_msg();
+}
+
+uint8_t qg_tlm_position_target(uint32_t ms, const float r[12])
+{
+    mavlink_msg_position_target_local_ned_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, MAV_FRAME_LOCAL_NED,
+                                               POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE, r[0], -r[1], -r[2],
+                                               r[4], -r[5], -r[6], r[8], -r[9], -r[10], -r[3], 0.0f);
     return send_msg();
 }
 #endif

@@ -14,6 +14,14 @@ typedef struct {
     float thrust;                 /* 0..1 */
     uint8_t hb_seen;
     uint32_t hb_last_ms;
+    /* flight mode (QG_BENCH_MODE 0): the host's position fix (LOCAL_POSITION_NED) and trajectory
+       point (SET_POSITION_TARGET_LOCAL_NED), in the model's frame (x north, y west, z up: NED with
+       y, z and yaw negated), each with the clock (qg_tlm_clock) at which its value held: the
+       frame's arrival less its time on the wire. Background only (parsed and read there). */
+    uint8_t fix_new, target_new;
+    float fix[6];                 /* x, y, z, dx, dy, dz */
+    float target[12];             /* the law's reference order: x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi */
+    uint32_t fix_clock, target_clock;
     /* counters */
     uint16_t frames_dropped;      /* TX frames not queued: ring full */
     uint16_t rx_overflow;         /* RX bytes lost: ring full */
@@ -22,6 +30,9 @@ typedef struct {
 
 extern qg_tlm_t qg_tlm;
 extern const uint8_t qg_tlm_available;   /* 0 when built without MAVLink headers */
+
+/* cycles since boot (wraps): provided by the platform, stamps the host's position samples */
+uint32_t qg_tlm_clock(void);
 
 void qg_tlm_init(void);
 /* parse at most max_bytes received bytes; now_ms stamps heartbeats */
@@ -40,5 +51,8 @@ uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t error
                           uint32_t faults);
 uint8_t qg_tlm_statustext(uint8_t severity, const char *text);
 uint8_t qg_tlm_command_ack(uint16_t command, uint8_t result);
+/* flight mode: the position the law flies and its reference (model frame, sent as NED) */
+uint8_t qg_tlm_local_position(uint32_t ms, const float p[6]);
+uint8_t qg_tlm_position_target(uint32_t ms, const float r[12]);
 
 #endif

@@ -13,6 +13,9 @@ def register(sub) -> None:
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--ctrl-rate", type=float, metavar="HZ",
                    help="controller (firmware loop) rate; default 250 Hz, the rate the MEGA holds with every law")
+    p.add_argument("--mode", choices=("bench", "flight"),
+                   help="firmware mode, overrides [firmware] mode: bench (attitude loops, setpoints from the host) "
+                        "or flight (the full cascade on host position; default rate 500 Hz fixed, 125 Hz float)")
     p.add_argument("--out", metavar="DIR", default="build", help="output folder (default: build)")
     p.add_argument("--no-compile", action="store_true", help="render the sketch only")
     p.set_defaults(func=run)
@@ -25,12 +28,13 @@ def run(args) -> int:
     from quadgen.codegen.emit.sketch import write_sketch
     from quadgen.codegen.gate import flight_gate
     from quadgen.codegen.laws import build_law
-    from quadgen.codegen.params import load_config
+    from quadgen.codegen.params import load_config, with_firmware_mode
     from quadgen.errors import ToolchainError
-    from quadgen.firmware import FIRMWARE_RATE_HZ
-
-    cfg = load_config(args.params)
-    law = build_law(args.law, cfg, FIRMWARE_RATE_HZ if args.ctrl_rate is None else args.ctrl_rate)
+    from quadgen.firmware import FIRMWARE_RATE_HZ, FLIGHT_RATE_HZ
+    cfg = with_firmware_mode(load_config(args.params), args.mode)
+    if args.ctrl_rate is None:
+        args.ctrl_rate = FLIGHT_RATE_HZ[args.numeric] if cfg.firmware["mode"] == "flight" else FIRMWARE_RATE_HZ
+    law = build_law(args.law, cfg, args.ctrl_rate)
     metrics = flight_gate(law)
     print(f"gate: {law.name} flies the seed scenario: rms x/y/z = "
           f"{metrics['rms_x'] * 100:.2f}/{metrics['rms_y'] * 100:.2f}/{metrics['rms_z'] * 100:.2f} cm")

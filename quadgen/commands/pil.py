@@ -5,6 +5,7 @@ PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
 
 
 def register(sub) -> None:
+    from quadgen.firmware import FLIGHT_RATE_HZ
     from quadgen.pil.driver import DEFAULT_RATE_HZ as DEFAULT_RATE
 
     p = sub.add_parser("pil", help="processor in the loop: the real .elf in simavr, simulated MPU-6050, UART on a pty",
@@ -15,12 +16,15 @@ def register(sub) -> None:
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
     p.add_argument("--scenario", choices=PIL_SCENARIOS, default="bench-pitch-step",
                    help="bench-pitch-step, bench-roll-step (test rig, translation locked), hover (free flight, "
-                        "attitude hold at hover thrust); seed needs position feedback the board does not have")
-    p.add_argument("--duration", type=float, default=4.0, metavar="S", help="simulated seconds (default: 4)")
+                        "attitude hold at hover thrust): bench-mode firmware; seed (the chapter's spiral with its "
+                        "disturbances): flight-mode firmware, the full cascade on host position at 100 Hz")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="simulated seconds (default: 4; seed: 60, from the arming)")
     p.add_argument("--amplitude", type=float, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    p.add_argument("--ctrl-rate", type=float, default=DEFAULT_RATE, metavar="HZ",
-                   help=f"inner loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz)")
+    p.add_argument("--ctrl-rate", type=float, metavar="HZ",
+                   help=f"loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz; seed: "
+                        + ", ".join(f"{n} {r:g} Hz" for n, r in FLIGHT_RATE_HZ.items()) + ")")
     p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=run)
@@ -35,20 +39,28 @@ def run(args) -> int:
     from quadgen.codegen.outputs import flight_summary, write_csv, write_json
     from quadgen.pil.driver import FAULT_BITS, PilError, build_firmware, run_pil, step_metrics
 
+    from quadgen.firmware import FLIGHT_RATE_HZ
+    from quadgen.pil.driver import DEFAULT_RATE_HZ
+
+    seed = args.scenario == "seed"
+    if args.duration is None:
+        args.duration = 60.0 if seed else 4.0
     if args.duration <= 0 or args.duration > 120:
         raise PilError(f"--duration {args.duration:g}: give 0 < S <= 120 seconds")
-    if args.scenario == "seed":
-        raise PilError("the seed scenario needs position feedback, which the MEGA firmware does not have "
-                       "(MPU-6050 only): use bench-pitch-step, bench-roll-step or hover")
+    if args.ctrl_rate is None:
+        args.ctrl_rate = FLIGHT_RATE_HZ[args.numeric] if seed else DEFAULT_RATE_HZ
     out = Path(args.out)
-    fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware")
+    fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware",
+                        mode="flight" if seed else "bench")
     run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, ctrl_rate=args.ctrl_rate, out=out,
                    amplitude_deg=args.amplitude, fw=fw)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
     metrics: dict[str, float] = {}
-    if run_.step_time is not None:
+    if seed:
+        metrics = seed_metrics(flight, fw.law, args.numeric, out / "sil")
+    elif run_.step_time is not None:
         col = 7 if run_.step_axis == "theta" else 6
         metrics = step_metrics(flight.t, flight.state[:, col], run_.step_time, run_.amplitude)
     else:
@@ -83,12 +95,52 @@ def run(args) -> int:
     return 0
 
 
+def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
+    """The seed's tracking metrics of the PIL flight beside SIL's (the same generated C on the host,
+    perfect state, same rate and scenario, same duration): rms/max per axis after the settling time,
+    the whole-flight 3-D RMS error and the convergence time."""
+    import numpy as np
+
+    from quadgen.codegen.metrics import compute_metrics, position_error
+    from quadgen.codegen.scenarios import make_scenario
+    from quadgen.codegen.sil import sil_flight
+
+    sil = sil_flight(law, numeric, make_scenario("seed"), workdir, duration=float(flight.t[-1]))
+    out: dict[str, float] = {}
+    for name, f in (("pil", flight), ("sil", sil)):
+        m = compute_metrics(f)
+        for k in ("rms_x", "rms_y", "rms_z", "max_x", "max_y", "max_z", "converge_time"):
+            out[f"{name}_{k}"] = m[k]
+        out[f"{name}_rms_3d_whole"] = float(np.sqrt(np.mean(np.sum(position_error(f) ** 2, axis=1))))
+    return out
+
+
 def _plot(flight, run_, path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
+    if flight.scenario == "seed":
+        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+        ax[0].plot(flight.reference[:, 0], flight.reference[:, 1], "--", label="reference")
+        ax[0].plot(flight.state[:, 0], flight.state[:, 1], label="flown (PIL)")
+        ax[0].set_xlabel("x (m)")
+        ax[0].set_ylabel("y (m)")
+        ax[0].set_aspect("equal")
+        ax[0].legend(loc="best", fontsize=8)
+        err = flight.reference[:, :3] - flight.state[:, :3]
+        for i, axis in enumerate("xyz"):
+            ax[1].plot(flight.t, err[:, i] * 100, label=f"e_{axis}")
+        ax[1].set_ylim(-5, 5)
+        ax[1].set_xlabel("t (s, from the arming)")
+        ax[1].set_ylabel("position error (cm)")
+        ax[1].legend(loc="best", fontsize=8)
+        fig.suptitle(f"PIL {flight.law}: seed spiral, full cascade on the simulated MEGA")
+        fig.tight_layout()
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        return
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for col, name in ((6, "phi"), (7, "theta")):
         ax[0].plot(flight.t, np.degrees(flight.state[:, col]), label=f"{name} (true)")

@@ -1,0 +1,125 @@
+"""The seed scenario in PIL: the flight-mode firmware flies the full cascade (qg_law_step every
+tick) on the host's position fixes (LOCAL_POSITION_NED at 100 Hz, as a motion-capture system sends
+them) and trajectory (SET_POSITION_TARGET_LOCAL_NED at 10 Hz), against SIL (the same generated C
+on the host with perfect state, same rate and scenario)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from pil_support import outputs_off, require_toolchain
+
+pytestmark = pytest.mark.slow
+
+
+def _tlog_messages(path, kind):
+    from pymavlink import mavutil
+    log = mavutil.mavlink_connection(str(path))
+    out = []
+    while True:
+        m = log.recv_match(type=kind)
+        if m is None:
+            return out
+        out.append(m)
+
+
+@pytest.mark.parametrize("numeric, duration", [("fixed", 60.0), ("float", 25.0)])
+def test_seed_in_pil_tracks_like_sil(tmp_path, numeric, duration):
+    """The whole flight (the 2 m acquisition of the spiral's start, then the spiral with the
+    chapter's disturbances) tracks within 15 % of SIL, and so does the altitude's response to the
+    thrust kick at 20 s; after the settling time every axis stays in the seed's 5 cm goal (the
+    sub-cm residual is not SIL's: roll and pitch are gyro-only in free flight, see docs/pil.md). The firmware's own echo of the fix it flew (LOCAL_POSITION_NED) is the
+    plant's position (the NED conversion is right both ways)."""
+    require_toolchain()
+    from quadgen.codegen.metrics import GOAL_RMS
+    from quadgen.codegen.outputs import read_run_csv
+    from quadgen.firmware import FLIGHT_RATE_HZ
+    p = run_cli("pil", "--law", "smc", "--numeric", numeric, "--scenario", "seed", "--duration", str(duration),
+                "--out", str(tmp_path), timeout=1500)
+    assert p.returncode == 0, p.stderr
+    stem = tmp_path / f"smc_{numeric}_seed"
+    summary = json.loads(open(f"{stem}.json").read())
+    m = summary["metrics"]
+    print({k: round(v, 5) for k, v in m.items()})
+    assert summary["firmware_rate_hz"] == FLIGHT_RATE_HZ[numeric]
+    assert summary["overruns"] == 0 and summary["faults"] == []
+    assert m["pil_rms_3d_whole"] == pytest.approx(m["sil_rms_3d_whole"], rel=0.15)
+    assert m["pil_converge_time"] == pytest.approx(m["sil_converge_time"], rel=0.15)
+    for axis in "xyz":
+        assert m[f"pil_rms_{axis}"] < GOAL_RMS
+    if duration > 20.5:   # the thrust kick at 20 s: the same disturbance response on the chip
+        assert m["pil_max_z"] == pytest.approx(m["sil_max_z"], rel=0.15)
+    run = read_run_csv(f"{stem}.csv")
+    assert run["t"][-1] == pytest.approx(duration, abs=0.01)
+    echoes = _tlog_messages(summary["telemetry_log"], "LOCAL_POSITION_NED")
+    assert len(echoes) > 5 * duration
+    # the echo is the fix as latched, carried to its tick: the plant's position at that chip time
+    # (the chip's time_boot_ms starts before the arming; match by the board's own x, y, z track)
+    flown = np.column_stack([run["x"], run["y"], run["z"]])
+    for e in echoes[len(echoes) // 2::25]:
+        p_model = np.array([e.x, -e.y, -e.z])
+        assert np.min(np.linalg.norm(flown - p_model, axis=1)) < 0.01
+    assert (tmp_path / f"smc_{numeric}_seed.png").stat().st_size > 20_000
+
+
+@pytest.fixture(scope="module")
+def flight_fw(tmp_path_factory):
+    from quadgen.firmware import FLIGHT_RATE_HZ
+    from quadgen.pil.driver import build_firmware
+    require_toolchain()
+    return build_firmware("smc", "fixed", None, FLIGHT_RATE_HZ["fixed"], tmp_path_factory.mktemp("fw_flight"),
+                          mode="flight")
+
+
+def _flight_board(fw):
+    from quadgen.codegen.scenarios import make_scenario
+    from quadgen.pil.driver import Board, HostFeed
+    board = Board(fw, bench=False, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
+    board.on_step = HostFeed(board, make_scenario("seed"))
+    return board
+
+
+def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):
+    """[firmware] position_timeout_ms (100 ms) after the last fix the outputs go to 1000 us, the
+    fault bit 512 is set and named once."""
+    board = _flight_board(flight_fw)
+    try:
+        board.on_step.start = board.boot_and_arm()
+        board.run_for(1.0)
+        assert not outputs_off(board) and board.xp[2] > 0.05     # flying, off the ground
+        board.on_step.send_fix = False
+        t_stop = board.t
+        assert board.run_for(0.3, until=outputs_off)
+        dt = board.t - t_stop
+        board.run_for(1.2)
+        texts = [s for _, s in board.texts()]
+        print(f"outputs off {dt * 1e3:.0f} ms after the last fix")
+        # the last fix was sent before t_stop; the timeout counts from its parsing on the chip
+        assert 0.090 <= dt <= 0.100 + 0.020
+        assert board.faults() & 512 and texts.count("FAULT host position lost") == 1
+    finally:
+        board.close()
+
+
+def test_flight_mode_arms_only_with_a_trajectory(flight_fw):
+    """Fixes alone (no SET_POSITION_TARGET_LOCAL_NED yet) are not enough to arm: denied, outputs off."""
+    from quadgen.pil.driver import PilError
+    board = _flight_board(flight_fw)
+    board.on_step.send_target = False
+    try:
+        with pytest.raises(PilError, match="did not arm"):
+            board.boot_and_arm()
+        assert outputs_off(board) and "arm denied: not level/throttle/faults" in [s for _, s in board.texts()]
+    finally:
+        board.close()
+
+
+def test_a_bench_firmware_is_refused_for_the_seed_scenario(tmp_path_factory):
+    from pil_support import build
+    from quadgen.pil.driver import PilError, run_pil
+    fw = build(tmp_path_factory)
+    with pytest.raises(PilError, match=r"^scenario seed needs a firmware built in flight mode, this one is in bench mode$"):
+        run_pil("smc", "float", "seed", fw=fw)
