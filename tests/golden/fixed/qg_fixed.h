@@ -27,8 +27,8 @@
 #define QG_OPAQUE(x) ((void)0)
 #endif
 
-/* x >> n (arithmetic), n in [0, 31] */
-static inline __attribute__((always_inline)) int32_t qg_asr(int32_t x, uint8_t n)
+/* x >> n (arithmetic), n in [0, 31], in byte moves and single steps right */
+static inline __attribute__((always_inline)) int32_t qg_asr_steps(int32_t x, uint8_t n)
 {
     if (n & 16) {
         int16_t h = (int16_t)(x >> 16);
@@ -45,8 +45,9 @@ static inline __attribute__((always_inline)) int32_t qg_asr(int32_t x, uint8_t n
     return x;
 }
 
-/* x << n without the undefined behaviour of shifting negative signed values, n in [0, 31] */
-static inline __attribute__((always_inline)) int32_t qg_shl(int32_t x, uint8_t n)
+/* x << n without the undefined behaviour of shifting negative signed values, n in [0, 31], in byte
+   moves and single steps left */
+static inline __attribute__((always_inline)) int32_t qg_shl_steps(int32_t x, uint8_t n)
 {
     uint32_t u = (uint32_t)x;
     if (n & 16) {
@@ -62,6 +63,58 @@ static inline __attribute__((always_inline)) int32_t qg_shl(int32_t x, uint8_t n
     if (n & 2) { u <<= 2; QG_OPAQUE(u); }
     if (n & 1) { u <<= 1; }
     return (int32_t)u;
+}
+#ifdef __AVR__
+/* x >> (8 - m) for m in {1, 2}: m steps left of x's 40-bit sign extension, then its top four bytes
+   (a shift by 7 in 9 cycles, by 6 in 14, instead of 28 and 24) */
+static inline __attribute__((always_inline)) int32_t qg_asr_up(int32_t x, uint8_t m)
+{
+    int32_t r;
+    uint8_t s;
+    __asm__("lsl %A[x]\n\t" "rol %B[x]\n\t" "rol %C[x]\n\t" "rol %D[x]\n\t" "sbc %[s], %[s]"
+            : [x] "+r"(x), [s] "=r"(s));
+    if (m == 2)
+        __asm__("lsl %A[x]\n\t" "rol %B[x]\n\t" "rol %C[x]\n\t" "rol %D[x]\n\t" "rol %[s]"
+                : [x] "+r"(x), [s] "+r"(s));
+    __asm__("mov %A[r], %B[x]\n\t" "mov %B[r], %C[x]\n\t" "mov %C[r], %D[x]\n\t" "mov %D[r], %[s]"
+            : [r] "=&r"(r) : [x] "r"(x), [s] "r"(s));
+    return r;
+}
+
+/* u << (8 - m) for m in {1, 2}: u << 8 over a zero byte, m steps right, then its low four bytes */
+static inline __attribute__((always_inline)) uint32_t qg_shl_down(uint32_t u, uint8_t m)
+{
+    uint32_t r;
+    uint8_t z;
+    __asm__("clr %[z]\n\t" "lsr %D[u]\n\t" "ror %C[u]\n\t" "ror %B[u]\n\t" "ror %A[u]\n\t" "ror %[z]"
+            : [u] "+r"(u), [z] "=&r"(z));
+    if (m == 2)
+        __asm__("lsr %D[u]\n\t" "ror %C[u]\n\t" "ror %B[u]\n\t" "ror %A[u]\n\t" "ror %[z]"
+                : [u] "+r"(u), [z] "+r"(z));
+    __asm__("mov %A[r], %[z]\n\t" "mov %B[r], %A[u]\n\t" "mov %C[r], %B[u]\n\t" "mov %D[r], %C[u]"
+            : [r] "=&r"(r) : [u] "r"(u), [z] "r"(z));
+    return r;
+}
+#endif
+
+/* x >> n (arithmetic) and x << n, n in [0, 31]: a constant n whose last three bits are 6 or 7 in
+   byte moves and one or two steps the other way */
+static inline __attribute__((always_inline)) int32_t qg_asr(int32_t x, uint8_t n)
+{
+#ifdef __AVR__
+    if (__builtin_constant_p(n) && (n & 7) >= 6)
+        return qg_asr_up(qg_asr_steps(x, n & 24), 8 - (n & 7));
+#endif
+    return qg_asr_steps(x, n);
+}
+
+static inline __attribute__((always_inline)) int32_t qg_shl(int32_t x, uint8_t n)
+{
+#ifdef __AVR__
+    if (__builtin_constant_p(n) && (n & 7) >= 6)
+        return (int32_t)qg_shl_down((uint32_t)qg_shl_steps(x, n & 24), 8 - (n & 7));
+#endif
+    return qg_shl_steps(x, n);
 }
 #define QG_SHL(x, n) qg_shl((x), (n))
 
@@ -266,8 +319,18 @@ static inline __attribute__((always_inline)) int16_t qg_mulhi_su(int16_t d, uint
 static inline int32_t qg_lut(const int32_t *t, uint32_t e)
 {
     const int32_t *c = &t[(uint16_t)(e >> 16)];
+#ifdef __AVR__
+    /* the entry and the next one's low half in one pass of lpm Z+ (no second address) */
+    int32_t y0;
+    int16_t d;
+    __asm__("lpm %A[y], Z+\n\t" "lpm %B[y], Z+\n\t" "lpm %C[y], Z+\n\t" "lpm %D[y], Z+\n\t"
+            "lpm %A[d], Z+\n\t" "lpm %B[d], Z\n\t" "sub %A[d], %A[y]\n\t" "sbc %B[d], %B[y]"
+            : [y] "=&r"(y0), [d] "=&a"(d), "+z"(c));
+    return y0 + qg_mulhi_su(d, (uint16_t)e);
+#else
     const int32_t y0 = QG_ROM_READ32(c);
     return y0 + qg_mulhi_su((int16_t)(uint16_t)(QG_ROM_LOW16(c + 1) - (uint16_t)y0), (uint16_t)e);
+#endif
 }
 
 /* floor(sqrt(v)) of v in [0, 2^30), bit by bit (no multiply, no division) */
