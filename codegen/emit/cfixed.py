@@ -47,8 +47,11 @@ def _g(v: float) -> str:
     return f"{v:.4g}"
 
 
-def _emit(prog: Program, ports: list[str], rng: dict, fracs: dict, bank: TableBank) -> FixedEmitter:
-    return FixedEmitter(prog, [rng[k] for k in ports], [fracs[k] for k in ports], bank).run()
+def _emit(law, prog: Program, ports: list[str], rng: dict, fracs: dict, bank: TableBank,
+          levels: dict[int, int]) -> FixedEmitter:
+    """One function at the given formats and multiply levels (its outputs never alias its inputs)."""
+    return FixedEmitter(prog, [rng[n] for n in ports], [fracs[n] for n in ports], bank, levels,
+                        _diffs(law, ports), direct_inputs=True).run()
 
 
 def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str) -> tuple[list[str], list[float]]:
@@ -106,8 +109,7 @@ def analyse(law, step: Program, attitude: Program):
     for _ in range(24):
         for _ in range(4):  # memory format: until the envelope and memory_next both fit
             bank = TableBank()
-            ems = {k: FixedEmitter(p, [rng[n] for n in ports[k]], [fracs[n] for n in ports[k]], bank,
-                                   levels[k], _diffs(law, ports[k])).run() for k, p in progs.items()}
+            ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
             memory = [min(fracs["memory"][i], _need(ems, 1, i)) for i in range(api.MEMORY.size)]
             if memory == fracs["memory"]:
                 break
@@ -134,8 +136,7 @@ def analyse(law, step: Program, attitude: Program):
             raise EmitError(f"fixed point: {em.failures[0]} even with 32 x 32 products")
     if _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
         bank = TableBank()
-        ems = {k: FixedEmitter(p, [rng[n] for n in ports[k]], [fracs[n] for n in ports[k]], bank,
-                               levels[k], _diffs(law, ports[k])).run() for k, p in progs.items()}
+        ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
     return rng, fracs, bank, ems
 
 
@@ -166,8 +167,7 @@ def _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> 
                 while lv.get(v, 0) > 0:
                     trial = dict(lv)
                     trial[v] -= 1
-                    em = FixedEmitter(prog, [rng[n] for n in ports[key]], [fracs[n] for n in ports[key]],
-                                      TableBank(dict(bank.tables)), trial, _diffs(law, ports[key])).run()
+                    em = _emit(law, prog, ports[key], rng, fracs, TableBank(dict(bank.tables)), trial)
                     bounds, fit = _bounds_and_fit(em, fracs)
                     if em.failures or not fit or np.any(bounds > allow):
                         break

@@ -3,8 +3,9 @@
 #include "qg_law.h"
 /* Straight-line integer code: shifts unrolled rather than looped (the AVR has no barrel shifter).
    Without temporary expression replacement (no-tree-ter) gcc keeps the statement order, which
-   spills fewer int32 values on the AVR (measured: 1-4 % fewer cycles per step). */
-#pragma GCC optimize("O2", "no-tree-ter")
+   spills fewer int32 values on the AVR (measured: 1-4 % fewer cycles per step); without block
+   reordering and RTL forward propagation another 0.2-4 % (avr-gcc 5.4, the three laws). */
+#pragma GCC optimize("O2", "no-tree-ter", "no-reorder-blocks", "no-forward-propagate")
 #include "qg_fixed.h"
 
 /* cos on [-0.6109, 0.6109], 1024 cells, entries at frac 24, error <= 5.839e-07 */
@@ -882,25 +883,19 @@ static inline __attribute__((always_inline)) int32_t qg_sat_shl(int32_t x, uint8
     return QG_SHL(x, n);
 }
 
-/* fake_step: integer only, 194 statements */
+/* fake_step: integer only, 169 statements */
 static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
-    const int32_t v2 = in1[2];
-    const int32_t v3 = in0[2];
-    const int32_t v4 = qg_sat_shl(v2 - v3, 8, 3145728L);
+    const int32_t v4 = qg_sat_shl(in1[2] - in0[2], 8, 3145728L);
     const int32_t v5 = v4;
     const int32_t v6 = qg_asr((qg_asr(v5, 1) + 658337956L), 1);
-    const int32_t v8 = in0[5];
-    const int32_t v9 = (v8 - qg_asr(v8, 2));
+    const int32_t v9 = (in0[5] - qg_asr(in0[5], 2));
     const int32_t v10 = (v6 - qg_asr(v9, 2));
-    const int32_t v11 = in1[10];
-    const int32_t v12 = (v10 + qg_asr(v11, 3));
+    const int32_t v12 = (v10 + qg_asr(in1[10], 3));
     const int32_t v13 = qg_mulw(v12, 17039);
-    const int32_t v14 = in0[6];
-    const int32_t t1 = qg_span(v14 - -655911555L, 2147483647L);
+    const int32_t t1 = qg_span(in0[6] - -655911555L, 2147483647L);
     const int32_t v15 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t1, 5)), 5);
-    const int32_t v16 = in0[7];
-    const int32_t t2 = qg_span(v16 - -655911555L, 2147483647L);
+    const int32_t t2 = qg_span(in0[7] - -655911555L, 2147483647L);
     const int32_t v17 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t2, 5)), 5);
     const int32_t v18 = qg_mulf(v15, v17);
     const int32_t t3 = v18;
@@ -913,17 +908,12 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t7 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5));
     const int32_t t8 = QG_SHL(v13, 1);
     const int32_t v21 = qg_mul(QG_HI15(t8), QG_HI15(t7));
-    const int32_t v24 = in1[0];
-    const int32_t v25 = in0[0];
-    const int32_t v26 = qg_sat_shl(v24 - v25, 8, 3145728L);
+    const int32_t v26 = qg_sat_shl(in1[0] - in0[0], 8, 3145728L);
     const int32_t v27 = v26;
-    const int32_t v29 = in0[3];
-    const int32_t v30 = qg_mul(QG_HI15(v29), 26214);
+    const int32_t v30 = qg_mul(QG_HI15(in0[3]), 26214);
     const int32_t v31 = (qg_asr(v27, 1) - v30);
-    const int32_t v32 = in1[8];
-    const int32_t v33 = qg_asr((v31 + v32), 1);
-    const int32_t v34 = in1[3];
-    const int32_t t9 = qg_mulk(v34, 20860, 24796);
+    const int32_t v33 = qg_asr((v31 + in1[8]), 1);
+    const int32_t t9 = qg_mulk(in1[3], 20860, 24796);
     const int32_t t10 = t9 + 1073741824L;
     const uint8_t t11 = (uint8_t)qg_asr(t10, 28);
     const int32_t t12 = (t11 & 1u) ? 268435455L - (t10 & 268435455L) : (t10 & 268435455L);
@@ -948,15 +938,11 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v42 = qg_mul(QG_HI15(v41), 20972);
     const int32_t v43 = QG_SHL((v39 + qg_asr(v42, 7)), 1);
     const int32_t v44 = qg_mul(QG_HI15(v33), QG_HI15(v43));
-    const int32_t v45 = in1[1];
-    const int32_t v46 = in0[1];
-    const int32_t v47 = qg_sat_shl(v45 - v46, 8, 3145728L);
+    const int32_t v47 = qg_sat_shl(in1[1] - in0[1], 8, 3145728L);
     const int32_t v48 = v47;
-    const int32_t v49 = in0[4];
-    const int32_t v50 = qg_mul(QG_HI15(v49), 26214);
+    const int32_t v50 = qg_mul(QG_HI15(in0[4]), 26214);
     const int32_t v51 = (qg_asr(v48, 1) - v50);
-    const int32_t v52 = in1[9];
-    const int32_t v53 = qg_asr((v51 + v52), 1);
+    const int32_t v53 = qg_asr((v51 + in1[9]), 1);
     const int32_t v55 = qg_mul(QG_HI15(v53), 24250);
     const int32_t v56 = QG_SHL((v44 - qg_asr(v55, 4)), 1);
     const int32_t t23 = v56;
@@ -967,10 +953,9 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v60 = QG_SHL(((t25 < t26) ? t25 : t26), 3);
     const int32_t t27 = qg_span(v60 - -615873009L, 2147483647L);
     const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, qg_asr(t27, 5)), 7);
-    const int32_t v62 = qg_asr((v61 - v14), 1);
+    const int32_t v62 = qg_asr((v61 - in0[6]), 1);
     const int32_t v63 = qg_mul(QG_HI15(v62), 26214);
-    const int32_t v64 = in0[9];
-    const int32_t v65 = qg_mul(QG_HI15(v64), 20972);
+    const int32_t v65 = qg_mul(QG_HI15(in0[9]), 20972);
     const int32_t v66 = (v63 - v65);
     const int32_t v68 = ((0L < v33) ? 536870912L : 0L);
     const int32_t v69 = qg_mul(QG_HI15(v33), 26722);
@@ -985,16 +970,13 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v76 = ((t30 > t31) ? t30 : t31);
     const int32_t v77 = ((v73 != 0) ? v76 : 0L);
     const int32_t v78 = qg_asr((v72 + v77), 2);
-    const int32_t v79 = (v78 - qg_asr(v16, 2));
+    const int32_t v79 = (v78 - qg_asr(in0[7], 2));
     const int32_t v80 = qg_mul(QG_HI15(v79), 26214);
-    const int32_t v81 = in0[10];
-    const int32_t v82 = qg_mul(QG_HI15(v81), 20972);
+    const int32_t v82 = qg_mul(QG_HI15(in0[10]), 20972);
     const int32_t v83 = (v80 - qg_asr(v82, 1));
-    const int32_t v85 = in0[8];
-    const int32_t v86 = qg_asr((v34 - v85), 1);
+    const int32_t v86 = qg_asr((in1[3] - in0[8]), 1);
     const int32_t v87 = qg_mul(QG_HI15(v86), 20972);
-    const int32_t v89 = in0[11];
-    const int32_t v90 = qg_mul(QG_HI15(v89), 20972);
+    const int32_t v90 = qg_mul(QG_HI15(in0[11]), 20972);
     const int32_t v91 = (v87 - qg_asr(v90, 2));
     const int32_t v93 = qg_mul(QG_HI15(v21), 31949);
     const int32_t v95 = qg_mul(QG_HI15(v83), 17214);
@@ -1032,36 +1014,30 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t46 = v115;
     const int32_t t47 = 501760000L;
     const int32_t v116 = QG_SHL(((t46 < t47) ? t46 : t47), 1);
-    const int32_t v117 = in2[0];
     const int32_t v119 = qg_mul(QG_HI15(v26), 16777);
-    const int32_t v120 = (v117 + qg_asr(v119, 9));
-    const int32_t v121 = in2[1];
+    const int32_t v120 = (in2[0] + qg_asr(v119, 9));
     const int32_t v122 = qg_mul(QG_HI15(v47), 16777);
-    const int32_t v123 = (v121 + qg_asr(v122, 9));
-    const int32_t v124 = in2[2];
+    const int32_t v123 = (in2[1] + qg_asr(v122, 9));
     const int32_t v125 = qg_mul(QG_HI15(v4), 16777);
-    const int32_t v126 = (v124 + qg_asr(v125, 9));
-    const int32_t v127 = in2[3];
+    const int32_t v126 = (in2[2] + qg_asr(v125, 9));
     const int32_t v128 = qg_mul(QG_HI15(v62), 16777);
-    const int32_t v129 = (v127 + qg_asr(v128, 10));
+    const int32_t v129 = (in2[3] + qg_asr(v128, 10));
     const int32_t t48 = v129;
     const int32_t t49 = -536870912L;
     const int32_t v131 = ((t48 > t49) ? t48 : t49);
     const int32_t t50 = v131;
     const int32_t t51 = 536870912L;
     const int32_t v133 = ((t50 < t51) ? t50 : t51);
-    const int32_t v134 = in2[4];
     const int32_t v135 = qg_mul(QG_HI15(v79), 16777);
-    const int32_t v136 = (v134 + qg_asr(v135, 9));
+    const int32_t v136 = (in2[4] + qg_asr(v135, 9));
     const int32_t t52 = v136;
     const int32_t t53 = -536870912L;
     const int32_t v137 = ((t52 > t53) ? t52 : t53);
     const int32_t t54 = v137;
     const int32_t t55 = 536870912L;
     const int32_t v138 = ((t54 < t55) ? t54 : t55);
-    const int32_t v139 = in2[5];
     const int32_t v140 = qg_mul(QG_HI15(v86), 16777);
-    const int32_t v141 = (v139 + qg_asr(v140, 8));
+    const int32_t v141 = (in2[5] + qg_asr(v140, 8));
     const int32_t t56 = v141;
     const int32_t t57 = -536870912L;
     const int32_t v142 = ((t56 > t57) ? t56 : t57);
@@ -1098,15 +1074,12 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     out1[6] = v150;
 }
 
-/* fake_attitude_step: integer only, 113 statements */
+/* fake_attitude_step: integer only, 97 statements */
 static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
-    const int32_t v0 = in1[3];
-    const int32_t v1 = in0[6];
-    const int32_t t1 = qg_span(v1 - -655911555L, 2147483647L);
+    const int32_t t1 = qg_span(in0[6] - -655911555L, 2147483647L);
     const int32_t v2 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t1, 5)), 5);
-    const int32_t v3 = in0[7];
-    const int32_t t2 = qg_span(v3 - -655911555L, 2147483647L);
+    const int32_t t2 = qg_span(in0[7] - -655911555L, 2147483647L);
     const int32_t v4 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t2, 5)), 5);
     const int32_t v5 = qg_mulw(v4, QG_HI15(v2));
     const int32_t t3 = v5;
@@ -1117,25 +1090,18 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     if (qg_m5 < 536870912L) { qg_m5 = QG_SHL(qg_m5, 1); qg_k5 += 1; }
     const int32_t t6 = qg_span(qg_m5 - 536870912L, 536870911L);
     const int32_t t7 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5));
-    const int32_t v8 = qg_mul(QG_HI15(v0), QG_HI15(t7));
-    const int32_t v10 = in1[0];
-    const int32_t v11 = qg_asr((v10 - v1), 1);
+    const int32_t v8 = qg_mul(QG_HI15(in1[3]), QG_HI15(t7));
+    const int32_t v11 = qg_asr((in1[0] - in0[6]), 1);
     const int32_t v12 = qg_mul(QG_HI15(v11), 26214);
-    const int32_t v14 = in0[9];
-    const int32_t v15 = qg_mul(QG_HI15(v14), 20972);
+    const int32_t v15 = qg_mul(QG_HI15(in0[9]), 20972);
     const int32_t v16 = (v12 - v15);
-    const int32_t v17 = in1[1];
-    const int32_t v18 = qg_asr((v17 - v3), 1);
+    const int32_t v18 = qg_asr((in1[1] - in0[7]), 1);
     const int32_t v19 = qg_mul(QG_HI15(v18), 26214);
-    const int32_t v20 = in0[10];
-    const int32_t v21 = qg_mul(QG_HI15(v20), 20972);
+    const int32_t v21 = qg_mul(QG_HI15(in0[10]), 20972);
     const int32_t v22 = (v19 - v21);
-    const int32_t v24 = in1[2];
-    const int32_t v25 = in0[8];
-    const int32_t v26 = qg_asr((v24 - v25), 1);
+    const int32_t v26 = qg_asr((in1[2] - in0[8]), 1);
     const int32_t v27 = qg_mul(QG_HI15(v26), 20972);
-    const int32_t v29 = in0[11];
-    const int32_t v30 = qg_mul(QG_HI15(v29), 20972);
+    const int32_t v30 = qg_mul(QG_HI15(in0[11]), 20972);
     const int32_t v31 = (v27 - qg_asr(v30, 2));
     const int32_t v33 = qg_mul(QG_HI15(v8), 31949);
     const int32_t v35 = qg_mul(QG_HI15(v22), 17214);
@@ -1173,30 +1139,24 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t22 = v55;
     const int32_t t23 = 501760000L;
     const int32_t v56 = QG_SHL(((t22 < t23) ? t22 : t23), 1);
-    const int32_t v57 = in2[0];
-    const int32_t v58 = in2[1];
-    const int32_t v59 = in2[2];
-    const int32_t v60 = in2[3];
     const int32_t v62 = qg_mul(QG_HI15(v11), 16777);
-    const int32_t v63 = (v60 + qg_asr(v62, 10));
+    const int32_t v63 = (in2[3] + qg_asr(v62, 10));
     const int32_t t24 = v63;
     const int32_t t25 = -536870912L;
     const int32_t v65 = ((t24 > t25) ? t24 : t25);
     const int32_t t26 = v65;
     const int32_t t27 = 536870912L;
     const int32_t v67 = ((t26 < t27) ? t26 : t27);
-    const int32_t v68 = in2[4];
     const int32_t v69 = qg_mul(QG_HI15(v18), 16777);
-    const int32_t v70 = (v68 + qg_asr(v69, 10));
+    const int32_t v70 = (in2[4] + qg_asr(v69, 10));
     const int32_t t28 = v70;
     const int32_t t29 = -536870912L;
     const int32_t v71 = ((t28 > t29) ? t28 : t29);
     const int32_t t30 = v71;
     const int32_t t31 = 536870912L;
     const int32_t v72 = ((t30 < t31) ? t30 : t31);
-    const int32_t v73 = in2[5];
     const int32_t v74 = qg_mul(QG_HI15(v26), 16777);
-    const int32_t v75 = (v73 + qg_asr(v74, 8));
+    const int32_t v75 = (in2[5] + qg_asr(v74, 8));
     const int32_t t32 = v75;
     const int32_t t33 = -536870912L;
     const int32_t v76 = ((t32 > t33) ? t32 : t33);
@@ -1218,15 +1178,15 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     out0[1] = v16;
     out0[2] = qg_asr(v22, 1);
     out0[3] = v31;
-    out0[4] = v10;
-    out0[5] = qg_asr(v17, 2);
+    out0[4] = in1[0];
+    out0[5] = qg_asr(in1[1], 2);
     out0[6] = v43;
     out0[7] = v48;
     out0[8] = v52;
     out0[9] = v56;
-    out1[0] = v57;
-    out1[1] = v58;
-    out1[2] = v59;
+    out1[0] = in2[0];
+    out1[1] = in2[1];
+    out1[2] = in2[2];
     out1[3] = v67;
     out1[4] = v72;
     out1[5] = v77;
