@@ -908,6 +908,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t7 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5));
     const int32_t t8 = QG_SHL(v13, 1);
     const int32_t v21 = qg_mul(QG_HI15(t8), QG_HI15(t7));
+    out0[0] = v21;
     const int32_t v26 = qg_sat_shl(in1[0] - in0[0], 8, 3145728L);
     const int32_t v27 = v26;
     const int32_t v30 = qg_mul(QG_HI15(in0[3]), 26214);
@@ -953,10 +954,12 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v60 = QG_SHL(((t25 < t26) ? t25 : t26), 3);
     const int32_t t27 = qg_span(v60 - -615873009L, 2147483647L);
     const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, qg_asr(t27, 5)), 7);
+    out0[4] = v61;
     const int32_t v62 = qg_asr((v61 - in0[6]), 1);
     const int32_t v63 = qg_mul(QG_HI15(v62), 26214);
     const int32_t v65 = qg_mul(QG_HI15(in0[9]), 20972);
     const int32_t v66 = (v63 - v65);
+    out0[1] = v66;
     const int32_t v68 = ((0L < v33) ? 536870912L : 0L);
     const int32_t v69 = qg_mul(QG_HI15(v33), 26722);
     const int32_t t28 = v69;
@@ -970,14 +973,17 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v76 = ((t30 > t31) ? t30 : t31);
     const int32_t v77 = ((v73 != 0) ? v76 : 0L);
     const int32_t v78 = qg_asr((v72 + v77), 2);
+    out0[5] = v78;
     const int32_t v79 = (v78 - qg_asr(in0[7], 2));
     const int32_t v80 = qg_mul(QG_HI15(v79), 26214);
     const int32_t v82 = qg_mul(QG_HI15(in0[10]), 20972);
     const int32_t v83 = (v80 - qg_asr(v82, 1));
+    out0[2] = v83;
     const int32_t v86 = qg_asr((in1[3] - in0[8]), 1);
     const int32_t v87 = qg_mul(QG_HI15(v86), 20972);
     const int32_t v90 = qg_mul(QG_HI15(in0[11]), 20972);
     const int32_t v91 = (v87 - qg_asr(v90, 2));
+    out0[3] = v91;
     const int32_t v93 = qg_mul(QG_HI15(v21), 31949);
     const int32_t v95 = qg_mul(QG_HI15(v83), 17214);
     const int32_t v96 = (v93 - qg_asr(v95, 3));
@@ -989,6 +995,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t34 = v101;
     const int32_t t35 = 501760000L;
     const int32_t v103 = QG_SHL(((t34 < t35) ? t34 : t35), 1);
+    out0[6] = v103;
     const int32_t v104 = qg_mul(QG_HI15(v66), 17214);
     const int32_t v105 = (v93 - qg_asr(v104, 4));
     const int32_t v106 = (v105 - qg_asr(v98, 1));
@@ -998,6 +1005,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t38 = v107;
     const int32_t t39 = 501760000L;
     const int32_t v108 = QG_SHL(((t38 < t39) ? t38 : t39), 1);
+    out0[7] = v108;
     const int32_t v109 = (v93 + qg_asr(v95, 3));
     const int32_t v110 = (v109 + qg_asr(v98, 1));
     const int32_t t40 = v110;
@@ -1006,6 +1014,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t42 = v111;
     const int32_t t43 = 501760000L;
     const int32_t v112 = QG_SHL(((t42 < t43) ? t42 : t43), 1);
+    out0[8] = v112;
     const int32_t v113 = (v93 + qg_asr(v104, 4));
     const int32_t v114 = (v113 - qg_asr(v98, 1));
     const int32_t t44 = v114;
@@ -1014,12 +1023,16 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t46 = v115;
     const int32_t t47 = 501760000L;
     const int32_t v116 = QG_SHL(((t46 < t47) ? t46 : t47), 1);
+    out0[9] = v116;
     const int32_t v119 = qg_mul(QG_HI15(v26), 16777);
     const int32_t v120 = (in2[0] + qg_asr(v119, 9));
+    out1[0] = v120;
     const int32_t v122 = qg_mul(QG_HI15(v47), 16777);
     const int32_t v123 = (in2[1] + qg_asr(v122, 9));
+    out1[1] = v123;
     const int32_t v125 = qg_mul(QG_HI15(v4), 16777);
     const int32_t v126 = (in2[2] + qg_asr(v125, 9));
+    out1[2] = v126;
     const int32_t v128 = qg_mul(QG_HI15(v62), 16777);
     const int32_t v129 = (in2[3] + qg_asr(v128, 10));
     const int32_t t48 = v129;
@@ -1028,6 +1041,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t50 = v131;
     const int32_t t51 = 536870912L;
     const int32_t v133 = ((t50 < t51) ? t50 : t51);
+    out1[3] = v133;
     const int32_t v135 = qg_mul(QG_HI15(v79), 16777);
     const int32_t v136 = (in2[4] + qg_asr(v135, 9));
     const int32_t t52 = v136;
@@ -1036,6 +1050,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t54 = v137;
     const int32_t t55 = 536870912L;
     const int32_t v138 = ((t54 < t55) ? t54 : t55);
+    out1[4] = v138;
     const int32_t v140 = qg_mul(QG_HI15(v86), 16777);
     const int32_t v141 = (in2[5] + qg_asr(v140, 8));
     const int32_t t56 = v141;
@@ -1044,6 +1059,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t58 = v142;
     const int32_t t59 = 536870912L;
     const int32_t v143 = ((t58 < t59) ? t58 : t59);
+    out1[5] = v143;
     const int32_t t60 = qg_span(v103 - 7372800L, 1073741823L);
     const int32_t v144 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t60, 4)), 8);
     const int32_t t61 = qg_span(v108 - 7372800L, 1073741823L);
@@ -1055,22 +1071,6 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t63 = qg_span(v116 - 7372800L, 1073741823L);
     const int32_t v149 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t63, 4)), 8);
     const int32_t v150 = (v148 - qg_asr(v149, 1));
-    out0[0] = v21;
-    out0[1] = v66;
-    out0[2] = v83;
-    out0[3] = v91;
-    out0[4] = v61;
-    out0[5] = v78;
-    out0[6] = v103;
-    out0[7] = v108;
-    out0[8] = v112;
-    out0[9] = v116;
-    out1[0] = v120;
-    out1[1] = v123;
-    out1[2] = v126;
-    out1[3] = v133;
-    out1[4] = v138;
-    out1[5] = v143;
     out1[6] = v150;
 }
 
@@ -1091,18 +1091,22 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t6 = qg_span(qg_m5 - 536870912L, 536870911L);
     const int32_t t7 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5));
     const int32_t v8 = qg_mul(QG_HI15(in1[3]), QG_HI15(t7));
+    out0[0] = v8;
     const int32_t v11 = qg_asr((in1[0] - in0[6]), 1);
     const int32_t v12 = qg_mul(QG_HI15(v11), 26214);
     const int32_t v15 = qg_mul(QG_HI15(in0[9]), 20972);
     const int32_t v16 = (v12 - v15);
+    out0[1] = v16;
     const int32_t v18 = qg_asr((in1[1] - in0[7]), 1);
     const int32_t v19 = qg_mul(QG_HI15(v18), 26214);
     const int32_t v21 = qg_mul(QG_HI15(in0[10]), 20972);
     const int32_t v22 = (v19 - v21);
+    out0[2] = qg_asr(v22, 1);
     const int32_t v26 = qg_asr((in1[2] - in0[8]), 1);
     const int32_t v27 = qg_mul(QG_HI15(v26), 20972);
     const int32_t v30 = qg_mul(QG_HI15(in0[11]), 20972);
     const int32_t v31 = (v27 - qg_asr(v30, 2));
+    out0[3] = v31;
     const int32_t v33 = qg_mul(QG_HI15(v8), 31949);
     const int32_t v35 = qg_mul(QG_HI15(v22), 17214);
     const int32_t v36 = (v33 - qg_asr(v35, 4));
@@ -1114,6 +1118,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t10 = v41;
     const int32_t t11 = 501760000L;
     const int32_t v43 = QG_SHL(((t10 < t11) ? t10 : t11), 1);
+    out0[6] = v43;
     const int32_t v44 = qg_mulw(v16, 17214);
     const int32_t v45 = (v33 - qg_asr(v44, 4));
     const int32_t v46 = (v45 - qg_asr(v38, 1));
@@ -1123,6 +1128,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t14 = v47;
     const int32_t t15 = 501760000L;
     const int32_t v48 = QG_SHL(((t14 < t15) ? t14 : t15), 1);
+    out0[7] = v48;
     const int32_t v49 = (v33 + qg_asr(v35, 4));
     const int32_t v50 = (v49 + qg_asr(v38, 1));
     const int32_t t16 = v50;
@@ -1131,6 +1137,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t18 = v51;
     const int32_t t19 = 501760000L;
     const int32_t v52 = QG_SHL(((t18 < t19) ? t18 : t19), 1);
+    out0[8] = v52;
     const int32_t v53 = (v33 + qg_asr(v44, 4));
     const int32_t v54 = (v53 - qg_asr(v38, 1));
     const int32_t t20 = v54;
@@ -1139,6 +1146,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t22 = v55;
     const int32_t t23 = 501760000L;
     const int32_t v56 = QG_SHL(((t22 < t23) ? t22 : t23), 1);
+    out0[9] = v56;
     const int32_t v62 = qg_mul(QG_HI15(v11), 16777);
     const int32_t v63 = (in2[3] + qg_asr(v62, 10));
     const int32_t t24 = v63;
@@ -1147,6 +1155,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t26 = v65;
     const int32_t t27 = 536870912L;
     const int32_t v67 = ((t26 < t27) ? t26 : t27);
+    out1[3] = v67;
     const int32_t v69 = qg_mul(QG_HI15(v18), 16777);
     const int32_t v70 = (in2[4] + qg_asr(v69, 10));
     const int32_t t28 = v70;
@@ -1155,6 +1164,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t30 = v71;
     const int32_t t31 = 536870912L;
     const int32_t v72 = ((t30 < t31) ? t30 : t31);
+    out1[4] = v72;
     const int32_t v74 = qg_mul(QG_HI15(v26), 16777);
     const int32_t v75 = (in2[5] + qg_asr(v74, 8));
     const int32_t t32 = v75;
@@ -1163,6 +1173,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t34 = v76;
     const int32_t t35 = 536870912L;
     const int32_t v77 = ((t34 < t35) ? t34 : t35);
+    out1[5] = v77;
     const int32_t t36 = qg_span(v43 - 7372800L, 1073741823L);
     const int32_t v78 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t36, 4)), 8);
     const int32_t t37 = qg_span(v48 - 7372800L, 1073741823L);
@@ -1174,23 +1185,12 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t39 = qg_span(v56 - 7372800L, 1073741823L);
     const int32_t v83 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t39, 4)), 8);
     const int32_t v84 = (v82 - qg_asr(v83, 1));
-    out0[0] = v8;
-    out0[1] = v16;
-    out0[2] = qg_asr(v22, 1);
-    out0[3] = v31;
+    out1[6] = v84;
     out0[4] = in1[0];
     out0[5] = qg_asr(in1[1], 2);
-    out0[6] = v43;
-    out0[7] = v48;
-    out0[8] = v52;
-    out0[9] = v56;
     out1[0] = in2[0];
     out1[1] = in2[1];
     out1[2] = in2[2];
-    out1[3] = v67;
-    out1[4] = v72;
-    out1[5] = v77;
-    out1[6] = v84;
 }
 
 void qg_law_init(qg_memory_t *mem)
