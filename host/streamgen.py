@@ -18,6 +18,7 @@ def encoder(sysid: int = 1, compid: int = 1) -> mavlink.MAVLink:
 
 
 def quat(phi: float, theta: float, psi: float) -> list[float]:
+    """Z-Y-X Euler angles -> unit quaternion [w, x, y, z]."""
     cr, sr = math.cos(phi / 2), math.sin(phi / 2)
     cp, sp = math.cos(theta / 2), math.sin(theta / 2)
     cy, sy = math.cos(psi / 2), math.sin(psi / 2)

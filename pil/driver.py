@@ -267,16 +267,18 @@ class MavLink:
                                                       1.0 if on else 0.0, 0, 0, 0, 0, 0, 0))
 
     def attitude_target(self, phi: float, theta: float, psi: float, thrust: float) -> None:
-        cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-        cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-        cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-        q = [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
-        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, q, 0, 0, 0, thrust))
+        from quadgen.host.streamgen import quat
+        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, quat(phi, theta, psi),
+                                                             0, 0, 0, thrust))
 
     # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
     def local_position(self, t_ms: int, p, v) -> None:
         self.send(self.m.MAVLink_local_position_ned_message(t_ms, p[0], -p[1], -p[2], v[0], -v[1], -v[2]))
+
+    def att_pos_mocap(self, t_us: int, phi: float, theta: float, psi: float, p) -> None:
+        """A motion-capture pose: the model's Z-Y-X angles as the NED/FRD quaternion (roll, -pitch, -yaw)."""
+        from quadgen.host.streamgen import quat
+        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, quat(phi, -theta, -psi), p[0], -p[1], -p[2]))
 
     def position_target(self, t_ms: int, ref) -> None:
         """ref: one row of the law's reference (x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi)."""
@@ -541,6 +543,7 @@ class Board:
 
 
 FIX_PERIOD = 0.010      # s: LOCAL_POSITION_NED, as a 100 Hz motion-capture system sends it (40 B frames)
+MOCAP_PERIOD = 0.040    # s: ATT_POS_MOCAP (the attitude for the estimator's correction) at 25 Hz (48 B)
 TARGET_PERIOD = 0.100   # s: SET_POSITION_TARGET_LOCAL_NED at 10 Hz (65 B; the chip carries it forward to
                         # second order: a spiral point 0.1 s old is off by jerk dt^3 / 6 ~ 5 um)
 
@@ -554,8 +557,8 @@ class HostFeed:
     def __init__(self, board: Board, scenario):
         self.board, self.scenario = board, scenario
         self.start: float | None = None
-        self.send_fix = self.send_target = True   # False: that stream stops (failsafe tests)
-        self._next_fix = self._next_target = 0.0
+        self.send_fix = self.send_target = self.send_mocap = True   # False: that stream stops (tests)
+        self._next_fix = self._next_target = self._next_mocap = 0.0
 
     def scenario_time(self, t: float) -> float:
         return 0.0 if self.start is None else max(0.0, t - self.start)
@@ -570,6 +573,10 @@ class HostFeed:
         if self.send_fix and t >= self._next_fix - 1e-9:
             board.link.local_position(t_ms, board.xp[0:3], board.xp[3:6])
             self._next_fix += FIX_PERIOD
+        if self.send_mocap and t >= self._next_mocap - 1e-9:
+            x = board.xp
+            board.link.att_pos_mocap(int(round(t * 1e6)), x[6], x[7], x[8], x[0:3])
+            self._next_mocap += MOCAP_PERIOD
         if self.send_target and t >= self._next_target - 1e-9:
             board.link.position_target(t_ms, ref)
             self._next_target += TARGET_PERIOD
@@ -732,7 +739,7 @@ def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
         board.harness.request("prof off")
         board.run_for(0.3)
         total = sum(hist.values()) or 1
-        names = ("idle", "imu", "est", "law", "mix", "tlm")
+        names = ("idle", "imu", "est", "law", "mix", "tlm", "rx")
         mean = {names[k]: hist[k] / total * F_CPU / rate for k in range(len(names))}
         maxc = {p: max([v for t, v in named_values(board, p) if t >= t0] or [float("nan")]) for p in PARTS}
         ovr = [v for _, v in named_values(board, "ovr")][-1] - ovr0

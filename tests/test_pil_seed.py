@@ -28,10 +28,11 @@ def _tlog_messages(path, kind):
 
 @pytest.mark.parametrize("numeric, duration", [("fixed", 60.0), ("float", 25.0)])
 def test_seed_in_pil_tracks_like_sil(tmp_path, numeric, duration):
-    """The whole flight (the 2 m acquisition of the spiral's start, then the spiral with the
-    chapter's disturbances) tracks within 15 % of SIL, and so does the altitude's response to the
-    thrust kick at 20 s; after the settling time every axis stays in the seed's 5 cm goal (the
-    sub-cm residual is not SIL's: roll and pitch are gyro-only in free flight, see docs/pil.md). The firmware's own echo of the fix it flew (LOCAL_POSITION_NED) is the
+    """The 3-D RMS tracking error, over the whole flight (the 2 m acquisition of the spiral's
+    start) and after the settling time (the spiral with the chapter's disturbances), is within 15 %
+    of SIL's, and so is the altitude's response to the thrust kick at 20 s; every axis stays in the
+    seed's 5 cm goal. (Per axis the sub-cm x/y residual is 2-3x SIL's: noise, the IMU's filter,
+    PWM steps; see docs/pil.md.) The firmware's own echo of the fix it flew (LOCAL_POSITION_NED) is the
     plant's position (the NED conversion is right both ways)."""
     require_toolchain()
     from quadgen.codegen.metrics import GOAL_RMS
@@ -47,6 +48,7 @@ def test_seed_in_pil_tracks_like_sil(tmp_path, numeric, duration):
     assert summary["firmware_rate_hz"] == FLIGHT_RATE_HZ[numeric]
     assert summary["overruns"] == 0 and summary["faults"] == []
     assert m["pil_rms_3d_whole"] == pytest.approx(m["sil_rms_3d_whole"], rel=0.15)
+    assert m["pil_rms_3d"] == pytest.approx(m["sil_rms_3d"], rel=0.15)
     assert m["pil_converge_time"] == pytest.approx(m["sil_converge_time"], rel=0.15)
     for axis in "xyz":
         assert m[f"pil_rms_{axis}"] < GOAL_RMS

@@ -190,6 +190,22 @@ void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s)
     e->att[2] = 0;
 }
 
+/* an external roll/pitch (a motion-capture attitude) in the accelerometer angles' format, for the
+   same blend; 0 beyond +-pi/2 (or NaN): no correction */
+uint8_t qg_estimator_angles_from_float(float roll, float pitch, qg_est_acc_t *out)
+{
+    if (!(roll > -QG_HALF_PI && roll < QG_HALF_PI && pitch > -QG_HALF_PI && pitch < QG_HALF_PI))
+        return 0;
+#if QG_EST_FIXED
+    out->v[0] = (int32_t)lroundf(roll * (float)(1UL << QG_EST_BLEND_IN1_FRAC_0));
+    out->v[1] = (int32_t)lroundf(pitch * (float)(1UL << QG_EST_BLEND_IN1_FRAC_1));
+#else
+    out->v[0] = roll;
+    out->v[1] = pitch;
+#endif
+    return 1;
+}
+
 void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a)
 {
     qg_est_real_t att[2];   /* the float code may store an output before its last read */

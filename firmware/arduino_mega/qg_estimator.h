@@ -36,6 +36,8 @@ void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ti
 void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3]);
 /* roll/pitch of the gravity vector; returns 0 (no correction) outside [estimator] acc_gate */
 uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out);
+/* an external roll/pitch (rad, e.g. motion capture) as such a result; 0 if beyond +-pi/2 */
+uint8_t qg_estimator_angles_from_float(float roll, float pitch, qg_est_acc_t *out);
 /* blend one accelerometer result in (weight: the correction period over tau) */
 void qg_estimator_correct(qg_estimator_t *e, const qg_est_acc_t *a);
 /* the law's phi, theta, psi, dphi, dtheta, dpsi (state 6..11) in its own format; returns 1 if an

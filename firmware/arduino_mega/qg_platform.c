@@ -576,6 +576,26 @@ static void take_host_samples(void)
             have_fix = 1;
         }
     }
+    if (qg_tlm.mocap_new) {
+        /* armed, the host's attitude takes the accelerometer's place in the estimator's blend
+           (same weight: at fewer corrections per second than [estimator] acc_rate_hz the time
+           constant is longer in proportion), carried from its sample time to the next tick */
+        qg_est_acc_t a;
+        qg_estimator_t e;
+        float att[6], dt = seconds_to_tick(tk, qg_tlm.mocap_clock);
+        qg_tlm.mocap_new = 0;
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { e = est; }
+        qg_estimator_floats(&e, att);      /* carried to the tick by the estimate's own rates */
+        if (armed && qg_estimator_angles_from_float(qg_tlm.mocap_att[0] + att[3] * dt,
+                                                    qg_tlm.mocap_att[1] + att[4] * dt, &a)) {
+            ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+                if (acc_state == 0) {
+                    acc_ang = a;
+                    acc_state = 2;
+                }
+            }
+        }
+    }
     if (qg_tlm.target_new) {
         ref_in_t *n = &ref_next;
         const float *h = qg_tlm.target;   /* x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi */
@@ -852,9 +872,15 @@ static uint8_t background(void)
         if (go)
             return 1;
     }
+#if QG_BENCH_MODE
     if (qg_tlm_rx_pending()) {
         qg_part = 5;
         qg_tlm_poll_rx(16, now);
+#else
+    if (qg_tlm_rx_due()) {                /* in batches (samples carry their own arrival stamps) */
+        qg_part = 6;
+        qg_tlm_poll_rx(32, now);
+#endif
 #if !QG_BENCH_MODE
         take_host_samples();
 #endif

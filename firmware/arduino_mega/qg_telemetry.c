@@ -32,6 +32,14 @@ ISR(USART0_UDRE_vect)
 unsigned long millis(void);               /* Arduino core (Timer0) */
 static volatile uint8_t rx_gap_at = 0xFF; /* ring index of the first byte after a silence */
 static volatile uint32_t rx_last_ms;
+#if !QG_BENCH_MODE
+/* Flight mode: when each MAVLink v2 start byte (0xFD) arrived (the platform's clock), by its ring
+ * index, so that a host sample is stamped with the moment its frame began however late the
+ * background parses it (payload bytes equal to 0xFD take slots too: 8 are kept) */
+#define STX_SLOTS 8
+static volatile uint8_t stx_index[STX_SLOTS], stx_next;
+static volatile uint32_t stx_clock[STX_SLOTS];
+#endif
 
 ISR(USART0_RX_vect)
 {
@@ -46,12 +54,32 @@ ISR(USART0_RX_vect)
         rx_gap_at = rx_head;
     rx_last_ms = now;
     rx_buf[rx_head] = b;
+#if !QG_BENCH_MODE
+    if (b == 0xFD) {                      /* MAVLink v2 start marker */
+        uint8_t k = stx_next;
+        stx_index[k] = rx_head;
+        stx_clock[k] = qg_tlm_clock();
+        stx_next = (uint8_t)((k + 1) & (STX_SLOTS - 1));
+    }
+#endif
     rx_head = next;
 }
 
 uint8_t qg_tlm_rx_pending(void)
 {
     return rx_head != rx_tail;
+}
+
+uint8_t qg_tlm_rx_due(void)
+{
+    uint8_t n = (uint8_t)((rx_head - rx_tail) & (QG_RX_RING - 1));
+    uint32_t last;
+    if (n == 0)
+        return 0;
+    if (n >= QG_RX_RING / 4)
+        return 1;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { last = rx_last_ms; }
+    return millis() - last >= 1;          /* the line went quiet: a frame has ended */
 }
 
 uint16_t qg_tlm_tx_free(void)
@@ -144,6 +172,7 @@ static const mavlink_msg_entry_t entries[] = {
     QG_ENTRY(LOCAL_POSITION_NED, 0, 0),
     QG_ENTRY(SET_POSITION_TARGET_LOCAL_NED, 0, 0),
     QG_ENTRY(POSITION_TARGET_LOCAL_NED, 0, 0),
+    QG_ENTRY(ATT_POS_MOCAP, 0, 0),
 };
 
 static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
@@ -185,6 +214,7 @@ static void euler_from_quat(const float q[4], float *phi, float *theta, float *p
     *psi = qg_fast_atan2(2.0f * (q[0] * q[3] + q[1] * q[2]), 1.0f - 2.0f * (q[2] * q[2] + q[3] * q[3]));
 }
 
+#if !QG_BENCH_MODE
 static uint8_t all_finite(const float *v, uint8_t n)
 {
     while (n--)
@@ -193,11 +223,28 @@ static uint8_t all_finite(const float *v, uint8_t n)
     return 1;
 }
 
-/* the clock at which a frame's values held: now, less the frame's bytes at 10 bits each */
+#define BYTE_CYC (10UL * F_CPU / QG_UART_BAUD)   /* one byte on the wire, 8N1 */
+
+/* the clock at which a frame's values held: when its start byte arrived (the interrupt comes at
+ * the end of the byte: one byte time earlier); the frame just ended at the byte before rx_tail */
 static uint32_t sample_clock(const mavlink_message_t *m)
 {
-    return qg_tlm_clock() - (uint32_t)(m->len + MAVLINK_NUM_NON_PAYLOAD_BYTES) * (10UL * F_CPU / QG_UART_BAUD);
+    uint8_t n = (uint8_t)(m->len + MAVLINK_NUM_NON_PAYLOAD_BYTES);
+    uint8_t start = (uint8_t)((rx_tail - n) & (QG_RX_RING - 1)), k;
+    uint32_t c = 0;
+    uint8_t found = 0;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        for (k = 0; k < STX_SLOTS; k++)
+            if (stx_index[k] == start) {
+                c = stx_clock[k];
+                found = 1;
+            }
+    }
+    if (found)
+        return c - BYTE_CYC;
+    return qg_tlm_clock() - (uint32_t)n * BYTE_CYC;   /* not seen (slots overwritten): parsed now */
 }
+#endif
 
 static void handle(const mavlink_message_t *m, uint32_t now_ms)
 {
@@ -275,6 +322,25 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         memcpy(qg_tlm.fix, v, sizeof v);
         qg_tlm.fix_clock = clock;
         qg_tlm.fix_new = 1;
+        break;
+    }
+    case MAVLINK_MSG_ID_ATT_POS_MOCAP: {
+        /* the attitude only (the position comes with its velocity in LOCAL_POSITION_NED): NED/FRD
+           Euler angles (roll, pitch, yaw) are the model's (roll, -pitch, -yaw) */
+        mavlink_att_pos_mocap_t a;
+        float phi, theta, psi, n2;
+        uint32_t clock = sample_clock(m);
+        mavlink_msg_att_pos_mocap_decode(m, &a);
+        n2 = a.q[0] * a.q[0] + a.q[1] * a.q[1] + a.q[2] * a.q[2] + a.q[3] * a.q[3];
+        if (!(n2 > 0.9f && n2 < 1.1f)) {
+            qg_tlm.rx_frames_bad++;
+            return;
+        }
+        euler_from_quat(a.q, &phi, &theta, &psi);
+        qg_tlm.mocap_att[0] = phi;
+        qg_tlm.mocap_att[1] = -theta;
+        qg_tlm.mocap_clock = clock;
+        qg_tlm.mocap_new = 1;
         break;
     }
     case MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: {

@@ -18,7 +18,9 @@ typedef struct {
        point (SET_POSITION_TARGET_LOCAL_NED), in the model's frame (x north, y west, z up: NED with
        y, z and yaw negated), each with the clock (qg_tlm_clock) at which its value held: the
        frame's arrival less its time on the wire. Background only (parsed and read there). */
-    uint8_t fix_new, target_new;
+    uint8_t fix_new, target_new, mocap_new;
+    float mocap_att[2];           /* roll, pitch (model frame) from ATT_POS_MOCAP's quaternion */
+    uint32_t mocap_clock;
     float fix[6];                 /* x, y, z, dx, dy, dz */
     float target[12];             /* the law's reference order: x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi */
     uint32_t fix_clock, target_clock;
@@ -39,6 +41,7 @@ void qg_tlm_init(void);
 void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms);
 uint16_t qg_tlm_tx_free(void);
 uint8_t qg_tlm_rx_pending(void);          /* received bytes not parsed yet */
+uint8_t qg_tlm_rx_due(void);              /* worth a parse: a quarter ring waiting, or the line quiet 1 ms */
 
 /* each returns 1 if the frame was queued, 0 if dropped */
 uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t faults);

@@ -97,8 +97,8 @@ def run(args) -> int:
 
 def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
     """The seed's tracking metrics of the PIL flight beside SIL's (the same generated C on the host,
-    perfect state, same rate and scenario, same duration): rms/max per axis after the settling time,
-    the whole-flight 3-D RMS error and the convergence time."""
+    perfect state, same rate and scenario, same duration): rms/max per axis and the 3-D RMS error
+    after the settling time, the whole-flight 3-D RMS error and the convergence time."""
     import numpy as np
 
     from quadgen.codegen.metrics import compute_metrics, position_error
@@ -111,7 +111,9 @@ def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
         m = compute_metrics(f)
         for k in ("rms_x", "rms_y", "rms_z", "max_x", "max_y", "max_z", "converge_time"):
             out[f"{name}_{k}"] = m[k]
-        out[f"{name}_rms_3d_whole"] = float(np.sqrt(np.mean(np.sum(position_error(f) ** 2, axis=1))))
+        e2 = np.sum(position_error(f) ** 2, axis=1)
+        out[f"{name}_rms_3d"] = float(np.sqrt(np.mean(e2[f.t > f.settle_time])))
+        out[f"{name}_rms_3d_whole"] = float(np.sqrt(np.mean(e2)))
     return out
 
 
