@@ -271,6 +271,11 @@ class MavLink:
         self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, quat(phi, theta, psi),
                                                              0, 0, 0, thrust))
 
+    def level_calibration(self) -> None:
+        """MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2 (board level): the firmware measures acc_offset."""
+        self.send(self.m.MAVLink_command_long_message(1, 1, self.m.MAV_CMD_PREFLIGHT_CALIBRATION, 0,
+                                                      0, 0, 0, 0, 2, 0, 0))
+
     # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
     def local_position(self, t_ms: int, p, v) -> None:
         self.send(self.m.MAVLink_local_position_ned_message(t_ms, p[0], -p[1], -p[2], v[0], -v[1], -v[2]))

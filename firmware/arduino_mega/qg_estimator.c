@@ -20,8 +20,22 @@ static inline int16_t word(const qg_imu_sample_t *s, uint8_t k)   /* big-endian 
     return (int16_t)(((uint16_t)s->raw[2 * k] << 8) | s->raw[2 * k + 1]);
 }
 
-/* the board's accelerometer bias ([estimator] acc_offset) in counts */
-static const int16_t acc_offset[3] = {QG_EST_ACC_OFFSET_0, QG_EST_ACC_OFFSET_1, QG_EST_ACC_OFFSET_2};
+/* the board's accelerometer bias ([estimator] acc_offset) in counts; the level calibration replaces it */
+static int16_t acc_offset[3] = {QG_EST_ACC_OFFSET_0, QG_EST_ACC_OFFSET_1, QG_EST_ACC_OFFSET_2};
+
+void qg_estimator_set_acc_offset(const int16_t off[3])
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++)
+        acc_offset[i] = off[i];
+}
+
+void qg_estimator_get_acc_offset(int16_t off[3])
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++)
+        off[i] = acc_offset[i];
+}
 
 void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3])
 {

@@ -32,6 +32,9 @@ typedef struct { qg_est_real_t v[2]; } qg_est_acc_t;   /* roll, pitch of the gra
 void qg_estimator_reset(qg_estimator_t *e, const qg_imu_sample_t *s);
 /* propagate `ticks` periods (1 normally, more after an overrun; at most QG_EST_MAX_TICKS) */
 void qg_estimator_update(qg_estimator_t *e, const qg_imu_sample_t *s, uint8_t ticks);
+/* the board's accelerometer bias in counts (from [estimator] acc_offset; the level calibration sets it) */
+void qg_estimator_set_acc_offset(const int16_t off[3]);
+void qg_estimator_get_acc_offset(int16_t off[3]);
 /* accelerometer counts of a sample, less the board's bias ([estimator] acc_offset) */
 void qg_estimator_acc_counts(const qg_imu_sample_t *s, int16_t acc[3]);
 /* roll/pitch of the gravity vector; returns 0 (no correction) outside [estimator] acc_gate */

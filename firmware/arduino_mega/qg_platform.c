@@ -66,6 +66,7 @@
 /* accelerometer correction period in ticks (background job): [estimator] acc_rate_hz at the law's rate */
 #define ACC_DIV QG_EST_ACC_DIV
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
+#define CMD_PREFLIGHT_CALIBRATION 241   /* param5 = 2: board level (the accelerometer's offset) */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
@@ -153,7 +154,16 @@ static setpoint_t sp_next;                /* background-written, published with 
 static volatile uint8_t sp_ready, sp_wanted;
 static qg_attitude_reference_t aref;      /* what the law flies (tick) */
 static float ref_phi, ref_theta, ref_psi, ref_u1 = U1_MIN;
-static volatile uint8_t ack_pending;      /* arming COMMAND_ACK result + 1, sent by the background */
+static volatile uint8_t ack_pending;      /* COMMAND_ACK result + 1, sent by the background */
+static volatile uint16_t ack_command;     /* ... of this command */
+/* Level calibration (MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2): disarmed and still, the mean
+   accelerometer over QG_CALIB_MS less 1 g on z is the board's offset; applied at once and sent
+   to the host (NAMED_VALUE_FLOAT acc_off_x/y/z, m/s^2) for [estimator] acc_offset */
+enum { LV_IDLE, LV_MEASURING, LV_DONE, LV_FAILED };
+static volatile uint8_t level_state;
+static uint16_t level_n;
+static int32_t level_sum[3];
+static int16_t level_off[3];
 #if !QG_BENCH_MODE
 /* Flight mode: the law's position/velocity state and its reference at each tick's own time,
    without float in the tick. For each new host fix (100 Hz) or trajectory point (10 Hz) the
@@ -232,9 +242,11 @@ static const char t_deny[] PROGMEM = "arm denied: not level/throttle/faults";
 static const char t_calib[] PROGMEM = "gyro calibrated";
 static const char t_notstill[] PROGMEM = "calibration: not still, retrying";
 static const char t_boot[] PROGMEM = "quadgen " QG_LAW_NAME " boot";
+static const char t_level[] PROGMEM = "level calibrated: acc_offset sent";
+static const char t_level_fail[] PROGMEM = "level calibration: not still or not level, not applied";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
-                                            t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot};
-enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT };
+                                            t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail};
+enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL };
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -320,24 +332,78 @@ static void update_faults(void)
         disarm();
 }
 
+static void ack(uint16_t command, uint8_t result)   /* tick: the background sends it */
+{
+    ack_command = command;
+    ack_pending = (uint8_t)(result + 1);
+}
+
+/* tick: a level calibration may start when calibrated, disarmed and not already measuring */
+static void handle_level_request(void)
+{
+    qg_tlm.level_request = 0;
+    if (!running || armed || level_state == LV_MEASURING) {
+        ack(CMD_PREFLIGHT_CALIBRATION, RESULT_REJECTED);
+        return;
+    }
+    level_n = 0;
+    level_state = LV_MEASURING;
+    ack(CMD_PREFLIGHT_CALIBRATION, RESULT_ACCEPTED);
+}
+
+/* tick, with a fresh sample: sum the raw accelerometer, watch the gyro for stillness */
+static void level_step(void)
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        int16_t g = qg_imu_raw(&imu, (uint8_t)(4 + i));
+        if (level_n == 0) {
+            level_sum[i] = 0;
+            gmin[i] = gmax[i] = g;
+        }
+        level_sum[i] += qg_imu_raw(&imu, i);
+        if (g < gmin[i]) gmin[i] = g;
+        if (g > gmax[i]) gmax[i] = g;
+    }
+    if (++level_n < CALIB_TICKS)
+        return;
+    for (i = 0; i < 3; i++) {
+        if ((float)(gmax[i] - gmin[i]) * qg_imu_gyro_scale() > QG_CALIB_MAX_GYRO_SPREAD) {
+            level_state = LV_FAILED;
+            return;
+        }
+    }
+    for (i = 0; i < 3; i++) {   /* rounded mean; 1 g on z: 16384 counts at 2 g full scale */
+        int32_t s = level_sum[i] - (i == 2 ? (int32_t)(16384L >> QG_MPU_ACCEL_FS) * (int32_t)CALIB_TICKS : 0);
+        s = (s + (s >= 0 ? (int32_t)CALIB_TICKS / 2 : -(int32_t)CALIB_TICKS / 2)) / (int32_t)CALIB_TICKS;
+        if (s > (2048L >> QG_MPU_ACCEL_FS) || s < -(2048L >> QG_MPU_ACCEL_FS)) {   /* beyond 1/8 g: not level */
+            level_state = LV_FAILED;
+            return;
+        }
+        level_off[i] = (int16_t)s;
+    }
+    level_state = LV_DONE;
+}
+
 static void handle_arm_request(void)
 {
     uint8_t req = qg_tlm.arm_request;
     qg_tlm.arm_request = 0;
     if (req == 2) {
         disarm();
-        ack_pending = RESULT_ACCEPTED + 1;
+        ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
         return;
     }
     if (req != 1)
         return;
     if (armed) {
-        ack_pending = RESULT_ACCEPTED + 1;
+        ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
         return;
     }
     {
         uint8_t level = !qg_estimator_beyond(&est, QG_ARM_LEVEL_DEG * DEG2RAD);
         uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
+                     level_state != LV_MEASURING &&
                      !(faults_active & DISARM_MASK);
 #if QG_HEARTBEAT_TIMEOUT_MS > 0
         ok = ok && qg_tlm.hb_seen;
@@ -357,10 +423,10 @@ static void handle_arm_request(void)
             sp_wanted = 1;                /* the host's setpoint again at the next latch */
             armed = 1;
             say(TX_ARMED);
-            ack_pending = RESULT_ACCEPTED + 1;
+            ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
         } else {
             say(TX_DENY);
-            ack_pending = RESULT_REJECTED + 1;
+            ack(CMD_ARM_DISARM, RESULT_REJECTED);
         }
     }
 }
@@ -849,6 +915,23 @@ static void send_frame(uint8_t m, uint32_t now)
     publish_oldest_due();
 }
 
+/* background: apply the level calibration's offset and send it (or say it failed) */
+static void report_level(void)
+{
+    static const char *const names[3] = {"acc_off_x", "acc_off_y", "acc_off_z"};
+    const float ms2_per_count = 9.80665f / (float)(16384L >> QG_MPU_ACCEL_FS);
+    uint8_t i;
+    qg_part = 5;
+    if (level_state == LV_DONE) {
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { qg_estimator_set_acc_offset(level_off); }
+        for (i = 0; i < 3; i++)
+            qg_tlm_named_float(rd32(&now_ms), names[i], (float)level_off[i] * ms2_per_count);
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { say(level_state == LV_DONE ? TX_LEVEL : TX_LEVEL_FAIL); }
+    level_state = LV_IDLE;
+    qg_part = 0;
+}
+
 /* one background job; 0 when there was nothing to do */
 static uint8_t background(void)
 {
@@ -894,8 +977,12 @@ static uint8_t background(void)
     }
     if (ack) {
         qg_part = 5;
-        qg_tlm_command_ack(CMD_ARM_DISARM, (uint8_t)(ack - 1));
+        qg_tlm_command_ack(ack_command, (uint8_t)(ack - 1));
         qg_part = 0;
+        return 1;
+    }
+    if (level_state >= LV_DONE) {
+        report_level();
         return 1;
     }
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
@@ -1053,6 +1140,8 @@ static void tick(uint32_t tk)
             if (was_running) acc_tick = tk;
             acc_state = 1;
         }
+        if (level_state == LV_MEASURING)
+            level_step();
         if (!was_running) {
             calibrate();
             if (acc_state == 1) last_correction_tick = tk;
@@ -1072,6 +1161,8 @@ static void tick(uint32_t tk)
         bg_starved_ticks++;
     if (qg_tlm.arm_request)
         handle_arm_request();
+    if (qg_tlm.level_request)
+        handle_level_request();
     update_faults();
     mix();
     t4 = t1_now();

@@ -1,0 +1,72 @@
+"""Level calibration of a board on its rig: ask the firmware to measure its accelerometer offset
+(MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2), read the result, and write it into a config file as
+`[estimator] acc_offset` so that the next `quadgen build --params FILE` bakes it in.
+
+The firmware applies the offset at once (until the next reset) and answers with COMMAND_ACK,
+three NAMED_VALUE_FLOAT acc_off_x/y/z (m/s^2) and a STATUSTEXT; see docs/telemetry.md."""
+from __future__ import annotations
+
+import math
+import re
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from quadgen.errors import QuadgenError
+from quadgen.host.runlog import Link
+
+NAMES = ("acc_off_x", "acc_off_y", "acc_off_z")
+
+
+class LevelError(QuadgenError):
+    pass
+
+
+def level_command() -> mavlink.MAVLink_command_long_message:
+    return mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0,
+                                                0, 0, 0, 0, 2, 0, 0)
+
+
+def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, float]:
+    """Send the command and wait (bounded) for the three offsets; the board must be disarmed,
+    calibrated, still and level."""
+    link.send(level_command())
+    got: dict[str, float] = {}
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        link.heartbeat()
+        for f in link.read():
+            m = f.msg
+            kind = m.get_type()
+            if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION and m.result != 0:
+                raise LevelError("the board refused the level calibration (armed, or its gyro calibration "
+                                 "not finished): disarm, wait for \"gyro calibrated\", try again")
+            if kind == "STATUSTEXT" and m.text.startswith("level calibration:"):
+                raise LevelError(f"the board says \"{m.text}\": keep the rig level and still, try again")
+            if kind == "NAMED_VALUE_FLOAT" and m.name in NAMES:
+                got[m.name] = float(m.value)
+        if len(got) == 3:
+            return tuple(got[n] for n in NAMES)  # type: ignore[return-value]
+    raise LevelError(f"no level calibration result from the board in {timeout_s:g} s "
+                     f"(got {sorted(got) or 'nothing'}): is this quadgen firmware?")
+
+
+def with_acc_offset(toml_text: str, offset) -> str:
+    """The config text with [estimator] acc_offset set (the line replaced, or added to the section,
+    or the section appended); comments and everything else kept."""
+    if not all(math.isfinite(v) for v in offset):
+        raise LevelError(f"acc_offset {offset} is not finite")
+    line = "acc_offset = [" + ", ".join(f"{v:.4f}" for v in offset) + "]"
+    sections = list(re.finditer(r"(?m)^\[([^\]]+)\][^\n]*$", toml_text))
+    for k, sec in enumerate(sections):
+        if sec.group(1).strip() != "estimator":
+            continue
+        end = sections[k + 1].start() if k + 1 < len(sections) else len(toml_text)
+        body = toml_text[sec.end():end]
+        new, n = re.subn(r"(?m)^acc_offset\s*=\s*\[[^\]]*\]", line, body, count=1)
+        if n == 0:
+            new = "\n" + line + body
+        return toml_text[:sec.end()] + new + toml_text[end:]
+    sep = "" if toml_text.endswith("\n") or not toml_text else "\n"
+    return toml_text + sep + "\n[estimator]\n" + line + "\n"

@@ -1,0 +1,54 @@
+"""`quadgen level`: measure the board's accelerometer offset on the level rig and write it to a config."""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("level", help="level calibration: the board measures its accelerometer offset; "
+                                     "written as [estimator] acc_offset",
+                       description="With the board disarmed, still and level on its rig: sends "
+                                   "MAV_CMD_PREFLIGHT_CALIBRATION (board level), reads the offset the firmware "
+                                   "measured (and applied until its next reset), prints it and, with --write, "
+                                   "writes a copy of the config with [estimator] acc_offset set, for "
+                                   "`quadgen build --params FILE`.")
+    p.add_argument("--port", default="auto", help="serial port of the board (default: auto)")
+    p.add_argument("--baud", type=int, default=115200)
+    p.add_argument("--wait", type=float, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
+    p.add_argument("--params", metavar="FILE", help="the config to start from (default: the bundled OS4 config)")
+    p.add_argument("--write", metavar="FILE", help="write the config with the measured acc_offset here")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from importlib import resources
+    from pathlib import Path
+
+    from quadgen.atomic import atomic_write
+    from quadgen.codegen.params import load_config
+    from quadgen.host.level import LevelError, measure_level, with_acc_offset
+    from quadgen.host.ports import resolve_port
+    from quadgen.host.runlog import Link
+
+    if args.params:
+        try:
+            text = Path(args.params).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise LevelError(f"cannot read --params {args.params}: {exc.strerror}") from None
+        load_config(args.params)                  # a bad config is refused before the board is touched
+    else:
+        text = (resources.files("quadgen") / "data" / "os4.toml").read_text(encoding="utf-8")
+    port = resolve_port(args.port)
+    link = Link(port, args.baud)
+    try:
+        link.wait_heartbeat(args.wait)
+        offset = measure_level(link)
+    finally:
+        link.close()
+    line = "acc_offset = [" + ", ".join(f"{v:.4f}" for v in offset) + "]"
+    print(f"[estimator] {line}   # m/s^2, measured on {port}; applied on the board until its next reset")
+    if args.write:
+        new = with_acc_offset(text, offset)
+        with atomic_write(args.write) as f:
+            f.write(new)
+        load_config(args.write)                   # what we wrote loads
+        print(f"wrote {args.write}: build with `quadgen build --params {args.write}`")
+    return 0
