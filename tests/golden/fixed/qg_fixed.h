@@ -267,9 +267,32 @@ static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t 
 /* qg_mulf(a, a) with two products (its two cross products are the same one) */
 static inline __attribute__((always_inline)) int32_t qg_sqf(int32_t a)
 {
+#ifdef __AVR__
+    /* in one block: a split as for qg_mulk, c = ah al, a = ah ah, a += c >> 15 twice */
+    int32_t c;
+    uint8_t z;
+    __asm__(QG_ASM_SPLIT_A
+            "muls r17, r21\n\t" "movw %C[c], r0\n\t" "mul r16, r20\n\t" "movw %A[c], r0\n\t"
+            "mulsu r17, r20\n\t" "sbc %D[c], %[z]\n\t" "add %B[c], r0\n\t" "adc %C[c], r1\n\t"
+            "adc %D[c], %[z]\n\t" "mulsu r21, r16\n\t" "sbc %D[c], %[z]\n\t" "add %B[c], r0\n\t"
+            "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t"
+            "muls r17, r17\n\t" "movw %C[a], r0\n\t" "mul r16, r16\n\t" "movw %A[a], r0\n\t"
+            "mulsu r17, r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t"
+            "adc %D[a], %[z]\n\t" "mulsu r17, r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t"
+            "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
+            "lsl %B[c]\n\t" "rol %C[c]\n\t" "rol %D[c]\n\t" "sbc %A[c], %A[c]\n\t"
+            "add %A[a], %C[c]\n\t" "adc %B[a], %D[c]\n\t" "adc %C[a], %A[c]\n\t" "adc %D[a], %A[c]\n\t"
+            "add %A[a], %C[c]\n\t" "adc %B[a], %D[c]\n\t" "adc %C[a], %A[c]\n\t" "adc %D[a], %A[c]\n\t"
+            "clr __zero_reg__"
+            : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+            :
+            : "r16", "r17", "r20", "r21");
+    return a;
+#else
     const int16_t ah = QG_HI15(a), al = (int16_t)(a & 0x7FFF);
     const int32_t cross = QG_SR15(qg_mul(ah, al));
     return qg_mul(ah, ah) + cross + cross;
+#endif
 }
 
 /* x >> n for n >= 0, x << -n otherwise */
