@@ -219,6 +219,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
+        "tilt_limit_deg": between(1.0, 80.0, "deg"),
         "position_timeout_ms": whole_between(10, 5000, "ms"),
     },
     "envelope": {
@@ -325,6 +326,15 @@ def _check_estimator(cfg: dict[str, dict[str, Any]], origin: str) -> None:
                           f"[envelope] max_rate ({rate:g} rad/s = {math.degrees(rate):.0f} deg/s)")
 
 
+def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
+    # the failsafe sits above the commanded clamp (the flown tilt overshoots it: the seed's 2 m
+    # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
+    lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
+    if not tilt <= lim <= 1.5 * tilt:
+        raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "
+                          f"({tilt:g}) and 1.5 x it ({1.5 * tilt:g}), the estimator's range")
+
+
 def load_config(path: str | Path | None = None) -> Config:
     """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
     default_path = default_config_path()
@@ -344,6 +354,7 @@ def load_config(path: str | Path | None = None) -> Config:
             merged.setdefault(name, {}).update(_validate_section(name, body, origin))
     _check_consistency(merged, origin)
     _check_estimator(merged, origin)
+    _check_firmware(merged, origin)
     gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
     return Config(
         quad=merged["quad"],

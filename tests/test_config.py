@@ -123,6 +123,8 @@ FIRMWARE_CASES = [
     ("arm_level_deg = true", r"\[firmware\] arm_level_deg"),
     ('mode = "free"', r'\[firmware\] mode: must be "bench" \(attitude loops, the chapter\'s rig\) or "flight"'),
     ("mode = 1", r'\[firmware\] mode: must be "bench"'),
+    ("tilt_limit_deg = 30.0", r"\[firmware\] tilt_limit_deg \(30\) must be between \[controller\] max_tilt_deg \(35\) and 1.5 x it \(52.5\)"),
+    ("tilt_limit_deg = 60.0", r"\[firmware\] tilt_limit_deg \(60\) must be between"),
     ("position_timeout_ms = 5", r"\[firmware\] position_timeout_ms: must be a whole number of ms within 10..5000, got 5"),
 ]
 
@@ -148,7 +150,7 @@ def test_firmware_keys_reach_the_generated_params_header(tmp_path):
     from quadgen.codegen.emit.sources import firmware_macros
     assert dict(firmware_macros(load_config())) == {
         "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
-        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_BENCH_MODE": "1",
+        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_TILT_LIMIT_DEG": "40.0f", "QG_BENCH_MODE": "1",
         "QG_POSITION_TIMEOUT_MS": "100"}
     cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"
                             'mode = "flight"\nposition_timeout_ms = 250\n'))

@@ -164,7 +164,7 @@ def test_blend_weight_is_the_correction_period_over_tau():
     est = build_estimator(cfg, 250.0)
     assert est.acc_div == round(250.0 / cfg.estimator["acc_rate_hz"])
     assert est.k == pytest.approx(est.acc_div / 250.0 / cfg.estimator["tau_s"])
-    assert math.degrees(est.angle_max) > cfg.controller["max_tilt_deg"]   # the tilt fault still sees it
+    assert math.degrees(est.angle_max) > cfg.firmware["tilt_limit_deg"]   # the tilt fault still sees it
 
 
 def test_a_config_beyond_the_budgets_is_refused_in_one_line():

@@ -95,12 +95,12 @@ def test_tilt_limit_disarms(fw):
     board = armed_board(fw)
     try:
         board.disturbance[4] = 2.0                      # a hard push on the rig in pitch (N m)
-        limit = math.radians(35.0)
+        limit = math.radians(fw.law.config.firmware["tilt_limit_deg"])   # 40 deg, above the 35 deg command clamp
         assert board.run_for(1.0, until=lambda b: abs(b.xp[7]) > limit)
         t_cross = board.t
         dt = _time_to_off(board)
         # the estimate lags the truth by the gyro's DLPF and one loop tick
-        assert dt <= DEADLINE_S, f"off {dt * 1000:.1f} ms after the true pitch crossed 35 deg"
+        assert dt <= DEADLINE_S, f"off {dt * 1000:.1f} ms after the true pitch crossed the limit"
         board.disturbance[4] = 0.0
         hbs = _after(board)
         assert hbs[-1].custom_mode & 16

@@ -63,6 +63,7 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_ESC_US_MAX", str(fw["esc_us"][1])),
             ("QG_HEARTBEAT_TIMEOUT_MS", str(fw["heartbeat_timeout_ms"])),
             ("QG_ARM_LEVEL_DEG", float_literal(fw["arm_level_deg"], "[firmware] arm_level_deg")),
+            ("QG_TILT_LIMIT_DEG", float_literal(fw["tilt_limit_deg"], "[firmware] tilt_limit_deg")),
             ("QG_BENCH_MODE", "1" if fw["mode"] == "bench" else "0"),
             ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"]))]
 

@@ -114,8 +114,11 @@ uint8_t qg_estimator_accel_angles(const int16_t acc[3], qg_est_acc_t *out)
 uint8_t qg_estimator_to_state(const qg_estimator_t *e, qg_state_t *x)
 {
     uint8_t clamped = 0, ignored = 0;
-    x->v[6] = RESHIFT(to_law(e->att[0], RAW(QG_EST_LAW_TILT, ANG_F(0)), &clamped), ANG_F(0), QG_STATE_FRAC_BITS_6);
-    x->v[7] = RESHIFT(to_law(e->att[1], RAW(QG_EST_LAW_TILT, ANG_F(1)), &clamped), ANG_F(1), QG_STATE_FRAC_BITS_7);
+    /* roll and pitch beyond the law's declared tilt (the commanded clamp, which the flown tilt may
+       overshoot) saturate there, as SIL's converters saturate them; the tilt failsafe
+       ([firmware] tilt_limit_deg, above it) disarms beyond that: not a law fault */
+    x->v[6] = RESHIFT(to_law(e->att[0], RAW(QG_EST_LAW_TILT, ANG_F(0)), &ignored), ANG_F(0), QG_STATE_FRAC_BITS_6);
+    x->v[7] = RESHIFT(to_law(e->att[1], RAW(QG_EST_LAW_TILT, ANG_F(1)), &ignored), ANG_F(1), QG_STATE_FRAC_BITS_7);
     /* yaw wraps at +-pi, which [envelope] max_yaw may round just below: clamped, not a fault */
     x->v[8] = RESHIFT(to_law(e->att[2], RAW(QG_EST_LAW_YAW, ANG_F(2)), &ignored), ANG_F(2), QG_STATE_FRAC_BITS_8);
     x->v[9] = RESHIFT(to_law(e->rate[0], RAW(QG_EST_LAW_RATE, RATE_F(0)), &clamped), RATE_F(0), QG_STATE_FRAC_BITS_9);

@@ -81,7 +81,7 @@
 #define QG_ESC_HZ 400
 #endif
 
-/* Safety */
+/* Safety ([firmware] tilt_limit_deg in qg_params.h) */
 #ifndef QG_TILT_LIMIT_DEG
 #ifdef QG_CTRL_MAX_TILT_DEG
 #define QG_TILT_LIMIT_DEG (QG_CTRL_MAX_TILT_DEG)
