@@ -26,8 +26,11 @@ def _tlog_messages(path, kind):
         out.append(m)
 
 
-@pytest.mark.parametrize("numeric, duration", [("fixed", 60.0), ("float", 25.0)])
-def test_seed_in_pil_tracks_like_sil(tmp_path, numeric, duration):
+# every law and both back ends at least once; 25 s covers the acquisition, the settling time and
+# the thrust kick at 20 s; the full 60 s once
+@pytest.mark.parametrize("law, numeric, duration", [("smc", "fixed", 60.0), ("smc", "float", 25.0),
+                                                    ("backstepping", "fixed", 25.0), ("fl-lqi", "float", 25.0)])
+def test_seed_in_pil_tracks_like_sil(tmp_path, law, numeric, duration):
     """The 3-D RMS tracking error, over the whole flight (the 2 m acquisition of the spiral's
     start) and after the settling time (the spiral with the chapter's disturbances), is within 15 %
     of SIL's, and so is the altitude's response to the thrust kick at 20 s; every axis stays in the
@@ -38,10 +41,10 @@ def test_seed_in_pil_tracks_like_sil(tmp_path, numeric, duration):
     from quadgen.codegen.metrics import GOAL_RMS
     from quadgen.codegen.outputs import read_run_csv
     from quadgen.firmware import FLIGHT_RATE_HZ
-    p = run_cli("pil", "--law", "smc", "--numeric", numeric, "--scenario", "seed", "--duration", str(duration),
+    p = run_cli("pil", "--law", law, "--numeric", numeric, "--scenario", "seed", "--duration", str(duration),
                 "--out", str(tmp_path), timeout=1500)
     assert p.returncode == 0, p.stderr
-    stem = tmp_path / f"smc_{numeric}_seed"
+    stem = tmp_path / f"{law}_{numeric}_seed"
     summary = json.loads(open(f"{stem}.json").read())
     m = summary["metrics"]
     print({k: round(v, 5) for k, v in m.items()})
@@ -64,7 +67,7 @@ def test_seed_in_pil_tracks_like_sil(tmp_path, numeric, duration):
     for e in echoes[len(echoes) // 2::25]:
         p_model = np.array([e.x, -e.y, -e.z])
         assert np.min(np.linalg.norm(flown - p_model, axis=1)) < 0.01
-    assert (tmp_path / f"smc_{numeric}_seed.png").stat().st_size > 20_000
+    assert (tmp_path / f"{law}_{numeric}_seed.png").stat().st_size > 20_000
 
 
 @pytest.fixture(scope="module")
