@@ -223,6 +223,18 @@ static uint8_t all_finite(const float *v, uint8_t n)
     return 1;
 }
 
+/* a host sample for the platform: all finite (else counted bad and dropped), with its clock */
+static void take_sample(float *dst, const float *v, uint8_t n, uint32_t *dst_clock, uint32_t clock, uint8_t *flag)
+{
+    if (!all_finite(v, n)) {
+        qg_tlm.rx_frames_bad++;
+        return;
+    }
+    memcpy(dst, v, n * sizeof *v);
+    *dst_clock = clock;
+    *flag = 1;
+}
+
 #define BYTE_CYC (10UL * F_CPU / QG_UART_BAUD)   /* one byte on the wire, 8N1 */
 
 /* the clock at which a frame's values held: when its start byte arrived (the interrupt comes at
@@ -318,13 +330,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         mavlink_msg_local_position_ned_decode(m, &p);
         v[0] = p.x; v[1] = -p.y; v[2] = -p.z;
         v[3] = p.vx; v[4] = -p.vy; v[5] = -p.vz;
-        if (!all_finite(v, 6)) {
-            qg_tlm.rx_frames_bad++;
-            return;
-        }
-        memcpy(qg_tlm.fix, v, sizeof v);
-        qg_tlm.fix_clock = clock;
-        qg_tlm.fix_new = 1;
+        take_sample(qg_tlm.fix, v, 6, &qg_tlm.fix_clock, clock, &qg_tlm.fix_new);
         break;
     }
     case MAVLINK_MSG_ID_ATT_POS_MOCAP: {
@@ -371,13 +377,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         r[9] = (k & POSITION_TARGET_TYPEMASK_AY_IGNORE) ? 0.0f : -s.afy;
         r[10] = (k & POSITION_TARGET_TYPEMASK_AZ_IGNORE) ? 0.0f : -s.afz;
         r[11] = 0.0f;
-        if (!all_finite(r, 12)) {
-            qg_tlm.rx_frames_bad++;
-            return;
-        }
-        memcpy(qg_tlm.target, r, sizeof r);
-        qg_tlm.target_clock = clock;
-        qg_tlm.target_new = 1;
+        take_sample(qg_tlm.target, r, 12, &qg_tlm.target_clock, clock, &qg_tlm.target_new);
         break;
     }
 #endif

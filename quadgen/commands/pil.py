@@ -138,10 +138,7 @@ def _plot(flight, run_, path) -> None:
         ax[1].set_xlabel("t (s, from the arming)")
         ax[1].set_ylabel("position error (cm)")
         ax[1].legend(loc="best", fontsize=8)
-        fig.suptitle(f"PIL {flight.law}: seed spiral, full cascade on the simulated MEGA")
-        fig.tight_layout()
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
+        _save(fig, f"PIL {flight.law}: seed spiral, full cascade on the simulated MEGA", path)
         return
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for col, name in ((6, "phi"), (7, "theta")):
@@ -159,7 +156,12 @@ def _plot(flight, run_, path) -> None:
     ax[1].set_ylabel("N m")
     ax[1].set_xlabel("t (s)")
     ax[1].legend(loc="best", fontsize=8)
-    fig.suptitle(f"PIL {flight.law}: {flight.scenario}")
+    _save(fig, f"PIL {flight.law}: {flight.scenario}", path)
+
+
+def _save(fig, title, path) -> None:
+    import matplotlib.pyplot as plt
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
