@@ -423,6 +423,17 @@ class FixedEmitter:
         self.keep(self.define(ins.out, f"(({a.name} < 0) ? -{a.name} : {a.name})", a.frac, rng, a.alpha, a.beta,
                               "fabs"), a)
 
+    def _normalise(self, expr: str, steps: list[int]) -> tuple[str, str, int]:
+        """m = expr shifted left by k, the sum of the steps s whose threshold 2^(30 - s) m is below
+        (in order): (m's name, k's name, the largest k)."""
+        self.tmp += 1
+        m, k = f"qg_m{self.tmp}", f"qg_k{self.tmp}"
+        self.lines.append(f"int32_t {m} = {expr};")
+        self.lines.append(f"int8_t {k} = 0;")
+        for s in steps:
+            self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
+        return m, k, sum(steps)
+
     # sqrt ----------------------------------------------------------------------------------
     def op_sqrt(self, ins, rng, a):
         """sqrt: when the range keeps away from zero, the raw is normalised into [2^28, 2^30) by even
@@ -441,19 +452,14 @@ class FixedEmitter:
             alpha, beta = A / den, a.beta / (1.0 + math.sqrt(max(0.0, 1.0 - a.beta - A / lo)))
             raw_min = (lo - A - a.beta * lo) * 2.0 ** fe
             kmax = max(0, math.ceil(28 - math.log2(raw_min)))
-            self.tmp += 1
-            m, k = f"qg_m{self.tmp}", f"qg_k{self.tmp}"
-            self.lines.append(f"int32_t {m} = {ea};")
-            self.lines.append(f"int8_t {k} = 0;")
-            for s in (16, 8, 4, 2):
-                if s <= kmax + 1:
-                    self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
+            m, k, ksum = self._normalise(ea, [s for s in (16, 8, 4, 2) if s <= kmax + 1])
             mant = Sig(m, 30, 0.25, 1.0)
             texpr, tf, terr, _ = self.lookup("sqrt", mant, 0.25, 1.0)
             beta = beta + 2.0 * terr * (1.0 + beta)  # sqrt(M) >= 0.5: relative <= 2 x absolute
             f_c = self.out_frac(mag, alpha + beta * mag + 2.0 ** -20)
             # sqrt x = sqrt(M) 2^((30 - fe - k)/2): raw at f_c = lut >> (k/2 + tf - f_c - (30 - fe)/2)
-            expr = f"qg_shr_var({texpr}, (int8_t)(({k} >> 1) + {tf - f_c - (30 - fe) // 2}))"
+            c = tf - f_c - (30 - fe) // 2
+            expr = f"qg_shr_in({texpr}, (int8_t)(({k} >> 1) + {c}), {c}, {c + ksum // 2})"
             self.define(ins.out, expr, f_c, rng, alpha + lsb(f_c), beta, "sqrt")
             return
         alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
@@ -543,19 +549,13 @@ class FixedEmitter:
             e_lo = lo / 2
         raw_min = (lo - e_lo) * 2.0 ** b.frac
         kmax = max(0, math.ceil(29 - math.log2(raw_min)))
-        self.tmp += 1
-        m, k = f"qg_m{self.tmp}", f"qg_k{self.tmp}"
-        self.lines.append(f"int32_t {m} = {'-' if neg else ''}{b.name};")
-        self.lines.append(f"int8_t {k} = 0;")
-        for s in (16, 8, 4, 2, 1):
-            if s <= kmax:
-                self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
+        m, k, ksum = self._normalise(f"{'-' if neg else ''}{b.name}", [s for s in (16, 8, 4, 2, 1) if s <= kmax])
         mant = Sig(m, 30, 0.5, 1.0)
         expr, rfrac, terr, t = self.lookup("recip", mant, 0.5, 1.0)
         f_r = self.out_frac(1.0 / lo, 0.0)
         # 1/b = (1/M) 2^(frac_b + k - 30): raw at f_r = R >> (rfrac + 30 - frac_b - f_r - k)
         c = rfrac + 30 - b.frac - f_r
-        r = self.temp(f"qg_shr_var({expr}, (int8_t)({c} - {k}))")
+        r = self.temp(f"qg_shr_in({expr}, (int8_t)({c} - {k}), {c - ksum}, {c})")
         rel_tab = terr  # absolute error on 1/M, and 1/M >= 1
         g = b.alpha / (lo - e_lo) + b.beta / (1.0 - b.alpha / lo - b.beta)  # relative error of 1/b~ vs 1/b
         beta = g + rel_tab * (1.0 + g)

@@ -301,6 +301,18 @@ static inline int32_t qg_shr_var(int32_t x, int8_t n)
     return n >= 0 ? qg_asr(x, (uint8_t)n) : qg_shl(x, (uint8_t)-n);
 }
 
+/* the low bits that hold every shift amount up to m (a constant) */
+#define QG_SHIFT_MASK(m) ((m) < 2 ? 1u : (m) < 4 ? 3u : (m) < 8 ? 7u : (m) < 16 ? 15u : 31u)
+
+/* qg_shr_var of an n known to lie in [lo, hi] (constants): the tests of shift bits that n cannot
+   have, and of the direction it cannot take, fold away */
+static inline __attribute__((always_inline)) int32_t qg_shr_in(int32_t x, int8_t n, int8_t lo, int8_t hi)
+{
+    if (lo >= 0 || (hi > 0 && n >= 0))
+        return qg_asr(x, (uint8_t)((uint8_t)n & QG_SHIFT_MASK(hi)));
+    return qg_shl(x, (uint8_t)((uint8_t)-n & QG_SHIFT_MASK(-lo)));
+}
+
 /* clamp x - lo of a table input to its span [0, hi] */
 static inline int32_t qg_span(int32_t x, int32_t hi)
 {

@@ -4,8 +4,9 @@
 /* Straight-line integer code: shifts unrolled rather than looped (the AVR has no barrel shifter).
    Without temporary expression replacement (no-tree-ter) gcc keeps the statement order, which
    spills fewer int32 values on the AVR (measured: 1-4 % fewer cycles per step); without block
-   reordering and RTL forward propagation another 0.2-4 % (avr-gcc 5.4, the three laws). */
-#pragma GCC optimize("O2", "no-tree-ter", "no-reorder-blocks", "no-forward-propagate")
+   reordering and RTL forward propagation another 0.2-4 %, register renaming and no bit-wise
+   constant propagation 0.1-0.7 % more (avr-gcc 5.4, the three laws). */
+#pragma GCC optimize("O2", "no-tree-ter", "no-reorder-blocks", "no-forward-propagate", "rename-registers", "no-tree-bit-ccp")
 #include "qg_fixed.h"
 
 /* cos on [-0.6109, 0.6109], 1024 cells, entries at frac 24, error <= 5.839e-07 */
@@ -905,7 +906,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     int8_t qg_k5 = 0;
     if (qg_m5 < 536870912L) { qg_m5 = QG_SHL(qg_m5, 1); qg_k5 += 1; }
     const int32_t t6 = qg_span(qg_m5 - 536870912L, 536870911L);
-    const int32_t t7 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5));
+    const int32_t t7 = qg_shr_in(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5), -5, -4);
     const int32_t t8 = QG_SHL(v13, 1);
     const int32_t v21 = qg_mul(QG_HI15(t8), QG_HI15(t7));
     out0[0] = v21;
@@ -928,7 +929,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     if (qg_m15 < 268435456L) { qg_m15 = QG_SHL(qg_m15, 2); qg_k15 += 2; }
     if (qg_m15 < 536870912L) { qg_m15 = QG_SHL(qg_m15, 1); qg_k15 += 1; }
     const int32_t t16 = qg_span(qg_m15 - 536870912L, 536870911L);
-    const int32_t t17 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t16, 3)), (int8_t)(-2 - qg_k15));
+    const int32_t t17 = qg_shr_in(qg_lut(qg_lut1_recip, qg_asr(t16, 3)), (int8_t)(-2 - qg_k15), -5, -2);
     const int32_t v39 = qg_mul(QG_HI15(v35), QG_HI15(t17));
     const int32_t t18 = t9 + 1342177280L;
     const uint8_t t19 = (uint8_t)qg_asr(t18, 28);
@@ -1089,7 +1090,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     int8_t qg_k5 = 0;
     if (qg_m5 < 536870912L) { qg_m5 = QG_SHL(qg_m5, 1); qg_k5 += 1; }
     const int32_t t6 = qg_span(qg_m5 - 536870912L, 536870911L);
-    const int32_t t7 = qg_shr_var(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5));
+    const int32_t t7 = qg_shr_in(qg_lut(qg_lut1_recip, qg_asr(t6, 3)), (int8_t)(-4 - qg_k5), -5, -4);
     const int32_t v8 = qg_mul(QG_HI15(in1[3]), QG_HI15(t7));
     out0[0] = v8;
     const int32_t v11 = qg_asr((in1[0] - in0[6]), 1);
