@@ -12,7 +12,8 @@ def register(sub) -> None:
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--ctrl-rate", type=float, metavar="HZ",
-                   help="controller (firmware loop) rate; default 250 Hz, the rate the MEGA holds with every law")
+                   help="controller (firmware loop) rate; default 250 Hz, the rate the MEGA holds with every law "
+                        "(flight mode: see --mode)")
     p.add_argument("--mode", choices=("bench", "flight"),
                    help="firmware mode, overrides [firmware] mode: bench (attitude loops, setpoints from the host) "
                         "or flight (the full cascade on host position; default rate 500 Hz fixed, 125 Hz float)")
@@ -31,6 +32,7 @@ def run(args) -> int:
     from quadgen.codegen.params import load_config, with_firmware_mode
     from quadgen.errors import ToolchainError
     from quadgen.firmware import FIRMWARE_RATE_HZ, FLIGHT_RATE_HZ
+
     cfg = with_firmware_mode(load_config(args.params), args.mode)
     if args.ctrl_rate is None:
         args.ctrl_rate = FLIGHT_RATE_HZ[args.numeric] if cfg.firmware["mode"] == "flight" else FIRMWARE_RATE_HZ
