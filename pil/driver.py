@@ -712,14 +712,22 @@ class LoopBudget:
 
 
 def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
-    """Fly the bench (level hold) for `seconds` after arming; the loop's cycle budget per part."""
+    """Fly the bench (level hold; a flight-mode firmware: the seed spiral on host position) for
+    `seconds` after arming; the loop's cycle budget per part."""
     from collections import Counter
     import tempfile
     rate = float(fw.law.ctrl_rate)
-    board = Board(fw, bench=True)
+    flight_mode = fw.law.config.firmware["mode"] == "flight"
+    board = Board(fw, bench=not flight_mode,
+                  **({"acc_bias": tuple(fw.law.config.estimator["acc_offset"])} if flight_mode else {}))
+    if flight_mode:
+        from quadgen.codegen.scenarios import make_scenario
+        board.on_step = HostFeed(board, make_scenario("seed"))
     try:
         try:
-            board.boot_and_arm()
+            t_arm = board.boot_and_arm()
+            if flight_mode:
+                board.on_step.start = t_arm
         except PilError as exc:
             if "refused the loop rate" in str(exc):
                 return LoopBudget(rate, True, float("nan"), {}, {}, 0.0)
@@ -758,13 +766,14 @@ def named_values(board: Board, name: str) -> list[tuple[float, float]]:
 
 
 def highest_rate_held(law_name: str, numeric: str = "float", rates=(1000, 800, 500, 400, 250, 200, 125, 100),
-                      seconds: float = 10.0, params: str | None = None, out: Path | None = None):
+                      seconds: float = 10.0, params: str | None = None, out: Path | None = None,
+                      mode: str | None = None):
     """The highest inner-loop rate (of `rates`) whose firmware is not refused and runs `seconds`
     armed with zero overruns; returns (rate or None, [LoopBudget per rate tried]). A refused rate
     costs ~0.4 s of simulation (the firmware's rate check ends 0.15 s after its first tick)."""
     tried = []
     for rate in sorted(rates, reverse=True):
-        fw = build_firmware(law_name, numeric, params, float(rate), Path(out) / f"{rate:g}" if out else None)
+        fw = build_firmware(law_name, numeric, params, float(rate), Path(out) / f"{rate:g}" if out else None, mode)
         b = loop_budget(fw, seconds)
         tried.append(b)
         if b.held:

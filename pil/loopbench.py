@@ -11,17 +11,19 @@ from pathlib import Path
 from quadgen.pil.driver import PARTS, highest_rate_held
 
 RATES = (1000, 800, 500, 400, 250, 200)  # tried from the top: a refused rate costs ~0.4 s simulated
+FLIGHT_RATES = (800, 640, 500, 400, 250, 200, 160, 125)   # flight mode: the full cascade every tick
 
 
-def loop_rows(laws, numerics, seconds: float = 10.0, rates=RATES) -> list[dict]:
+def loop_rows(laws, numerics, seconds: float = 10.0, rates=None, mode: str = "bench") -> list[dict]:
     rows = []
+    rates = rates or (FLIGHT_RATES if mode == "flight" else RATES)
     with tempfile.TemporaryDirectory() as tmp:
         for law in laws:
             for numeric in numerics:
                 rate, tried = highest_rate_held(law, numeric, rates=rates, seconds=seconds,
-                                                out=Path(tmp) / f"{law}_{numeric}")
+                                                out=Path(tmp) / f"{law}_{numeric}", mode=mode)
                 held = tried[-1] if rate else None
-                rows.append({"law": law, "numeric": numeric, "rate_hz": rate,
+                rows.append({"law": law, "numeric": numeric, "mode": mode, "rate_hz": rate,
                              "refused": [b.rate_hz for b in tried if b.refused],
                              "max_cycles": held.max_cycles if held else {},
                              "mean_cycles": held.mean_cycles if held else {}})

@@ -128,3 +128,16 @@ def test_a_bench_firmware_is_refused_for_the_seed_scenario(tmp_path_factory):
     fw = build(tmp_path_factory)
     with pytest.raises(PilError, match=r"^scenario seed needs a firmware built in flight mode, this one is in bench mode$"):
         run_pil("smc", "float", "seed", fw=fw)
+
+
+def test_flight_mode_default_rate_is_the_highest_held(tmp_path):
+    """The fixed laws' flight-mode default (500 Hz) holds with zero overruns on the seed spiral; the
+    next rate up (640 Hz: the full cascade's tick no longer fits) is refused at start-up."""
+    from quadgen.firmware import FLIGHT_RATE_HZ
+    from quadgen.pil.driver import highest_rate_held
+    require_toolchain()
+    rate, tried = highest_rate_held("smc", "fixed", rates=(640, FLIGHT_RATE_HZ["fixed"]), seconds=1.5,
+                                    out=tmp_path, mode="flight")
+    assert rate == FLIGHT_RATE_HZ["fixed"], [(b.rate_hz, b.refused, b.overruns) for b in tried]
+    assert tried[0].refused and tried[-1].overruns == 0
+    assert tried[-1].max_cycles["c_loop"] < 0.9 * 16e6 / rate

@@ -22,6 +22,8 @@ def register(sub) -> None:
                       help="robustness report: Monte Carlo runs held, firmware faults survived, bad inputs tried")
     p.add_argument("--runs", type=int, default=20, metavar="N", help="with --robust: Monte Carlo runs per law (default 20)")
     p.add_argument("--seconds", type=float, default=10.0, metavar="S", help="with --loop: armed seconds per rate (default 10)")
+    p.add_argument("--mode", choices=("bench", "flight"), default="bench",
+                   help="with --loop: the firmware mode (flight: the full cascade on host position, the seed spiral)")
     p.add_argument("--repeats", type=int, default=5, metavar="K", help="with --sim: timing repeats, median (default 5)")
     p.set_defaults(func=run)
 
@@ -74,7 +76,7 @@ def run_other(args) -> int:
         from quadgen.pil.loopbench import format_loop_rows, loop_rows
         laws = LAWS if args.law == "all" else (args.law,)
         numerics = ("float", "fixed") if args.numeric == "all" else (args.numeric,)
-        rows = loop_rows(laws, numerics, args.seconds)
+        rows = loop_rows(laws, numerics, args.seconds, mode=args.mode)
         print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))
         return 0
     from quadgen import robustness
