@@ -186,8 +186,7 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
             "movw %C[c], r0\n\t"
             "mul r20, %A[b]\n\t"
             "movw %A[c], r0\n\t"
-            "mulsu r21, %A[b]\n\t"
-            "sbc %D[c], %[z]\n\t"
+            "mul r21, %A[b]\n\t"        /* al's high byte is under 0x80: no sign */
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
@@ -227,8 +226,7 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
-            "mulsu %B[kl], r16\n\t"
-            "sbc %D[c], %[z]\n\t"
+            "mul %B[kl], r16\n\t"       /* kl's high byte is under 0x80: no sign */
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
@@ -241,8 +239,7 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
-            "mulsu r21, %A[kh]\n\t"
-            "sbc %D[c], %[z]\n\t"
+            "mul r21, %A[kh]\n\t"       /* al's high byte is under 0x80: no sign */
             "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t"
             "adc %D[c], %[z]\n\t"
@@ -274,7 +271,7 @@ static inline __attribute__((always_inline)) int32_t qg_sqf(int32_t a)
     __asm__(QG_ASM_SPLIT_A
             "muls r17, r21\n\t" "movw %C[c], r0\n\t" "mul r16, r20\n\t" "movw %A[c], r0\n\t"
             "mulsu r17, r20\n\t" "sbc %D[c], %[z]\n\t" "add %B[c], r0\n\t" "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t" "mulsu r21, r16\n\t" "sbc %D[c], %[z]\n\t" "add %B[c], r0\n\t"
+            "adc %D[c], %[z]\n\t" "mul r21, r16\n\t" "add %B[c], r0\n\t"
             "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t"
             "muls r17, r17\n\t" "movw %C[a], r0\n\t" "mul r16, r16\n\t" "movw %A[a], r0\n\t"
             "mulsu r17, r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t"
