@@ -332,7 +332,7 @@ static void update_faults(void)
         disarm();
 }
 
-static void ack(uint16_t command, uint8_t result)   /* tick: the background sends it */
+static void queue_ack(uint16_t command, uint8_t result)   /* tick: the background sends it */
 {
     ack_command = command;
     ack_pending = (uint8_t)(result + 1);
@@ -343,12 +343,12 @@ static void handle_level_request(void)
 {
     qg_tlm.level_request = 0;
     if (!running || armed || level_state == LV_MEASURING) {
-        ack(CMD_PREFLIGHT_CALIBRATION, RESULT_REJECTED);
+        queue_ack(CMD_PREFLIGHT_CALIBRATION, RESULT_REJECTED);
         return;
     }
     level_n = 0;
     level_state = LV_MEASURING;
-    ack(CMD_PREFLIGHT_CALIBRATION, RESULT_ACCEPTED);
+    queue_ack(CMD_PREFLIGHT_CALIBRATION, RESULT_ACCEPTED);
 }
 
 /* tick, with a fresh sample: sum the raw accelerometer, watch the gyro for stillness */
@@ -391,13 +391,13 @@ static void handle_arm_request(void)
     qg_tlm.arm_request = 0;
     if (req == 2) {
         disarm();
-        ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
+        queue_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
         return;
     }
     if (req != 1)
         return;
     if (armed) {
-        ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
+        queue_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
         return;
     }
     {
@@ -423,10 +423,10 @@ static void handle_arm_request(void)
             sp_wanted = 1;                /* the host's setpoint again at the next latch */
             armed = 1;
             say(TX_ARMED);
-            ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
+            queue_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
         } else {
             say(TX_DENY);
-            ack(CMD_ARM_DISARM, RESULT_REJECTED);
+            queue_ack(CMD_ARM_DISARM, RESULT_REJECTED);
         }
     }
 }
@@ -920,9 +920,9 @@ static void report_level(void)
 {
     static const char *const names[3] = {"acc_off_x", "acc_off_y", "acc_off_z"};
     const float ms2_per_count = 9.80665f / (float)(16384L >> QG_MPU_ACCEL_FS);
-    uint8_t i;
     qg_part = 5;
     if (level_state == LV_DONE) {
+        uint8_t i;
         ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { qg_estimator_set_acc_offset(level_off); }
         for (i = 0; i < 3; i++)
             qg_tlm_named_float(rd32(&now_ms), names[i], (float)level_off[i] * ms2_per_count);
