@@ -332,6 +332,31 @@ static void update_faults(void)
         disarm();
 }
 
+/* One still window of CALIB_TICKS fresh samples, shared by the gyro calibration (sums the gyro,
+ * first word 4) and the level calibration (sums the accelerometer, word 0): sum[] of the three
+ * words from word k0 on, and the gyro's spread. *n counts the samples (0 starts a window). */
+enum { WIN_OPEN, WIN_STILL, WIN_MOVED };
+static uint8_t still_window_add(uint16_t *n, int32_t sum[3], uint8_t k0)
+{
+    uint8_t i;
+    for (i = 0; i < 3; i++) {
+        int16_t g = qg_imu_raw(&imu, (uint8_t)(4 + i));
+        if (*n == 0) {
+            sum[i] = 0;
+            gmin[i] = gmax[i] = g;
+        }
+        sum[i] += qg_imu_raw(&imu, (uint8_t)(k0 + i));
+        if (g < gmin[i]) gmin[i] = g;
+        if (g > gmax[i]) gmax[i] = g;
+    }
+    if (++*n < CALIB_TICKS)
+        return WIN_OPEN;
+    for (i = 0; i < 3; i++)
+        if ((float)(gmax[i] - gmin[i]) * qg_imu_gyro_scale() > QG_CALIB_MAX_GYRO_SPREAD)
+            return WIN_MOVED;
+    return WIN_STILL;
+}
+
 static void queue_ack(uint16_t command, uint8_t result)   /* tick: the background sends it */
 {
     ack_command = command;
@@ -354,24 +379,12 @@ static void handle_level_request(void)
 /* tick, with a fresh sample: sum the raw accelerometer, watch the gyro for stillness */
 static void level_step(void)
 {
-    uint8_t i;
-    for (i = 0; i < 3; i++) {
-        int16_t g = qg_imu_raw(&imu, (uint8_t)(4 + i));
-        if (level_n == 0) {
-            level_sum[i] = 0;
-            gmin[i] = gmax[i] = g;
-        }
-        level_sum[i] += qg_imu_raw(&imu, i);
-        if (g < gmin[i]) gmin[i] = g;
-        if (g > gmax[i]) gmax[i] = g;
-    }
-    if (++level_n < CALIB_TICKS)
+    uint8_t i, w = still_window_add(&level_n, level_sum, 0);
+    if (w == WIN_OPEN)
         return;
-    for (i = 0; i < 3; i++) {
-        if ((float)(gmax[i] - gmin[i]) * qg_imu_gyro_scale() > QG_CALIB_MAX_GYRO_SPREAD) {
-            level_state = LV_FAILED;
-            return;
-        }
+    if (w == WIN_MOVED) {
+        level_state = LV_FAILED;
+        return;
     }
     for (i = 0; i < 3; i++) {   /* rounded mean; 1 g on z: 16384 counts at 2 g full scale */
         int32_t s = level_sum[i] - (i == 2 ? (int32_t)(16384L >> QG_MPU_ACCEL_FS) * (int32_t)CALIB_TICKS : 0);
@@ -471,32 +484,19 @@ static void read_imu(void)
 
 static void calibrate(void)
 {
-    uint8_t i;
+    uint8_t i, w;
     if (!imu_fresh) {
         calib_n = 0;               /* needs an unbroken still window */
         return;
     }
-    if (calib_n == 0) {
-        for (i = 0; i < 3; i++) {
-            gsum[i] = 0;
-            gmin[i] = gmax[i] = qg_imu_raw(&imu, (uint8_t)(4 + i));
-        }
-    }
-    for (i = 0; i < 3; i++) {
-        int16_t g = qg_imu_raw(&imu, (uint8_t)(4 + i));
-        gsum[i] += g;
-        if (g < gmin[i]) gmin[i] = g;
-        if (g > gmax[i]) gmax[i] = g;
-    }
-    if (++calib_n < CALIB_TICKS)
+    w = still_window_add(&calib_n, gsum, 4);
+    if (w == WIN_OPEN)
         return;
-    for (i = 0; i < 3; i++) {
-        if ((float)(gmax[i] - gmin[i]) * qg_imu_gyro_scale() > QG_CALIB_MAX_GYRO_SPREAD) {
-            calib_n = 0;
-            calib_attempts++;
-            say(TX_NOTSTILL);
-            return;
-        }
+    if (w == WIN_MOVED) {
+        calib_n = 0;
+        calib_attempts++;
+        say(TX_NOTSTILL);
+        return;
     }
     for (i = 0; i < 3; i++)
         est.gyro_bias[i] = (float)gsum[i] * (qg_imu_gyro_scale() / (float)CALIB_TICKS);
