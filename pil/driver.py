@@ -587,6 +587,17 @@ class HostFeed:
             self._next_target += TARGET_PERIOD
 
 
+def flight_board(fw: BuiltFirmware, out: Path | None = None) -> Board:
+    """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts when
+    `board.on_step.start` is set, at the arming). It is a calibrated board: its accelerometer bias
+    is the config's acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts
+    the estimate 0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
+    from quadgen.codegen.scenarios import make_scenario
+    board = Board(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
+    board.on_step = HostFeed(board, make_scenario("seed"))
+    return board
+
+
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float = 4.0,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
             amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
@@ -600,17 +611,10 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
     if built_mode != ("flight" if flight_mode else "bench"):
         raise PilError(f"scenario {scenario} needs a firmware built in "
                        f"{'flight' if flight_mode else 'bench'} mode, this one is in {built_mode} mode")
-    # flight mode flies a calibrated board: its accelerometer bias is the config's acc_offset, which
-    # the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate 0.3 deg: a steady
-    # 1.7 cm offset on the seed, measured); the bench keeps the default bias (docs/pil.md)
-    extra = {"acc_bias": tuple(fw.law.config.estimator["acc_offset"])} if flight_mode else {}
-    board = Board(fw, bench=scenario.startswith("bench"), out=out, **extra)
-    feed = None
+    # the bench keeps the default accelerometer bias (docs/pil.md)
+    board = flight_board(fw, out) if flight_mode else Board(fw, bench=scenario.startswith("bench"), out=out)
+    feed = board.on_step if flight_mode else None
     try:
-        if flight_mode:
-            from quadgen.codegen.scenarios import make_scenario
-            feed = HostFeed(board, make_scenario("seed"))
-            board.on_step = feed
         t_arm = board.boot_and_arm()
         step_time = axis = None
         amp = math.radians(amplitude_deg)
@@ -718,11 +722,7 @@ def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
     import tempfile
     rate = float(fw.law.ctrl_rate)
     flight_mode = fw.law.config.firmware["mode"] == "flight"
-    board = Board(fw, bench=not flight_mode,
-                  **({"acc_bias": tuple(fw.law.config.estimator["acc_offset"])} if flight_mode else {}))
-    if flight_mode:
-        from quadgen.codegen.scenarios import make_scenario
-        board.on_step = HostFeed(board, make_scenario("seed"))
+    board = flight_board(fw) if flight_mode else Board(fw, bench=True)
     try:
         try:
             t_arm = board.boot_and_arm()

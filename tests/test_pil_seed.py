@@ -79,18 +79,11 @@ def flight_fw(tmp_path_factory):
                           mode="flight")
 
 
-def _flight_board(fw):
-    from quadgen.codegen.scenarios import make_scenario
-    from quadgen.pil.driver import Board, HostFeed
-    board = Board(fw, bench=False, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
-    board.on_step = HostFeed(board, make_scenario("seed"))
-    return board
-
-
 def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):
     """[firmware] position_timeout_ms (100 ms) after the last fix the outputs go to 1000 us, the
     fault bit 512 is set and named once."""
-    board = _flight_board(flight_fw)
+    from quadgen.pil.driver import flight_board
+    board = flight_board(flight_fw)
     try:
         board.on_step.start = board.boot_and_arm()
         board.run_for(1.0)
@@ -112,7 +105,8 @@ def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):
 def test_flight_mode_arms_only_with_a_trajectory(flight_fw):
     """Fixes alone (no SET_POSITION_TARGET_LOCAL_NED yet) are not enough to arm: denied, outputs off."""
     from quadgen.pil.driver import PilError
-    board = _flight_board(flight_fw)
+    from quadgen.pil.driver import flight_board
+    board = flight_board(flight_fw)
     board.on_step.send_target = False
     try:
         with pytest.raises(PilError, match="did not arm"):
