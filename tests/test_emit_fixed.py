@@ -347,3 +347,23 @@ def test_tables_beyond_the_flash_budget_are_refused_in_one_line(monkeypatch):
     with pytest.raises(EmitError, match=r"^fixed point: the tables take \d+ bytes of flash, more than the 1024") as exc:
         law_sources(fake_law(load_config()), "fixed")
     assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("op, k, binds", [("fmax", 0.5, False), ("fmax", 1.5, True),
+                                          ("fmin", 3.5, False), ("fmin", 2.5, True)])
+def test_a_clamp_the_ranges_prove_inactive_emits_no_comparison(op, k, binds):
+    """x in [1, 3]: fmax(x, 0.5) and fmin(x, 3.5) can never bind (not even for x's computed value),
+    so they cost nothing; a clamp inside the range is kept."""
+    import casadi as ca
+
+    from quadgen.codegen.emit.fixed_ops import FixedEmitter, TableBank
+    from quadgen.codegen.emit.qformat import frac_bits
+    from quadgen.codegen.emit.walk import walk
+
+    x = ca.SX.sym("x")
+    prog = walk(ca.Function("clamp", [x], [getattr(ca, op)(x, k) * 1.7]))
+    em = FixedEmitter(prog, [(np.array([1.0]), np.array([3.0]))], [[frac_bits(3.0)]], TableBank()).run()
+    compares = [ln for ln in em.lines if (" > " if op == "fmax" else " < ") in ln]
+    assert bool(compares) == binds
+    (out,) = em.outputs.values()
+    assert (out.lo, out.hi) == pytest.approx((1.7 * max(1.0, k), 1.7 * 3.0) if op == "fmax" else (1.7, 1.7 * min(3.0, k)))

@@ -392,6 +392,10 @@ class FixedEmitter:
     def _minmax(self, ins, rng, a: Sig, b: Sig, op: str) -> None:
         if a.const is not None:
             a, b = b, a
+        if b.const is not None and self._never_binds(a, b.const, op):
+            out = self.keep(self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, op), a)
+            out.stored_lo = a.stored_lo
+            return
         mag = max(abs(rng[0]), abs(rng[1]))
         if b.const is not None:  # a clamp: the error is a's (bounded with |exact| of the result, see report)
             alpha, beta = a.alpha, a.beta
@@ -412,6 +416,13 @@ class FixedEmitter:
         if b.const is not None:  # the stored value is clamped too (to k's raw, then re-formatted down)
             klo = k * 2.0 ** -f_w - lsb(f_c)
             out.stored_lo = max(a.stored_lo, klo) if op == "fmax" else min(a.stored_lo, klo)
+
+    @staticmethod
+    def _never_binds(a: Sig, k: float, op: str) -> bool:
+        """The clamp of a at k cannot bind, not even for the computed value (a's range widened by its
+        error and by the raw grids of a and k): it is dropped, and the code stays bit-identical."""
+        margin = a.err + lsb(a.frac) + lsb(frac_bits(k))
+        return a.lo - margin > k if op == "fmax" else a.hi + margin < k
 
     def op_fmin(self, ins, rng, a, b):
         self._minmax(ins, rng, a, b, "fmin")
