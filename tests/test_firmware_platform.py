@@ -170,3 +170,82 @@ def test_fixed_esc_map_gives_the_hover_pulse(tmp_path_factory):
         assert np.mean(pulses) == pytest.approx(hover_us, abs=1.0), (np.mean(pulses), hover_us)
     finally:
         board.close()
+
+
+REFERENCE_FRAMER = r"""
+#include <stdio.h>
+#define MAVLINK_NO_SIGNATURE_CHECK 1
+#include "common/mavlink.h"
+int main(void)   /* pymavlink's own C framer over stdin: frames accepted, frames bad */
+{
+    mavlink_message_t m;
+    mavlink_status_t s;
+    int c, ok = 0, bad = 0;
+    memset(&s, 0, sizeof s);
+    while ((c = getchar()) != EOF) {
+        uint8_t r = mavlink_frame_char_buffer(&m, &s, (uint8_t)c, 0, 0);
+        if (r == MAVLINK_FRAMING_OK) ok++;
+        else if (r == MAVLINK_FRAMING_BAD_CRC) bad++;
+    }
+    printf("%d %d\n", ok, bad);
+    return 0;
+}
+"""
+
+
+def _rx_counters(board, elf: Path) -> tuple[int, int, int, int]:
+    """(rx_overflow, rx_frames_ok, rx_frames_bad, rx_frames_foreign): the last four uint16 of qg_tlm."""
+    out = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
+    addr, size = next((int(a, 16) - 0x800000, int(n, 16)) for a, n, _, name in
+                      (ln.split() for ln in out.splitlines() if len(ln.split()) == 4) if name == "qg_tlm")
+    raw = board.harness.peek(addr + size - 8, 8)
+    return tuple(int.from_bytes(raw[i:i + 2], "little") for i in range(0, 8, 2))
+
+
+def test_inbound_framer_accepts_exactly_what_pymavlinks_c_framer_accepts(fw, tmp_path):
+    """The firmware frames inbound MAVLink itself (pymavlink's framer cost ~450 cycles a byte): over a
+    corrupted stream (junk, truncated frames, flipped bits, lying lengths, v1 and v2, other systems,
+    signed frames) it accepts and rejects the same frames as pymavlink's C framer compiled on the host."""
+    import os
+    import random
+
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from quadgen.host.streamgen import build_stream, pack, random_message
+    from quadgen.pil.driver import Board
+    stream, _, _ = build_stream(seed=11, n=500, p_corrupt=0.35)
+    signer = mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
+    signer.signing.secret_key = bytes(range(32))
+    signer.signing.sign_outgoing = True
+    signed = [pack(signer, random_message(signer, random.Random(k))) for k in range(6)]
+    stream = b"".join(signed[:3]) + stream + b"".join(signed[3:])   # (whole: pymavlink counts a bad signed
+    # frame twice, at its CRC and after its signature; the firmware once)
+    src = tmp_path / "ref.c"
+    src.write_text(REFERENCE_FRAMER)
+    subprocess.run(["gcc", "-O1", "-w", f"-I{fw.sketch / 'mavlink'}", str(src), "-o", str(tmp_path / "ref")], check=True)
+    ref_ok, ref_bad = map(int, subprocess.run([str(tmp_path / "ref")], input=stream, capture_output=True,
+                                              check=True).stdout.split())
+    assert ref_ok > 100 and ref_bad > 50      # the stream exercises both sides (pymavlink's framer does not
+                                              # resynchronise: it loses 2/3 of the intact frames here)
+    board = Board(fw, bench=True)
+    try:
+        board.run_for(0.5)
+        board.send_heartbeats = False       # nothing else on the line: the stream arrives as written
+        board.run_for(0.1)                  # (a heartbeat still on its way is parsed before the count)
+        before = _rx_counters(board, fw.elf)
+        sent, rx0 = 0, int(board.harness.stats()["uart_rx"])
+        while sent < len(stream):              # the pty's buffer is finite: more is written before the line
+            try:                               # goes quiet (a silence resets the firmware's framer only)
+                sent += os.write(board.link.fd, stream[sent:sent + 512])
+            except BlockingIOError:
+                pass
+            board.run_for(0.02)
+        assert board.run_for(2.0, until=lambda b: int(b.harness.stats()["uart_rx"]) - rx0 >= len(stream))
+        board.run_for(0.6)                     # the harness's own buffer (4 KB) into the chip, parsed
+        after = _rx_counters(board, fw.elf)
+    finally:
+        board.close()
+    overflow, ok, bad, foreign_seen = (a - b for a, b in zip(after, before))
+    assert overflow == 0
+    assert ok == foreign_seen == ref_ok    # every accepted frame is another system's: counted foreign
+    assert bad == ref_bad

@@ -8,6 +8,7 @@
 #include <math.h>
 #include <string.h>
 #include <util/atomic.h>
+#include <util/crc16.h>
 
 qg_tlm_t qg_tlm;
 
@@ -185,8 +186,24 @@ static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
 }
 
 static mavlink_message_t msg;          /* outgoing, packed then serialised */
-static mavlink_message_t rx_msg;
-static mavlink_status_t rx_status;
+static mavlink_message_t rx_msg;       /* incoming, filled by frame_byte() */
+
+/* Inbound framing (MAVLink v1 and v2), this firmware's own: pymavlink's mavlink_frame_char_buffer
+ * costs ~450 cycles a byte on the AVR (a call per byte, its status bookkeeping), 13-21 % of the CPU
+ * for a motion-capture feed in flight mode. Here a payload byte, nearly all of the traffic, is one
+ * store and one CRC step (avr-libc's _crc_ccitt_update is MAVLink's X.25 CRC). It accepts what
+ * pymavlink's parser accepts with signing unchecked: a message id of `entries` with its CRC_EXTRA
+ * and a good checksum; unknown incompatibility flags drop the frame quietly (as pymavlink does),
+ * any other frame that ends is counted bad. */
+enum { RX_IDLE, RX_LEN, RX_INCOMPAT, RX_COMPAT, RX_SEQ, RX_SYSID, RX_COMPID, RX_MSGID0, RX_MSGID1,
+       RX_MSGID2, RX_PAYLOAD, RX_CRC0, RX_CRC1, RX_SIGNATURE };
+enum { FRAME_NONE, FRAME_OK, FRAME_BAD };
+static struct {
+    uint8_t state, v1, idx, good, signature_left;
+    uint8_t start;                     /* ring index of the frame's start byte (its arrival stamp) */
+    uint16_t crc;
+    uint32_t msgid;
+} rx;
 static uint8_t frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + 64];
 
 static uint8_t send_msg(void)
@@ -198,7 +215,7 @@ static uint8_t send_msg(void)
 void qg_tlm_init(void)
 {
     memset(&qg_tlm, 0, sizeof qg_tlm);
-    memset(&rx_status, 0, sizeof rx_status);
+    rx.state = RX_IDLE;
     tx_head = tx_tail = 0;
     rx_head = rx_tail = 0;
     uart_init();
@@ -237,17 +254,16 @@ static void take_sample(float *dst, const float *v, uint8_t n, uint32_t *dst_clo
 
 #define BYTE_CYC (10UL * F_CPU / QG_UART_BAUD)   /* one byte on the wire, 8N1 */
 
-/* the clock at which a frame's values held: when its start byte arrived (the interrupt comes at
- * the end of the byte: one byte time earlier); the frame just ended at the byte before rx_tail */
-static uint32_t sample_clock(const mavlink_message_t *m)
+/* the clock at which the frame just parsed held: when its start byte arrived (the interrupt comes
+ * at the end of the byte: one byte time earlier) */
+static uint32_t sample_clock(void)
 {
-    uint8_t n = (uint8_t)(m->len + MAVLINK_NUM_NON_PAYLOAD_BYTES);
-    uint8_t start = (uint8_t)((rx_tail - n) & (QG_RX_RING - 1)), k;
+    uint8_t n = (uint8_t)((rx_tail - rx.start) & (QG_RX_RING - 1)), k;   /* bytes since the start byte */
     uint32_t c = 0;
     uint8_t found = 0;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         for (k = 0; k < STX_SLOTS; k++)
-            if (stx_index[k] == start) {
+            if (stx_index[k] == rx.start) {
                 c = stx_clock[k];
                 found = 1;
             }
@@ -326,7 +342,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
     case MAVLINK_MSG_ID_LOCAL_POSITION_NED: {
         mavlink_local_position_ned_t p;
         float v[6];
-        uint32_t clock = sample_clock(m);
+        uint32_t clock = sample_clock();
         mavlink_msg_local_position_ned_decode(m, &p);
         v[0] = p.x; v[1] = -p.y; v[2] = -p.z;
         v[3] = p.vx; v[4] = -p.vy; v[5] = -p.vz;
@@ -338,7 +354,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
            Euler angles (roll, pitch, yaw) are the model's (roll, -pitch, -yaw) */
         mavlink_att_pos_mocap_t a;
         float phi, theta, psi, n2;
-        uint32_t clock = sample_clock(m);
+        uint32_t clock = sample_clock();
         mavlink_msg_att_pos_mocap_decode(m, &a);
         n2 = a.q[0] * a.q[0] + a.q[1] * a.q[1] + a.q[2] * a.q[2] + a.q[3] * a.q[3];
         if (!(n2 > 0.9f && n2 < 1.1f)) {
@@ -357,7 +373,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
            an ignored yaw keeps the last */
         mavlink_set_position_target_local_ned_t s;
         float r[12];
-        uint32_t clock = sample_clock(m);
+        uint32_t clock = sample_clock();
         uint16_t k;
         mavlink_msg_set_position_target_local_ned_decode(m, &s);
         k = s.type_mask;
@@ -386,24 +402,124 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
     }
 }
 
+/* the header is complete: the payload follows, or the checksum of an empty one */
+static void header_done(void)
+{
+    rx_msg.msgid = rx.msgid;
+    rx.idx = 0;
+    rx.state = rx_msg.len ? RX_PAYLOAD : RX_CRC0;
+}
+
+/* one byte of the inbound stream, at ring index `at`: FRAME_OK when rx_msg holds a good frame */
+static uint8_t frame_byte(uint8_t b, uint8_t at)
+{
+    if (rx.state == RX_PAYLOAD) {      /* the common case first */
+        _MAV_PAYLOAD_NON_CONST(&rx_msg)[rx.idx++] = (char)b;
+        rx.crc = _crc_ccitt_update(rx.crc, b);
+        if (rx.idx == rx_msg.len)
+            rx.state = RX_CRC0;
+        return FRAME_NONE;
+    }
+    if (rx.state == RX_IDLE) {
+        if (b == MAVLINK_STX || b == MAVLINK_STX_MAVLINK1) {
+            rx.v1 = b == MAVLINK_STX_MAVLINK1;
+            rx.start = at;
+            rx.crc = 0xFFFF;           /* the start byte is not in the checksum */
+            rx.state = RX_LEN;
+        }
+        return FRAME_NONE;
+    }
+    if (rx.state < RX_CRC0)            /* a header byte */
+        rx.crc = _crc_ccitt_update(rx.crc, b);
+    switch (rx.state) {
+    case RX_LEN:
+        rx_msg.len = b;
+        rx_msg.incompat_flags = 0;
+        rx.state = rx.v1 ? RX_SEQ : RX_INCOMPAT;
+        break;
+    case RX_INCOMPAT:
+        rx_msg.incompat_flags = b;
+        rx.state = (b & ~MAVLINK_IFLAG_MASK) ? RX_IDLE : RX_COMPAT;   /* a feature we do not know */
+        break;
+    case RX_COMPAT:
+        rx.state = RX_SEQ;
+        break;
+    case RX_SEQ:
+        rx_msg.seq = b;
+        rx.state = RX_SYSID;
+        break;
+    case RX_SYSID:
+        rx_msg.sysid = b;
+        rx.state = RX_COMPID;
+        break;
+    case RX_COMPID:
+        rx_msg.compid = b;
+        rx.state = RX_MSGID0;
+        break;
+    case RX_MSGID0:
+        rx.msgid = b;
+        if (rx.v1)                     /* a one-byte id */
+            header_done();
+        else
+            rx.state = RX_MSGID1;
+        break;
+    case RX_MSGID1:
+        rx.msgid |= (uint32_t)b << 8;
+        rx.state = RX_MSGID2;
+        break;
+    case RX_MSGID2:
+        rx.msgid |= (uint32_t)b << 16;
+        header_done();
+        break;
+    case RX_CRC0: {
+        const mavlink_msg_entry_t *e = mavlink_get_msg_entry(rx.msgid);
+        rx.good = 0;
+        if (e) {
+            rx.crc = _crc_ccitt_update(rx.crc, e->crc_extra);
+            rx.good = b == (uint8_t)rx.crc;
+            if (rx.idx < e->max_msg_len)   /* a v2 payload's trailing zeros are not sent */
+                memset(&_MAV_PAYLOAD_NON_CONST(&rx_msg)[rx.idx], 0, e->max_msg_len - rx.idx);
+        }
+        rx.state = RX_CRC1;
+        break;
+    }
+    case RX_CRC1:
+        rx.good = rx.good && b == (uint8_t)(rx.crc >> 8);
+        if (rx_msg.incompat_flags & MAVLINK_IFLAG_SIGNED) {
+            rx.signature_left = MAVLINK_SIGNATURE_BLOCK_LEN;   /* read, not checked */
+            rx.state = RX_SIGNATURE;
+            break;
+        }
+        rx.state = RX_IDLE;
+        return rx.good ? FRAME_OK : FRAME_BAD;
+    case RX_SIGNATURE:
+        if (--rx.signature_left)
+            break;
+        rx.state = RX_IDLE;
+        return rx.good ? FRAME_OK : FRAME_BAD;
+    default:
+        break;
+    }
+    return FRAME_NONE;
+}
+
 void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms)
 {
     while (max_bytes-- && rx_tail != rx_head) {
-        uint8_t b = rx_buf[rx_tail];
-        uint8_t r;
-        if (rx_tail == rx_gap_at) {
+        uint8_t at = rx_tail, b = rx_buf[at], r;
+        if (at == rx_gap_at) {
             rx_gap_at = 0xFF;
-            if (rx_status.parse_state > MAVLINK_PARSE_STATE_IDLE) {   /* mid-frame after a silence */
-                memset(&rx_status, 0, sizeof rx_status);
+            if (rx.state != RX_IDLE) {     /* mid-frame after a silence */
+                rx.state = RX_IDLE;
                 qg_tlm.rx_frames_bad++;
             }
         }
-        rx_tail = (uint8_t)((rx_tail + 1) & (QG_RX_RING - 1));
-        r = mavlink_frame_char_buffer(&rx_msg, &rx_status, b, 0, 0);
-        if (r == MAVLINK_FRAMING_OK) {
+        rx_tail = (uint8_t)((at + 1) & (QG_RX_RING - 1));
+        r = frame_byte(b, at);
+        if (r == FRAME_OK) {
             qg_tlm.rx_frames_ok++;
             handle(&rx_msg, now_ms);
-        } else if (r == MAVLINK_FRAMING_BAD_CRC || r == MAVLINK_FRAMING_BAD_SIGNATURE) {
+        } else if (r == FRAME_BAD) {
             qg_tlm.rx_frames_bad++;
         }
     }
