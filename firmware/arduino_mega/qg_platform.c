@@ -15,6 +15,7 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_store.h"
 #include "qg_telemetry.h"
 #include "qg_twi.h"
 
@@ -67,6 +68,7 @@
 #define ACC_DIV QG_EST_ACC_DIV
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define CMD_PREFLIGHT_CALIBRATION 241   /* param5 = 2: board level (the accelerometer's offset) */
+#define CMD_PREFLIGHT_STORAGE 245       /* param1 = 2: erase the stored level calibration */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
@@ -157,13 +159,17 @@ static float ref_phi, ref_theta, ref_psi, ref_u1 = U1_MIN;
 static volatile uint8_t ack_pending;      /* COMMAND_ACK result + 1, sent by the background */
 static volatile uint16_t ack_command;     /* ... of this command */
 /* Level calibration (MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2): disarmed and still, the mean
-   accelerometer over QG_CALIB_MS less 1 g on z is the board's offset; applied at once and sent
-   to the host (NAMED_VALUE_FLOAT acc_off_x/y/z, m/s^2) for [estimator] acc_offset */
+   accelerometer over QG_CALIB_MS less 1 g on z is the board's offset; applied at once, sent
+   to the host (NAMED_VALUE_FLOAT acc_off_x/y/z, m/s^2) and stored in EEPROM (qg_store.h), which
+   the next boots apply over the config's [estimator] acc_offset */
 enum { LV_IDLE, LV_MEASURING, LV_DONE, LV_FAILED };
 static volatile uint8_t level_state;
 static uint16_t level_n;
 static int32_t level_sum[3];
 static int16_t level_off[3];
+static volatile uint8_t ee_erase_wanted;  /* tick -> background: MAV_CMD_PREFLIGHT_STORAGE accepted */
+static uint8_t ee_done_text;              /* what to say when the write under way ends */
+static uint8_t ee_loaded;                 /* the offset came from EEPROM: say so once the host is there */
 #if !QG_BENCH_MODE
 /* Flight mode: the law's position/velocity state and its reference at each tick's own time,
    without float in the tick. For each new host fix (100 Hz) or trajectory point (10 Hz) the
@@ -244,9 +250,14 @@ static const char t_notstill[] PROGMEM = "calibration: not still, retrying";
 static const char t_boot[] PROGMEM = "quadgen " QG_LAW_NAME " boot";
 static const char t_level[] PROGMEM = "level calibrated: acc_offset sent";
 static const char t_level_fail[] PROGMEM = "level calibration: not still or not level, not applied";
+static const char t_ee_loaded[] PROGMEM = "level: acc_offset from EEPROM";
+static const char t_ee_stored[] PROGMEM = "level: acc_offset stored in EEPROM";
+static const char t_ee_erased[] PROGMEM = "level: EEPROM record erased, config acc_offset after reset";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
-                                            t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail};
-enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL };
+                                            t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail,
+                                            t_ee_loaded, t_ee_stored, t_ee_erased};
+enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL,
+       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED };
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -389,13 +400,25 @@ static void level_step(void)
     for (i = 0; i < 3; i++) {   /* rounded mean; 1 g on z: 16384 counts at 2 g full scale */
         int32_t s = level_sum[i] - (i == 2 ? (int32_t)(16384L >> QG_MPU_ACCEL_FS) * (int32_t)CALIB_TICKS : 0);
         s = (s + (s >= 0 ? (int32_t)CALIB_TICKS / 2 : -(int32_t)CALIB_TICKS / 2)) / (int32_t)CALIB_TICKS;
-        if (s > (2048L >> QG_MPU_ACCEL_FS) || s < -(2048L >> QG_MPU_ACCEL_FS)) {   /* beyond 1/8 g: not level */
+        if (s > QG_LEVEL_MAX_COUNTS || s < -QG_LEVEL_MAX_COUNTS) {   /* beyond 1/8 g: not level */
             level_state = LV_FAILED;
             return;
         }
         level_off[i] = (int16_t)s;
     }
     level_state = LV_DONE;
+}
+
+/* tick: erasing the stored calibration is refused armed (the same rule as measuring it) */
+static void handle_storage_request(void)
+{
+    qg_tlm.storage_request = 0;
+    if (armed) {
+        queue_ack(CMD_PREFLIGHT_STORAGE, RESULT_REJECTED);
+        return;
+    }
+    ee_erase_wanted = 1;
+    queue_ack(CMD_PREFLIGHT_STORAGE, RESULT_ACCEPTED);
 }
 
 static void handle_arm_request(void)
@@ -915,21 +938,63 @@ static void send_frame(uint8_t m, uint32_t now)
     publish_oldest_due();
 }
 
-/* background: apply the level calibration's offset and send it (or say it failed) */
-static void report_level(void)
+static void say_now(uint8_t id)   /* background: say() with the tick kept out */
+{
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { say(id); }
+}
+
+/* background: the offset in use as NAMED_VALUE_FLOAT acc_off_x/y/z, m/s^2 */
+static void send_acc_offset(const int16_t off[3])
 {
     static const char *const names[3] = {"acc_off_x", "acc_off_y", "acc_off_z"};
     const float ms2_per_count = 9.80665f / (float)(16384L >> QG_MPU_ACCEL_FS);
+    uint8_t i;
+    for (i = 0; i < 3; i++)
+        qg_tlm_named_float(rd32(&now_ms), names[i], (float)off[i] * ms2_per_count);
+}
+
+/* background: apply the level calibration's offset, send it and start storing it (or say it failed) */
+static void report_level(void)
+{
     qg_part = 5;
     if (level_state == LV_DONE) {
-        uint8_t i;
         ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { qg_estimator_set_acc_offset(level_off); }
-        for (i = 0; i < 3; i++)
-            qg_tlm_named_float(rd32(&now_ms), names[i], (float)level_off[i] * ms2_per_count);
+        send_acc_offset(level_off);
+        qg_store_save(level_off);
+        ee_done_text = TX_EE_STORED;
     }
-    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { say(level_state == LV_DONE ? TX_LEVEL : TX_LEVEL_FAIL); }
+    say_now(level_state == LV_DONE ? TX_LEVEL : TX_LEVEL_FAIL);
     level_state = LV_IDLE;
     qg_part = 0;
+}
+
+/* background: the EEPROM record's work, one step a pass: the boot's report (once the host's
+   heartbeat says the link is up, so a host that opens the port late still hears it), an erase
+   to start, or one byte to write when the EEPROM is ready (~3.4 ms a byte on the chip: the
+   passes between find it busy and go on). 0 when there was nothing to do. */
+static uint8_t store_job(void)
+{
+    uint8_t r;
+    if (ee_loaded && qg_tlm.hb_seen) {
+        int16_t off[3];
+        ee_loaded = 0;
+        qg_part = 5;
+        qg_estimator_get_acc_offset(off);
+        send_acc_offset(off);
+        say_now(TX_EE_LOADED);
+        qg_part = 0;
+        return 1;
+    }
+    if (ee_erase_wanted) {
+        ee_erase_wanted = 0;
+        qg_store_erase();
+        ee_done_text = TX_EE_ERASED;
+        return 1;
+    }
+    r = qg_store_step();
+    if (r == QG_STORE_DONE)
+        say_now(ee_done_text);
+    return r != QG_STORE_IDLE;
 }
 
 /* one background job; 0 when there was nothing to do */
@@ -985,6 +1050,8 @@ static uint8_t background(void)
         report_level();
         return 1;
     }
+    if (store_job())
+        return 1;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         m = (uint8_t)(sp_wanted | qg_tlm.setpoint_new);
         sp_wanted = 0;
@@ -1049,6 +1116,12 @@ void qg_platform_setup(void)
             imu_fail_n = IMU_FAIL_N;
             imu_last_err = (uint8_t)st;
         }
+    }
+    {
+        int16_t off[3];                /* a stored level calibration beats the config's acc_offset */
+        ee_loaded = qg_store_load(off);
+        if (ee_loaded)
+            qg_estimator_set_acc_offset(off);
     }
     qg_law_init(&qg_platform_memory);
     mix_init();
@@ -1163,6 +1236,8 @@ static void tick(uint32_t tk)
         handle_arm_request();
     if (qg_tlm.level_request)
         handle_level_request();
+    if (qg_tlm.storage_request)
+        handle_storage_request();
     update_faults();
     mix();
     t4 = t1_now();

@@ -281,6 +281,8 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         if (c.command == MAV_CMD_PREFLIGHT_CALIBRATION && c.param5 == 2.0f && c.param1 == 0.0f &&
             c.param2 == 0.0f && c.param3 == 0.0f && c.param4 == 0.0f && c.param6 == 0.0f) {
             qg_tlm.level_request = 1;                 /* board level: answered by the platform */
+        } else if (c.command == MAV_CMD_PREFLIGHT_STORAGE && c.param1 == 2.0f) {
+            qg_tlm.storage_request = 1;               /* reset to defaults: the EEPROM record goes */
         } else if (c.command == MAV_CMD_COMPONENT_ARM_DISARM) {
             if (c.param1 == 1.0f) qg_tlm.arm_request = 1;
             else if (c.param1 == 0.0f) qg_tlm.arm_request = 2;

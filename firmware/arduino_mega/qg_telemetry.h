@@ -10,6 +10,7 @@ typedef struct {
     /* set by the parser, consumed by the platform */
     uint8_t arm_request;          /* 1 arm, 2 disarm, 0 none */
     uint8_t level_request;        /* MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2: measure acc_offset */
+    uint8_t storage_request;      /* MAV_CMD_PREFLIGHT_STORAGE, param1 = 2: erase the EEPROM record */
     uint8_t setpoint_new;
     float phi_d, theta_d, psi_d;  /* rad, from SET_ATTITUDE_TARGET */
     float thrust;                 /* 0..1 */
