@@ -148,7 +148,8 @@ class Harness:
     """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s."""
 
     def __init__(self, elf: Path, *, exe: Path | None = None, seed: int = 1, timeout: float = 20.0,
-                 uart_capture: Path | None = None, log: Path | None = None, pty_link: Path | None = None):
+                 uart_capture: Path | None = None, log: Path | None = None, pty_link: Path | None = None,
+                 eeprom: Path | None = None):
         self.exe = exe or build_harness()
         parent, child = socket.socketpair()
         self._sock = parent
@@ -158,6 +159,8 @@ class Harness:
             cmd += ["--uart-capture", str(uart_capture)]
         if pty_link:
             cmd += ["--pty-link", str(pty_link)]
+        if eeprom:                    # the chip's EEPROM, kept in this file across runs (saved at close)
+            cmd += ["--eeprom", str(eeprom)]
         self._log = open(log, "w") if log else subprocess.DEVNULL
         self.proc = subprocess.Popen(cmd, pass_fds=[child.fileno()], stdin=subprocess.DEVNULL,
                                      stdout=self._log, stderr=self._log)
@@ -212,6 +215,10 @@ class Harness:
 
     def poke(self, addr: int, data: bytes) -> None:
         self.request(f"poke {addr} {data.hex()}")
+
+    def eeprom(self, offset: int, n: int) -> bytes:
+        """n bytes of the chip's EEPROM from offset, as they are now."""
+        return bytes.fromhex(self.request(f"eeprom peek {offset} {n}").split()[1])
 
     def stats(self) -> dict[str, str]:
         return dict(kv.split("=", 1) for kv in self.request("stats").split()[1:])
@@ -273,8 +280,13 @@ class MavLink:
 
     def level_calibration(self) -> None:
         """MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2 (board level): the firmware measures acc_offset."""
-        self.send(self.m.MAVLink_command_long_message(1, 1, self.m.MAV_CMD_PREFLIGHT_CALIBRATION, 0,
-                                                      0, 0, 0, 0, 2, 0, 0))
+        from quadgen.host.level import level_command
+        self.send(level_command())
+
+    def erase_level(self) -> None:
+        """MAV_CMD_PREFLIGHT_STORAGE, param1 = 2 (reset to defaults): the stored acc_offset goes."""
+        from quadgen.host.level import erase_command
+        self.send(erase_command())
 
     # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
     def local_position(self, t_ms: int, p, v) -> None:
@@ -372,12 +384,14 @@ class PilRun:
 class Board:
     """The simulated board flying the plant: harness + MAVLink link + plant, stepped 1 ms at a time.
 
-    Tests use it directly (inject faults between steps); run_pil() uses it for scenarios."""
+    Tests use it directly (inject faults between steps); run_pil() uses it for scenarios. eeprom: a
+    file holding the chip's EEPROM, loaded at start and saved at close, so a second Board on the
+    same file boots the same board again (None: a new chip, all 0xFF, each time)."""
 
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0):
+                 tau_rotor: float = 0.0, eeprom: Path | None = None):
         from quadgen.codegen import model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
@@ -388,7 +402,7 @@ class Board:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
         self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
-                               log=out / f"{stem}.harness.log" if out else None)
+                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
         self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)

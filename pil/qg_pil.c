@@ -13,11 +13,18 @@
  *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n>,
  *   fault wdreset, fault uart_slow <baud|0>        -> ok
  *   stats -> stats <key=value ...>
+ *   eeprom peek <offset> <n> -> data <hex>      eeprom save -> ok (also done at quit)
  *   quit  -> bye
  * Any other line -> err <text>. Everything simavr prints goes to stderr.
  *
  * usage: qg_pil --elf FILE [--ctl-fd N] [--pty-file PATH] [--pty-link PATH]
- *               [--uart-capture PATH] [--seed N]
+ *               [--uart-capture PATH] [--seed N] [--eeprom PATH]
+ *
+ * --eeprom PATH: the chip's EEPROM lives in that file, as a real board's survives a power cycle:
+ * loaded before the first instruction (a missing file: a new chip, all 0xFF), saved at quit, at
+ * the end of the control stream and on `eeprom save`. A reset (fault wdreset) keeps it too:
+ * simavr's reset leaves the EEPROM's bytes alone. simavr stores a byte and clears EEPE at once;
+ * the harness keeps EEPE set for the chip's write time after each byte (ee_write_hook()).
  */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -30,6 +37,7 @@
 #include "sim_avr.h"
 #include "sim_elf.h"
 #include "sim_io.h"
+#include "avr_eeprom.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
 
@@ -37,9 +45,14 @@
 #include "qg_uart_pty.h"
 
 #define F_CPU_HZ 16000000UL
+#define EEPROM_BYTES 4096             /* atmega2560 */
 
 /* atmega2560 data-space addresses */
 #define A_MCUSR 0x54
+#define A_EECR 0x3F
+#define EECR_EEPE 0x02
+#define EECR_EEMPE 0x04
+#define EE_WRITE_US 3400                  /* a byte's erase + write: 26,368 cycles of the 8 MHz RC oscillator */
 #define A_DDRE 0x2D
 #define A_DDRH 0x101
 #define A_TCCR3A 0x90
@@ -198,6 +211,98 @@ static int uart_slow(long baud)
     return 0;
 }
 
+/* The chip's EEPROM write time. simavr writes the byte and clears EEPE within the same
+   instruction; the chip keeps EEPE set for EE_WRITE_US after EEMPE-then-EEPE (the datasheet's
+   timed sequence, at most 4 cycles apart). This second EECR writer, run after simavr's, sets EEPE
+   again for that long, so a firmware that waits for the EEPROM is seen to wait here too. */
+static avr_cycle_count_t ee_mpe_at;
+static int ee_busy;
+
+static avr_cycle_count_t ee_write_done(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)when; (void)param;
+    ee_busy = 0;
+    a->data[A_EECR] &= (uint8_t)~EECR_EEPE;
+    return 0;
+}
+
+static void ee_write_hook(avr_t *a, avr_io_addr_t addr, uint8_t v, void *param)
+{
+    (void)addr; (void)param;
+    if (!ee_busy && (v & EECR_EEPE) && (v & EECR_EEMPE) && a->cycle - ee_mpe_at <= 4) {
+        ee_busy = 1;                        /* simavr has just programmed the byte */
+        avr_cycle_timer_register_usec(a, EE_WRITE_US, ee_write_done, NULL);
+    } else if (v & EECR_EEMPE) {
+        ee_mpe_at = a->cycle;
+    }
+    if (ee_busy)
+        a->data[A_EECR] |= EECR_EEPE;       /* simavr cleared it: still busy */
+}
+
+/* the file's bytes into the chip's EEPROM (at most EEPROM_BYTES, from offset 0) */
+static int eeprom_load(const char *path)
+{
+    uint8_t buf[EEPROM_BYTES + 1];
+    FILE *f = fopen(path, "rb");
+    if (!f)
+        return errno == ENOENT ? 0 : -1;   /* none yet: the new chip's 0xFF stay */
+    size_t n = fread(buf, 1, sizeof buf, f);
+    fclose(f);
+    if (n > EEPROM_BYTES) {
+        fprintf(stderr, "qg_pil: %s is larger than the %d-byte EEPROM\n", path, EEPROM_BYTES);
+        return -1;
+    }
+    if (n == 0)
+        return 0;
+    avr_eeprom_desc_t d = {.ee = buf, .offset = 0, .size = (uint32_t)n};
+    return avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &d) == -2 ? -1 : 0;   /* -2: refused; success is -1 */
+}
+
+/* the whole EEPROM into the file, replaced atomically (a crash never leaves half an image) */
+static int eeprom_save(const char *path)
+{
+    uint8_t buf[EEPROM_BYTES];
+    char tmp[512];
+    avr_eeprom_desc_t d = {.ee = buf, .offset = 0, .size = EEPROM_BYTES};
+    if (avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d) == -2)
+        return -1;
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "wb");
+    if (!f)
+        return -1;
+    if (fwrite(buf, 1, sizeof buf, f) != sizeof buf || fclose(f) != 0 || rename(tmp, path) != 0) {
+        unlink(tmp);
+        return -1;
+    }
+    return 0;
+}
+
+static void do_eeprom(char *args, const char *path)
+{
+    unsigned long off = 0, n = 0;
+    if (!strcmp(args, "save")) {
+        if (!path || eeprom_save(path) != 0)
+            reply("err eeprom save: no --eeprom file, or it cannot be written");
+        else
+            reply("ok");
+        return;
+    }
+    if (sscanf(args, "peek %lu %lu", &off, &n) != 2 || n == 0 || n > 256 || off + n > EEPROM_BYTES) {
+        reply("err eeprom peek OFFSET N (N <= 256) | eeprom save");
+        return;
+    }
+    uint8_t buf[256];
+    char out[2 * 256 + 1];
+    avr_eeprom_desc_t d = {.ee = buf, .offset = (uint16_t)off, .size = (uint32_t)n};
+    if (avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d) == -2) {
+        reply("err eeprom: no EEPROM module");
+        return;
+    }
+    for (unsigned long i = 0; i < n; i++)
+        sprintf(out + 2 * i, "%02x", buf[i]);
+    reply("data %s", out);
+}
+
 static void do_fault(char *args)
 {
     char name[32];
@@ -233,6 +338,7 @@ static void do_fault(char *args)
     } else if (!strcmp(name, "wdreset")) {
         /* what the hardware does when the watchdog times out: reset, WDRF set in MCUSR */
         avr_reset(avr);                 /* the MPU model and the bridge re-arm (reset hooks) */
+        ee_busy = 0;                    /* the reset cleared EECR */
         avr->data[A_MCUSR] |= (1 << 3);
         forced_resets++;
     } else {
@@ -244,7 +350,7 @@ static void do_fault(char *args)
 
 int main(int argc, char **argv)
 {
-    const char *elf = NULL, *pty_file = NULL, *pty_link = NULL, *capture = NULL;
+    const char *elf = NULL, *pty_file = NULL, *pty_link = NULL, *capture = NULL, *eeprom = NULL;
     int ctl_fd = 3;
     unsigned long long seed = 1;
     for (int i = 1; i < argc; i++) {
@@ -254,9 +360,10 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--pty-link") && i + 1 < argc) pty_link = argv[++i];
         else if (!strcmp(argv[i], "--uart-capture") && i + 1 < argc) capture = argv[++i];
         else if (!strcmp(argv[i], "--seed") && i + 1 < argc) seed = strtoull(argv[++i], NULL, 0);
+        else if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) eeprom = argv[++i];
         else {
             fprintf(stderr, "usage: %s --elf FILE [--ctl-fd N] [--pty-file PATH] [--pty-link PATH] "
-                    "[--uart-capture PATH] [--seed N]\n", argv[0]);
+                    "[--uart-capture PATH] [--seed N] [--eeprom PATH]\n", argv[0]);
             return 2;
         }
     }
@@ -289,6 +396,11 @@ int main(int argc, char **argv)
     avr_load_firmware(avr, &fw);
     avr->frequency = F_CPU_HZ;
     avr->sleep = no_sleep;
+    avr_register_io_write(avr, A_EECR, ee_write_hook, NULL);
+    if (eeprom && eeprom_load(eeprom) != 0) {
+        fprintf(stderr, "qg_pil: cannot load the EEPROM image %s\n", eeprom);
+        return 2;
+    }
 
     qg_mpu6050_init(&mpu, avr, 0x68, seed);
     qg_mpu6050_attach(&mpu, '0');
@@ -317,6 +429,7 @@ int main(int argc, char **argv)
         if (!strcmp(line, "step")) do_step(args);
         else if (!strcmp(line, "set")) do_set(args);
         else if (!strcmp(line, "fault")) do_fault(args);
+        else if (!strcmp(line, "eeprom")) do_eeprom(args, eeprom);
         else if (!strcmp(line, "stats"))
             reply("stats t_us=%.1f mpu_samples=%llu mpu_bursts=%llu mpu_nacks=%llu mpu_reads=%llu "
                   "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_tx_dropped=%llu forced_resets=%llu "
@@ -389,6 +502,8 @@ int main(int argc, char **argv)
         } else
             reply("err unknown command %s", line);
     }
+    if (eeprom && eeprom_save(eeprom) != 0)
+        fprintf(stderr, "qg_pil: cannot save the EEPROM image %s: %s\n", eeprom, strerror(errno));
     qg_uart_pty_close(&uart);
     if (pty_file)
         unlink(pty_file);
