@@ -2,8 +2,10 @@
 (MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2), read the result, and write it into a config file as
 `[estimator] acc_offset` so that the next `quadgen build --params FILE` bakes it in.
 
-The firmware applies the offset at once (until the next reset) and answers with COMMAND_ACK,
-three NAMED_VALUE_FLOAT acc_off_x/y/z (m/s^2) and a STATUSTEXT; see docs/telemetry.md."""
+The firmware applies the offset at once, answers with COMMAND_ACK, three NAMED_VALUE_FLOAT
+acc_off_x/y/z (m/s^2) and a STATUSTEXT, and stores it in its EEPROM (a STATUSTEXT once written),
+which every later boot applies over the config's acc_offset; MAV_CMD_PREFLIGHT_STORAGE with
+param1 = 2 erases it (`erase_level`). See docs/telemetry.md."""
 from __future__ import annotations
 
 import math
@@ -17,6 +19,9 @@ from quadgen.errors import QuadgenError
 from quadgen.host.runlog import Link
 
 NAMES = ("acc_off_x", "acc_off_y", "acc_off_z")
+LEVEL_DONE_TEXT = "level calibrated"                   # the firmware's texts (qg_platform.c)
+STORED_TEXT = "level: acc_offset stored in EEPROM"
+ERASED_TEXT = "level: EEPROM record erased"
 
 
 class LevelError(QuadgenError):
@@ -28,28 +33,64 @@ def level_command() -> mavlink.MAVLink_command_long_message:
                                                 0, 0, 0, 0, 2, 0, 0)
 
 
-def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, float]:
-    """Send the command and wait (bounded) for the three offsets; the board must be disarmed,
-    calibrated, still and level."""
-    link.send(level_command())
-    got: dict[str, float] = {}
+def erase_command() -> mavlink.MAVLink_command_long_message:
+    return mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_PREFLIGHT_STORAGE, 0,
+                                                2, 0, 0, 0, 0, 0, 0)
+
+
+def _messages(link: Link, timeout_s: float):
+    """The board's messages for at most timeout_s (heartbeats sent meanwhile)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         link.heartbeat()
         for f in link.read():
-            m = f.msg
-            kind = m.get_type()
-            if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION and m.result != 0:
-                raise LevelError("the board refused the level calibration (armed, or its gyro calibration "
-                                 "not finished): disarm, wait for \"gyro calibrated\", try again")
-            if kind == "STATUSTEXT" and m.text.startswith("level calibration:"):
-                raise LevelError(f"the board says \"{m.text}\": keep the rig level and still, try again")
-            if kind == "NAMED_VALUE_FLOAT" and m.name in NAMES:
-                got[m.name] = float(m.value)
-        if len(got) == 3:
+            yield f.msg
+
+
+def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, float]:
+    """Send the command and wait (bounded) for the three offsets; the board must be disarmed,
+    calibrated, still and level. The values are the ones just before the "level calibrated"
+    text (a board whose EEPROM holds a record also sends its stored values after its boot)."""
+    link.send(level_command())
+    got: dict[str, float] = {}
+    for m in _messages(link, timeout_s):
+        kind = m.get_type()
+        if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION and m.result != 0:
+            raise LevelError("the board refused the level calibration (armed, or its gyro calibration "
+                             "not finished): disarm, wait for \"gyro calibrated\", try again")
+        if kind == "STATUSTEXT" and m.text.startswith("level calibration:"):
+            raise LevelError(f"the board says \"{m.text}\": keep the rig level and still, try again")
+        if kind == "NAMED_VALUE_FLOAT" and m.name in NAMES:
+            got[m.name] = float(m.value)
+        if kind == "STATUSTEXT" and m.text.startswith(LEVEL_DONE_TEXT) and len(got) == 3:
             return tuple(got[n] for n in NAMES)  # type: ignore[return-value]
     raise LevelError(f"no level calibration result from the board in {timeout_s:g} s "
                      f"(got {sorted(got) or 'nothing'}): is this quadgen firmware?")
+
+
+def wait_stored(link: Link, timeout_s: float = 2.0) -> bool:
+    """After measure_level: True once the board says the offset is in its EEPROM (a write of
+    ~40 ms on the chip); False if it does not say so in time (firmware without the EEPROM record)."""
+    return any(m.get_type() == "STATUSTEXT" and m.text == STORED_TEXT for m in _messages(link, timeout_s))
+
+
+def erase_level(link: Link, timeout_s: float = 3.0) -> None:
+    """MAV_CMD_PREFLIGHT_STORAGE, param1 = 2: the board erases its stored offset (the config's
+    acc_offset applies from its next reset). Waits (bounded) for the COMMAND_ACK and the text
+    that the erase is written; refused while armed."""
+    link.send(erase_command())
+    accepted = False
+    for m in _messages(link, timeout_s):
+        kind = m.get_type()
+        if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
+            if m.result != 0:
+                raise LevelError(f"the board refused to erase its stored level calibration (result {m.result}: "
+                                 "armed, or a firmware without it): disarm, try again")
+            accepted = True
+        if accepted and kind == "STATUSTEXT" and m.text.startswith(ERASED_TEXT):
+            return
+    raise LevelError(f"the board did not {'finish the erase' if accepted else 'answer the erase command'} "
+                     f"in {timeout_s:g} s: is this quadgen firmware with the EEPROM record?")
 
 
 def with_acc_offset(toml_text: str, offset) -> str:

@@ -7,14 +7,19 @@ def register(sub) -> None:
                                      "written as [estimator] acc_offset",
                        description="With the board disarmed, still and level on its rig: sends "
                                    "MAV_CMD_PREFLIGHT_CALIBRATION (board level), reads the offset the firmware "
-                                   "measured (and applied until its next reset), prints it and, with --write, "
-                                   "writes a copy of the config with [estimator] acc_offset set, for "
-                                   "`quadgen build --params FILE`.")
+                                   "measured (applied at once and stored in the board's EEPROM, which every "
+                                   "later boot applies over the config's acc_offset), prints it and, with "
+                                   "--write, writes a copy of the config with [estimator] acc_offset set, for "
+                                   "`quadgen build --params FILE`. --erase instead erases the stored offset "
+                                   "(MAV_CMD_PREFLIGHT_STORAGE, reset to defaults): the config's applies "
+                                   "again from the board's next reset.")
     p.add_argument("--port", default="auto", help="serial port of the board (default: auto)")
     p.add_argument("--baud", type=int, default=115200)
     p.add_argument("--wait", type=float, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
     p.add_argument("--params", metavar="FILE", help="the config to start from (default: the bundled OS4 config)")
     p.add_argument("--write", metavar="FILE", help="write the config with the measured acc_offset here")
+    p.add_argument("--erase", action="store_true",
+                   help="erase the offset stored in the board's EEPROM instead of measuring one")
     p.set_defaults(func=run)
 
 
@@ -24,10 +29,12 @@ def run(args) -> int:
 
     from quadgen.atomic import atomic_write
     from quadgen.codegen.params import load_config
-    from quadgen.host.level import LevelError, measure_level, with_acc_offset
+    from quadgen.host.level import LevelError, erase_level, measure_level, wait_stored, with_acc_offset
     from quadgen.host.ports import resolve_port
     from quadgen.host.runlog import Link
 
+    if args.erase and (args.write or args.params):
+        raise LevelError("--erase measures nothing: it takes no --write or --params")
     if args.params:
         try:
             text = Path(args.params).read_text(encoding="utf-8")
@@ -40,11 +47,18 @@ def run(args) -> int:
     link = Link(port, args.baud)
     try:
         link.wait_heartbeat(args.wait)
+        if args.erase:
+            erase_level(link)
+            print(f"erased the stored level calibration on {port}: the config's acc_offset applies from its next reset")
+            return 0
         offset = measure_level(link)
+        stored = wait_stored(link)
     finally:
         link.close()
     line = "acc_offset = [" + ", ".join(f"{v:.4f}" for v in offset) + "]"
-    print(f"[estimator] {line}   # m/s^2, measured on {port}; applied on the board until its next reset")
+    where = ("applied and stored in the board's EEPROM (used at every boot; `quadgen level --erase` removes it)"
+             if stored else "applied on the board until its next reset (the board did not say it stored it)")
+    print(f"[estimator] {line}   # m/s^2, measured on {port}; {where}")
     if args.write:
         new = with_acc_offset(text, offset)
         with atomic_write(args.write) as f:
