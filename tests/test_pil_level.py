@@ -1,7 +1,13 @@
 """The level calibration on the chip (MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2): disarmed and
 still on the level rig, the firmware measures its accelerometer's offset, applies it at once and
 sends it; the bench pitch step then settles on its setpoint instead of 0.37 deg off (the tilt
-that the simulated board's default bias of (0.05, -0.04, 0.08) m/s^2 fakes)."""
+that the simulated board's default bias of (0.05, -0.04, 0.08) m/s^2 fakes).
+
+It also stores the offset in the chip's EEPROM (qg_store.c), one byte per background pass while
+the loop flies on; every later boot applies a valid record over the config's acc_offset (which
+is zero here), and MAV_CMD_PREFLIGHT_STORAGE (param1 = 2) erases it. The harness keeps the
+simulated board's EEPROM in a file across runs (--eeprom), as a real board keeps it across a
+power cycle, and holds EEPE for the chip's 3.4 ms a byte."""
 from __future__ import annotations
 
 import numpy as np
@@ -18,9 +24,9 @@ def fw(tmp_path_factory):
     return build(tmp_path_factory, law="smc", numeric="fixed")
 
 
-def _board(fw):
+def _board(fw, eeprom=None):
     from quadgen.pil.driver import Board
-    return Board(fw, bench=True)
+    return Board(fw, bench=True, eeprom=eeprom)
 
 
 def _wait_calibrated(board):
@@ -80,32 +86,46 @@ def test_level_calibration_is_refused_while_armed_and_fails_when_moving(fw):
         board.close()
 
 
-def test_quadgen_level_writes_the_measured_offset_into_a_config(fw, tmp_path):
-    """`quadgen level --port <the PIL board's pty> --write FILE`: the real firmware measures, the
-    host writes a config that loads with acc_offset = the simulated bias (comments kept)."""
+def _cli_board(fw, eeprom=None):
+    """A board whose pty `quadgen level` reads (the driver only writes to it), past its gyro
+    calibration (~1.2 s) and start-up rate check."""
+    board = _board(fw, eeprom)
+    board.link.poll = lambda t: []
+    board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+    board.run_for(2.0)
+    return board
+
+
+def _level_cli(board, *args):
+    """`quadgen level --port <the PIL board's pty> ARGS`, the board stepped while it runs."""
     import os
     import subprocess
     import sys
-    from quadgen.codegen.params import load_config
-    from quadgen.pil.driver import Board
-    board = Board(fw, bench=True)
-    board.link.poll = lambda t: []          # the driver only writes; `quadgen level` reads the pty
-    out = tmp_path / "calibrated.toml"
+    cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "level", "--port", board.harness.pty,
+                            "--wait", "30", *args], stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    t_end = board.t + 60.0
     try:
-        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        board.run_for(2.0)                   # past the gyro calibration (~1.2 s)
-        cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "level", "--port", board.harness.pty,
-                                "--write", str(out), "--wait", "30"], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-        try:
-            while cli.poll() is None and board.t < 60.0:
-                board.run_for(0.05)
-            stdout, stderr = cli.communicate(timeout=30)
-        finally:
-            if cli.poll() is None:
-                cli.kill()
-        assert cli.returncode == 0, stderr
+        while cli.poll() is None and board.t < t_end:
+            board.run_for(0.05)
+        stdout, stderr = cli.communicate(timeout=30)
+    finally:
+        if cli.poll() is None:
+            cli.kill()
+    return cli.returncode, stdout, stderr
+
+
+def test_quadgen_level_writes_the_measured_offset_into_a_config(fw, tmp_path):
+    """`quadgen level --port <the PIL board's pty> --write FILE`: the real firmware measures (and
+    stores), the host writes a config that loads with acc_offset = the simulated bias (comments kept)."""
+    from quadgen.codegen.params import load_config
+    out = tmp_path / "calibrated.toml"
+    board = _cli_board(fw)
+    try:
+        code, stdout, stderr = _level_cli(board, "--write", str(out))
+        assert code == 0, stderr
         assert stdout.startswith("[estimator] acc_offset = [")
+        assert "stored in the board's EEPROM" in stdout.splitlines()[0]
         cfg = load_config(str(out))
         assert list(cfg.estimator["acc_offset"]) == pytest.approx([0.05, -0.04, 0.08], abs=0.008)
         text = out.read_text()
@@ -133,3 +153,201 @@ def test_quadgen_level_refuses_a_bad_config_before_touching_the_port(tmp_path):
     p = run_cli("level", "--port", "/dev/null-no-such-port", "--params", str(bad), "--write", str(tmp_path / "o.toml"))
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "[quad]" in p.stderr
     assert not (tmp_path / "o.toml").exists()
+
+
+# ---------------------------------------------------------------- the EEPROM record
+
+BIAS = (0.05, -0.04, 0.08)          # m/s^2: the Board's default accelerometer bias
+RECORD = 10                         # bytes at EEPROM address 0 (docs/pil.md, "The EEPROM record")
+EE_WRITE_S = 0.0034                 # the chip's (and the harness's) write time per byte
+EE_IDLE = RECORD + 2                # qg_store.c's ee_step once a write has ended (0..11: writing)
+STORED, LOADED, ERASED = ("level: acc_offset stored in EEPROM", "level: acc_offset from EEPROM",
+                          "level: EEPROM record erased")
+
+
+def crc8(data: bytes) -> int:
+    """CRC-8, polynomial 0x07, initial 0: avr-libc's _crc8_ccitt_update."""
+    c = 0
+    for b in data:
+        c ^= b
+        for _ in range(8):
+            c = ((c << 1) ^ 0x07) & 0xFF if c & 0x80 else (c << 1) & 0xFF
+    return c
+
+
+def _acks(board, command):
+    return [m.result for _, m in board.link.messages if m.get_type() == "COMMAND_ACK" and m.command == command]
+
+
+def _offsets(board):
+    from quadgen.pil.driver import named_values
+    return [[v for _, v in named_values(board, f"acc_off_{a}")] for a in "xyz"]
+
+
+def _rest_attitude(board, seconds=0.5):
+    """Mean roll, pitch (deg) of the ATTITUDE frames of the last `seconds`, the board still and level."""
+    a = [m for t, m in board.link.messages if m.get_type() == "ATTITUDE" and t >= board.t - seconds]
+    return np.degrees([np.mean([m.roll for m in a]), np.mean([m.pitch for m in a])])
+
+
+def _boot_at_rest(fw, eeprom, seconds=3.0):
+    """A boot of the board with this EEPROM image, left still and level (no command sent)."""
+    board = _board(fw, eeprom)
+    board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+    board.run_for(seconds)
+    return board
+
+
+@pytest.fixture(scope="module")
+def stored(fw, tmp_path_factory):
+    """One board, a new chip: its tilt at rest uncorrected, then a level calibration, and an arm
+    command as soon as it is measured, so that the arming happens while the EEPROM is written.
+    Returns what was seen and the EEPROM image the board left."""
+    from quadgen.pil.driver import named_values, symbol_address
+    image = tmp_path_factory.mktemp("eeprom") / "board.eep"
+    step_addr = symbol_address(fw.elf, "ee_step")
+    board = _board(fw, image)
+    seen = {"writing": [], "writing_when_armed": None}
+
+    def watch(b):                           # each 1 ms step: is the firmware writing its record?
+        writing = b.harness.peek(step_addr, 1)[0] != EE_IDLE
+        if writing:
+            seen["writing"].append(b.t)
+        if seen["writing_when_armed"] is None and b.armed():
+            seen["writing_when_armed"] = writing
+    try:
+        _wait_calibrated(board)
+        board.run_for(1.5)
+        seen["tilt_uncorrected"] = _rest_attitude(board)
+        seen["record_before"] = board.harness.eeprom(0, RECORD)
+        board.on_step = watch
+        board.link.level_calibration()
+        assert board.run_for(2.0, until=lambda b: any(s.startswith("level calibrated") for _, s in b.texts()))
+        board.link.arm(True)
+        assert board.run_for(1.0, until=lambda b: STORED in [s for _, s in b.texts()])
+        board.on_step = None
+        seen["write_s"] = seen["writing"][-1] - seen["writing"][0] + 0.001   # 1 ms steps
+        board.run_for(0.5)
+        seen["ovr"] = [v for _, v in named_values(board, "ovr")]
+        seen["faults"] = board.faults()
+        seen["acks"] = _acks(board, 241)
+        seen["offsets"] = [v[-1] for v in _offsets(board)]
+        board.link.arm(False)
+        assert board.run_for(0.5, until=lambda b: any(s == "disarmed" for _, s in b.texts()))
+    finally:
+        board.close()                       # the harness saves the EEPROM image here
+    seen["image"] = image.read_bytes()
+    return seen
+
+
+def test_the_calibration_is_stored_while_the_loop_flies_on(stored):
+    rec = stored["image"][:RECORD]
+    print("record", rec.hex(), f"written in {stored['write_s'] * 1e3:.1f} ms")
+    assert stored["record_before"] == b"\xff" * RECORD                     # a new chip
+    assert rec[:3] == bytes([0x51, 1, 2]) and rec[9] == crc8(rec[:9])    # magic, version, 8 g, CRC
+    counts = np.frombuffer(rec[3:9], "<i2")
+    assert counts * 9.80665 / 4096 == pytest.approx(stored["offsets"], abs=1e-6)   # what it sent
+    assert stored["offsets"] == pytest.approx(BIAS, abs=0.008)
+    # one byte per 3.4 ms at most: the bytes that differ from the new chip's 0xFF, each a write,
+    # the last one finished too (to 1 ms, the step)
+    writes = sum(b != 0xFF for b in rec)
+    assert stored["write_s"] >= writes * EE_WRITE_S - 0.001
+    # armed during the write, no tick missed, no fault: the write never held the loop
+    assert stored["acks"] == [0] and stored["writing_when_armed"] is True
+    assert stored["ovr"] and max(stored["ovr"]) == 0 and stored["faults"] == 0
+    assert np.hypot(*stored["tilt_uncorrected"]) > 0.3                   # the bias's tilt, deg
+
+
+def test_the_stored_offset_is_applied_at_the_next_boot_without_a_command(fw, stored, tmp_path):
+    image = tmp_path / "board.eep"
+    image.write_bytes(stored["image"])
+    board = _boot_at_rest(fw, image)
+    try:
+        texts = [s for _, s in board.texts()]
+        offsets = [v[-1] for v in _offsets(board)] if all(_offsets(board)) else None
+        tilt = _rest_attitude(board)
+        print("offsets at boot", offsets, "tilt (deg)", tilt)
+        assert LOADED in texts and _acks(board, 241) == []
+        assert offsets == pytest.approx(stored["offsets"], abs=1e-6)          # the stored counts
+        assert offsets == pytest.approx(BIAS, abs=0.008)
+        assert np.all(np.abs(tilt) < 0.1)          # level, not the bias's tilt (> 0.3 deg)
+    finally:
+        board.close()
+
+
+def _with_fs(record: bytes, fs: int) -> bytes:
+    """The record with another accelerometer full scale and its CRC made valid again."""
+    body = record[:2] + bytes([fs]) + record[3:9]
+    return body + bytes([crc8(body)])
+
+
+@pytest.mark.parametrize("damage", ["a data byte flipped", "another full scale, valid CRC"])
+def test_a_bad_record_is_ignored_and_the_config_offset_applies(fw, stored, tmp_path, damage):
+    data = bytearray(stored["image"])
+    if damage == "a data byte flipped":
+        data[4] ^= 0x01                     # x's high byte: the CRC no longer matches
+    else:
+        data[:RECORD] = _with_fs(bytes(data[:RECORD]), 3)
+    image = tmp_path / "board.eep"
+    image.write_bytes(bytes(data))
+    board = _boot_at_rest(fw, image)
+    try:
+        tilt = _rest_attitude(board)
+        print(damage, "tilt (deg)", tilt, "uncorrected", stored["tilt_uncorrected"])
+        assert LOADED not in [s for _, s in board.texts()] and not any(_offsets(board))
+        # the config's acc_offset (zero): the same tilt as the new chip's
+        assert tilt == pytest.approx(stored["tilt_uncorrected"], abs=0.08)
+        assert board.harness.eeprom(0, RECORD) == bytes(data[:RECORD])      # left as it was
+    finally:
+        board.close()
+
+
+def test_erase_is_refused_armed_then_erases_and_the_config_offset_applies_after_a_reset(fw, stored, tmp_path):
+    image = tmp_path / "board.eep"
+    image.write_bytes(stored["image"])
+    board = _board(fw, image)
+    try:
+        board.boot_and_arm()
+        board.run_for(0.2)
+        board.link.erase_level()
+        board.run_for(0.2)
+        assert _acks(board, 245) == [1]                               # TEMPORARILY_REJECTED: armed
+        assert board.harness.eeprom(0, RECORD) == stored["image"][:RECORD]
+        board.link.arm(False)
+        assert board.run_for(0.5, until=lambda b: any(s == "disarmed" for _, s in b.texts()))
+        board.link.erase_level()
+        assert board.run_for(0.5, until=lambda b: any(s.startswith(ERASED) for _, s in b.texts()))
+        assert _acks(board, 245) == [1, 0]
+        assert board.harness.eeprom(0, RECORD) == b"\xff" * RECORD
+    finally:
+        board.close()
+    board = _boot_at_rest(fw, image)
+    try:
+        assert LOADED not in [s for _, s in board.texts()] and not any(_offsets(board))
+        assert _rest_attitude(board) == pytest.approx(stored["tilt_uncorrected"], abs=0.08)
+    finally:
+        board.close()
+
+
+def test_quadgen_level_erase_is_refused_armed_then_erases(fw, stored, tmp_path):
+    """`quadgen level --erase`: one line and exit 2 when the board refuses (armed), the record
+    erased and exit 0 once disarmed."""
+    image = tmp_path / "board.eep"
+    image.write_bytes(stored["image"])
+    board = _cli_board(fw, image)
+    try:
+        board.link.arm(True)
+        board.run_for(0.3)
+        code, stdout, stderr = _level_cli(board, "--erase")
+        print(stderr)
+        assert code == 2 and len(stderr.strip().splitlines()) == 1 and "refused" in stderr
+        assert "Traceback" not in stderr and stdout == ""
+        assert board.harness.eeprom(0, RECORD) == stored["image"][:RECORD]
+        board.link.arm(False)
+        board.run_for(0.3)
+        code, stdout, stderr = _level_cli(board, "--erase")
+        assert code == 0, stderr
+        assert stdout.startswith("erased the stored level calibration") and len(stdout.strip().splitlines()) == 1
+        assert board.harness.eeprom(0, RECORD) == b"\xff" * RECORD
+    finally:
+        board.close()
