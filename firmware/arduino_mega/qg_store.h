@@ -1,5 +1,5 @@
 /* The board's level calibration (the accelerometer offset, in counts) kept in the chip's EEPROM,
- * so it survives resets and power cycles. Record layout: docs/pil.md ("The EEPROM record").
+ * so it survives resets and power cycles. Record layout: docs/telemetry.md ("The stored level calibration").
  * Reading is fast (done once at boot); writing costs ~3.4 ms a byte on the chip, so a write is
  * started here and carried out one byte per background pass, only when the EEPROM is ready:
  * nothing here ever waits. Background (or set-up) context only. */
