@@ -202,10 +202,11 @@ def _rx_counters(board, elf: Path) -> tuple[int, int, int, int]:
     return tuple(int.from_bytes(raw[i:i + 2], "little") for i in range(0, 8, 2))
 
 
-def test_inbound_framer_accepts_exactly_what_pymavlinks_c_framer_accepts(fw, tmp_path):
-    """The firmware frames inbound MAVLink itself (pymavlink's framer cost ~450 cycles a byte): over a
-    corrupted stream (junk, truncated frames, flipped bits, lying lengths, v1 and v2, other systems,
-    signed frames) it accepts and rejects the same frames as pymavlink's C framer compiled on the host."""
+def test_inbound_framer_recovers_every_intact_frame_of_a_corrupted_stream(fw, tmp_path):
+    """The firmware frames inbound MAVLink itself and resynchronises: over a corrupted stream (junk,
+    truncated frames, flipped bits, lying lengths, v1 and v2, other systems, signed frames) it
+    accepts every intact frame and nothing else, where pymavlink's C framer (the firmware's before,
+    compiled here on the host for comparison) loses the frames that follow a corrupted one."""
     import os
     import random
 
@@ -213,20 +214,19 @@ def test_inbound_framer_accepts_exactly_what_pymavlinks_c_framer_accepts(fw, tmp
 
     from quadgen.host.streamgen import build_stream, pack, random_message
     from quadgen.pil.driver import Board
-    stream, _, _ = build_stream(seed=11, n=500, p_corrupt=0.35)
+    stream, intact, foreign = build_stream(seed=11, n=500, p_corrupt=0.35)
     signer = mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
     signer.signing.secret_key = bytes(range(32))
     signer.signing.sign_outgoing = True
     signed = [pack(signer, random_message(signer, random.Random(k))) for k in range(6)]
-    stream = b"".join(signed[:3]) + stream + b"".join(signed[3:])   # (whole: pymavlink counts a bad signed
-    # frame twice, at its CRC and after its signature; the firmware once)
+    stream = b"".join(signed[:3]) + stream + b"".join(signed[3:])
     src = tmp_path / "ref.c"
     src.write_text(REFERENCE_FRAMER)
     subprocess.run(["gcc", "-O1", "-w", f"-I{fw.sketch / 'mavlink'}", str(src), "-o", str(tmp_path / "ref")], check=True)
-    ref_ok, ref_bad = map(int, subprocess.run([str(tmp_path / "ref")], input=stream, capture_output=True,
-                                              check=True).stdout.split())
-    assert ref_ok > 100 and ref_bad > 50      # the stream exercises both sides (pymavlink's framer does not
-                                              # resynchronise: it loses 2/3 of the intact frames here)
+    ref_ok, _ = map(int, subprocess.run([str(tmp_path / "ref")], input=stream, capture_output=True,
+                                        check=True).stdout.split())
+    expected = len(intact) + foreign + len(signed)
+    assert ref_ok < expected * 0.5               # the stream is hard: pymavlink keeps under half of them
     board = Board(fw, bench=True)
     try:
         board.run_for(0.5)
@@ -235,7 +235,7 @@ def test_inbound_framer_accepts_exactly_what_pymavlinks_c_framer_accepts(fw, tmp
         before = _rx_counters(board, fw.elf)
         sent, rx0 = 0, int(board.harness.stats()["uart_rx"])
         while sent < len(stream):              # the pty's buffer is finite: more is written before the line
-            try:                               # goes quiet (a silence resets the firmware's framer only)
+            try:                               # goes quiet (a silence ends a frame in progress)
                 sent += os.write(board.link.fd, stream[sent:sent + 512])
             except BlockingIOError:
                 pass
@@ -247,5 +247,5 @@ def test_inbound_framer_accepts_exactly_what_pymavlinks_c_framer_accepts(fw, tmp
         board.close()
     overflow, ok, bad, foreign_seen = (a - b for a, b in zip(after, before))
     assert overflow == 0
-    assert ok == foreign_seen == ref_ok    # every accepted frame is another system's: counted foreign
-    assert bad == ref_bad
+    assert ok == foreign_seen == expected   # every intact frame (all another system's: counted foreign)
+    assert bad >= 0.35 * 500 * 0.5          # and the corrupted ones were seen and refused

@@ -128,7 +128,7 @@
 #define QG_TX_RING 512          /* power of two */
 #endif
 #ifndef QG_RX_RING
-#define QG_RX_RING 128          /* power of two */
+#define QG_RX_RING 256          /* power of two, at most 256 (uint8_t indices); holds the longest frame accepted (145 bytes) to rescan it */
 #endif
 
 /* fault bits (HEARTBEAT.custom_mode) */

@@ -15,7 +15,9 @@ qg_tlm_t qg_tlm;
 static volatile uint8_t tx_buf[QG_TX_RING];
 static volatile uint16_t tx_head, tx_tail;    /* head: next write (loop), tail: next send (ISR) */
 static volatile uint8_t rx_buf[QG_RX_RING];
-static volatile uint8_t rx_head, rx_tail;
+static volatile uint8_t rx_head, rx_tail;      /* head: next write (ISR); tail: the oldest byte kept */
+static uint8_t rx_scan;                        /* next byte to frame (background): tail..scan is the
+                                                  frame in progress, kept to rescan if it fails */
 
 ISR(USART0_UDRE_vect)
 {
@@ -31,7 +33,8 @@ ISR(USART0_UDRE_vect)
  * the middle of a "frame" means the parser locked onto garbage (say a bogus start byte with
  * length 255 that would swallow the next real frames): it is reset at that byte. */
 unsigned long millis(void);               /* Arduino core (Timer0) */
-static volatile uint8_t rx_gap_at = 0xFF; /* ring index of the first byte after a silence */
+static volatile uint8_t rx_gap_at;       /* ring index of the first byte after a silence */
+static volatile uint8_t rx_gap;          /* ... not reached by the framer yet */
 static volatile uint32_t rx_last_ms;
 #if !QG_BENCH_MODE
 /* Flight mode: when each MAVLink v2 start byte (0xFD) arrived (the platform's clock), by its ring
@@ -51,8 +54,10 @@ ISR(USART0_RX_vect)
         qg_tlm.rx_overflow++;
         return;
     }
-    if (now - rx_last_ms >= QG_RX_GAP_MS)
+    if (now - rx_last_ms >= QG_RX_GAP_MS) {
         rx_gap_at = rx_head;
+        rx_gap = 1;
+    }
     rx_last_ms = now;
     rx_buf[rx_head] = b;
 #if !QG_BENCH_MODE
@@ -68,12 +73,12 @@ ISR(USART0_RX_vect)
 
 uint8_t qg_tlm_rx_pending(void)
 {
-    return rx_head != rx_tail;
+    return rx_head != rx_scan;
 }
 
 uint8_t qg_tlm_rx_due(void)
 {
-    uint8_t n = (uint8_t)((rx_head - rx_tail) & (QG_RX_RING - 1));
+    uint8_t n = (uint8_t)((rx_head - rx_scan) & (QG_RX_RING - 1));
     uint32_t last;
     if (n == 0)
         return 0;
@@ -130,7 +135,7 @@ static void uart_init(void)
 #warning "MAVLink headers not generated (run quadgen.firmware.prepare_sketch): no telemetry, arming impossible"
 const uint8_t qg_tlm_available = 0;
 void qg_tlm_init(void) { memset(&qg_tlm, 0, sizeof qg_tlm); uart_init(); }
-void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; rx_tail = rx_head; }
+void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; rx_tail = rx_scan = rx_head; }
 uint8_t qg_tlm_heartbeat(uint8_t a, uint32_t f) { (void)a; (void)f; return 0; }
 uint8_t qg_tlm_attitude(uint32_t ms, const float att[6]) { (void)ms; (void)att; return 0; }
 uint8_t qg_tlm_attitude_target(uint32_t ms, float a, float b, float c, float d) { (void)ms; (void)a; (void)b; (void)c; (void)d; return 0; }
@@ -191,18 +196,22 @@ static mavlink_message_t rx_msg;       /* incoming, filled by frame_byte() */
 /* Inbound framing (MAVLink v1 and v2), this firmware's own: pymavlink's mavlink_frame_char_buffer
  * costs ~450 cycles a byte on the AVR (a call per byte, its status bookkeeping), 13-21 % of the CPU
  * for a motion-capture feed in flight mode. Here a payload byte, nearly all of the traffic, is one
- * store and one CRC step (avr-libc's _crc_ccitt_update is MAVLink's X.25 CRC). It accepts what
- * pymavlink's parser accepts with signing unchecked: a message id of `entries` with its CRC_EXTRA
- * and a good checksum; unknown incompatibility flags drop the frame quietly (as pymavlink does),
- * any other frame that ends is counted bad. */
+ * store and one CRC step (avr-libc's _crc_ccitt_update is MAVLink's X.25 CRC). A frame is good
+ * with a message id of `entries`, a payload no longer than that message's, its CRC_EXTRA and a
+ * good checksum (signatures are read, not checked). Unlike pymavlink's framer it resynchronises:
+ * a frame that fails (bad checksum, unknown id, a length beyond the message's: a corrupted length
+ * byte would otherwise swallow the frames after it) is rescanned from the byte after its start,
+ * so one corrupted frame costs only itself. Unknown incompatibility flags drop a frame quietly. */
 enum { RX_IDLE, RX_LEN, RX_INCOMPAT, RX_COMPAT, RX_SEQ, RX_SYSID, RX_COMPID, RX_MSGID0, RX_MSGID1,
        RX_MSGID2, RX_PAYLOAD, RX_CRC0, RX_CRC1, RX_SIGNATURE };
-enum { FRAME_NONE, FRAME_OK, FRAME_BAD };
+enum { FRAME_NONE, FRAME_OK, FRAME_BAD, FRAME_DROP };
 static struct {
     uint8_t state, v1, idx, good, signature_left;
     uint8_t start;                     /* ring index of the frame's start byte (its arrival stamp) */
+    uint8_t hdr[3];                    /* seq, sysid, compid */
     uint16_t crc;
     uint32_t msgid;
+    const mavlink_msg_entry_t *entry;
 } rx;
 static uint8_t frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + 64];
 
@@ -217,7 +226,7 @@ void qg_tlm_init(void)
     memset(&qg_tlm, 0, sizeof qg_tlm);
     rx.state = RX_IDLE;
     tx_head = tx_tail = 0;
-    rx_head = rx_tail = 0;
+    rx_head = rx_tail = rx_scan = 0;
     uart_init();
 }
 
@@ -258,7 +267,7 @@ static void take_sample(float *dst, const float *v, uint8_t n, uint32_t *dst_clo
  * at the end of the byte: one byte time earlier) */
 static uint32_t sample_clock(void)
 {
-    uint8_t n = (uint8_t)((rx_tail - rx.start) & (QG_RX_RING - 1)), k;   /* bytes since the start byte */
+    uint8_t n = (uint8_t)((rx_scan - rx.start) & (QG_RX_RING - 1)), k;   /* bytes since the start byte */
     uint32_t c = 0;
     uint8_t found = 0;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
@@ -404,12 +413,20 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
     }
 }
 
-/* the header is complete: the payload follows, or the checksum of an empty one */
-static void header_done(void)
+/* the header is complete: the payload follows (or the checksum of an empty one), or FRAME_BAD
+   for an id we do not know or a payload longer than its message's */
+static uint8_t header_done(void)
 {
+    rx.entry = mavlink_get_msg_entry(rx.msgid);
+    if (!rx.entry || rx_msg.len > rx.entry->max_msg_len)
+        return FRAME_BAD;
     rx_msg.msgid = rx.msgid;
+    rx_msg.seq = rx.hdr[0];
+    rx_msg.sysid = rx.hdr[1];
+    rx_msg.compid = rx.hdr[2];
     rx.idx = 0;
     rx.state = rx_msg.len ? RX_PAYLOAD : RX_CRC0;
+    return FRAME_NONE;
 }
 
 /* one byte of the inbound stream, at ring index `at`: FRAME_OK when rx_msg holds a good frame */
@@ -441,29 +458,24 @@ static uint8_t frame_byte(uint8_t b, uint8_t at)
         break;
     case RX_INCOMPAT:
         rx_msg.incompat_flags = b;
-        rx.state = (b & ~MAVLINK_IFLAG_MASK) ? RX_IDLE : RX_COMPAT;   /* a feature we do not know */
+        if (b & ~MAVLINK_IFLAG_MASK)   /* a feature we do not know */
+            return FRAME_DROP;
+        rx.state = RX_COMPAT;
         break;
     case RX_COMPAT:
         rx.state = RX_SEQ;
         break;
     case RX_SEQ:
-        rx_msg.seq = b;
-        rx.state = RX_SYSID;
-        break;
     case RX_SYSID:
-        rx_msg.sysid = b;
-        rx.state = RX_COMPID;
-        break;
-    case RX_COMPID:
-        rx_msg.compid = b;
-        rx.state = RX_MSGID0;
+    case RX_COMPID:                    /* in this order, as the header's bytes */
+        rx.hdr[rx.state - RX_SEQ] = b;
+        rx.state++;
         break;
     case RX_MSGID0:
         rx.msgid = b;
         if (rx.v1)                     /* a one-byte id */
-            header_done();
-        else
-            rx.state = RX_MSGID1;
+            return header_done();
+        rx.state = RX_MSGID1;
         break;
     case RX_MSGID1:
         rx.msgid |= (uint32_t)b << 8;
@@ -471,59 +483,71 @@ static uint8_t frame_byte(uint8_t b, uint8_t at)
         break;
     case RX_MSGID2:
         rx.msgid |= (uint32_t)b << 16;
-        header_done();
-        break;
-    case RX_CRC0: {
-        const mavlink_msg_entry_t *e = mavlink_get_msg_entry(rx.msgid);
-        rx.good = 0;
-        if (e) {
-            rx.crc = _crc_ccitt_update(rx.crc, e->crc_extra);
-            rx.good = b == (uint8_t)rx.crc;
-            if (rx.idx < e->max_msg_len)   /* a v2 payload's trailing zeros are not sent */
-                memset(&_MAV_PAYLOAD_NON_CONST(&rx_msg)[rx.idx], 0, e->max_msg_len - rx.idx);
-        }
+        return header_done();
+    case RX_CRC0:
+        rx.crc = _crc_ccitt_update(rx.crc, rx.entry->crc_extra);
+        rx.good = b == (uint8_t)rx.crc;
+        if (rx.idx < rx.entry->max_msg_len)   /* a v2 payload's trailing zeros are not sent */
+            memset(&_MAV_PAYLOAD_NON_CONST(&rx_msg)[rx.idx], 0, rx.entry->max_msg_len - rx.idx);
         rx.state = RX_CRC1;
         break;
-    }
     case RX_CRC1:
         rx.good = rx.good && b == (uint8_t)(rx.crc >> 8);
+        if (!rx.good)
+            return FRAME_BAD;          /* (a signed one too: its signature is rescanned) */
         if (rx_msg.incompat_flags & MAVLINK_IFLAG_SIGNED) {
             rx.signature_left = MAVLINK_SIGNATURE_BLOCK_LEN;   /* read, not checked */
             rx.state = RX_SIGNATURE;
             break;
         }
-        rx.state = RX_IDLE;
-        return rx.good ? FRAME_OK : FRAME_BAD;
+        return FRAME_OK;
     case RX_SIGNATURE:
         if (--rx.signature_left)
             break;
-        rx.state = RX_IDLE;
-        return rx.good ? FRAME_OK : FRAME_BAD;
+        return FRAME_OK;
     default:
         break;
     }
     return FRAME_NONE;
 }
 
+/* a frame ended (good or not) or was given up: the framer starts over at ring index `from`,
+   and the bytes before it are the ISR's again */
+static void restart_at(uint8_t from)
+{
+    rx.state = RX_IDLE;
+    rx_scan = from;
+    rx_tail = from;
+}
+
 void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms)
 {
-    while (max_bytes-- && rx_tail != rx_head) {
-        uint8_t at = rx_tail, b = rx_buf[at], r;
-        if (at == rx_gap_at) {
-            rx_gap_at = 0xFF;
-            if (rx.state != RX_IDLE) {     /* mid-frame after a silence */
-                rx.state = RX_IDLE;
+    while (max_bytes-- && rx_scan != rx_head) {
+        uint8_t at = rx_scan, b = rx_buf[at], r;
+        if (rx_gap && at == rx_gap_at) {
+            rx_gap = 0;
+            if (rx.state != RX_IDLE) {     /* mid-frame after a silence: that frame was cut */
+                restart_at(at);
                 qg_tlm.rx_frames_bad++;
             }
         }
-        rx_tail = (uint8_t)((at + 1) & (QG_RX_RING - 1));
+        rx_scan = (uint8_t)((at + 1) & (QG_RX_RING - 1));
         r = frame_byte(b, at);
+        if (r == FRAME_NONE) {
+            if (rx.state == RX_IDLE)
+                rx_tail = rx_scan;         /* not in a frame: nothing to keep */
+            continue;
+        }
         if (r == FRAME_OK) {
+            rx.state = RX_IDLE;
+            rx_tail = rx_scan;
             qg_tlm.rx_frames_ok++;
             handle(&rx_msg, now_ms);
-        } else if (r == FRAME_BAD) {
-            qg_tlm.rx_frames_bad++;
+            continue;
         }
+        if (r == FRAME_BAD)
+            qg_tlm.rx_frames_bad++;
+        restart_at((uint8_t)((rx.start + 1) & (QG_RX_RING - 1)));   /* resynchronise */
     }
 }
 

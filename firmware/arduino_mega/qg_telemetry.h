@@ -26,7 +26,7 @@ typedef struct {
     float fix[6];                 /* x, y, z, dx, dy, dz */
     float target[12];             /* the law's reference order: x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi */
     uint32_t fix_clock, target_clock;
-    /* counters */
+    /* counters (last: the PIL tests read them by their place at the end) */
     uint16_t frames_dropped;      /* TX frames not queued: ring full */
     uint16_t rx_overflow;         /* RX bytes lost: ring full */
     uint16_t rx_frames_ok, rx_frames_bad, rx_frames_foreign;
