@@ -1,0 +1,59 @@
+"""What the fixed-point error bounds cost on the chip: `python bench/bench_fixed_floor.py [--law L]`.
+
+Cycles of one full-cascade `qg_law_step` (simavr, as `quadgen bench --numeric fixed`) with the
+analysis as shipped (every bound under 0.5 % of its output's full scale), with omega_r_next's bound
+left free, and with no bound at all (every product 16 x 16, nothing raised). The last column is the
+floor of the int32-signal datapath: what no precision work can go below. Not a test: the bounds
+that are left free here are required by the shipped build.
+"""
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from quadgen.codegen import chipbench
+from quadgen.codegen.emit import cfixed
+from quadgen.codegen.laws import LAWS, build_law
+from quadgen.codegen.params import load_config
+
+_SHIPPED = cfixed.output_full_scale
+
+
+def _free(names: set[str] | None):
+    """output_full_scale with the named outputs' full scale (all if None) made huge: their bounds
+    then never ask for more precision."""
+    def full_scale(law):
+        command, memory = (np.array(v, float) for v in _SHIPPED(law))
+        for vec, labels in ((command, law.command_names), (memory, law.memory_names)):
+            for i, n in enumerate(labels):
+                if names is None or n in names:
+                    vec[i] *= 1e9
+        return command, memory
+    return full_scale
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--law", choices=(*LAWS, "all"), default="all")
+    args = ap.parse_args(argv)
+    cfg = load_config()
+    cases = (("shipped", None, False), ("omega_r free", {"omega_r"}, True), ("no bound", None, True))
+    print(f"{'law':<14}" + "".join(f"{c:>14}" for c, _, _ in cases))
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in LAWS if args.law == "all" else (args.law,):
+            law, row = build_law(name, cfg), []
+            for label, names, free in cases:
+                cfixed.output_full_scale = _free(names) if free else _SHIPPED
+                try:
+                    cycles, _ = chipbench.generated(law, "fixed", Path(tmp) / name / label.replace(" ", "_"))
+                finally:
+                    cfixed.output_full_scale = _SHIPPED
+                row.append(cycles)
+            print(f"{name:<14}" + "".join(f"{c:>14,}" for c in row), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
