@@ -124,14 +124,16 @@ def test_a_bench_firmware_is_refused_for_the_seed_scenario(tmp_path_factory):
         run_pil("smc", "float", "seed", fw=fw)
 
 
-def test_flight_mode_default_rate_is_the_highest_held(tmp_path):
-    """The fixed laws' flight-mode default (500 Hz) holds with zero overruns on the seed spiral; the
-    next rate up (640 Hz: the full cascade's tick no longer fits) is refused at start-up."""
+@pytest.mark.parametrize("law, numeric, next_up", [("fl-lqi", "fixed", 640), ("backstepping", "float", 200)])
+def test_flight_mode_default_rate_is_the_highest_held(tmp_path, law, numeric, next_up):
+    """Each back end's flight-mode default (500 Hz fixed, 160 Hz float) holds with zero overruns on
+    the seed spiral with its heaviest law; the next rate up is refused at start-up (the background
+    would keep under 10 % of the CPU idle; smc and backstepping fixed hold 640 Hz, fl-lqi not)."""
     from quadgen.firmware import FLIGHT_RATE_HZ
     from quadgen.pil.driver import highest_rate_held
     require_toolchain()
-    rate, tried = highest_rate_held("smc", "fixed", rates=(640, FLIGHT_RATE_HZ["fixed"]), seconds=1.5,
+    rate, tried = highest_rate_held(law, numeric, rates=(next_up, FLIGHT_RATE_HZ[numeric]), seconds=1.5,
                                     out=tmp_path, mode="flight")
-    assert rate == FLIGHT_RATE_HZ["fixed"], [(b.rate_hz, b.refused, b.overruns) for b in tried]
+    assert rate == FLIGHT_RATE_HZ[numeric], [(b.rate_hz, b.refused, b.overruns) for b in tried]
     assert tried[0].refused and tried[-1].overruns == 0
     assert tried[-1].max_cycles["c_loop"] < 0.9 * 16e6 / rate

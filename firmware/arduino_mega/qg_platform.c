@@ -1207,8 +1207,10 @@ static void tick(uint32_t tk)
             acc_state = 0;
         }
         /* in free flight the accelerometer measures the thrust, not gravity: corrections only on the
-           bench and, in flight mode, while disarmed (on the ground); armed the gyro alone */
-        if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV && (QG_BENCH_MODE || !armed)) {
+           bench and, in flight mode, while disarmed (on the ground); armed the gyro alone (and
+           ATT_POS_MOCAP). A rate check window times the loop as in flight: no accelerometer job
+           there either (with a float law it is ~7 % of the CPU: it refused 160 Hz that flies) */
+        if (acc_state == 0 && tk - last_correction_tick >= ACC_DIV && (QG_BENCH_MODE || (!armed && !CHECK_WINDOW()))) {
             qg_estimator_acc_counts(&imu, acc_copy);
             if (was_running) acc_tick = tk;
             acc_state = 1;
