@@ -367,3 +367,59 @@ def test_a_clamp_the_ranges_prove_inactive_emits_no_comparison(op, k, binds):
     assert bool(compares) == binds
     (out,) = em.outputs.values()
     assert (out.lo, out.hi) == pytest.approx((1.7 * max(1.0, k), 1.7 * 3.0) if op == "fmax" else (1.7, 1.7 * min(3.0, k)))
+
+
+# the step's 15 table reads, each proven inside its table: cos of roll and pitch (inputs: their
+# writers clamp them), 3 reciprocal and 1 square-root mantissas (normalised), 2 quarter-wave
+# fractions (masked), asin x2 and sqrt(1 - y^2) of the tilt-clamped thrust direction and the 4
+# direct square roots of the clamped rotor speeds^2 (clamps with constants)
+UNCLAMPED_STEP = {"cos": 2, "recip": 3, "qsin": 2, "sqrt": 5, "asin": 2, "sqrt1msq": 1}
+
+
+@pytest.mark.parametrize("name", LAWS)
+def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_table(name):
+    """A read without qg_span: the emitter's proven bounds of the stored raw x give x - lo_raw in
+    [0, 2^n - 1] for the table it reads (lo_raw and n recomputed here from the table itself), and
+    every other read keeps its clamp."""
+    import re
+
+    from quadgen.codegen.emit import cfixed
+    from quadgen.codegen.emit.qformat import const_raw
+    from quadgen.codegen.emit.rewrite import strength_reduce, table_fusions
+    from quadgen.codegen.emit.walk import walk
+
+    law = build_law(name, load_config())
+    progs = [table_fusions(strength_reduce(walk(f))) for f in (law.step, law.attitude_step)]
+    _, _, bank, ems = cfixed.analyse(law, *progs)
+    tables = dict(bank.tables.values())
+    for key, em in ems.items():
+        reads = sum(len(re.findall(r"qg_lut\(", ln)) for ln in em.lines)
+        clamps = sum(len(re.findall(r"qg_span\(", ln)) for ln in em.lines)
+        assert clamps + len(em.unclamped) == reads
+        for table, (lo, hi), lo_raw, n in em.unclamped:
+            t = tables[table]
+            assert (const_raw(t.lo, t.in_frac, 32)[0], t.span_bits) == (lo_raw, n)
+            assert lo_raw <= lo <= hi <= lo_raw + (1 << n) - 1 < lo_raw + 2 ** 31, (key, table)
+    funcs = [tables[table].func for table, *_ in ems["step"].unclamped]
+    assert {f: funcs.count(f) for f in set(funcs)} == UNCLAMPED_STEP
+
+
+@pytest.mark.parametrize("input_raws, clamped", [(None, True), ({(0, 0): (2 ** 28, 3 * 2 ** 28 - 1)}, False),
+                                                 ({(0, 0): (2 ** 28 - 1, 3 * 2 ** 28 - 2)}, False),
+                                                 ({(0, 0): (2 ** 28, 3 * 2 ** 28)}, True)])
+def test_a_table_read_of_an_input_drops_its_clamp_only_with_proven_raw_bounds(input_raws, clamped):
+    """asin(x), x in [0.25, 0.75] at 30 fraction bits: the table spans 2^29 LSBs from 2^28. Read
+    straight from the input, whose raw the emitter cannot bound unless its writers' clamp is given;
+    a bound 1 LSB below the table widens it (inside asin's domain), x = 0.75 itself (2^29 LSBs
+    from lo: one beyond the last cell's end) keeps the clamp."""
+    import casadi as ca
+
+    from quadgen.codegen.emit.fixed_ops import FixedEmitter, TableBank
+    from quadgen.codegen.emit.walk import walk
+
+    x = ca.SX.sym("x")
+    prog = walk(ca.Function("asin", [x], [ca.asin(x)]))
+    em = FixedEmitter(prog, [(np.array([0.25]), np.array([0.75]))], [[30]], TableBank(),
+                      input_raws=input_raws).run()
+    assert any("qg_span(" in ln for ln in em.lines) == clamped
+    assert len(em.unclamped) == (0 if clamped else 1)

@@ -6,6 +6,7 @@ functions share the command/memory formats and the tables.
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -52,7 +53,23 @@ def _emit(law, prog: Program, ports: list[str], rng: dict, fracs: dict, bank: Ta
           levels: dict[int, int]) -> FixedEmitter:
     """One function at the given formats and multiply levels (its outputs never alias its inputs)."""
     return FixedEmitter(prog, [rng[n] for n in ports], [fracs[n] for n in ports], bank, levels,
-                        _diffs(law, ports), direct_inputs=True).run()
+                        _diffs(law, ports), direct_inputs=True, input_raws=_input_raws(ports, rng, fracs)).run()
+
+
+def _input_raws(ports: list[str], rng: dict, fracs: dict) -> dict[tuple[int, int], tuple[int, int]]:
+    """Proven raw bounds of the inputs whose writers clamp them (the memory is the law's own output:
+    none). Both writers clamp at the float32 bound b32 = float32(b) 2^f: the converters round it
+    (within 1/2 LSB), the firmware's estimator (qg_estimator_to_state, the angles) truncates it at
+    its own format and re-shifts (within 1 LSB, floor); b32 may lie tens of LSBs beyond round(b 2^f)."""
+    out = {}
+    for port, vec in enumerate(ports):
+        if vec == api.MEMORY.key:
+            continue
+        lo, hi = rng[vec]
+        for elem, f in enumerate(fracs[vec]):
+            lo32, hi32 = (float(np.float32(b * 2.0 ** f)) for b in (lo[elem], hi[elem]))
+            out[(port, elem)] = (math.floor(lo32) - 1, math.ceil(hi32) + 1)
+    return out
 
 
 def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str) -> tuple[list[str], list[float]]:

@@ -4,6 +4,8 @@ Every signal carries its C name (an int32 raw), its Q format (fractional bits), 
 its exact value (range analysis) and an affine error bound |stored - exact| <= alpha + beta*|exact|
 (absolute part from quantization, relative part through products, quotients and square roots).
 The bounds are sound for inputs inside the declared envelope (the converters clamp to it).
+A table read clamps its cell index into the table (qg_span) unless the stored input's proven raw
+bounds keep it there (see lookup).
 
 Multiplies come in three precisions, chosen per instruction by `levels` (see cfixed.analyse):
 0 = int16 x int16 -> int32, 1 = int32 x int16 (two 16-bit products), 2 = int32 x int32 (three).
@@ -12,11 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 
 from quadgen.errors import EmitError
 
 from .cnames import int_literal
-from .luts import MAX_BITS, Table, make_table
+from .luts import MAX_BITS, Table, make_table, span_bits
 from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shift
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
@@ -29,6 +32,9 @@ SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits:
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
 DIRECT_SQRT_RATIO = 32.0  # sqrt by one direct table when its error is this far below the carried error
 DIRECT_SQRT_BITS = 10     # ... of 2^10 cells (4 KB of flash)
+# where a table may be widened below its analysed lo so that a read provably needs no clamp
+# (open at the ends where f or its curvature is unbounded)
+TABLE_DOMAIN = {"asin": (-1.0, 1.0), "sqrt1msq": (-1.0, 1.0), "sqrt": (0.0, math.inf), "recip": (0.0, math.inf)}
 
 
 @dataclass
@@ -44,6 +50,7 @@ class Sig:
     stored_lo: float = -math.inf  # a proven lower bound of the stored value (after a clamp)
     src: tuple[int, int] | None = None  # (port, elem) of an input
     full: int | None = None  # a product kept in its natural format: the finer one its raw fits (see finish)
+    raws: tuple[int, int] | None = None  # proven bounds of the raw itself (a clamp with constants)
 
     @property
     def mag(self) -> float:
@@ -95,6 +102,28 @@ def _mulk(name: str, k32: int) -> str:
     return f"qg_mulk({name}, {kh}, {k32 & 0x7FFF})"
 
 
+def _shift_raws(raws: tuple[int, int] | None, f_from: int, f_to: int) -> tuple[int, int] | None:
+    """Raw bounds through `shift` (QG_SHL multiplies, qg_asr floors: both monotone)."""
+    if raws is None or f_to == f_from:
+        return raws
+    if f_to > f_from:
+        return raws[0] << (f_to - f_from), raws[1] << (f_to - f_from)
+    return raws[0] >> (f_from - f_to), raws[1] >> (f_from - f_to)
+
+
+def _clamp_raws(raws: tuple[int, int] | None, k: int, op: str) -> tuple[int, int] | None:
+    """Raw bounds of fmax / fmin of a raw in `raws` with the raw constant k."""
+    if raws is None:
+        return None
+    pick = max if op == "fmax" else min
+    return pick(raws[0], k), pick(raws[1], k)
+
+
+def _indexes(raws: tuple[int, int], lo_raw: int, n: int) -> bool:
+    """Every raw in `raws` minus lo_raw lies in [0, 2^n - 1] (an int32: no overflow either)."""
+    return lo_raw <= raws[0] and raws[1] - lo_raw <= (1 << n) - 1 < 2 ** 31
+
+
 def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
     """|a + sign*b| = |a| + |b| everywhere on the ranges."""
     bl, bh = (b.lo, b.hi) if sign > 0 else (-b.hi, -b.lo)
@@ -106,14 +135,18 @@ class FixedEmitter:
 
     def __init__(self, prog: Program, in_ranges: list[tuple], in_fracs: list[list[int]], bank: TableBank,
                  levels: dict[int, int] | None = None, diffs: dict[tuple, float] | None = None,
-                 direct_inputs: bool = False):
+                 direct_inputs: bool = False, input_raws: dict[tuple[int, int], tuple[int, int]] | None = None):
         """`diffs` {((port, elem), (port, elem)): bound}: declared ranges of input differences a - b.
         `direct_inputs`: every use reads in<port>[<elem>] itself (no local copy), for callers whose
         outputs never alias the inputs: on the AVR gcc then reloads an input from its array instead
-        of spilling a copy to the stack (the law: 4-9 % fewer cycles of the attitude step)."""
+        of spilling a copy to the stack (the law: 4-9 % fewer cycles of the attitude step).
+        `input_raws` {(port, elem): (lo, hi)}: proven bounds of an input's raw (its writers clamp it);
+        a table read straight from an input without them keeps its clamp."""
         self.prog, self.in_ranges, self.in_fracs, self.bank = prog, in_ranges, in_fracs, bank
         self.direct_inputs = direct_inputs
         self.diffs = diffs or {}
+        self.input_raws = input_raws or {}
+        self.unclamped: list[tuple[str, tuple[int, int], int, int]] = []  # (table, raw bounds, lo raw, n)
         self.levels = levels or {}
         self.sig: dict[int, Sig] = {}
         self.lines: list[str] = []
@@ -166,7 +199,8 @@ class FixedEmitter:
             return s
         if s.name not in self.widened:
             name = self.temp(f"QG_SHL({s.name}, {s.full - s.frac})")
-            self.widened[s.name] = Sig(name, s.full, s.lo, s.hi, s.alpha, s.beta, op=s.op, stored_lo=s.stored_lo)
+            self.widened[s.name] = Sig(name, s.full, s.lo, s.hi, s.alpha, s.beta, op=s.op, stored_lo=s.stored_lo,
+                                       raws=_shift_raws(s.raws, s.frac, s.full))
         return self.widened[s.name]
 
     def keep(self, out: Sig, a: Sig) -> Sig:
@@ -394,7 +428,7 @@ class FixedEmitter:
             a, b = b, a
         if b.const is not None and self._never_binds(a, b.const, op):
             out = self.keep(self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, op), a)
-            out.stored_lo = a.stored_lo
+            out.stored_lo, out.raws = a.stored_lo, a.raws
             return
         mag = max(abs(rng[0]), abs(rng[1]))
         if b.const is not None:  # a clamp: the error is a's (bounded with |exact| of the result, see report)
@@ -416,6 +450,7 @@ class FixedEmitter:
         if b.const is not None:  # the stored value is clamped too (to k's raw, then re-formatted down)
             klo = k * 2.0 ** -f_w - lsb(f_c)
             out.stored_lo = max(a.stored_lo, klo) if op == "fmax" else min(a.stored_lo, klo)
+            out.raws = _shift_raws(_clamp_raws(_shift_raws(self.raw_bounds(a), a.frac, f_w), k, op), f_w, f_c)
 
     @staticmethod
     def _never_binds(a: Sig, k: float, op: str) -> bool:
@@ -464,8 +499,8 @@ class FixedEmitter:
             raw_min = (lo - A - a.beta * lo) * 2.0 ** fe
             kmax = max(0, math.ceil(28 - math.log2(raw_min)))
             m, k, ksum = self._normalise(ea, [s for s in (16, 8, 4, 2) if s <= kmax + 1])
-            mant = Sig(m, 30, 0.25, 1.0)
-            texpr, tf, terr, _ = self.lookup("sqrt", mant, 0.25, 1.0)
+            mant = Sig(m, 30, 0.25, 1.0)  # normalised: its raw in [2^28, 2^30)
+            texpr, tf, terr, _ = self.lookup("sqrt", mant, 0.25, 1.0, raws=(1 << 28, (1 << 30) - 1))
             beta = beta + 2.0 * terr * (1.0 + beta)  # sqrt(M) >= 0.5: relative <= 2 x absolute
             f_c = self.out_frac(mag, alpha + beta * mag + 2.0 ** -20)
             # sqrt x = sqrt(M) 2^((30 - fe - k)/2): raw at f_c = lut >> (k/2 + tf - f_c - (30 - fe)/2)
@@ -489,15 +524,62 @@ class FixedEmitter:
         return True
 
     # tables --------------------------------------------------------------------------------
-    def lookup(self, func: str, a: Sig, lo: float, hi: float, offset: float = 0.0,
-               bits: int | None = None) -> tuple[str, int, float, Table]:
-        """func(a + offset) from a table over [lo, hi] (of 2^bits cells if given): (expr, frac,
-        absolute error incl. a's error, table)."""
+    def raw_bounds(self, a: Sig) -> tuple[int, int] | None:
+        """Proven bounds of a's stored raw, or None: an input's from its writers; any other signal's
+        from its exact range widened by its error bound and one last place each side (the error
+        bound's own float rounding), in exact arithmetic, and from the constants of a clamp it went
+        through (`raws`)."""
+        if a.src is not None:
+            return self.input_raws.get(a.src)
+        if a.const is not None or not (math.isfinite(a.lo) and math.isfinite(a.hi)):
+            return a.raws
+        scale, err = Fraction(2) ** a.frac, Fraction(a.err)
+        lo, hi = math.floor((Fraction(a.lo) - err) * scale) - 1, math.ceil((Fraction(a.hi) + err) * scale) + 1
+        if a.raws is not None:  # both are proven: their intersection is
+            lo, hi = max(lo, a.raws[0]), min(hi, a.raws[1])
+        return lo, hi
+
+    def _clamp_free_lo(self, func: str, a: Sig, lo: float, hi: float, raws: tuple[int, int] | None) -> float | None:
+        """The table's lo (lo, or lowered to the raw's proven minimum inside func's domain) at which
+        every stored raw indexes the table: x - lo_raw in [0, 2^n - 1], checked in integers. Else None."""
+        if raws is None:
+            return None
+        dom_lo, _ = TABLE_DOMAIN.get(func, (-math.inf, math.inf))
+        lo_raw, _ = const_raw(lo, a.frac, 32)
+        if raws[0] < lo_raw:  # widen by the next power of two of LSBs: nearby reads share one table
+            lo_raw -= 1 << (lo_raw - raws[0] - 1).bit_length()
+            lo = lo_raw * 2.0 ** -a.frac  # exact: a power-of-two scaling
+            if not dom_lo < lo:
+                return None
+        return lo if _indexes(raws, lo_raw, span_bits(lo, hi, a.frac)) else None
+
+    def _shared_lo(self, func: str, a: Sig, hi: float, bits: int | None, raws: tuple[int, int], lo: float) -> float:
+        """The lowest lo of an existing table of func on [.., hi] at a's format that a's raw still
+        indexes without a clamp (flash: reads of nearby ranges share one table), else lo."""
+        for (f, t_lo, t_hi, t_frac, t_bits), (_, t) in self.bank.tables.items():
+            if (f, t_hi, t_frac, t_bits) == (func, hi, a.frac, bits) and t_lo < lo:
+                if _indexes(raws, const_raw(t_lo, a.frac, 32)[0], t.span_bits):
+                    lo = t_lo
+        return lo
+
+    def lookup(self, func: str, a: Sig, lo: float, hi: float, bits: int | None = None,
+               raws: tuple[int, int] | None = None) -> tuple[str, int, float, Table]:
+        """func(a) from a table over [lo, hi] (of 2^bits cells if given): (expr, frac, absolute error
+        incl. a's error, table). The index is clamped into the table unless a's raw (bounds `raws`,
+        else raw_bounds) provably stays inside it."""
         a = self.fine(a)
-        name, t = self.bank.get(func, lo, hi, a.frac, bits)
-        lo_raw, _ = const_raw(lo - offset, a.frac, 32)
+        raws = raws or self.raw_bounds(a)
+        free_lo = self._clamp_free_lo(func, a, lo, hi, raws)
+        if free_lo is not None:
+            free_lo = self._shared_lo(func, a, hi, bits, raws, free_lo)
+        name, t = self.bank.get(func, lo if free_lo is None else free_lo, hi, a.frac, bits)
+        lo_raw, _ = const_raw(t.lo, a.frac, 32)
         n, bits = t.span_bits, t.bits
-        d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
+        if free_lo is None:
+            d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
+        else:
+            self.unclamped.append((name, raws, lo_raw, n))
+            d = self.temp(f"{a.name} - {int_literal(lo_raw, 32)}")
         # one shift puts the cell index in the high half and the 16-bit fraction in the low half
         cell, _ = shift(d, n - bits - 16, 0)
         err = t.method_error + t.slope * (a.err + lsb(a.frac))  # lo rounded to the input grid
@@ -522,7 +604,7 @@ class FixedEmitter:
         u = self.temp(f"{self.quadrant_base[a.name]} + {int_literal(int(off) << fu, 32)}")
         q = self.temp(f"(uint8_t)qg_asr({u}, {fu})", "uint8_t")
         r = self.temp(f"({q} & 1u) ? {int_literal(mask, 32)} - ({u} & {int_literal(mask, 32)}) : ({u} & {int_literal(mask, 32)})")
-        texpr, tf, terr, _ = self.lookup("qsin", Sig(r, fu, 0.0, 1.0), 0.0, 1.0)
+        texpr, tf, terr, _ = self.lookup("qsin", Sig(r, fu, 0.0, 1.0), 0.0, 1.0, raws=(0, mask))  # masked
         y = self.temp(texpr)
         return f"(({q} & 2u) ? -{y} : {y})", tf, terr + math.pi / 2 * u_err
 
@@ -561,8 +643,8 @@ class FixedEmitter:
         raw_min = (lo - e_lo) * 2.0 ** b.frac
         kmax = max(0, math.ceil(29 - math.log2(raw_min)))
         m, k, ksum = self._normalise(f"{'-' if neg else ''}{b.name}", [s for s in (16, 8, 4, 2, 1) if s <= kmax])
-        mant = Sig(m, 30, 0.5, 1.0)
-        expr, rfrac, terr, t = self.lookup("recip", mant, 0.5, 1.0)
+        mant = Sig(m, 30, 0.5, 1.0)  # normalised: its raw in [2^29, 2^30)
+        expr, rfrac, terr, t = self.lookup("recip", mant, 0.5, 1.0, raws=(1 << 29, (1 << 30) - 1))
         f_r = self.out_frac(1.0 / lo, 0.0)
         # 1/b = (1/M) 2^(frac_b + k - 30): raw at f_r = R >> (rfrac + 30 - frac_b - f_r - k)
         c = rfrac + 30 - b.frac - f_r

@@ -60,11 +60,15 @@ def _max_on(fn, lo: float, hi: float) -> float:
     return float(np.max(fn(np.linspace(lo, hi, DENSE))))
 
 
+def span_bits(lo: float, hi: float, in_frac: int) -> int:
+    """n of the table over [lo, hi]: it spans 2^n input LSBs from lo."""
+    return max(MIN_BITS, math.ceil(math.log2(max((hi - lo) * 2.0 ** in_frac, 2.0))))
+
+
 def make_table(func: str, lo: float, hi: float, in_frac: int, target: float, max_bits: int = MAX_BITS) -> Table:
     """The smallest table of at most 2^max_bits cells whose method error is below `target` (else the largest)."""
     f, d1, d2 = FUNCS[func]
-    span_raw = (hi - lo) * 2.0 ** in_frac
-    n = max(MIN_BITS, math.ceil(math.log2(max(span_raw, 2.0))))
+    n = span_bits(lo, hi, in_frac)
     curv = _max_on(d2, lo, hi)
     slope = _max_on(lambda x: np.abs(d1(x)), lo, hi)
     fmax = _max_on(lambda x: np.abs(f(x)), lo, hi)

@@ -894,9 +894,9 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v10 = (v6 - qg_asr(v9, 2));
     const int32_t v12 = (v10 + qg_asr(in1[10], 3));
     const int32_t v13 = qg_mulw(v12, 17039);
-    const int32_t t1 = qg_span(in0[6] - -655911555L, 2147483647L);
+    const int32_t t1 = in0[6] - -655911555L;
     const int32_t v15 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t1, 5)), 5);
-    const int32_t t2 = qg_span(in0[7] - -655911555L, 2147483647L);
+    const int32_t t2 = in0[7] - -655911555L;
     const int32_t v17 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t2, 5)), 5);
     const int32_t v18 = qg_mulf(v15, v17);
     const int32_t v20 = v18;
@@ -904,7 +904,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     int32_t qg_m4 = t3;
     int8_t qg_k4 = 0;
     if (qg_m4 < 536870912L) { qg_m4 = QG_SHL(qg_m4, 1); qg_k4 += 1; }
-    const int32_t t5 = qg_span(qg_m4 - 536870912L, 536870911L);
+    const int32_t t5 = qg_m4 - 536870912L;
     const int32_t t6 = qg_shr_in(qg_lut(qg_lut1_recip, qg_asr(t5, 3)), (int8_t)(-4 - qg_k4), -5, -4);
     const int32_t t7 = QG_SHL(v13, 1);
     const int32_t v21 = qg_mul(QG_HI15(t7), QG_HI15(t6));
@@ -918,7 +918,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t9 = t8 + 1073741824L;
     const uint8_t t10 = (uint8_t)qg_asr(t9, 28);
     const int32_t t11 = (t10 & 1u) ? 268435455L - (t9 & 268435455L) : (t9 & 268435455L);
-    const int32_t t12 = qg_span(t11 - 0L, 268435455L);
+    const int32_t t12 = t11 - 0L;
     const int32_t t13 = qg_lut(qg_lut2_qsin, qg_asr(t12, 1));
     const int32_t v35 = QG_SHL(((t10 & 2u) ? -t13 : t13), 4);
     const int32_t v37 = ((v33 < 0) ? -v33 : v33);
@@ -927,13 +927,13 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     int8_t qg_k14 = 0;
     if (qg_m14 < 268435456L) { qg_m14 = QG_SHL(qg_m14, 2); qg_k14 += 2; }
     if (qg_m14 < 536870912L) { qg_m14 = QG_SHL(qg_m14, 1); qg_k14 += 1; }
-    const int32_t t15 = qg_span(qg_m14 - 536870912L, 536870911L);
+    const int32_t t15 = qg_m14 - 536870912L;
     const int32_t t16 = qg_shr_in(qg_lut(qg_lut1_recip, qg_asr(t15, 3)), (int8_t)(-2 - qg_k14), -5, -2);
     const int32_t v39 = qg_mul(QG_HI15(v35), QG_HI15(t16));
     const int32_t t17 = t8 + 1342177280L;
     const uint8_t t18 = (uint8_t)qg_asr(t17, 28);
     const int32_t t19 = (t18 & 1u) ? 268435455L - (t17 & 268435455L) : (t17 & 268435455L);
-    const int32_t t20 = qg_span(t19 - 0L, 268435455L);
+    const int32_t t20 = t19 - 0L;
     const int32_t t21 = qg_lut(qg_lut2_qsin, qg_asr(t20, 1));
     const int32_t v41 = QG_SHL(((t18 & 2u) ? -t21 : t21), 4);
     const int32_t v42 = qg_mul(QG_HI15(v41), 20972);
@@ -952,7 +952,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t24 = v58;
     const int32_t t25 = 76984126L;
     const int32_t v60 = QG_SHL(((t24 < t25) ? t24 : t25), 3);
-    const int32_t t26 = qg_span(v60 - -615873009L, 2147483647L);
+    const int32_t t26 = v60 - -615873009L;
     const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, qg_asr(t26, 5)), 7);
     out0[4] = v61;
     const int32_t v62 = qg_asr((v61 - in0[6]), 1);
@@ -1056,15 +1056,15 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t54 = 536870912L;
     const int32_t v143 = ((t53 < t54) ? t53 : t54);
     out1[5] = v143;
-    const int32_t t55 = qg_span(v103 - 7372800L, 1073741823L);
+    const int32_t t55 = v103 - 7372800L;
     const int32_t v144 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t55, 4)), 8);
-    const int32_t t56 = qg_span(v108 - 7372800L, 1073741823L);
+    const int32_t t56 = v108 - 7372800L;
     const int32_t v145 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t56, 4)), 8);
     const int32_t v146 = (v144 - v145);
-    const int32_t t57 = qg_span(v112 - 7372800L, 1073741823L);
+    const int32_t t57 = v112 - 7372800L;
     const int32_t v147 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t57, 4)), 8);
     const int32_t v148 = qg_asr((v146 + v147), 1);
-    const int32_t t58 = qg_span(v116 - 7372800L, 1073741823L);
+    const int32_t t58 = v116 - 7372800L;
     const int32_t v149 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t58, 4)), 8);
     const int32_t v150 = (v148 - qg_asr(v149, 1));
     out1[6] = v150;
@@ -1073,9 +1073,9 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
 /* fake_attitude_step: integer only, 96 statements */
 static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
-    const int32_t t1 = qg_span(in0[6] - -655911555L, 2147483647L);
+    const int32_t t1 = in0[6] - -655911555L;
     const int32_t v2 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t1, 5)), 5);
-    const int32_t t2 = qg_span(in0[7] - -655911555L, 2147483647L);
+    const int32_t t2 = in0[7] - -655911555L;
     const int32_t v4 = QG_SHL(qg_lut(qg_lut0_cos, qg_asr(t2, 5)), 5);
     const int32_t v5 = qg_mulw(v4, QG_HI15(v2));
     const int32_t v7 = v5;
@@ -1083,7 +1083,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     int32_t qg_m4 = t3;
     int8_t qg_k4 = 0;
     if (qg_m4 < 536870912L) { qg_m4 = QG_SHL(qg_m4, 1); qg_k4 += 1; }
-    const int32_t t5 = qg_span(qg_m4 - 536870912L, 536870911L);
+    const int32_t t5 = qg_m4 - 536870912L;
     const int32_t t6 = qg_shr_in(qg_lut(qg_lut1_recip, qg_asr(t5, 3)), (int8_t)(-4 - qg_k4), -5, -4);
     const int32_t v8 = qg_mul(QG_HI15(in1[3]), QG_HI15(t6));
     out0[0] = v8;
@@ -1169,15 +1169,15 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t34 = 536870912L;
     const int32_t v77 = ((t33 < t34) ? t33 : t34);
     out1[5] = v77;
-    const int32_t t35 = qg_span(v43 - 7372800L, 1073741823L);
+    const int32_t t35 = v43 - 7372800L;
     const int32_t v78 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t35, 4)), 8);
-    const int32_t t36 = qg_span(v48 - 7372800L, 1073741823L);
+    const int32_t t36 = v48 - 7372800L;
     const int32_t v79 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t36, 4)), 8);
     const int32_t v80 = (v78 - v79);
-    const int32_t t37 = qg_span(v52 - 7372800L, 1073741823L);
+    const int32_t t37 = v52 - 7372800L;
     const int32_t v81 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t37, 4)), 8);
     const int32_t v82 = qg_asr((v80 + v81), 1);
-    const int32_t t38 = qg_span(v56 - 7372800L, 1073741823L);
+    const int32_t t38 = v56 - 7372800L;
     const int32_t v83 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t38, 4)), 8);
     const int32_t v84 = (v82 - qg_asr(v83, 1));
     out1[6] = v84;
