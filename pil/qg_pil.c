@@ -135,6 +135,15 @@ static void reply(const char *fmt, ...)
     fflush(ctl_out);
 }
 
+/* "data <hex>" of n bytes (n <= 256): the answer of both peeks, SRAM and EEPROM */
+static void reply_hex(const uint8_t *p, unsigned long n)
+{
+    char out[2 * 256 + 1] = "";
+    for (unsigned long i = 0; i < n; i++)
+        sprintf(out + 2 * i, "%02x", p[i]);
+    reply("data %s", out);
+}
+
 static void do_step(char *args)
 {
     double us, v[6];
@@ -292,15 +301,12 @@ static void do_eeprom(char *args, const char *path)
         return;
     }
     uint8_t buf[256];
-    char out[2 * 256 + 1];
     avr_eeprom_desc_t d = {.ee = buf, .offset = (uint16_t)off, .size = (uint32_t)n};
     if (avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &d) == -2) {
         reply("err eeprom: no EEPROM module");
         return;
     }
-    for (unsigned long i = 0; i < n; i++)
-        sprintf(out + 2 * i, "%02x", buf[i]);
-    reply("data %s", out);
+    reply_hex(buf, n);
 }
 
 static void do_fault(char *args)
@@ -443,15 +449,12 @@ int main(int argc, char **argv)
         else if (!strcmp(line, "peek")) {
             /* peek <data address> <n>: n bytes of SRAM as hex (a firmware variable by symbol) */
             unsigned long addr = 0, n = 0;
-            char out[2 * 256 + 1];
             if (sscanf(args, "%li %li", (long *)&addr, (long *)&n) != 2 || n == 0 || n > 256 ||
                 addr + n > avr->ramend + 1UL) {
                 reply("err peek ADDR N (N <= 256)");
                 continue;
             }
-            for (unsigned long i = 0; i < n; i++)
-                sprintf(out + 2 * i, "%02x", avr->data[addr + i]);
-            reply("data %s", out);
+            reply_hex(&avr->data[addr], n);
         } else if (!strcmp(line, "poke")) {
             /* poke <data address> <hex bytes>: overwrite SRAM (fault injection: memory upset) */
             unsigned long addr = 0;
