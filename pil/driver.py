@@ -123,14 +123,19 @@ def build_firmware(law_name: str, numeric: str = "float", params: str | None = N
     return BuiltFirmware(fw.elf, fw.hex, folder, fw.size.flash, fw.size.ram, law)
 
 
-def symbol_address(elf: Path, name: str) -> int:
-    """SRAM (data space) address of a firmware variable, for Harness.peek/poke."""
-    out = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
+def symbol(elf: Path, name: str) -> tuple[int, int]:
+    """(SRAM (data space) address, size in bytes, 0 if unknown) of a firmware variable, for
+    Harness.peek/poke."""
+    out = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     for line in out.splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[2] == name:
-            return int(parts[0], 16) - 0x800000
+        if len(parts) in (3, 4) and parts[-1] == name:
+            return int(parts[0], 16) - 0x800000, int(parts[1], 16) if len(parts) == 4 else 0
     raise PilError(f"symbol {name} not in {elf}")
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    return symbol(elf, name)[0]
 
 
 # ---------------------------------------------------------------- the harness process

@@ -195,9 +195,8 @@ int main(void)   /* pymavlink's own C framer over stdin: frames accepted, frames
 
 def _rx_counters(board, elf: Path) -> tuple[int, int, int, int]:
     """(rx_overflow, rx_frames_ok, rx_frames_bad, rx_frames_foreign): the last four uint16 of qg_tlm."""
-    out = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
-    addr, size = next((int(a, 16) - 0x800000, int(n, 16)) for a, n, _, name in
-                      (ln.split() for ln in out.splitlines() if len(ln.split()) == 4) if name == "qg_tlm")
+    from quadgen.pil.driver import symbol
+    addr, size = symbol(elf, "qg_tlm")
     raw = board.harness.peek(addr + size - 8, 8)
     return tuple(int.from_bytes(raw[i:i + 2], "little") for i in range(0, 8, 2))
 
