@@ -23,9 +23,13 @@ from quadgen.errors import ToolchainError
 CFLAGS = ("-O2", "-fPIC", "-shared", "-fno-math-errno")
 
 
+def cache_root() -> Path:
+    """quadgen's cache folder ($QUADGEN_CACHE, else ~/.cache/quadgen)."""
+    return Path(os.environ.get("QUADGEN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "quadgen"))
+
+
 def cache_dir() -> Path:
-    root = os.environ.get("QUADGEN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "quadgen")
-    path = Path(root) / "native"
+    path = cache_root() / "native"
     path.mkdir(parents=True, exist_ok=True)
     return path
 

@@ -15,6 +15,8 @@ import numpy as np
 from quadgen.errors import EmitError
 
 from . import api
+from .allocation import cheapest
+from .cost import estimate
 from .cnames import float_literal, int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
 from .fixed_ops import FixedEmitter, TableBank
@@ -175,7 +177,28 @@ def analyse(law, step: Program, attitude: Program):
     if _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
         bank = TableBank()
         ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
+    if _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
+        bank = TableBank()
+        ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
     return rng, fracs, bank, ems
+
+
+def _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> bool:
+    """Replace each function's greedy levels by the cheapest allocation (allocation.cheapest) that
+    keeps every output under BUDGET of its full scale, or under its greedy bound if that was above,
+    and in its format."""
+    changed = False
+    for key, prog in progs.items():
+        def emitted(lv, prog=prog, key=key):
+            em = _emit(law, prog, ports[key], rng, fracs, TableBank(dict(bank.tables)), lv)
+            bounds, fit = _bounds_and_fit(em, fracs)
+            return bounds, fit and not em.failures, estimate(em.lines)
+        ref, _ = _bounds_and_fit(ems[key], fracs)
+        better = cheapest(levels[key], sorted(ems[key].share), emitted, np.maximum(BUDGET * full_scale, ref))
+        if better is not None:
+            levels[key] = better
+            changed = True
+    return changed
 
 
 def _bounds_and_fit(em: FixedEmitter, fracs: dict) -> tuple[np.ndarray, bool]:

@@ -95,8 +95,8 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
     if numeric == "float":
         ctx = cfloat.context(step_prog, att_prog)
     else:
-        from . import cfixed
-        ctx = cfixed.context(law, step_prog, att_prog, banner(name, numeric, config, ".cfixed"))
+        from . import fixed_cache
+        ctx = fixed_cache.context(law, step_prog, att_prog, banner(name, numeric, config, ".cfixed"))
     vectors = [{"key": v.key, "macro": v.macro, "size": v.size, "names": getattr(law, f"{v.key}_names"), "struct": v.struct,
                 "ctype": ctx["ctypes"].get(v.key, "qg_real_t"), "frac_bits": ctx["frac_bits"].get(v.key, [])}
                for v in api.VECTORS]
@@ -116,6 +116,6 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
 
 def fixed_analysis(law):
     """The fixed-point back end's analysis of a Law (formats, per-output error bounds, full scale)."""
-    from . import cfixed
+    from . import fixed_cache
     step_prog, att_prog = strength_reduce(walk(law.step)), strength_reduce(walk(law.attitude_step))
-    return cfixed.context(law, step_prog, att_prog, banner(law.name, "fixed", law.config, ".cfixed"))["analysis"]
+    return fixed_cache.context(law, step_prog, att_prog, banner(law.name, "fixed", law.config, ".cfixed"))["analysis"]
