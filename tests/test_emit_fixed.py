@@ -423,3 +423,24 @@ def test_a_table_read_of_an_input_drops_its_clamp_only_with_proven_raw_bounds(in
                       input_raws=input_raws).run()
     assert any("qg_span(" in ln for ln in em.lines) == clamped
     assert len(em.unclamped) == (0 if clamped else 1)
+
+
+@pytest.mark.parametrize("rate", [500.0, 640.0])
+@pytest.mark.parametrize("name", LAWS)
+def test_fixed_c_compiles_for_the_avr_at_the_flight_rates(name, rate, tmp_path):
+    """Every law's fixed C compiles with avr-gcc (warnings as errors) at the flight-mode rates: each
+    rate gives other constants, so another precision allocation and other register pressure around
+    the inline-asm multiplies (fl-lqi at 500 Hz once left gcc's reload no upper register:
+    "can't find a register in class SIMPLE_LD_REGS")."""
+    import shutil
+
+    from quadgen.codegen import avrbuild
+    from quadgen.codegen.emit import law_sources
+
+    if shutil.which("avr-gcc") is None:
+        pytest.skip("needs avr-gcc")
+    law = build_law(name, load_config(), ctrl_rate=rate)
+    for fname, text in law_sources(law, "fixed").items():
+        (tmp_path / fname).write_text(text)
+    obj = avrbuild.compile_object(tmp_path / "qg_law.c", tmp_path / "qg_law.o", [tmp_path], werror=True)
+    assert obj.stat().st_size > 0

@@ -159,12 +159,13 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 #define QG_ASM_SPLIT_A \
     "movw r20, %A[a]\n\t" "andi r21, 0x7F\n\t" "lsl %B[a]\n\t" "rol %C[a]\n\t" "rol %D[a]\n\t" \
     "movw r16, %C[a]\n\t" "clr %[z]\n\t"
-/* a = ah * k (AVR201 muls16x16_32, k an int16 operand in an upper register pair) */
-#define QG_ASM_AH_TIMES(k) \
-    "muls r17, %B[" k "]\n\t" "movw %C[a], r0\n\t" "mul r16, %A[" k "]\n\t" "movw %A[a], r0\n\t" \
-    "mulsu r17, %A[" k "]\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" \
-    "adc %D[a], %[z]\n\t" "mulsu %B[" k "], r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" \
+/* a = ah * k (AVR201 muls16x16_32), k's bytes in upper registers: lo, hi as asm operand text */
+#define QG_ASM_AH_TIMES_IN(lo, hi) \
+    "muls r17, " hi "\n\t" "movw %C[a], r0\n\t" "mul r16, " lo "\n\t" "movw %A[a], r0\n\t" \
+    "mulsu r17, " lo "\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" \
+    "adc %D[a], %[z]\n\t" "mulsu " hi ", r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" \
     "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
+#define QG_ASM_AH_TIMES(k) QG_ASM_AH_TIMES_IN("%A[" k "]", "%B[" k "]")
 /* a += c >> 15 (c's bits 15..30 in C, D after one step left, the sign, from the carry, above) */
 #define QG_ASM_ADD_C15 \
     "lsl %B[c]\n\t" "rol %C[c]\n\t" "rol %D[c]\n\t" "sbc %A[c], %A[c]\n\t" "add %A[a], %C[c]\n\t" \
@@ -209,44 +210,49 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
    16 x 16 products: ah kh + floor((ah kl + al kh - lo) / 2^15), lo the two cross products' low-byte
    products (each under 2^16, not computed); the cross sum fits int32 and is truncated once. The
    result is at most six units below the exact one (and never above it). */
+#ifdef __AVR__
+/* The block needs all eight upper registers that mulsu reads (r16..r23): a split into r16..r17 (ah)
+   and r20..r21 (al), k into r18..r19 (kh) and r22..r23 (kl) inside the block. Clobbered, not
+   operands: operands of that class ("a") can leave gcc's reload no register at all in a crowded
+   step ("can't find a register in class SIMPLE_LD_REGS", seen with fl-lqi at 500 Hz); clobbered
+   registers it only spills around the block. (kh, kl as register variables in r18, r22: 0.2 %
+   faster over the three full steps, but they are still operands reload has to place.) */
+#define QG_ASM_MULK_BODY \
+    QG_ASM_SPLIT_A \
+    QG_ASM_AH_TIMES_IN("r18", "r19")  /* a = ah kh */ \
+    /* c = ah kl, but for the low bytes' product */ \
+    "muls r17, r23\n\t" "movw %C[c], r0\n\t" "clr %B[c]\n\t" "mulsu r17, r22\n\t" "sbc %D[c], %[z]\n\t" \
+    "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
+    "mul r23, r16\n\t"        /* kl's high byte is under 0x80: no sign */ \
+    "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
+    /* c += al kh, but for the low bytes' product */ \
+    "muls r21, r19\n\t" "add %C[c], r0\n\t" "adc %D[c], r1\n\t" "mulsu r19, r20\n\t" "sbc %D[c], %[z]\n\t" \
+    "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
+    "mul r21, r18\n\t"        /* al's high byte is under 0x80: no sign */ \
+    "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
+    QG_ASM_ADD_C15
+#define QG_ASM_MULK_CLOBBERS "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23"
+#endif
+
+/* constants kh, kl (every call of the generated code) are loaded with ldi in the block, others
+   moved in */
 static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t kh, int16_t kl)
 {
 #ifdef __AVR__
-    /* a split once into r16..r17 (ah) and r20..r21 (al); kh, kl in the other upper registers */
     int32_t c;
     uint8_t z;
-    __asm__(QG_ASM_SPLIT_A
-            QG_ASM_AH_TIMES("kh")  /* a = ah kh */
-            /* c = ah kl, but for the low bytes' product */
-            "muls r17, %B[kl]\n\t"
-            "movw %C[c], r0\n\t"
-            "clr %B[c]\n\t"
-            "mulsu r17, %A[kl]\n\t"
-            "sbc %D[c], %[z]\n\t"
-            "add %B[c], r0\n\t"
-            "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t"
-            "mul %B[kl], r16\n\t"       /* kl's high byte is under 0x80: no sign */
-            "add %B[c], r0\n\t"
-            "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t"
-            /* c += al kh, but for the low bytes' product */
-            "muls r21, %B[kh]\n\t"
-            "add %C[c], r0\n\t"
-            "adc %D[c], r1\n\t"
-            "mulsu %B[kh], r20\n\t"
-            "sbc %D[c], %[z]\n\t"
-            "add %B[c], r0\n\t"
-            "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t"
-            "mul r21, %A[kh]\n\t"       /* al's high byte is under 0x80: no sign */
-            "add %B[c], r0\n\t"
-            "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t"
-            QG_ASM_ADD_C15
-            : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
-            : [kh] "a"(kh), [kl] "a"(kl)
-            : "r16", "r17", "r20", "r21");
+    if (__builtin_constant_p(kh) && __builtin_constant_p(kl))
+        __asm__("ldi r18, lo8(%[kh])\n\t" "ldi r19, hi8(%[kh])\n\t" "ldi r22, lo8(%[kl])\n\t" "ldi r23, hi8(%[kl])\n\t"
+                QG_ASM_MULK_BODY
+                : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+                : [kh] "i"(kh), [kl] "i"(kl)
+                : QG_ASM_MULK_CLOBBERS);
+    else
+        __asm__("movw r18, %[kh]\n\t" "movw r22, %[kl]\n\t"
+                QG_ASM_MULK_BODY
+                : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+                : [kh] "r"(kh), [kl] "r"(kl)
+                : QG_ASM_MULK_CLOBBERS);
     return a;
 #else
     const int16_t ah = QG_HI15(a), al = (int16_t)(a & 0x7FFF);
@@ -255,10 +261,23 @@ static inline __attribute__((always_inline)) int32_t qg_mulk(int32_t a, int16_t 
 #endif
 }
 
-/* (a * b) >> 30 for |a|, |b| < 2^30, within six units: qg_mulk with b split at run time */
+/* (a * b) >> 30 for |a|, |b| < 2^30, within six units: qg_mulk with b split at run time (in the
+   block: kh = b's bits 15..30, kl = its bits 0..14) */
 static inline __attribute__((always_inline)) int32_t qg_mulf(int32_t a, int32_t b)
 {
+#ifdef __AVR__
+    int32_t c;
+    uint8_t z;
+    __asm__("movw r22, %A[b]\n\t" "andi r23, 0x7F\n\t" "movw r18, %C[b]\n\t" "mov __tmp_reg__, %B[b]\n\t"
+            "lsl __tmp_reg__\n\t" "rol r18\n\t" "rol r19\n\t"
+            QG_ASM_MULK_BODY
+            : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+            : [b] "r"(b)
+            : QG_ASM_MULK_CLOBBERS);
+    return a;
+#else
     return qg_mulk(a, QG_HI15(b), (int16_t)(b & 0x7FFF));
+#endif
 }
 
 /* qg_mulf(a, a) with two products (its two cross products are the same one) */
