@@ -66,10 +66,16 @@ def count_cycles(runner_exe: Path, elf: Path) -> list[int]:
     return [int(v) for v in re.findall(r"^cycles (\d+)$", done.stdout, re.M)]
 
 
-def _points(law) -> list[dict]:
+# the step benchmarked: qg_law.h's function, its reference vector, the Law's CasADi Function
+STEPS = {"step": ("qg_law_step", "qg_reference", "reference", "step"),
+         "attitude": ("qg_attitude_step", "qg_attitude_reference", "attitude_reference", "attitude_step")}
+
+
+def _points(law, step: str = "step") -> list[dict]:
     pts = sample(law, N_POINTS, seed=7)
+    ref = STEPS[step][2]
     return [{"state": [float_literal(v) for v in pts["state"][k]],
-             "reference": [float_literal(v) for v in pts["reference"][k]]} for k in range(N_POINTS)]
+             "reference": [float_literal(v) for v in pts[ref][k]]} for k in range(N_POINTS)]
 
 
 def _measure(run: Path, work: Path, sources: list[Path], elf_name: str, werror: set[str]) -> tuple[int, avrbuild.Size]:
@@ -83,38 +89,39 @@ def _measure(run: Path, work: Path, sources: list[Path], elf_name: str, werror: 
             avrbuild.linked_size(fw.elf, work / "obj" / f"{sources[-1].name}.o"))
 
 
-def casadi_peer(law, work: Path) -> tuple[int, avrbuild.Size]:
-    """Cycles of CasADi's own generated C of law.step on the chip."""
+def casadi_peer(law, work: Path, step: str = "step") -> tuple[int, avrbuild.Size]:
+    """Cycles of CasADi's own generated C of law.step (or law.attitude_step) on the chip."""
     work.mkdir(parents=True, exist_ok=True)
     cg = ca.CodeGenerator("casadi_peer.c", {"casadi_real": "float", "casadi_int": "int16_t", "with_header": True})
-    cg.add(law.step)
+    f = getattr(law, STEPS[step][3])
+    cg.add(f)
     cg.generate(str(work) + "/")
     peer_c = work / "casadi_peer.c"
     peer_c.write_text("#include <stdint.h>\n" + peer_c.read_text())
     main = work / "bench_peer.c"
-    f = law.step
     main.write_text(render("bench_main.c.j2", banner=f"quadgen chip benchmark, CasADi peer of {f.name()}",
-                           peer=True, fname=f.name(), points=_points(law), sz_w=max(1, f.sz_w()),
+                           peer=True, fname=f.name(), points=_points(law, step), sz_w=max(1, f.sz_w()),
                            sz_iw=max(1, f.sz_iw())))
     return _measure(runner(work), work, [main, peer_c], "bench_peer.elf", werror=set())
 
 
-def generated(law, numeric: str, work: Path) -> tuple[int, avrbuild.Size]:
-    """Cycles of quadgen's generated C (`numeric` back end) of law.step on the chip."""
+def generated(law, numeric: str, work: Path, step: str = "step") -> tuple[int, avrbuild.Size]:
+    """Cycles of quadgen's generated C (`numeric` back end) of qg_law_step (or qg_attitude_step) on the chip."""
     work.mkdir(parents=True, exist_ok=True)
     for name, text in law_sources(law, numeric).items():
         (work / name).write_text(text)
     main = work / "bench_main.c"
+    fn, reference = STEPS[step][:2]
     main.write_text(render("bench_main.c.j2", banner=f"quadgen chip benchmark of {law.name} ({numeric})",
-                           peer=False, fname="qg_law_step", points=_points(law), sz_w=1, sz_iw=1))
+                           peer=False, step=fn, reference=reference, points=_points(law, step)))
     return _measure(runner(work), work, [main, work / "qg_law.c"], "bench.elf", werror={"qg_law.c", "bench_main.c"})
 
 
-def bench(laws: list, numerics: list[str], work: Path) -> list[Row]:
+def bench(laws: list, numerics: list[str], work: Path, step: str = "step") -> list[Row]:
     rows = []
     for law in laws:
-        peer, _ = casadi_peer(law, Path(work) / law.name / "casadi")
+        peer, _ = casadi_peer(law, Path(work) / law.name / f"casadi_{step}", step)
         for numeric in numerics:
-            cycles, size = generated(law, numeric, Path(work) / law.name / numeric)
+            cycles, size = generated(law, numeric, Path(work) / law.name / f"{numeric}_{step}", step)
             rows.append(Row(law.name, numeric, cycles, size.flash, size.ram, peer))
     return rows

@@ -51,9 +51,22 @@ def test_missing_avr_toolchain_names_the_debian_packages(monkeypatch, tmp_path):
 @needs_avr
 @pytest.mark.slow
 def test_bench_json_rows(capsys, tmp_path):
-    assert main(["bench", "--law", "smc", "--json", "--out", str(tmp_path)]) == 0
-    rows = json.loads(capsys.readouterr().out)
-    assert [(r["law"], r["numeric"]) for r in rows] == [("smc", "float"), ("smc", "fixed")]
-    for r in rows:
-        assert set(r) == {"law", "numeric", "cycles", "flash", "ram", "casadi_cycles"}
-        assert 0 < r["cycles"] < r["casadi_cycles"]
+    """The full cascade, then the attitude step (--attitude): each faster than CasADi's C of the
+    same step, and the attitude step (a part of the cascade) faster than the full one."""
+    rows = {}
+    for flag in ([], ["--attitude"]):
+        assert main(["bench", "--law", "smc", "--json", "--out", str(tmp_path), *flag]) == 0
+        rows[bool(flag)] = json.loads(capsys.readouterr().out)
+    for step in rows.values():
+        assert [(r["law"], r["numeric"]) for r in step] == [("smc", "float"), ("smc", "fixed")]
+        for r in step:
+            assert set(r) == {"law", "numeric", "cycles", "flash", "ram", "casadi_cycles"}
+            assert 0 < r["cycles"] < r["casadi_cycles"]
+    for full, attitude in zip(rows[False], rows[True]):
+        assert attitude["cycles"] < full["cycles"] and attitude["casadi_cycles"] < full["casadi_cycles"]
+
+
+def test_bench_attitude_with_another_benchmark_is_one_line(capsys):
+    assert main(["bench", "--attitude", "--loop"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--attitude selects the step of the chip benchmark" in err

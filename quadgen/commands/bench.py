@@ -15,6 +15,8 @@ def register(sub) -> None:
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--out", metavar="DIR", default="runs/bench", help="work folder (default: runs/bench)")
     p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
+    p.add_argument("--attitude", action="store_true",
+                   help="the attitude step (qg_attitude_step, what bench mode flies) instead of the full cascade")
     what = p.add_mutually_exclusive_group()
     what.add_argument("--loop", action="store_true", help="firmware loop budget per part, highest rate held (PIL)")
     what.add_argument("--sim", action="store_true", help="simulator speed: 60 s seed flight vs Python RK4, RotorPy")
@@ -42,6 +44,9 @@ def run(args) -> int:
     from pathlib import Path
 
     if args.loop or args.sim or args.robust:
+        if args.attitude:
+            from quadgen.errors import ConfigError
+            raise ConfigError("--attitude selects the step of the chip benchmark: use it without --loop, --sim or --robust")
         return run_other(args)
 
     from quadgen.codegen.chipbench import bench
@@ -51,12 +56,14 @@ def run(args) -> int:
     cfg = load_config(args.params)
     names = LAWS if args.law == "all" else (args.law,)
     numerics = ["float", "fixed"] if args.numeric == "all" else [args.numeric]
-    rows = bench([build_law(n, cfg) for n in names], numerics, Path(args.out))
+    step = "attitude" if args.attitude else "step"
+    rows = bench([build_law(n, cfg) for n in names], numerics, Path(args.out), step)
     if args.json:
         print(json.dumps([r.as_json() for r in rows], indent=2))
     else:
-        print("cycles per full-cascade step (qg_law_step), ATmega2560 @ 16 MHz in simavr, avr-gcc -Os; "
-              "mean of 8 envelope points; ratio = cycles / CasADi's own generated C")
+        what = "attitude step (qg_attitude_step)" if args.attitude else "full-cascade step (qg_law_step)"
+        print(f"cycles per {what}, ATmega2560 @ 16 MHz in simavr, avr-gcc -Os; "
+              "mean of 8 envelope points; ratio = cycles / CasADi's own generated C of the same step")
         print(format_rows(rows))
     return 0
 
