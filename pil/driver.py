@@ -123,15 +123,30 @@ def build_firmware(law_name: str, numeric: str = "float", params: str | None = N
     return BuiltFirmware(fw.elf, fw.hex, folder, fw.size.flash, fw.size.ram, law)
 
 
+def symbols(elf: Path, demangle: bool = False) -> dict[str, tuple[int, int]]:
+    """{name: (address as avr-nm prints it, size in bytes, 0 if unknown)} of an .elf's symbols:
+    flash addresses as they are, data-space ones offset by 0x800000 (see `symbol`)."""
+    out = subprocess.run(["avr-nm", "-S", *(["-C"] if demangle else []), str(elf)], capture_output=True,
+                         text=True, check=True).stdout
+    table = {}
+    for line in out.splitlines():  # "addr size type name" or "addr type name" (a demangled name has spaces)
+        fields = line.split()
+        if len(fields) >= 4 and len(fields[2]) == 1:
+            addr, size, _, name = line.split(maxsplit=3)
+            table[name] = int(addr, 16), int(size, 16)
+        elif len(fields) >= 3 and len(fields[1]) == 1:
+            addr, _, name = line.split(maxsplit=2)
+            table[name] = int(addr, 16), 0
+    return table
+
+
 def symbol(elf: Path, name: str) -> tuple[int, int]:
     """(SRAM (data space) address, size in bytes, 0 if unknown) of a firmware variable, for
     Harness.peek/poke."""
-    out = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
-    for line in out.splitlines():
-        parts = line.split()
-        if len(parts) in (3, 4) and parts[-1] == name:
-            return int(parts[0], 16) - 0x800000, int(parts[1], 16) if len(parts) == 4 else 0
-    raise PilError(f"symbol {name} not in {elf}")
+    found = symbols(elf).get(name)
+    if found is None:
+        raise PilError(f"symbol {name} not in {elf}")
+    return found[0] - 0x800000, found[1]
 
 
 def symbol_address(elf: Path, name: str) -> int:

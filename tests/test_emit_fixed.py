@@ -136,12 +136,12 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     random raw inputs, read out of simavr bit by bit as PB0 pulse lengths."""
     import shutil
     import subprocess
-    from pathlib import Path
 
     from quadgen.codegen import avrbuild, chipbench
     from quadgen.codegen.emit import law_sources
     from quadgen.codegen.emit.envelope import input_ranges, sample
     from quadgen.errors import ToolchainError
+    from quadgen.pil.driver import symbols
 
     law, fx = analysed[name]
     if shutil.which("avr-gcc") is None or shutil.which("gcc") is None:
@@ -179,8 +179,7 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     fw = avrbuild.compile_program([avr / "onchip_main.c", avr / "qg_law.c"], avr / "onchip.elf", [avr],
                                   werror={"qg_law.c", "onchip_main.c"})
     # the tables are read with lpm, which reaches the first 64 KB of flash only
-    nm = subprocess.run(["avr-nm", "-S", str(fw.elf)], capture_output=True, text=True, check=True).stdout
-    ends = [int(addr, 16) + int(size, 16) for addr, size, _, sym in (ln.split() for ln in nm.splitlines() if "qg_lut" in ln)]
+    ends = [addr + size for sym, (addr, size) in symbols(fw.elf).items() if "qg_lut" in sym]
     assert ends and max(ends) <= 0x10000, f"tables end at {max(ends):#x}, beyond lpm's 64 KB"
     pulses = np.array(chipbench.count_cycles(run, fw.elf))
     assert len(pulses) == 32 * len(want)

@@ -33,10 +33,8 @@ def _settled_pitch(fw) -> float:
 
 def _tables_within_lpm_reach(elf):
     """The law's and the estimator's tables are read with lpm: all must end in the first 64 KB."""
-    import subprocess
-    nm = subprocess.run(["avr-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
-    ends = {sym: int(addr, 16) + int(size, 16) for addr, size, _, sym in
-            (ln.split() for ln in nm.splitlines() if "qg_lut" in ln and len(ln.split()) == 4)}
+    from quadgen.pil.driver import symbols
+    ends = {sym: addr + size for sym, (addr, size) in symbols(elf).items() if "qg_lut" in sym and size}
     assert any(s.startswith("qg_lute") for s in ends) and any(s.startswith("qg_lutb") for s in ends)
     assert max(ends.values()) <= 0x10000, f"tables end at {max(ends.values()):#x}, beyond lpm's 64 KB"
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from pil_support import build, outputs_off, require_toolchain
+from quadgen.pil.driver import symbols
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,8 +28,8 @@ def test_firmware_fits_and_mavlink_is_generated_not_committed(fw):
     tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout.split()
     assert not [p for p in tracked if "mavlink_msg_" in p or p.endswith("mavlink_helpers.h")]
     # the platform does not use Wire or Serial (own TWI and UART drivers)
-    nm = subprocess.run(["avr-nm", "-C", str(fw.elf)], capture_output=True, text=True).stdout
-    assert "TwoWire" not in nm and "HardwareSerial" not in nm
+    names = " ".join(symbols(fw.elf, demangle=True))
+    assert "TwoWire" not in names and "HardwareSerial" not in names
     print(f"firmware: flash {fw.flash} B, static RAM {fw.ram} B")
 
 
@@ -45,8 +46,8 @@ def test_platform_builds_without_mavlink_headers_but_cannot_arm(tmp_path):
     assert (folder / "mavlink" / "common" / "mavlink.h").exists()
     shutil.rmtree(folder / "mavlink")
     fw = avrbuild.compile_sketch(folder, tmp_path / "build")
-    nm = subprocess.run(["avr-nm", str(fw.elf)], capture_output=True, text=True).stdout
-    assert "mavlink_msg" not in nm and "qg_platform_loop" in nm
+    names = symbols(fw.elf)
+    assert not [n for n in names if "mavlink_msg" in n] and "qg_platform_loop" in names
 
 
 @pytest.mark.parametrize("rate,within_s", [(1000.0, 0.05), (500.0, 0.25)])

@@ -19,6 +19,7 @@ from serial.tools.list_ports_common import ListPortInfo
 from quadgen.cli import main
 from quadgen.host.flash import APP_BYTES, HexError, HexTooLargeError, command, read_hex
 from quadgen.host.ports import SerialPortError, find_board_port
+from quadgen.pil.driver import symbols
 
 ROOT = Path(__file__).resolve().parents[1]
 BOOTLOADER = Path("/usr/share/arduino/hardware/arduino/avr/bootloaders/stk500v2/stk500boot_v2_mega2560.hex")
@@ -288,8 +289,7 @@ def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
     except (FlashError, SystemExit) as exc:
         pytest.skip(f"quadgen build does not produce a HEX right now: {exc}")
     elf = hex_path.with_suffix(".elf")
-    syms = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
-    main_addr = int([ln.split()[0] for ln in syms.splitlines() if ln.endswith(" main")][0], 16)
+    main_addr = symbols(elf)["main"][0]
     dump = tmp_path / "flash.bin"
     proc, pty = start_harness(harness, dump, ["--watch-pc", hex(main_addr)])
     try:
