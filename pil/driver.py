@@ -25,7 +25,6 @@ import shutil
 import socket
 import subprocess
 import termios
-import time
 import tty
 from dataclasses import dataclass, field
 from importlib import resources
@@ -621,13 +620,22 @@ class HostFeed:
             self._next_target += TARGET_PERIOD
 
 
+class FlightBoard(Board):
+    """A Board whose on_step is a HostFeed: the scenario's clock starts at the arming."""
+
+    def boot_and_arm(self, timeout: float = 4.0) -> float:
+        t_arm = super().boot_and_arm(timeout)
+        self.on_step.start = t_arm
+        return t_arm
+
+
 def flight_board(fw: BuiltFirmware, out: Path | None = None) -> Board:
-    """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts when
-    `board.on_step.start` is set, at the arming). It is a calibrated board: its accelerometer bias
-    is the config's acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts
-    the estimate 0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
+    """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
+    boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
+    acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
+    0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
     from quadgen.codegen.scenarios import make_scenario
-    board = Board(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
@@ -647,13 +655,11 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
                        f"{'flight' if flight_mode else 'bench'} mode, this one is in {built_mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
     board = flight_board(fw, out) if flight_mode else Board(fw, bench=scenario.startswith("bench"), out=out)
-    feed = board.on_step if flight_mode else None
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None
         amp = math.radians(amplitude_deg)
         if flight_mode:
-            feed.start = t_arm
             board.events.append((board.t, "trajectory starts (seed spiral), host position at 100 Hz"))
             board.run_for(max(0.0, duration))
             t_end = board.t
@@ -684,7 +690,7 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         board.link.arm(False)
         board.run_for(0.05)
         stats = board.harness.stats()
-        flight = (board.flight(scenario, t0=t_arm, t1=t_end, settle_time=feed.scenario.settle_time)
+        flight = (board.flight(scenario, t0=t_arm, t1=t_end, settle_time=board.on_step.scenario.settle_time)
                   if flight_mode else board.flight(scenario))
         return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=flight,
                       telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,
@@ -759,9 +765,7 @@ def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
     board = flight_board(fw) if flight_mode else Board(fw, bench=True)
     try:
         try:
-            t_arm = board.boot_and_arm()
-            if flight_mode:
-                board.on_step.start = t_arm
+            board.boot_and_arm()
         except PilError as exc:
             if "refused the loop rate" in str(exc):
                 return LoopBudget(rate, True, float("nan"), {}, {}, 0.0)

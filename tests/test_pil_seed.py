@@ -85,7 +85,7 @@ def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):
     from quadgen.pil.driver import flight_board
     board = flight_board(flight_fw)
     try:
-        board.on_step.start = board.boot_and_arm()
+        board.boot_and_arm()
         board.run_for(1.0)
         assert not outputs_off(board) and board.xp[2] > 0.05     # flying, off the ground
         board.on_step.send_fix = False
