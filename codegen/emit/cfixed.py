@@ -136,8 +136,9 @@ def table_lines(tables) -> list[str]:
 
 
 def analyse(law, step: Program, attitude: Program):
-    """Formats, precision levels and bounds: start with 16x16 products everywhere, then raise the
-    precision of the products feeding any output whose bound exceeds BUDGET of its full scale."""
+    """Formats, precision levels and bounds: start with 16x16 products everywhere, raise the
+    precision of the products feeding any output whose bound exceeds BUDGET of its full scale,
+    lower again what is not needed (greedy), then solve for the cheapest allocation (_cheapest)."""
     rng = input_ranges(law)
     fracs = {k: [frac_bits(max(abs(a), abs(b))) for a, b in zip(*rng[k])] for k in rng}
     ports = {"step": ["state", "reference", "memory"], "attitude": ["state", "attitude_reference", "memory"]}
