@@ -159,13 +159,12 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 #define QG_ASM_SPLIT_A \
     "movw r20, %A[a]\n\t" "andi r21, 0x7F\n\t" "lsl %B[a]\n\t" "rol %C[a]\n\t" "rol %D[a]\n\t" \
     "movw r16, %C[a]\n\t" "clr %[z]\n\t"
-/* a = ah * k (AVR201 muls16x16_32), k's bytes in upper registers: lo, hi as asm operand text */
+/* a = ah * k (AVR201 muls16x16_32), k in upper registers lo, hi (asm operand text) */
 #define QG_ASM_AH_TIMES_IN(lo, hi) \
     "muls r17, " hi "\n\t" "movw %C[a], r0\n\t" "mul r16, " lo "\n\t" "movw %A[a], r0\n\t" \
     "mulsu r17, " lo "\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" \
     "adc %D[a], %[z]\n\t" "mulsu " hi ", r16\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" \
     "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
-#define QG_ASM_AH_TIMES(k) QG_ASM_AH_TIMES_IN("%A[" k "]", "%B[" k "]")
 /* a += c >> 15 (c's bits 15..30 in C, D after one step left, the sign, from the carry, above) */
 #define QG_ASM_ADD_C15 \
     "lsl %B[c]\n\t" "rol %C[c]\n\t" "rol %D[c]\n\t" "sbc %A[c], %A[c]\n\t" "add %A[a], %C[c]\n\t" \
@@ -173,33 +172,37 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 #endif
 
 /* (a * b) >> 15 for |a| < 2^30 and a 16-bit b, within one unit (two 16 x 16 products) */
+#ifdef __AVR__
+/* the same two products and truncation in one block: a split once into r16..r17 (ah) and
+   r20..r21 (al), b in r18..r19, all clobbered (see QG_ASM_MULK_BODY) */
+#define QG_ASM_MULW_BODY \
+    QG_ASM_SPLIT_A \
+    QG_ASM_AH_TIMES_IN("r18", "r19")  /* a = ah b */ \
+    /* c = al b */ \
+    "muls r21, r19\n\t" "movw %C[c], r0\n\t" "mul r20, r18\n\t" "movw %A[c], r0\n\t" \
+    "mul r21, r18\n\t"        /* al's high byte is under 0x80: no sign */ \
+    "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
+    "mulsu r19, r20\n\t" "sbc %D[c], %[z]\n\t" "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
+    QG_ASM_ADD_C15
+#endif
+
 static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t b)
 {
 #ifdef __AVR__
-    /* the same two products and truncation in one block: a split once into r16..r17 (ah) and
-       r20..r21 (al), b in another upper register pair */
     int32_t c;
     uint8_t z;
-    __asm__(QG_ASM_SPLIT_A
-            QG_ASM_AH_TIMES("b")  /* a = ah b */
-            /* c = al b */
-            "muls r21, %B[b]\n\t"
-            "movw %C[c], r0\n\t"
-            "mul r20, %A[b]\n\t"
-            "movw %A[c], r0\n\t"
-            "mul r21, %A[b]\n\t"        /* al's high byte is under 0x80: no sign */
-            "add %B[c], r0\n\t"
-            "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t"
-            "mulsu %B[b], r20\n\t"
-            "sbc %D[c], %[z]\n\t"
-            "add %B[c], r0\n\t"
-            "adc %C[c], r1\n\t"
-            "adc %D[c], %[z]\n\t"
-            QG_ASM_ADD_C15
-            : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
-            : [b] "a"(b)
-            : "r16", "r17", "r20", "r21");
+    if (__builtin_constant_p(b))
+        __asm__("ldi r18, lo8(%[b])\n\t" "ldi r19, hi8(%[b])\n\t"
+                QG_ASM_MULW_BODY
+                : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+                : [b] "i"(b)
+                : "r16", "r17", "r18", "r19", "r20", "r21");
+    else
+        __asm__("movw r18, %[b]\n\t"
+                QG_ASM_MULW_BODY
+                : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
+                : [b] "r"(b)
+                : "r16", "r17", "r18", "r19", "r20", "r21");
     return a;
 #else
     return qg_mul(QG_HI15(a), b) + QG_SR15(qg_mul((int16_t)(a & 0x7FFF), b));
