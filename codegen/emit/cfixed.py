@@ -191,15 +191,22 @@ def _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> b
     changed = False
     for key, prog in progs.items():
         def emitted(lv, prog=prog, key=key):
-            em = _emit(law, prog, ports[key], rng, fracs, TableBank(dict(bank.tables)), lv)
-            bounds, fit = _bounds_and_fit(em, fracs)
-            return bounds, fit and not em.failures, estimate(em.lines)
+            em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv)
+            return bounds, ok, estimate(em.lines)
         ref, _ = _bounds_and_fit(ems[key], fracs)
         better = cheapest(levels[key], sorted(ems[key].share), emitted, np.maximum(BUDGET * full_scale, ref))
         if better is not None:
             levels[key] = better
             changed = True
     return changed
+
+
+def _trial(law, prog, ports, rng, fracs, bank, levels) -> tuple[FixedEmitter, np.ndarray, bool]:
+    """One function emitted at trial levels (on a copy of the bank: a trial adds no table to it):
+    the emitter, its bounds, and whether it emitted without failure and every output fits."""
+    em = _emit(law, prog, ports, rng, fracs, TableBank(dict(bank.tables)), levels)
+    bounds, fit = _bounds_and_fit(em, fracs)
+    return em, bounds, fit and not em.failures
 
 
 def _bounds_and_fit(em: FixedEmitter, fracs: dict) -> tuple[np.ndarray, bool]:
@@ -229,9 +236,8 @@ def _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> 
                 while lv.get(v, 0) > 0:
                     trial = dict(lv)
                     trial[v] -= 1
-                    em = _emit(law, prog, ports[key], rng, fracs, TableBank(dict(bank.tables)), trial)
-                    bounds, fit = _bounds_and_fit(em, fracs)
-                    if em.failures or not fit or np.any(bounds > allow):
+                    _, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, trial)
+                    if not ok or np.any(bounds > allow):
                         break
                     lv = trial
             if sum(lv.values()) < sum(best.values()):
