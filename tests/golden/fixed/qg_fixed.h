@@ -184,6 +184,7 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
     "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
     "mulsu r19, r20\n\t" "sbc %D[c], %[z]\n\t" "add %B[c], r0\n\t" "adc %C[c], r1\n\t" "adc %D[c], %[z]\n\t" \
     QG_ASM_ADD_C15
+#define QG_ASM_MULW_CLOBBERS "r16", "r17", "r18", "r19", "r20", "r21"
 #endif
 
 static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t b)
@@ -196,13 +197,13 @@ static inline __attribute__((always_inline)) int32_t qg_mulw(int32_t a, int16_t 
                 QG_ASM_MULW_BODY
                 : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
                 : [b] "i"(b)
-                : "r16", "r17", "r18", "r19", "r20", "r21");
+                : QG_ASM_MULW_CLOBBERS);
     else
         __asm__("movw r18, %[b]\n\t"
                 QG_ASM_MULW_BODY
                 : [a] "+r"(a), [c] "=&r"(c), [z] "=&r"(z)
                 : [b] "r"(b)
-                : "r16", "r17", "r18", "r19", "r20", "r21");
+                : QG_ASM_MULW_CLOBBERS);
     return a;
 #else
     return qg_mul(QG_HI15(a), b) + QG_SR15(qg_mul((int16_t)(a & 0x7FFF), b));
