@@ -7,6 +7,7 @@ import shutil
 import subprocess
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 
@@ -66,14 +67,22 @@ def count_cycles(runner_exe: Path, elf: Path) -> list[int]:
     return [int(v) for v in re.findall(r"^cycles (\d+)$", done.stdout, re.M)]
 
 
-# the step benchmarked: qg_law.h's function, its reference vector, the Law's CasADi Function
-STEPS = {"step": ("qg_law_step", "qg_reference", "reference", "step"),
-         "attitude": ("qg_attitude_step", "qg_attitude_reference", "attitude_reference", "attitude_step")}
+class Step(NamedTuple):
+    """A step benchmarked: qg_law.h's function and reference type, the envelope sample's key of
+    that reference, the Law's CasADi Function."""
+    c_function: str
+    c_reference: str
+    sample_key: str
+    law_attr: str
+
+
+STEPS = {"step": Step("qg_law_step", "qg_reference", "reference", "step"),
+         "attitude": Step("qg_attitude_step", "qg_attitude_reference", "attitude_reference", "attitude_step")}
 
 
 def _points(law, step: str = "step") -> list[dict]:
     pts = sample(law, N_POINTS, seed=7)
-    ref = STEPS[step][2]
+    ref = STEPS[step].sample_key
     return [{"state": [float_literal(v) for v in pts["state"][k]],
              "reference": [float_literal(v) for v in pts[ref][k]]} for k in range(N_POINTS)]
 
@@ -93,7 +102,7 @@ def casadi_peer(law, work: Path, step: str = "step") -> tuple[int, avrbuild.Size
     """Cycles of CasADi's own generated C of law.step (or law.attitude_step) on the chip."""
     work.mkdir(parents=True, exist_ok=True)
     cg = ca.CodeGenerator("casadi_peer.c", {"casadi_real": "float", "casadi_int": "int16_t", "with_header": True})
-    f = getattr(law, STEPS[step][3])
+    f = getattr(law, STEPS[step].law_attr)
     cg.add(f)
     cg.generate(str(work) + "/")
     peer_c = work / "casadi_peer.c"
@@ -111,9 +120,9 @@ def generated(law, numeric: str, work: Path, step: str = "step") -> tuple[int, a
     for name, text in law_sources(law, numeric).items():
         (work / name).write_text(text)
     main = work / "bench_main.c"
-    fn, reference = STEPS[step][:2]
     main.write_text(render("bench_main.c.j2", banner=f"quadgen chip benchmark of {law.name} ({numeric})",
-                           peer=False, step=fn, reference=reference, points=_points(law, step)))
+                           peer=False, step=STEPS[step].c_function, reference=STEPS[step].c_reference,
+                           points=_points(law, step)))
     return _measure(runner(work), work, [main, work / "qg_law.c"], "bench.elf", werror={"qg_law.c", "bench_main.c"})
 
 
