@@ -368,11 +368,11 @@ def test_a_clamp_the_ranges_prove_inactive_emits_no_comparison(op, k, binds):
     assert (out.lo, out.hi) == pytest.approx((1.7 * max(1.0, k), 1.7 * 3.0) if op == "fmax" else (1.7, 1.7 * min(3.0, k)))
 
 
-# the step's 15 table reads, each proven inside its table: cos of roll and pitch (inputs: their
-# writers clamp them), 3 reciprocal and 1 square-root mantissas (normalised), 2 quarter-wave
-# fractions (masked), asin x2 and sqrt(1 - y^2) of the tilt-clamped thrust direction and the 4
-# direct square roots of the clamped rotor speeds^2 (clamps with constants)
-UNCLAMPED_STEP = {"cos": 2, "recip": 3, "qsin": 2, "sqrt": 5, "asin": 2, "sqrt1msq": 1}
+# the step's 13 table reads, each proven inside its table: 1/cos of roll and pitch (inputs: their
+# writers clamp them), 1 reciprocal square-root mantissa (normalised), 2 quarter-wave fractions
+# (masked), asin x2 and 1/sqrt(1 - y^2) of the tilt-clamped thrust direction and the 4 square
+# roots of the clamped rotor speeds^2 (clamps with constants; direct or of a normalised mantissa)
+UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "qsin": 2, "sqrt": 4, "asin": 2, "rsqrt1msq": 1}
 
 
 @pytest.mark.parametrize("name", LAWS)
@@ -384,11 +384,11 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
 
     from quadgen.codegen.emit import cfixed
     from quadgen.codegen.emit.qformat import const_raw
-    from quadgen.codegen.emit.rewrite import strength_reduce, table_fusions
+    from quadgen.codegen.emit.rewrite import strength_reduce
     from quadgen.codegen.emit.walk import walk
 
     law = build_law(name, load_config())
-    progs = [table_fusions(strength_reduce(walk(f))) for f in (law.step, law.attitude_step)]
+    progs = cfixed.fixed_programs(law, *(strength_reduce(walk(f)) for f in (law.step, law.attitude_step)))
     _, _, bank, ems = cfixed.analyse(law, *progs)
     tables = dict(bank.tables.values())
     for key, em in ems.items():

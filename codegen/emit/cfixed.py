@@ -15,7 +15,7 @@ import numpy as np
 from quadgen.errors import EmitError
 
 from . import api
-from .allocation import cheapest
+from .allocation import MIN_GAIN, cheapest
 from .cost import estimate
 from .cnames import float_literal, int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
@@ -23,13 +23,14 @@ from .fixed_ops import FixedEmitter, TableBank
 from .luts import check_table
 from .qformat import frac_bits, shift
 from .render import render
-from .rewrite import table_fusions
+from .rewrite import reciprocal_fusions, table_fusions
 from .walk import Op, Output, Program
 
 FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
 UPGRADE_SHARE = 0.1          # ... of the products whose own truncation is at least this share of their error
 BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
 DOWNGRADE_SLACK = 0.02       # ... and lower it again where an output's bound grows by at most this share
+PORTS = {"step": ["state", "reference", "memory"], "attitude": ["state", "attitude_reference", "memory"]}
 TABLE_FLASH = 40 * 1024      # bytes of the law's tables: lpm reads only the first 64 KB of flash, shared with
                              # the vectors, the estimator's tables (~16 KB) and other PROGMEM
 
@@ -141,7 +142,7 @@ def analyse(law, step: Program, attitude: Program):
     lower again what is not needed (greedy), then solve for the cheapest allocation (_cheapest)."""
     rng = input_ranges(law)
     fracs = {k: [frac_bits(max(abs(a), abs(b))) for a, b in zip(*rng[k])] for k in rng}
-    ports = {"step": ["state", "reference", "memory"], "attitude": ["state", "attitude_reference", "memory"]}
+    ports = PORTS
     progs = {"step": step, "attitude": attitude}
     fans = {k: _fan_in(p) for k, p in progs.items()}
     full_scale = np.concatenate(output_full_scale(law))
@@ -194,7 +195,16 @@ def _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> b
             em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv)
             return bounds, ok, estimate(em.lines)
         ref, _ = _bounds_and_fit(ems[key], fracs)
-        better = cheapest(levels[key], sorted(ems[key].share), emitted, np.maximum(BUDGET * full_scale, ref))
+        allow = np.maximum(BUDGET * full_scale, ref)
+        products = sorted(ems[key].share)
+        better = cheapest(levels[key], products, emitted, allow)
+        # the integer programme is linearised at its start: solved again from every product at
+        # 32 x 32 (the most precise start), its result replaces the first one only if it is cheaper
+        # by more than the estimate's noise (fl-lqi's step: no result from the greedy levels, 5,131
+        # -> 4,609 estimated cycles from the top)
+        top = cheapest({v: 2 for v in products}, products, emitted, allow)
+        if top is not None and emitted(top)[2] <= emitted(better or levels[key])[2] - MIN_GAIN:
+            better = top
         if better is not None:
             levels[key] = better
             changed = True
@@ -322,8 +332,16 @@ def _converters(rng: dict, fracs: dict) -> list[dict]:
     return convs
 
 
+def fixed_programs(law, step: Program, attitude: Program) -> tuple[Program, Program]:
+    """The two Programs as this back end emits them: rewrite.table_fusions, then
+    rewrite.reciprocal_fusions over the declared input ranges."""
+    rng = input_ranges(law)
+    return tuple(reciprocal_fusions(table_fusions(p), [rng[n] for n in PORTS[key]])
+                 for key, p in (("step", step), ("attitude", attitude)))
+
+
 def context(law, step: Program, attitude: Program, banner: str) -> dict:
-    step, attitude = table_fusions(step), table_fusions(attitude)
+    step, attitude = fixed_programs(law, step, attitude)
     rng, fracs, bank, ems = analyse(law, step, attitude)
     functions, bounds = [], {}
     for key, cname, ref in (("step", "qg_eval_step", "const int32_t *in1"),

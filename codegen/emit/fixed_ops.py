@@ -34,7 +34,8 @@ DIRECT_SQRT_RATIO = 32.0  # sqrt by one direct table when its error is this far 
 DIRECT_SQRT_BITS = 10     # ... of 2^10 cells (4 KB of flash)
 # where a table may be widened below its analysed lo so that a read provably needs no clamp
 # (open at the ends where f or its curvature is unbounded)
-TABLE_DOMAIN = {"asin": (-1.0, 1.0), "sqrt1msq": (-1.0, 1.0), "sqrt": (0.0, math.inf), "recip": (0.0, math.inf)}
+TABLE_DOMAIN = {"asin": (-1.0, 1.0), "sqrt1msq": (-1.0, 1.0), "rsqrt1msq": (-1.0, 1.0), "sqrt": (0.0, math.inf),
+                "recip": (0.0, math.inf), "rsqrt": (0.0, math.inf), "sec": (-math.pi / 2, math.pi / 2)}
 
 
 @dataclass
@@ -76,7 +77,7 @@ class TableBank:
         if key not in self.tables:
             target = LUT_TARGET * LUT_TARGET_SCALE.get(func, 1.0)
             t = make_table(func, lo, hi, in_frac, 0.0 if bits else target, bits or MAX_BITS)
-            if bits is None and t.method_error > target * t.fmax:
+            if bits is None:  # the target is relative: a function of values above 1 needs no finer table
                 t = make_table(func, lo, hi, in_frac, target * t.fmax)
             self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
         return self.tables[key]
@@ -511,6 +512,33 @@ class FixedEmitter:
         alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
         self.finish(ins, rng, f"qg_isqrt({ea})", fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
 
+    def op_rsqrt(self, ins, rng, a):
+        """1/sqrt(x) (rewrite.reciprocal_fusions): the raw normalised into [2^28, 2^30) by even
+        constant shifts as for sqrt, 1/sqrt(M), M in [0.25, 1), read from a table, shifted back."""
+        a = self.fine(a)
+        fe = a.frac - (a.frac % 2)
+        ea, ta = shift(a.name, a.frac, fe)
+        lo = max(a.lo, 0.0)
+        e_lo = a.alpha + ta + a.beta * lo
+        if lo <= e_lo:  # at this precision the bound cannot exclude a zero argument
+            self.failures.append(f"{self.where(ins)}: 1/sqrt argument range [{a.lo:.6g}, {a.hi:.6g}] too close to "
+                                 f"zero for its error bound ({e_lo:.3g})")
+            e_lo = lo / 2
+        kmax = max(0, math.ceil(28 - math.log2((lo - e_lo) * 2.0 ** fe)))
+        m, k, ksum = self._normalise(ea, [s for s in (16, 8, 4, 2) if s <= kmax + 1])
+        mant = Sig(m, 30, 0.25, 1.0)  # normalised: its raw in [2^28, 2^30)
+        texpr, tf, terr, _ = self.lookup("rsqrt", mant, 0.25, 1.0, raws=(1 << 28, (1 << 30) - 1))
+        # x~ >= x (1 - e_lo / lo): 1/sqrt(x~) is within a factor 1/sqrt(1 - e_lo / lo) of 1/sqrt(x);
+        # the table's absolute error is relative too (1/sqrt(M) >= 1)
+        g = 1.0 / math.sqrt(1.0 - e_lo / lo) - 1.0
+        beta = g + terr * (1.0 + g)
+        mag = max(abs(rng[0]), abs(rng[1]))
+        f_c = self.out_frac(mag, beta * mag + 2.0 ** -20)
+        # 1/sqrt x = 1/sqrt(M) 2^((k + fe - 30)/2): raw at f_c = lut >> (c - k/2)
+        c = tf - f_c + (30 - fe) // 2
+        expr = f"qg_shr_in({texpr}, (int8_t)({c} - ({k} >> 1)), {c - ksum // 2}, {c})"
+        self.define(ins.out, expr, f_c, rng, lsb(f_c), beta, "rsqrt")
+
     def _direct_sqrt(self, ins, rng, a: Sig, lo: float) -> bool:
         """sqrt from one table of 2^DIRECT_SQRT_BITS cells over a's own range (shared by every root
         of that range), when its error is within 1/DIRECT_SQRT_RATIO of the error a already carries
@@ -627,6 +655,12 @@ class FixedEmitter:
 
     def op_sqrt1msq(self, ins, rng, a):
         self._trig(ins, rng, a, "sqrt1msq")
+
+    def op_sec(self, ins, rng, a):
+        self._trig(ins, rng, a, "sec")
+
+    def op_rsqrt1msq(self, ins, rng, a):
+        self._trig(ins, rng, a, "rsqrt1msq")
 
     # reciprocal / division -----------------------------------------------------------------
     def recip(self, b: Sig, where: str) -> Sig:

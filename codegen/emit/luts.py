@@ -1,4 +1,5 @@
-"""Interpolated tables (sin, cos, asin, 1/x, sqrt, sqrt(1 - y^2)) over an analysed input range.
+"""Interpolated tables (sin, cos, 1/cos, asin, 1/x, sqrt, 1/sqrt, sqrt(1 - y^2), 1/sqrt(1 - y^2))
+over an analysed input range.
 
 A table covers [lo, lo + span), span = 2^n input LSBs (so the cell index and the 16-bit fraction
 inside the cell are the two halves of one shift of x - lo), with 2^bits cells and int32 entries
@@ -28,6 +29,12 @@ FUNCS = {
     "sqrt": (np.sqrt, lambda x: 0.5 / np.sqrt(x), lambda x: 0.25 * x ** -1.5),
     "sqrt1msq": (lambda y: np.sqrt(1.0 - y * y), lambda y: -y / np.sqrt(1.0 - y * y),
                  lambda y: (1.0 - y * y) ** -1.5),  # sqrt(1 - y^2), y inside (-1, 1)
+    # the reciprocal forms (rewrite.reciprocal_fusions): 1/cos x for |x| < pi/2, 1/sqrt x, 1/sqrt(1 - y^2)
+    "sec": (lambda x: 1.0 / np.cos(x), lambda x: np.sin(x) / np.cos(x) ** 2,
+            lambda x: (2.0 - np.cos(x) ** 2) / np.abs(np.cos(x)) ** 3),
+    "rsqrt": (lambda x: x ** -0.5, lambda x: -0.5 * x ** -1.5, lambda x: 0.75 * x ** -2.5),
+    "rsqrt1msq": (lambda y: (1.0 - y * y) ** -0.5, lambda y: y * (1.0 - y * y) ** -1.5,
+                  lambda y: (1.0 + 2.0 * y * y) * (1.0 - y * y) ** -2.5),
 }
 MIN_BITS, MAX_BITS = 4, 12
 DENSE = 8193

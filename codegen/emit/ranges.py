@@ -71,6 +71,9 @@ def op_range(op: str, a: Interval, b: Interval | None, where: str) -> Interval:
             raise EmitError(f"{where}: sqrt(1 - y^2) argument may leave [-1, 1] ([{al:.6g}, {ah:.6g}])")
         sq_lo, sq_hi = op_range("sq", a, None, where)
         return math.sqrt(1.0 - sq_hi), math.sqrt(1.0 - sq_lo)
+    if op in ("sec", "rsqrt", "rsqrt1msq"):  # 1/cos, 1/sqrt, 1/sqrt(1 - y^2): the reciprocal of that range
+        return op_range("inv", op_range({"sec": "cos", "rsqrt": "sqrt", "rsqrt1msq": "sqrt1msq"}[op], a, None, where),
+                        None, where)
     if op == "assign":
         return a
     if op == "inv":
