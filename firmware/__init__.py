@@ -13,7 +13,7 @@ MAVLINK_DIR = "mavlink"
 FIRMWARE_RATE_HZ = 250.0
 # Flight mode ([firmware] mode = "flight": the full cascade every tick on host position): the rate
 # the firmware holds per numeric back end with the seed scenario's host traffic (PIL, docs/pil.md).
-FLIGHT_RATE_HZ = {"fixed": 500.0, "float": 160.0}
+FLIGHT_RATE_HZ = {"fixed": 640.0, "float": 160.0}
 
 
 def mavlink_xml() -> Path:

@@ -11,7 +11,7 @@ def _params(folder):
     return h.read_text()
 
 
-@pytest.mark.parametrize("mode, numeric, rate, bench", [("flight", "fixed", 500, 0), ("flight", "float", 160, 0),
+@pytest.mark.parametrize("mode, numeric, rate, bench", [("flight", "fixed", 640, 0), ("flight", "float", 160, 0),
                                                         ("bench", "fixed", 250, 1)])
 def test_build_mode_sets_the_macro_and_the_default_rate(tmp_path, mode, numeric, rate, bench):
     p = run_cli("build", "--law", "smc", "--numeric", numeric, "--mode", mode, "--no-compile", "--out", str(tmp_path))

@@ -124,11 +124,11 @@ def test_a_bench_firmware_is_refused_for_the_seed_scenario(tmp_path_factory):
         run_pil("smc", "float", "seed", fw=fw)
 
 
-@pytest.mark.parametrize("law, numeric, next_up", [("fl-lqi", "fixed", 640), ("backstepping", "float", 200)])
+@pytest.mark.parametrize("law, numeric, next_up", [("fl-lqi", "fixed", 800), ("backstepping", "float", 200)])
 def test_flight_mode_default_rate_is_the_highest_held(tmp_path, law, numeric, next_up):
-    """Each back end's flight-mode default (500 Hz fixed, 160 Hz float) holds with zero overruns on
+    """Each back end's flight-mode default (640 Hz fixed, 160 Hz float) holds with zero overruns on
     the seed spiral with its heaviest law; the next rate up is refused at start-up (the background
-    would keep under 10 % of the CPU idle; smc and backstepping fixed hold 640 Hz, fl-lqi not)."""
+    would keep under 10 % of the CPU idle)."""
     from quadgen.firmware import FLIGHT_RATE_HZ
     from quadgen.pil.driver import highest_rate_held
     require_toolchain()

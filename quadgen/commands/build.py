@@ -16,7 +16,7 @@ def register(sub) -> None:
                         "(flight mode: see --mode)")
     p.add_argument("--mode", choices=("bench", "flight"),
                    help="firmware mode, overrides [firmware] mode: bench (attitude loops, setpoints from the host) "
-                        "or flight (the full cascade on host position; default rate 500 Hz fixed, 160 Hz float)")
+                        "or flight (the full cascade on host position; default rate 640 Hz fixed, 160 Hz float)")
     p.add_argument("--out", metavar="DIR", default="build", help="output folder (default: build)")
     p.add_argument("--no-compile", action="store_true", help="render the sketch only")
     p.set_defaults(func=run)
