@@ -85,7 +85,6 @@ def mutate(doc, place, how):
     table = doc
     for s in sect:
         table = table[s]
-    label = ".".join(sect)
     if how == "unknown section":
         doc["motors"] = {"kv": 900.0}
         return ["[motors]"]

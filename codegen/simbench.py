@@ -18,8 +18,7 @@ from quadgen.codegen import model
 from quadgen.codegen.laws import LAWS, build_law
 from quadgen.codegen.params import load_config
 from quadgen.codegen.scenarios import make_scenario
-from quadgen.codegen.sim import (PLANT_PARAM_NAMES, NXP, _plant_rk4, flight_inputs, plant_param_vector,
-                                 simulate, substeps_for)
+from quadgen.codegen.sim import _plant_rk4, flight_inputs, plant_param_vector, simulate, substeps_for
 
 FLIGHT_S = 60.0
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import re
 import time
-from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 

@@ -1,6 +1,4 @@
 """Configuration errors: one line naming the key, exit code 2, no traceback."""
-import math
-
 import pytest
 
 from quadgen.codegen.params import QUAD_KEYS, load_config

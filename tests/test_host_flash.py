@@ -16,7 +16,6 @@ from pathlib import Path
 import pytest
 from serial.tools.list_ports_common import ListPortInfo
 
-from quadgen.cli import main
 from quadgen.host.flash import APP_BYTES, HexError, HexTooLargeError, command, read_hex
 from quadgen.host.ports import SerialPortError, find_board_port
 from quadgen.pil.driver import symbols

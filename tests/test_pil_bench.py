@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pil_support import RATE_HZ, armed_board, build, outputs_off
+from pil_support import RATE_HZ, build, outputs_off
 
 pytestmark = pytest.mark.slow
 

@@ -17,7 +17,7 @@ from quadgen.errors import EmitError
 from . import api
 from .allocation import MIN_GAIN, cheapest
 from .cost import estimate
-from .cnames import float_literal, int_literal
+from .cnames import int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
 from .fixed_ops import FixedEmitter, TableBank
 from .luts import check_table

@@ -24,7 +24,7 @@ from .cfixed import table_lines
 from .cnames import float_literal
 from .fixed_ops import LUT_TARGET, FixedEmitter, TableBank
 from .luts import Table, make_table
-from .qformat import frac_bits, lsb, shift
+from .qformat import frac_bits, shift
 from .render import render
 from .rewrite import strength_reduce
 from .walk import Op, walk
