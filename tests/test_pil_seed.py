@@ -53,6 +53,10 @@ def test_seed_in_pil_tracks_like_sil(tmp_path, law, numeric, duration):
     assert m["pil_rms_3d_whole"] == pytest.approx(m["sil_rms_3d_whole"], rel=0.15)
     assert m["pil_rms_3d"] == pytest.approx(m["sil_rms_3d"], rel=0.15)
     assert m["pil_converge_time"] == pytest.approx(m["sil_converge_time"], rel=0.15)
+    # the estimator's motion-capture correction has the time constant tau_s at any loop rate (its
+    # own sample period's weight): with the accelerometer's weight per correction reused, the
+    # float laws at 160 Hz converged 8-9 % after SIL (measured 1-4 % since, every case here)
+    assert m["pil_converge_time"] < 1.06 * m["sil_converge_time"]
     for axis in "xyz":
         assert m[f"pil_rms_{axis}"] < GOAL_RMS
     if duration > 20.5:   # the thrust kick at 20 s: the same disturbance response on the chip

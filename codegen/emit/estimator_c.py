@@ -198,6 +198,7 @@ def _macros(est: Estimator, law) -> list[tuple[str, str]]:
         ("QG_EST_GYRO_FS", str(est.gyro_fs)),      # the MPU-6050 codes the scales were generated for
         ("QG_EST_ACCEL_FS", str(est.accel_fs)),
         ("QG_EST_ACC_DIV", f"{est.acc_div}u"),
+        ("QG_EST_BLEND_K", float_literal(est.k)),   # the generated blend's weight per correction
         ("QG_EST_MAX_TICKS", f"{MAX_TICKS}u"),
         ("QG_EST_GATE_LO2", f"{int(lo * lo)}UL"),
         ("QG_EST_GATE_HI2", f"{int(hi * hi) + 1}UL"),

@@ -141,6 +141,8 @@ static volatile uint8_t burst_started;    /* compare B came in this period */
 static int16_t acc_copy[3];               /* raw counts */
 static qg_est_acc_t acc_ang;
 static volatile uint8_t acc_state;        /* 0 idle, 1 sample waiting, 2 angles ready */
+static uint32_t mocap_last_clock;         /* the last ATT_POS_MOCAP's stamp (its period: mocap_gain) */
+static uint8_t mocap_seen;
 static uint32_t acc_tick, last_correction_tick;
 static uint32_t faults_active, faults_latched, faults_reported, faults_boot;
 static uint8_t law_valid = 1;
@@ -633,6 +635,17 @@ uint32_t qg_tlm_clock(void) { return cycles_since(0); }
 #if !QG_BENCH_MODE
 #define TICK_S (1.0f / (float)(QG_INNER_RATE_HZ))
 
+/* the blend weight a motion-capture sample of `period` s asks for, min(1, period / tau_s), over the
+   generated blend's own (the accelerometer's period over tau_s); periods outside (0, 0.25] s (a
+   first sample, a gap) count as one accelerometer period */
+static float mocap_gain(float period)
+{
+    float k = period * (float)(1.0 / QG_EST_TAU_S);   /* constants folded: no division at run time */
+    if (!(period > 0.0f && period <= 0.25f))
+        return 1.0f;
+    return (k < 1.0f ? k : 1.0f) * (float)(1.0 / QG_EST_BLEND_K);
+}
+
 /* seconds from the clock stamp c to the compare match of tick tk (cycles_since(0)'s clock) */
 static float seconds_to_tick(uint32_t tk, uint32_t c)
 {
@@ -666,17 +679,26 @@ static void take_host_samples(void)
         }
     }
     if (qg_tlm.mocap_new) {
-        /* armed, the host's attitude takes the accelerometer's place in the estimator's blend
-           (same weight: at fewer corrections per second than [estimator] acc_rate_hz the time
-           constant is longer in proportion), carried from its sample time to the next tick */
+        /* armed, the host's attitude takes the accelerometer's place in the estimator's blend,
+           carried from its sample time to the next tick. The blend's weight QG_EST_BLEND_K is
+           the accelerometer's correction period over tau_s; a motion-capture sample stands for
+           its own period (the time since the last one), so its innovation is scaled by that
+           period over the accelerometer's: the same time constant tau_s at any host rate */
         qg_est_acc_t a;
         qg_estimator_t e;
-        float att[6], dt = seconds_to_tick(tk, qg_tlm.mocap_clock);
+        float att[6], m[2], dt = seconds_to_tick(tk, qg_tlm.mocap_clock);
+        float period = (float)(int32_t)(qg_tlm.mocap_clock - mocap_last_clock) * (1.0f / (float)F_CPU);
+        float gain = mocap_seen ? mocap_gain(period) : 1.0f;
         qg_tlm.mocap_new = 0;
+        mocap_last_clock = qg_tlm.mocap_clock;
+        mocap_seen = 1;
         ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { e = est; }
         qg_estimator_floats(&e, att);      /* carried to the tick by the estimate's own rates */
-        if (armed && qg_estimator_angles_from_float(qg_tlm.mocap_att[0] + att[3] * dt,
-                                                    qg_tlm.mocap_att[1] + att[4] * dt, &a)) {
+        for (i = 0; i < 2; i++) {
+            float x = att[i] + att[3 + i] * TICK_S;   /* the estimate at that tick */
+            m[i] = x + gain * (qg_tlm.mocap_att[i] + att[3 + i] * dt - x);
+        }
+        if (armed && qg_estimator_angles_from_float(m[0], m[1], &a)) {
             ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
                 if (acc_state == 0) {
                     acc_ang = a;
