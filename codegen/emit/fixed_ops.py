@@ -19,7 +19,7 @@ from fractions import Fraction
 from quadgen.errors import EmitError
 
 from .cnames import int_literal
-from .luts import MAX_BITS, Table, make_table, span_bits
+from .luts import MAX_BITS, Table, make_table, max_abs, span_bits
 from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shift
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
@@ -75,10 +75,9 @@ class TableBank:
         """The table of func on [lo, hi] at the method error target (or of exactly 2^bits cells)."""
         key = (func, lo, hi, in_frac, bits)
         if key not in self.tables:
-            target = LUT_TARGET * LUT_TARGET_SCALE.get(func, 1.0)
+            # the target is relative to max |f|: a function of values above 1 needs no finer table
+            target = LUT_TARGET * LUT_TARGET_SCALE.get(func, 1.0) * max_abs(func, lo, hi)
             t = make_table(func, lo, hi, in_frac, 0.0 if bits else target, bits or MAX_BITS)
-            if bits is None:  # the target is relative: a function of values above 1 needs no finer table
-                t = make_table(func, lo, hi, in_frac, target * t.fmax)
             self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
         return self.tables[key]
 
@@ -497,11 +496,7 @@ class FixedEmitter:
         if lo > 2 * (A + a.beta * lo):  # |sqrt x~ - sqrt x| = |x~ - x| / (sqrt x~ + sqrt x)
             den = math.sqrt(lo) + math.sqrt(max(lo - A - a.beta * lo, min(a.stored_lo, lo)))
             alpha, beta = A / den, a.beta / (1.0 + math.sqrt(max(0.0, 1.0 - a.beta - A / lo)))
-            raw_min = (lo - A - a.beta * lo) * 2.0 ** fe
-            kmax = max(0, math.ceil(28 - math.log2(raw_min)))
-            m, k, ksum = self._normalise(ea, [s for s in (16, 8, 4, 2) if s <= kmax + 1])
-            mant = Sig(m, 30, 0.25, 1.0)  # normalised: its raw in [2^28, 2^30)
-            texpr, tf, terr, _ = self.lookup("sqrt", mant, 0.25, 1.0, raws=(1 << 28, (1 << 30) - 1))
+            texpr, tf, terr, k, ksum = self._even_mantissa("sqrt", ea, (lo - A - a.beta * lo) * 2.0 ** fe)
             beta = beta + 2.0 * terr * (1.0 + beta)  # sqrt(M) >= 0.5: relative <= 2 x absolute
             f_c = self.out_frac(mag, alpha + beta * mag + 2.0 ** -20)
             # sqrt x = sqrt(M) 2^((30 - fe - k)/2): raw at f_c = lut >> (k/2 + tf - f_c - (30 - fe)/2)
@@ -511,6 +506,16 @@ class FixedEmitter:
             return
         alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
         self.finish(ins, rng, f"qg_isqrt({ea})", fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
+
+    def _even_mantissa(self, func: str, expr: str, raw_min: float) -> tuple[str, int, float, str, int]:
+        """func(M) of expr's raw (at an even format, at least raw_min) normalised into [2^28, 2^30)
+        by even constant shifts, M in [0.25, 1) read from func's table: (table expr, its frac, its
+        error, the shift's name, the largest shift)."""
+        kmax = max(0, math.ceil(28 - math.log2(raw_min)))
+        m, k, ksum = self._normalise(expr, [s for s in (16, 8, 4, 2) if s <= kmax + 1])
+        mant = Sig(m, 30, 0.25, 1.0)  # normalised: its raw in [2^28, 2^30)
+        texpr, tf, terr, _ = self.lookup(func, mant, 0.25, 1.0, raws=(1 << 28, (1 << 30) - 1))
+        return texpr, tf, terr, k, ksum
 
     def op_rsqrt(self, ins, rng, a):
         """1/sqrt(x) (rewrite.reciprocal_fusions): the raw normalised into [2^28, 2^30) by even
@@ -524,10 +529,7 @@ class FixedEmitter:
             self.failures.append(f"{self.where(ins)}: 1/sqrt argument range [{a.lo:.6g}, {a.hi:.6g}] too close to "
                                  f"zero for its error bound ({e_lo:.3g})")
             e_lo = lo / 2
-        kmax = max(0, math.ceil(28 - math.log2((lo - e_lo) * 2.0 ** fe)))
-        m, k, ksum = self._normalise(ea, [s for s in (16, 8, 4, 2) if s <= kmax + 1])
-        mant = Sig(m, 30, 0.25, 1.0)  # normalised: its raw in [2^28, 2^30)
-        texpr, tf, terr, _ = self.lookup("rsqrt", mant, 0.25, 1.0, raws=(1 << 28, (1 << 30) - 1))
+        texpr, tf, terr, k, ksum = self._even_mantissa("rsqrt", ea, (lo - e_lo) * 2.0 ** fe)
         # x~ >= x (1 - e_lo / lo): 1/sqrt(x~) is within a factor 1/sqrt(1 - e_lo / lo) of 1/sqrt(x);
         # the table's absolute error is relative too (1/sqrt(M) >= 1)
         g = 1.0 / math.sqrt(1.0 - e_lo / lo) - 1.0

@@ -67,6 +67,12 @@ def _max_on(fn, lo: float, hi: float) -> float:
     return float(np.max(fn(np.linspace(lo, hi, DENSE))))
 
 
+def max_abs(func: str, lo: float, hi: float) -> float:
+    """max |f| on [lo, hi] (a table's fmax)."""
+    f = FUNCS[func][0]
+    return _max_on(lambda x: np.abs(f(x)), lo, hi)
+
+
 def span_bits(lo: float, hi: float, in_frac: int) -> int:
     """n of the table over [lo, hi]: it spans 2^n input LSBs from lo."""
     return max(MIN_BITS, math.ceil(math.log2(max((hi - lo) * 2.0 ** in_frac, 2.0))))
@@ -78,7 +84,7 @@ def make_table(func: str, lo: float, hi: float, in_frac: int, target: float, max
     n = span_bits(lo, hi, in_frac)
     curv = _max_on(d2, lo, hi)
     slope = _max_on(lambda x: np.abs(d1(x)), lo, hi)
-    fmax = _max_on(lambda x: np.abs(f(x)), lo, hi)
+    fmax = max_abs(func, lo, hi)
     top = frac_bits(fmax + slope * 2.0 ** (n - in_frac), 30)
     for bits in range(MIN_BITS, min(max_bits, n) + 1):
         h = 2.0 ** (n - in_frac) / (1 << bits)
