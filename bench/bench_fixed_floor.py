@@ -1,8 +1,9 @@
 """What the fixed-point error bounds cost on the chip: `python bench/bench_fixed_floor.py [--law L]`.
 
 Cycles of one full-cascade `qg_law_step` (simavr, as `quadgen bench --numeric fixed`) with the
-analysis as shipped (every bound under 0.5 % of its output's full scale), with omega_r_next's bound
-left free, and with no bound at all (every product 16 x 16, nothing raised). The last column is the
+analysis as shipped (every bound under 0.5 % of its output's full scale), with the rotor commands'
+bounds (w2_1..w2_4, command and memory_next: the ones at the budget) left free, and with no bound
+at all (every product 16 x 16, nothing raised). The last column is the
 floor of the int32-signal datapath: what no precision work can go below. Not a test: the bounds
 that are left free here are required by the shipped build.
 """
@@ -39,7 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--law", choices=(*LAWS, "all"), default="all")
     args = ap.parse_args(argv)
     cfg = load_config()
-    cases = (("shipped", None, False), ("omega_r free", {"omega_r"}, True), ("no bound", None, True))
+    cases = (("shipped", None, False), ("w2 free", {"w2_1", "w2_2", "w2_3", "w2_4"}, True), ("no bound", None, True))
     print(f"{'law':<14}" + "".join(f"{c:>14}" for c, _, _ in cases))
     with tempfile.TemporaryDirectory() as tmp:
         for name in LAWS if args.law == "all" else (args.law,):

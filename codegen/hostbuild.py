@@ -14,11 +14,12 @@ import numpy as np
 
 from quadgen.errors import ToolchainError
 
+from quadgen.codegen.emit import api
 from quadgen.codegen.emit.render import render
 
 WARNINGS = ["-Wall", "-Wextra", "-Wdouble-promotion", "-Werror"]
 SANITIZE = ["-fsanitize=undefined,address", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
-NX, NR, NA, NM, NU = 12, 12, 4, 7, 10
+NX, NR, NA, NM, NU = (v.size for v in (api.STATE, api.REFERENCE, api.ATTITUDE_REFERENCE, api.MEMORY, api.COMMAND))
 
 
 def compile_host(src_dir: Path, out: Path, sanitize: bool = False, banner: str = "") -> Path:
@@ -60,14 +61,21 @@ class Controller:
         self.proc = subprocess.Popen([str(exe)], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
     def step(self, x, ref):
-        self.proc.stdin.write(_records(self.op, x, ref))
+        out = self._ask(_records(self.op, x, ref), NU + NM + 1)
+        return out[:NU], out[NU:NU + NM]
+
+    def memory(self) -> np.ndarray:
+        """The memory the harness keeps (after qg_law_init: the law's initial memory)."""
+        return self._ask(b"m", NM)
+
+    def _ask(self, request: bytes, n_floats: int) -> np.ndarray:
+        self.proc.stdin.write(request)
         self.proc.stdin.flush()
-        raw = self.proc.stdout.read(4 * (NU + NM + 1))
-        if len(raw) != 4 * (NU + NM + 1):
+        raw = self.proc.stdout.read(4 * n_floats)
+        if len(raw) != 4 * n_floats:
             self.proc.wait()
             raise ToolchainError(f"SIL harness stopped (exit {self.proc.returncode})")
-        out = np.frombuffer(raw, dtype="<f4").astype(float)
-        return out[:NU], out[NU:NU + NM]
+        return np.frombuffer(raw, dtype="<f4").astype(float)
 
     def close(self):
         if self.proc.poll() is None:

@@ -5,23 +5,25 @@ from __future__ import annotations
 import casadi as ca
 
 from quadgen.codegen import model
+from quadgen.codegen.laws.cascade import NM
 
 
 def fake_functions(config):
     p = config.quad
-    x, r, m, a = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7), ca.SX.sym("a", 4)
+    x, r, m, a = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", NM), ca.SX.sym("a", 4)
     dt = 1.0 / config.controller["ctrl_rate"]
     tilt = config.controller["max_tilt_deg"] * ca.pi / 180
 
     def attitude(phi_d, theta_d, psi_d, U1, mem):
         e = ca.vertcat(phi_d - x[6], theta_d - x[7], psi_d - x[8])
         cos_t = ca.fmax(ca.cos(x[6]) * ca.cos(x[7]), config.controller["min_cos_tilt"])
-        U = ca.vertcat(U1 / cos_t, 0.05 * e[0] - 0.01 * x[9], 0.05 * e[1] - 0.01 * x[10], 0.02 * e[2] - 0.005 * x[11])
+        wr = ca.sqrt(mem[6:10])  # the rotor commands of the last step
+        om = wr[0] - wr[1] + wr[2] - wr[3]
+        U = ca.vertcat(U1 / cos_t, 0.05 * e[0] - 0.01 * x[9] + 1e-4 * om * x[10], 0.05 * e[1] - 0.01 * x[10],
+                       0.02 * e[2] - 0.005 * x[11])
         ints = ca.fmin(ca.fmax(mem[3:6] + dt * e, -2.0), 2.0)
         w2 = model.mixer(U, p)
-        wr = ca.sqrt(w2)
-        om = wr[0] - wr[1] + wr[2] - wr[3]
-        return ca.vertcat(U, phi_d, theta_d, w2), ca.vertcat(mem[0:3], ints, om)
+        return ca.vertcat(U, phi_d, theta_d, w2), ca.vertcat(mem[0:3], ints, w2)
 
     ex, ey, ez = r[0] - x[0], r[1] - x[1], r[2] - x[2]
     U1 = p["m"] * (p["g"] + 2.0 * ez - 1.5 * x[5] + r[10])

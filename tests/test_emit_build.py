@@ -28,7 +28,7 @@ def test_build_produces_elf_hex_within_ram_limit(numeric, tmp_path, capsys):
     size = avrbuild.size_of(elf)
     assert size.ram <= avrbuild.RAM_LIMIT and f"static RAM {size.ram} B" in out
     if numeric == "fixed":
-        assert "| omega_r_next |" in (sketch / "qg_fixed_report.md").read_text()
+        assert "| w2_1_next |" in (sketch / "qg_fixed_report.md").read_text()
 
 
 def test_gate_refuses_a_law_that_does_not_fly(tmp_path, capsys):

@@ -33,9 +33,9 @@ def test_fixed_c_within_stated_bound(analysed, name, attitude, tmp_path):
 
 
 KNOWN_OVER_1_PERCENT: dict[tuple[str, str], str] = {
-    # (law, function): reason. Empty: backstepping's omega_r_next (sum of +-sqrt(w2_i), whose sqrt
-    # near omega_min^2 amplifies the w2 bound) is under 1 % since wide-range sin/cos go by quadrant
-    # through an accurate quarter-wave table.
+    # (law, function): reason. Empty: every bound is under the budget (cfixed.BUDGET, 0.5 %) since
+    # the memory holds the rotor commands w2 and not omega_r (a sum of +-sqrt(w2_i), whose sqrt
+    # near omega_min^2 amplified the w2 bound to 0.90 % for backstepping).
 }
 
 
@@ -368,11 +368,11 @@ def test_a_clamp_the_ranges_prove_inactive_emits_no_comparison(op, k, binds):
     assert (out.lo, out.hi) == pytest.approx((1.7 * max(1.0, k), 1.7 * 3.0) if op == "fmax" else (1.7, 1.7 * min(3.0, k)))
 
 
-# the step's 13 table reads, each proven inside its table: 1/cos of roll and pitch (inputs: their
+# the step's 9 table reads proven inside their tables: 1/cos of roll and pitch (inputs: their
 # writers clamp them), 1 reciprocal square-root mantissa (normalised), 2 quarter-wave fractions
-# (masked), asin x2 and 1/sqrt(1 - y^2) of the tilt-clamped thrust direction and the 4 square
-# roots of the clamped rotor speeds^2 (clamps with constants; direct or of a normalised mantissa)
-UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "qsin": 2, "sqrt": 4, "asin": 2, "rsqrt1msq": 1}
+# (masked), asin x2 and 1/sqrt(1 - y^2) of the tilt-clamped thrust direction. The 4 square roots
+# of the memory's rotor speeds^2 keep their clamp: nothing proves what a caller stored there.
+UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "qsin": 2, "asin": 2, "rsqrt1msq": 1}
 
 
 @pytest.mark.parametrize("name", LAWS)
@@ -390,16 +390,14 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
     law = build_law(name, load_config())
     progs = cfixed.fixed_programs(law, *(strength_reduce(walk(f)) for f in (law.step, law.attitude_step)))
     _, _, bank, ems = cfixed.analyse(law, *progs)
-    tables = dict(bank.tables.values())
     for key, em in ems.items():
         reads = sum(len(re.findall(r"qg_lut\(", ln)) for ln in em.lines)
         clamps = sum(len(re.findall(r"qg_span\(", ln)) for ln in em.lines)
         assert clamps + len(em.unclamped) == reads
-        for table, (lo, hi), lo_raw, n in em.unclamped:
-            t = tables[table]
+        for t, (lo, hi), lo_raw, n in em.unclamped:
             assert (const_raw(t.lo, t.in_frac, 32)[0], t.span_bits) == (lo_raw, n)
-            assert lo_raw <= lo <= hi <= lo_raw + (1 << n) - 1 < lo_raw + 2 ** 31, (key, table)
-    funcs = [tables[table].func for table, *_ in ems["step"].unclamped]
+            assert lo_raw <= lo <= hi <= lo_raw + (1 << n) - 1 < lo_raw + 2 ** 31, (key, t.func)
+    funcs = [t.func for t, *_ in ems["step"].unclamped]
     assert {f: funcs.count(f) for f in set(funcs)} == UNCLAMPED_STEP
 
 

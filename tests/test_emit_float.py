@@ -3,7 +3,7 @@
 Inputs are drawn inside the declared envelope and rounded to float32 (what the C receives);
 CasADi evaluates the same rounded inputs in double. The error of each output is measured
 relative to max(|value|, that output's full scale over the sample): plain relative error is
-meaningless where an output crosses zero (U2..U4, omega_r)."""
+meaningless where an output crosses zero (U2..U4)."""
 from __future__ import annotations
 
 import numpy as np

@@ -13,6 +13,7 @@ from fakelaw import fake_law  # noqa: E402
 
 from quadgen.codegen.emit import law_sources  # noqa: E402
 from quadgen.codegen.emit.cnames import c_identifier, float_literal  # noqa: E402
+from quadgen.codegen.laws.cascade import NM  # noqa: E402
 from quadgen.codegen.params import load_config  # noqa: E402
 from quadgen.errors import EmitError, QuadgenError  # noqa: E402
 
@@ -43,7 +44,7 @@ def test_literals_round_trip_to_the_same_float32(value):
 
 def _law_with_constant(value: float):
     law = fake_law(load_config())
-    x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", NM)
     u, mn = law.step(x, r, m)
     law.step = ca.Function("bad_step", [x, r, m], [u + ca.vertcat(value, ca.SX.zeros(9)), mn])
     return law
@@ -83,7 +84,7 @@ def test_unknown_back_end_and_wrong_signature_are_refused():
 
 def test_mx_functions_are_refused():
     law = fake_law(load_config())
-    x, r, m = ca.MX.sym("x", 12), ca.MX.sym("r", 12), ca.MX.sym("m", 7)
+    x, r, m = ca.MX.sym("x", 12), ca.MX.sym("r", 12), ca.MX.sym("m", NM)
     law.step = ca.Function("mx_step", [x, r, m], [ca.MX.zeros(10), m])
     with pytest.raises(EmitError, match="only CasADi SX Functions"):
         law_sources(law)
@@ -91,7 +92,7 @@ def test_mx_functions_are_refused():
 
 def test_fixed_point_refuses_a_division_the_ranges_cannot_bound():
     law = fake_law(load_config())
-    x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", NM)
     u, mn = law.step(x, r, m)
     law.step = ca.Function("div_step", [x, r, m], [u + ca.vertcat(x[3] / x[4], ca.SX.zeros(9)), mn])
     with pytest.raises(EmitError, match="cannot exclude division by zero"):

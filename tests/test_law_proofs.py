@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from quadgen.codegen import model
+from quadgen.codegen.laws import MEMORY_NAMES
 
 ATTITUDE = {"phi": (6, 3), "theta": (7, 4), "psi": (8, 5)}  # state index, memory index
 POSITION = {"x": (0, 0, "xy"), "y": (1, 1, "xy"), "z": (2, 2, "z")}  # state, memory, gain key
@@ -50,12 +51,18 @@ def random_points(law, rng, n):
     X[:, 6:9] = rng.uniform(-0.3, 0.3, (n, 3))
     X[:, 9:12] = rng.uniform(-1.0, 1.0, (n, 3))
     ref = rng.uniform(-0.5, 0.5, (n, 12))
-    mem = np.column_stack([rng.uniform(-0.2, 0.2, (n, 6)), rng.uniform(-60, 60, n)])
+    q = law.config.quad
+    mem = np.column_stack([rng.uniform(-0.2, 0.2, (n, 6)), rng.uniform(q["omega_min"] ** 2, q["omega_max"] ** 2, (n, 4))])
     return X, ref, mem
 
 
 def symbols():
-    return ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", 7)
+    return ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", len(MEMORY_NAMES))
+
+
+def rotor_sum(mem):
+    """Omega_r of the rotor speeds last commanded (the memory's w2_1..w2_4)."""
+    return model.gyro_speed(ca.sqrt(mem[MEMORY_NAMES.index("w2_1"):MEMORY_NAMES.index("w2_4") + 1]))
 
 
 def assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed):
@@ -79,7 +86,7 @@ def test_attitude_channel_closed_loop(laws, law_name, channel):
     law = laws[law_name]
     X, ref, mem = symbols()
     cmd, _ = law.step(X, ref, mem)
-    acc = model.dynamics(X, cmd[:4], mem[6], law.config.quad)
+    acc = model.dynamics(X, cmd[:4], rotor_sum(mem), law.config.quad)
     i_state, i_mem = ATTITUDE[channel]
     angle_ref = {"phi": cmd[4], "theta": cmd[5], "psi": ref[3]}[channel]
     e, de = angle_ref - X[i_state], -X[i_state + 3]
@@ -96,7 +103,7 @@ def test_position_channel_closed_loop(laws, law_name, axis):
     # The attitude loop has converged: fly the model at the commanded attitude.
     X_at = ca.vertcat(X[:6], cmd[4], cmd[5], X[8:])
     cmd_at, _ = law.step(X_at, ref, mem)
-    acc = model.dynamics(X_at, cmd_at[:4], mem[6], law.config.quad)
+    acc = model.dynamics(X_at, cmd_at[:4], rotor_sum(mem), law.config.quad)
     i_state, i_mem, key = POSITION[axis]
     e = ref[i_state] - X[i_state]
     de = ref[4 + i_state] - X[3 + i_state]

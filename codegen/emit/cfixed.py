@@ -56,7 +56,15 @@ def _emit(law, prog: Program, ports: list[str], rng: dict, fracs: dict, bank: Ta
           levels: dict[int, int]) -> FixedEmitter:
     """One function at the given formats and multiply levels (its outputs never alias its inputs)."""
     return FixedEmitter(prog, [rng[n] for n in ports], [fracs[n] for n in ports], bank, levels,
-                        _diffs(law, ports), direct_inputs=True, input_raws=_input_raws(ports, rng, fracs)).run()
+                        _diffs(law, ports), direct_inputs=True, input_raws=_input_raws(ports, rng, fracs),
+                        input_errors=_memory_errors(law, ports)).run()
+
+
+def _memory_errors(law, ports: list[str]) -> dict[tuple[int, int], float]:
+    """The error the memory's writer (the law's own step: memory_next within BUDGET of its full
+    scale) may leave in each memory element, for FixedEmitter's choice of a root's table."""
+    memory = output_full_scale(law)[1]
+    return {(ports.index("memory"), i): BUDGET * fs for i, fs in enumerate(memory)}
 
 
 def _input_raws(ports: list[str], rng: dict, fracs: dict) -> dict[tuple[int, int], tuple[int, int]]:
@@ -357,7 +365,7 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
             "body": _early_stores(em.lines, ucode + mcode)})
     full_scale = np.concatenate(output_full_scale(law))
     tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
-               "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.tables.values()]
+               "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.unique()]
     names = [*law.command_names, *(f"{m}_next" for m in law.memory_names)]
     outputs, signals = [], []
     for key, prog in (("step", step), ("attitude", attitude)):
@@ -375,11 +383,11 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
                                 "q": _q(s.frac), "err": _g(s.err)})
     report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
                     signals=signals, budget=f"{100 * BUDGET:g} %")
-    table_bytes = sum(4 * len(t.entries) for _, t in bank.tables.values())
+    table_bytes = sum(4 * len(t.entries) for _, t in bank.unique())
     if table_bytes > TABLE_FLASH:
         raise EmitError(f"fixed point: the tables take {table_bytes} bytes of flash, more than the {TABLE_FLASH} "
                         "that lpm reaches beside the vectors and other PROGMEM")
-    preamble = table_lines(bank.tables.values())
+    preamble = table_lines(bank.unique())
     preamble += [
         "",
         "static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */",

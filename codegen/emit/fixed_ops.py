@@ -78,8 +78,19 @@ class TableBank:
             # the target is relative to max |f|: a function of values above 1 needs no finer table
             target = LUT_TARGET * LUT_TARGET_SCALE.get(func, 1.0) * max_abs(func, lo, hi)
             t = make_table(func, lo, hi, in_frac, 0.0 if bits else target, bits or MAX_BITS)
-            self.tables[key] = (f"qg_lut{len(self.tables)}_{func}", t)
+            # the same entries read at another input format (the same cells of value, indexed by
+            # a shift one longer or shorter) share one array in flash
+            name = next((n for n, u in self.tables.values() if (u.func, u.frac, u.entries) == (func, t.frac, t.entries)),
+                        f"qg_lut{len(self.unique())}_{func}")
+            self.tables[key] = (name, t)
         return self.tables[key]
+
+    def unique(self) -> list[tuple[str, Table]]:
+        """(name, table) of each array in flash, in order of first use."""
+        seen: dict[str, Table] = {}
+        for n, t in self.tables.values():
+            seen.setdefault(n, t)
+        return list(seen.items())
 
 
 def _csd(n: int) -> list[tuple[int, int]]:
@@ -135,18 +146,23 @@ class FixedEmitter:
 
     def __init__(self, prog: Program, in_ranges: list[tuple], in_fracs: list[list[int]], bank: TableBank,
                  levels: dict[int, int] | None = None, diffs: dict[tuple, float] | None = None,
-                 direct_inputs: bool = False, input_raws: dict[tuple[int, int], tuple[int, int]] | None = None):
+                 direct_inputs: bool = False, input_raws: dict[tuple[int, int], tuple[int, int]] | None = None,
+                 input_errors: dict[tuple[int, int], float] | None = None):
         """`diffs` {((port, elem), (port, elem)): bound}: declared ranges of input differences a - b.
         `direct_inputs`: every use reads in<port>[<elem>] itself (no local copy), for callers whose
         outputs never alias the inputs: on the AVR gcc then reloads an input from its array instead
         of spilling a copy to the stack (the law: 4-9 % fewer cycles of the attitude step).
         `input_raws` {(port, elem): (lo, hi)}: proven bounds of an input's raw (its writers clamp it);
-        a table read straight from an input without them keeps its clamp."""
+        a table read straight from an input without them keeps its clamp.
+        `input_errors` {(port, elem): error}: what an input's writer may have left in its value (the
+        law's memory: its own memory_next, within the budget). Bounds treat inputs as exact; this
+        only lets a root of such an input read the direct table the value's own error dwarfs."""
         self.prog, self.in_ranges, self.in_fracs, self.bank = prog, in_ranges, in_fracs, bank
         self.direct_inputs = direct_inputs
         self.diffs = diffs or {}
         self.input_raws = input_raws or {}
-        self.unclamped: list[tuple[str, tuple[int, int], int, int]] = []  # (table, raw bounds, lo raw, n)
+        self.input_errors = input_errors or {}
+        self.unclamped: list[tuple[Table, tuple[int, int], int, int]] = []  # (table, raw bounds, lo raw, n)
         self.levels = levels or {}
         self.sig: dict[int, Sig] = {}
         self.lines: list[str] = []
@@ -545,7 +561,7 @@ class FixedEmitter:
         """sqrt from one table of 2^DIRECT_SQRT_BITS cells over a's own range (shared by every root
         of that range), when its error is within 1/DIRECT_SQRT_RATIO of the error a already carries
         into the root: no normalisation, no run-time shift. Else False."""
-        carried = (a.err + lsb(a.frac)) / (2.0 * math.sqrt(lo))
+        carried = (a.err + self.input_errors.get(a.src, 0.0) + lsb(a.frac)) / (2.0 * math.sqrt(lo))
         t = make_table("sqrt", lo, a.hi, a.frac, 0.0, DIRECT_SQRT_BITS)
         if t.method_error > carried / DIRECT_SQRT_RATIO:
             return False
@@ -608,7 +624,8 @@ class FixedEmitter:
         if free_lo is None:
             d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
         else:
-            self.unclamped.append((name, raws, lo_raw, n))
+            self.unclamped.append((t, raws, lo_raw, n))  # the table as read here (a shared array's
+            # entries may be read at several input formats)
             d = self.temp(f"{a.name} - {int_literal(lo_raw, 32)}")
         # one shift puts the cell index in the high half and the 16-bit fraction in the low half
         cell, _ = shift(d, n - bits - 16, 0)

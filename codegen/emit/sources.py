@@ -80,6 +80,15 @@ def estimator_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_MPU_ACCEL_FS", str(fs_code(est["accel_fs_g"], 2.0)))]
 
 
+def _memory_init(law, memory_fracs: list[int] | None) -> list[str]:
+    """qg_law_init's values: the Law's initial memory as float literals, or raw at the memory's
+    formats (fixed)."""
+    init = law.initial_memory()
+    if memory_fracs is None:
+        return [float_literal(v, f"initial memory {n}") for v, n in zip(init, law.memory_names)]
+    return [f"{int(round(v * 2.0 ** f))}L" for v, f in zip(init, memory_fracs)]
+
+
 def law_sources(law, numeric: str = "float") -> dict[str, str]:
     """{file name: text} of a Law's C (quadgen.codegen.laws.Law); byte-identical for identical inputs."""
     name, step, attitude, config = law.name, law.step, law.attitude_step, law.config
@@ -107,7 +116,8 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
         "qg_law.c": render("qg_law.c.j2", law_functions=[step.name(), attitude.name()],
                            functions=ctx["functions"], converters=ctx["converters"],
                            valid_body=ctx["valid_body"], preamble=ctx["preamble"],
-                           step_epilogue=ctx["step_epilogue"], **common),
+                           step_epilogue=ctx["step_epilogue"], memory_names=law.memory_names,
+                           memory_init=_memory_init(law, ctx["frac_bits"].get("memory")), **common),
         "qg_params.h": params_header(law, numeric),
     }
     files.update(ctx["extra_files"])

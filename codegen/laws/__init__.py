@@ -47,7 +47,10 @@ class Law:
         return 1.0 / self.ctrl_rate
 
     def initial_memory(self) -> np.ndarray:
-        return np.zeros(len(MEMORY_NAMES))
+        """Integrators empty, rotors last commanded at hover (equal speeds: omega_r = 0)."""
+        q = self.config.quad
+        hover = np.clip(q["m"] * q["g"] / (4 * q["b"]), q["omega_min"] ** 2, q["omega_max"] ** 2)
+        return np.array([0.0] * 6 + [hover] * 4)
 
     def envelope(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Declared input ranges [lo, hi] of state, reference and memory (config [envelope])."""
@@ -58,9 +61,9 @@ class Law:
         state_hi = np.array([p, p, p, v, v, v, tilt, tilt, yaw, w, w, w])
         ref_hi = np.array([p, p, p, yaw, v, v, v, w, a, a, a, w])
         lim = ctl["integrator_limit"]
-        omega_sum = 2 * (quad["omega_max"] - quad["omega_min"])
-        mem_hi = np.array([lim] * 6 + [omega_sum])
-        return {"state": (-state_hi, state_hi), "reference": (-ref_hi, ref_hi), "memory": (-mem_hi, mem_hi)}
+        mem_lo = np.array([-lim] * 6 + [quad["omega_min"] ** 2] * 4)
+        mem_hi = np.array([lim] * 6 + [quad["omega_max"] ** 2] * 4)
+        return {"state": (-state_hi, state_hi), "reference": (-ref_hi, ref_hi), "memory": (mem_lo, mem_hi)}
 
 
 def _design(name: str, cfg: Config, dt: float):

@@ -24,7 +24,7 @@ from quadgen.codegen.laws.channels import ChannelDesign
 REFERENCE_NAMES = ("x_d", "y_d", "z_d", "psi_d", "dx_d", "dy_d", "dz_d", "dpsi_d",
                    "ddx_d", "ddy_d", "ddz_d", "ddpsi_d")
 ATTITUDE_REFERENCE_NAMES = ("phi_d", "theta_d", "psi_d", "U1")
-MEMORY_NAMES = ("int_x", "int_y", "int_z", "int_phi", "int_theta", "int_psi", "omega_r")
+MEMORY_NAMES = ("int_x", "int_y", "int_z", "int_phi", "int_theta", "int_psi", "w2_1", "w2_2", "w2_3", "w2_4")
 COMMAND_NAMES = ("U1", "U2", "U3", "U4", "phi_d", "theta_d", "w2_1", "w2_2", "w2_3", "w2_4")
 NR, NA, NM, NU = len(REFERENCE_NAMES), len(ATTITUDE_REFERENCE_NAMES), len(MEMORY_NAMES), len(COMMAND_NAMES)
 _R = {n: i for i, n in enumerate(REFERENCE_NAMES)}
@@ -119,13 +119,13 @@ class Cascade:
         return thrust, phi_d, theta_d, next_int
 
     def _finish(self, X, att_ref, U1, mem, outer_int):
-        omega_r = mem[_M["omega_r"]]
+        # the gyroscopic term's rotor sum from the rotor speeds last commanded (memory holds w2)
+        omega_r = model.gyro_speed(ca.sqrt(mem[_M["w2_1"]:_M["w2_4"] + 1]))
         torques, att_int = self._attitude_inputs(X, att_ref, U1, omega_r, mem)
         U = ca.vertcat(U1, *torques)
         w2 = model.mixer(U, self.quad)
-        omega_next = model.gyro_speed(ca.sqrt(w2))
         command = ca.vertcat(U, att_ref[0], att_ref[1], w2)
-        mem_next = ca.vertcat(*outer_int, *att_int, omega_next)
+        mem_next = ca.vertcat(*outer_int, *att_int, w2)
         return command, mem_next
 
     # --- the two step functions (docs/c_api.md) ------------------------------------------

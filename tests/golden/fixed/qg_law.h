@@ -14,7 +14,7 @@ extern "C" {
 #define QG_NX 12
 #define QG_NR 12
 #define QG_NA 4
-#define QG_NM 7
+#define QG_NM 10
 #define QG_NU 10
 /* bit i set: qg_attitude_step reads state element i (the others may be left unset) */
 #define QG_ATTITUDE_READS_STATE 0x0FC0u
@@ -56,7 +56,7 @@ typedef struct { int32_t v[QG_NA]; } qg_attitude_reference_t;
 #define QG_ATTITUDE_REFERENCE_FRAC_BITS_2 28
 #define QG_ATTITUDE_REFERENCE_FRAC_BITS_3 26
 
-/* int_x, int_y, int_z, int_phi, int_theta, int_psi, omega_r */
+/* int_x, int_y, int_z, int_phi, int_theta, int_psi, w2_1, w2_2, w2_3, w2_4 */
 typedef struct { int32_t v[QG_NM]; } qg_memory_t;
 #define QG_MEMORY_FRAC_BITS_0 28
 #define QG_MEMORY_FRAC_BITS_1 28
@@ -64,12 +64,15 @@ typedef struct { int32_t v[QG_NM]; } qg_memory_t;
 #define QG_MEMORY_FRAC_BITS_3 28
 #define QG_MEMORY_FRAC_BITS_4 28
 #define QG_MEMORY_FRAC_BITS_5 28
-#define QG_MEMORY_FRAC_BITS_6 20
+#define QG_MEMORY_FRAC_BITS_6 13
+#define QG_MEMORY_FRAC_BITS_7 13
+#define QG_MEMORY_FRAC_BITS_8 13
+#define QG_MEMORY_FRAC_BITS_9 13
 
 /* U1, U2, U3, U4, phi_d, theta_d, w2_1, w2_2, w2_3, w2_4 */
 typedef struct { int32_t v[QG_NU]; } qg_command_t;
 #define QG_COMMAND_FRAC_BITS_0 25
-#define QG_COMMAND_FRAC_BITS_1 33
+#define QG_COMMAND_FRAC_BITS_1 30
 #define QG_COMMAND_FRAC_BITS_2 32
 #define QG_COMMAND_FRAC_BITS_3 32
 #define QG_COMMAND_FRAC_BITS_4 30

@@ -14,7 +14,7 @@ extern "C" {
 #define QG_NX 12
 #define QG_NR 12
 #define QG_NA 4
-#define QG_NM 7
+#define QG_NM 10
 #define QG_NU 10
 /* bit i set: qg_attitude_step reads state element i (the others may be left unset) */
 #define QG_ATTITUDE_READS_STATE 0x0FC0u
@@ -29,7 +29,7 @@ typedef struct { qg_real_t v[QG_NR]; } qg_reference_t;
 /* phi_d, theta_d, psi_d, U1 */
 typedef struct { qg_real_t v[QG_NA]; } qg_attitude_reference_t;
 
-/* int_x, int_y, int_z, int_phi, int_theta, int_psi, omega_r */
+/* int_x, int_y, int_z, int_phi, int_theta, int_psi, w2_1, w2_2, w2_3, w2_4 */
 typedef struct { qg_real_t v[QG_NM]; } qg_memory_t;
 
 /* U1, U2, U3, U4, phi_d, theta_d, w2_1, w2_2, w2_3, w2_4 */
