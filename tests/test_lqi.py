@@ -45,3 +45,12 @@ def test_tiny_integral_weight_gives_the_analytic_double_integrator_lqr():
 def test_undetectable_weights_are_refused_with_the_channel_named():
     with pytest.raises(ConfigError, match=r"\[gains.fl_lqi\] z: .*q_e and q_int"):
         lqi.design_channel("z", {"Q": (100.0, 10.0, 0.0), "R": 1.0}, 1e-3)
+
+
+@pytest.mark.parametrize("q", [(100.0, 5.0, 1.0), (100.0, 5.0, 0.0), (0.0, 5.0, 1.0), (0.0, 0.0, 1e-10), (1.0, 0.0, 0.0)])
+@pytest.mark.parametrize("ts", [1e-4, 1e-3, 1 / 160])
+def test_detectability_is_the_integral_weight(q, ts):
+    # PBH at the triple eigenvalue 1 of the augmented channel: the columns of [A - I; Q^1/2] for e
+    # and de are independent for any ts > 0; z's is [0, 0, 0; 0, 0, sqrt(q_int)]: detectable iff q_int > 0
+    # (independent of the solver's rounding, which decides whether dlqr raises or returns)
+    assert lqi.detectable(lqi.discrete_augmented(ts)[0], np.diag(q)) == (q[2] > 0)

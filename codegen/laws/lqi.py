@@ -41,9 +41,25 @@ class LqiDesign:
         return float(k_e), float(k_de), float(-k_z)
 
 
+def detectable(A: np.ndarray, Q: np.ndarray) -> bool:
+    """(A, Q^1/2) detectable (PBH): every mode of A on or outside the unit circle is seen by Q.
+    Without it dlqr's closed loop keeps that mode on the circle; whether the solver then raises or
+    returns a pole a rounding inside it depends on the library version (a zero integral weight
+    passed the pole check with scipy 1.17 / python-control 0.10.2), so it is checked here."""
+    n = A.shape[0]
+    C = np.sqrt(np.diag(Q))[None, :] * np.eye(n)
+    for lam in np.linalg.eigvals(A):
+        if abs(lam) >= 1.0 - 1e-9 and np.linalg.matrix_rank(np.vstack([A - lam * np.eye(n), C]), tol=1e-9) < n:
+            return False
+    return True
+
+
 def design_channel(channel: str, weights: dict, ts: float) -> LqiDesign:
     Q = np.diag(weights["Q"])
     R = np.array([[weights["R"]]])
+    if not detectable(discrete_augmented(ts)[0], Q):
+        raise ConfigError(f"[gains.fl_lqi] {channel}: LQI design leaves a mode that Q does not weight undamped "
+                          "(the pair is not detectable); raise q_e and q_int")
     try:
         K_c, _, _ = control.lqr(A_CONT, B_CONT, Q, R)
         A_d, B_d = discrete_augmented(ts)
