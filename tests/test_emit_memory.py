@@ -16,10 +16,11 @@ from quadgen.codegen.emit.fixed_ops import DIRECT_SQRT_BITS, FixedEmitter, Table
 from quadgen.codegen.emit.qformat import frac_bits
 from quadgen.codegen.emit.walk import walk
 from quadgen.codegen.laws import MEMORY_NAMES, build_law
+from quadgen.codegen.laws.cascade import ROTOR_MEMORY
 from quadgen.codegen.params import load_config
 from quadgen.codegen.sil import build_host_controller
 
-W2 = slice(MEMORY_NAMES.index("w2_1"), MEMORY_NAMES.index("w2_4") + 1)
+W2 = ROTOR_MEMORY
 
 
 @pytest.fixture(scope="module")

@@ -19,6 +19,7 @@ import pytest
 
 from quadgen.codegen import model
 from quadgen.codegen.laws import MEMORY_NAMES
+from quadgen.codegen.laws.cascade import ROTOR_MEMORY
 
 ATTITUDE = {"phi": (6, 3), "theta": (7, 4), "psi": (8, 5)}  # state index, memory index
 POSITION = {"x": (0, 0, "xy"), "y": (1, 1, "xy"), "z": (2, 2, "z")}  # state, memory, gain key
@@ -62,7 +63,7 @@ def symbols():
 
 def rotor_sum(mem):
     """Omega_r of the rotor speeds last commanded (the memory's w2_1..w2_4)."""
-    return model.gyro_speed(ca.sqrt(mem[MEMORY_NAMES.index("w2_1"):MEMORY_NAMES.index("w2_4") + 1]))
+    return model.gyro_speed(ca.sqrt(mem[ROTOR_MEMORY]))
 
 
 def assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed):

@@ -10,7 +10,8 @@ from quadgen.codegen.params import Config
 from quadgen.errors import EmitError
 
 from . import api, cfloat
-from .cnames import c_identifier, finite, float_literal
+from .cnames import c_identifier, finite, float_literal, int_literal
+from .qformat import const_raw
 from .render import render
 from .rewrite import strength_reduce
 from .walk import Const, Input, walk
@@ -86,7 +87,7 @@ def _memory_init(law, memory_fracs: list[int] | None) -> list[str]:
     init = law.initial_memory()
     if memory_fracs is None:
         return [float_literal(v, f"initial memory {n}") for v, n in zip(init, law.memory_names)]
-    return [f"{int(round(v * 2.0 ** f))}L" for v, f in zip(init, memory_fracs)]
+    return [int_literal(const_raw(v, f, 32)[0], 32) for v, f in zip(init, memory_fracs)]
 
 
 def law_sources(law, numeric: str = "float") -> dict[str, str]:

@@ -18,7 +18,7 @@ import numpy as np
 
 from quadgen.codegen import model
 from quadgen.codegen.laws import channels, lqi
-from quadgen.codegen.laws.cascade import (ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES,
+from quadgen.codegen.laws.cascade import (ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES, ROTOR_MEMORY,
                                           REFERENCE_NAMES, Cascade, Limits)
 from quadgen.codegen.params import LAWS, Config, control_rate, law_key
 
@@ -49,8 +49,9 @@ class Law:
     def initial_memory(self) -> np.ndarray:
         """Integrators empty, rotors last commanded at hover (equal speeds: omega_r = 0)."""
         q = self.config.quad
-        hover = np.clip(q["m"] * q["g"] / (4 * q["b"]), q["omega_min"] ** 2, q["omega_max"] ** 2)
-        return np.array([0.0] * 6 + [hover] * 4)
+        memory = np.zeros(len(MEMORY_NAMES))
+        memory[ROTOR_MEMORY] = np.clip(q["m"] * q["g"] / (4 * q["b"]), q["omega_min"] ** 2, q["omega_max"] ** 2)
+        return memory
 
     def envelope(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Declared input ranges [lo, hi] of state, reference and memory (config [envelope])."""
@@ -61,8 +62,8 @@ class Law:
         state_hi = np.array([p, p, p, v, v, v, tilt, tilt, yaw, w, w, w])
         ref_hi = np.array([p, p, p, yaw, v, v, v, w, a, a, a, w])
         lim = ctl["integrator_limit"]
-        mem_lo = np.array([-lim] * 6 + [quad["omega_min"] ** 2] * 4)
-        mem_hi = np.array([lim] * 6 + [quad["omega_max"] ** 2] * 4)
+        mem_lo, mem_hi = np.full(len(MEMORY_NAMES), -lim), np.full(len(MEMORY_NAMES), lim)
+        mem_lo[ROTOR_MEMORY], mem_hi[ROTOR_MEMORY] = quad["omega_min"] ** 2, quad["omega_max"] ** 2
         return {"state": (-state_hi, state_hi), "reference": (-ref_hi, ref_hi), "memory": (mem_lo, mem_hi)}
 
 

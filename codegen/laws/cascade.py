@@ -27,6 +27,7 @@ ATTITUDE_REFERENCE_NAMES = ("phi_d", "theta_d", "psi_d", "U1")
 MEMORY_NAMES = ("int_x", "int_y", "int_z", "int_phi", "int_theta", "int_psi", "w2_1", "w2_2", "w2_3", "w2_4")
 COMMAND_NAMES = ("U1", "U2", "U3", "U4", "phi_d", "theta_d", "w2_1", "w2_2", "w2_3", "w2_4")
 NR, NA, NM, NU = len(REFERENCE_NAMES), len(ATTITUDE_REFERENCE_NAMES), len(MEMORY_NAMES), len(COMMAND_NAMES)
+ROTOR_MEMORY = slice(MEMORY_NAMES.index("w2_1"), MEMORY_NAMES.index("w2_4") + 1)  # the last step's w2
 _R = {n: i for i, n in enumerate(REFERENCE_NAMES)}
 _M = {n: i for i, n in enumerate(MEMORY_NAMES)}
 _X = model.IDX
@@ -120,7 +121,7 @@ class Cascade:
 
     def _finish(self, X, att_ref, U1, mem, outer_int):
         # the gyroscopic term's rotor sum from the rotor speeds last commanded (memory holds w2)
-        omega_r = model.gyro_speed(ca.sqrt(mem[_M["w2_1"]:_M["w2_4"] + 1]))
+        omega_r = model.gyro_speed(ca.sqrt(mem[ROTOR_MEMORY]))
         torques, att_int = self._attitude_inputs(X, att_ref, U1, omega_r, mem)
         U = ca.vertcat(U1, *torques)
         w2 = model.mixer(U, self.quad)

@@ -42,12 +42,12 @@ class LqiDesign:
 
 
 def detectable(A: np.ndarray, Q: np.ndarray) -> bool:
-    """(A, Q^1/2) detectable (PBH): every mode of A on or outside the unit circle is seen by Q.
+    """(A, Q^1/2) detectable (PBH) for a diagonal Q: every mode of A on or outside the unit circle is seen by Q.
     Without it dlqr's closed loop keeps that mode on the circle; whether the solver then raises or
     returns a pole a rounding inside it depends on the library version (a zero integral weight
     passed the pole check with scipy 1.17 / python-control 0.10.2), so it is checked here."""
     n = A.shape[0]
-    C = np.sqrt(np.diag(Q))[None, :] * np.eye(n)
+    C = np.diag(np.sqrt(np.diag(Q)))
     for lam in np.linalg.eigvals(A):
         if abs(lam) >= 1.0 - 1e-9 and np.linalg.matrix_rank(np.vstack([A - lam * np.eye(n), C]), tol=1e-9) < n:
             return False
