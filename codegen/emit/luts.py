@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -78,8 +79,11 @@ def span_bits(lo: float, hi: float, in_frac: int) -> int:
     return max(MIN_BITS, math.ceil(math.log2(max((hi - lo) * 2.0 ** in_frac, 2.0))))
 
 
+@lru_cache(maxsize=4096)
 def make_table(func: str, lo: float, hi: float, in_frac: int, target: float, max_bits: int = MAX_BITS) -> Table:
-    """The smallest table of at most 2^max_bits cells whose method error is below `target` (else the largest)."""
+    """The smallest table of at most 2^max_bits cells whose method error is below `target` (else the largest).
+    Memoised (a Table is immutable): the analysis emits each function hundreds of times and asks for
+    the same tables each time (uncached, building them was ~87 % of its time)."""
     f, d1, d2 = FUNCS[func]
     n = span_bits(lo, hi, in_frac)
     curv = _max_on(d2, lo, hi)
