@@ -160,11 +160,11 @@ def analyse(law, step: Program, attitude: Program):
         for _ in range(4):  # memory format: until the envelope and memory_next both fit
             bank = TableBank()
             ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
-            memory = [min(fracs["memory"][i], _need(ems, 1, i)) for i in range(api.MEMORY.size)]
+            memory = [min(fracs["memory"][i], _need(ems, 1, i), _natural(ems, 1, i)) for i in range(api.MEMORY.size)]
             if memory == fracs["memory"]:
                 break
             fracs["memory"] = memory
-        fracs["command"] = [_need(ems, 0, i) for i in range(api.COMMAND.size)]
+        fracs["command"] = [min(_need(ems, 0, i), _natural(ems, 0, i)) for i in range(api.COMMAND.size)]
         changed = False
         for key, em in ems.items():
             _, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
@@ -276,6 +276,14 @@ def _diffs(law, ports: list[str]) -> dict[tuple, float]:
 
 def _need(ems: dict, port: int, elem: int) -> int:
     fs = [FixedEmitter.out_frac(s.mag, s.err) for em in ems.values()
+          if (s := em.outputs.get((port, elem))) is not None and s.const is None]
+    return min(fs, default=30)
+
+
+def _natural(ems: dict, port: int, elem: int) -> int:
+    """The coarsest format the functions compute an output at: storing it finer is a left shift
+    that adds no information."""
+    fs = [s.frac for em in ems.values()
           if (s := em.outputs.get((port, elem))) is not None and s.const is None]
     return min(fs, default=30)
 

@@ -461,12 +461,16 @@ class FixedEmitter:
             eb, tb = shift(b.name, b.frac, f_w)
         x, y = self.temp(ea), self.temp(eb)
         cmp = "<" if op == "fmin" else ">"
-        expr, tc = shift(f"(({x} {cmp} {y}) ? {x} : {y})", f_w, f_c)
-        out = self.define(ins.out, expr, f_c, rng, alpha + max(ta, tb) + tc, beta, op)
+        natural = f_c > f_w  # kept at f_w (a left shift adds no information): `fine` widens it where needed
+        f_out = f_w if natural else f_c
+        expr, tc = shift(f"(({x} {cmp} {y}) ? {x} : {y})", f_w, f_out)
+        out = self.define(ins.out, expr, f_out, rng, alpha + max(ta, tb) + tc, beta, op)
+        if natural:
+            out.full = f_c
         if b.const is not None:  # the stored value is clamped too (to k's raw, then re-formatted down)
             klo = k * 2.0 ** -f_w - lsb(f_c)
             out.stored_lo = max(a.stored_lo, klo) if op == "fmax" else min(a.stored_lo, klo)
-            out.raws = _shift_raws(_clamp_raws(_shift_raws(self.raw_bounds(a), a.frac, f_w), k, op), f_w, f_c)
+            out.raws = _shift_raws(_clamp_raws(_shift_raws(self.raw_bounds(a), a.frac, f_w), k, op), f_w, f_out)
 
     @staticmethod
     def _never_binds(a: Sig, k: float, op: str) -> bool:

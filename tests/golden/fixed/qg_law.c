@@ -820,7 +820,7 @@ static inline __attribute__((always_inline)) int32_t qg_sat_shl(int32_t x, uint8
     return QG_SHL(x, n);
 }
 
-/* fake_step: integer only, 162 statements */
+/* fake_step: integer only, 163 statements */
 static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
     const int32_t v4 = qg_sat_shl(in1[2] - in0[2], 8, 3145728L);
@@ -882,24 +882,25 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v58 = ((t19 > t20) ? t19 : t20);
     const int32_t t21 = v58;
     const int32_t t22 = 76984126L;
-    const int32_t v60 = QG_SHL(((t21 < t22) ? t21 : t22), 3);
-    const int32_t t23 = v60 - -615873009L;
-    const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, qg_asr(t23, 5)), 7);
+    const int32_t v60 = ((t21 < t22) ? t21 : t22);
+    const int32_t t23 = QG_SHL(v60, 3);
+    const int32_t t24 = t23 - -615873009L;
+    const int32_t v61 = QG_SHL(qg_lut(qg_lut3_asin, qg_asr(t24, 5)), 7);
     out0[4] = v61;
     const int32_t v62 = qg_asr((v61 - in0[6]), 1);
     const int32_t v63 = qg_mul(QG_HI15(v62), 26214);
     const int32_t v65 = qg_mul(QG_HI15(in0[9]), 20972);
     const int32_t v66 = (v63 - v65);
-    const int32_t t24 = qg_span(in2[6] - 7372800L, 1073741823L);
-    const int32_t v69 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t24, 4)), 8);
-    const int32_t t25 = qg_span(in2[7] - 7372800L, 1073741823L);
-    const int32_t v71 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t25, 4)), 8);
+    const int32_t t25 = qg_span(in2[6] - 3686400L, 536870911L);
+    const int32_t v69 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t25, 3)), 8);
+    const int32_t t26 = qg_span(in2[7] - 1843200L, 268435455L);
+    const int32_t v71 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t26, 2)), 8);
     const int32_t v72 = (v69 - v71);
-    const int32_t t26 = qg_span(in2[8] - 7372800L, 1073741823L);
-    const int32_t v74 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t26, 4)), 8);
+    const int32_t t27 = qg_span(in2[8] - 3686400L, 536870911L);
+    const int32_t v74 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t27, 3)), 8);
     const int32_t v75 = qg_asr((v72 + v74), 1);
-    const int32_t t27 = qg_span(in2[9] - 7372800L, 1073741823L);
-    const int32_t v77 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t27, 4)), 8);
+    const int32_t t28 = qg_span(in2[9] - 1843200L, 268435455L);
+    const int32_t v77 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t28, 2)), 8);
     const int32_t v78 = (v75 - qg_asr(v77, 1));
     const int32_t v79 = qg_mul(QG_HI15(v78), 26844);
     const int32_t v81 = qg_mul(QG_HI15(v79), QG_HI15(in0[10]));
@@ -930,45 +931,45 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v111 = (v108 - qg_asr(v110, 3));
     const int32_t v113 = qg_mul(QG_HI15(v106), 20833);
     const int32_t v114 = (v111 + qg_asr(v113, 1));
-    const int32_t t28 = v114;
-    const int32_t t29 = 3686400L;
-    const int32_t v116 = ((t28 > t29) ? t28 : t29);
-    const int32_t t30 = v116;
-    const int32_t t31 = 501760000L;
-    const int32_t v118 = QG_SHL(((t30 < t31) ? t30 : t31), 1);
+    const int32_t t29 = v114;
+    const int32_t t30 = 3686400L;
+    const int32_t v116 = ((t29 > t30) ? t29 : t30);
+    const int32_t t31 = v116;
+    const int32_t t32 = 501760000L;
+    const int32_t v118 = ((t31 < t32) ? t31 : t32);
     out0[6] = v118;
     out1[6] = v118;
     const int32_t v119 = qg_mul(QG_HI15(v82), 17214);
     const int32_t v120 = (v108 - qg_asr(v119, 1));
     const int32_t v121 = (v120 - qg_asr(v113, 1));
-    const int32_t t32 = v121;
-    const int32_t t33 = 3686400L;
-    const int32_t v122 = ((t32 > t33) ? t32 : t33);
-    const int32_t t34 = v122;
-    const int32_t t35 = 501760000L;
-    const int32_t v123 = QG_SHL(((t34 < t35) ? t34 : t35), 1);
-    out0[7] = v123;
-    out1[7] = v123;
+    const int32_t t33 = v121;
+    const int32_t t34 = 3686400L;
+    const int32_t v122 = ((t33 > t34) ? t33 : t34);
+    const int32_t t35 = v122;
+    const int32_t t36 = 501760000L;
+    const int32_t v123 = ((t35 < t36) ? t35 : t36);
+    out0[7] = qg_asr(v123, 1);
+    out1[7] = qg_asr(v123, 1);
     const int32_t v124 = (v108 + qg_asr(v110, 3));
     const int32_t v125 = (v124 + qg_asr(v113, 1));
-    const int32_t t36 = v125;
-    const int32_t t37 = 3686400L;
-    const int32_t v126 = ((t36 > t37) ? t36 : t37);
-    const int32_t t38 = v126;
-    const int32_t t39 = 501760000L;
-    const int32_t v127 = QG_SHL(((t38 < t39) ? t38 : t39), 1);
+    const int32_t t37 = v125;
+    const int32_t t38 = 3686400L;
+    const int32_t v126 = ((t37 > t38) ? t37 : t38);
+    const int32_t t39 = v126;
+    const int32_t t40 = 501760000L;
+    const int32_t v127 = ((t39 < t40) ? t39 : t40);
     out0[8] = v127;
     out1[8] = v127;
     const int32_t v128 = (v108 + qg_asr(v119, 1));
     const int32_t v129 = (v128 - qg_asr(v113, 1));
-    const int32_t t40 = v129;
-    const int32_t t41 = 3686400L;
-    const int32_t v130 = ((t40 > t41) ? t40 : t41);
-    const int32_t t42 = v130;
-    const int32_t t43 = 501760000L;
-    const int32_t v131 = QG_SHL(((t42 < t43) ? t42 : t43), 1);
-    out0[9] = v131;
-    out1[9] = v131;
+    const int32_t t41 = v129;
+    const int32_t t42 = 3686400L;
+    const int32_t v130 = ((t41 > t42) ? t41 : t42);
+    const int32_t t43 = v130;
+    const int32_t t44 = 501760000L;
+    const int32_t v131 = ((t43 < t44) ? t43 : t44);
+    out0[9] = qg_asr(v131, 1);
+    out1[9] = qg_asr(v131, 1);
     const int32_t v134 = qg_mul(QG_HI15(v26), 16777);
     const int32_t v135 = (in2[0] + qg_asr(v134, 9));
     out1[0] = v135;
@@ -980,30 +981,30 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     out1[2] = v141;
     const int32_t v143 = qg_mul(QG_HI15(v62), 16777);
     const int32_t v144 = (in2[3] + qg_asr(v143, 10));
-    const int32_t t44 = v144;
-    const int32_t t45 = -536870912L;
-    const int32_t v146 = ((t44 > t45) ? t44 : t45);
-    const int32_t t46 = v146;
-    const int32_t t47 = 536870912L;
-    const int32_t v148 = ((t46 < t47) ? t46 : t47);
+    const int32_t t45 = v144;
+    const int32_t t46 = -536870912L;
+    const int32_t v146 = ((t45 > t46) ? t45 : t46);
+    const int32_t t47 = v146;
+    const int32_t t48 = 536870912L;
+    const int32_t v148 = ((t47 < t48) ? t47 : t48);
     out1[3] = v148;
     const int32_t v150 = qg_mul(QG_HI15(v95), 16777);
     const int32_t v151 = (in2[4] + qg_asr(v150, 9));
-    const int32_t t48 = v151;
-    const int32_t t49 = -536870912L;
-    const int32_t v152 = ((t48 > t49) ? t48 : t49);
-    const int32_t t50 = v152;
-    const int32_t t51 = 536870912L;
-    const int32_t v153 = ((t50 < t51) ? t50 : t51);
+    const int32_t t49 = v151;
+    const int32_t t50 = -536870912L;
+    const int32_t v152 = ((t49 > t50) ? t49 : t50);
+    const int32_t t51 = v152;
+    const int32_t t52 = 536870912L;
+    const int32_t v153 = ((t51 < t52) ? t51 : t52);
     out1[4] = v153;
     const int32_t v155 = qg_mul(QG_HI15(v101), 16777);
     const int32_t v156 = (in2[5] + qg_asr(v155, 8));
-    const int32_t t52 = v156;
-    const int32_t t53 = -536870912L;
-    const int32_t v157 = ((t52 > t53) ? t52 : t53);
-    const int32_t t54 = v157;
-    const int32_t t55 = 536870912L;
-    const int32_t v158 = ((t54 < t55) ? t54 : t55);
+    const int32_t t53 = v156;
+    const int32_t t54 = -536870912L;
+    const int32_t v157 = ((t53 > t54) ? t53 : t54);
+    const int32_t t55 = v157;
+    const int32_t t56 = 536870912L;
+    const int32_t v158 = ((t55 < t56) ? t55 : t56);
     out1[5] = v158;
 }
 
@@ -1023,16 +1024,16 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t v12 = qg_mul(QG_HI15(v11), 26214);
     const int32_t v15 = qg_mul(QG_HI15(in0[9]), 20972);
     const int32_t v16 = (v12 - v15);
-    const int32_t t4 = qg_span(in2[6] - 7372800L, 1073741823L);
-    const int32_t v19 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t4, 4)), 8);
-    const int32_t t5 = qg_span(in2[7] - 7372800L, 1073741823L);
-    const int32_t v21 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t5, 4)), 8);
+    const int32_t t4 = qg_span(in2[6] - 3686400L, 536870911L);
+    const int32_t v19 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t4, 3)), 8);
+    const int32_t t5 = qg_span(in2[7] - 1843200L, 268435455L);
+    const int32_t v21 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t5, 2)), 8);
     const int32_t v22 = (v19 - v21);
-    const int32_t t6 = qg_span(in2[8] - 7372800L, 1073741823L);
-    const int32_t v24 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t6, 4)), 8);
+    const int32_t t6 = qg_span(in2[8] - 3686400L, 536870911L);
+    const int32_t v24 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t6, 3)), 8);
     const int32_t v25 = qg_asr((v22 + v24), 1);
-    const int32_t t7 = qg_span(in2[9] - 7372800L, 1073741823L);
-    const int32_t v27 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t7, 4)), 8);
+    const int32_t t7 = qg_span(in2[9] - 1843200L, 268435455L);
+    const int32_t v27 = QG_SHL(qg_lut(qg_lut4_sqrt, qg_asr(t7, 2)), 8);
     const int32_t v28 = (v25 - qg_asr(v27, 1));
     const int32_t v29 = qg_mul(QG_HI15(v28), 26844);
     const int32_t v31 = qg_mul(QG_HI15(v29), QG_HI15(in0[10]));
@@ -1058,7 +1059,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t v56 = ((t8 > t9) ? t8 : t9);
     const int32_t t10 = v56;
     const int32_t t11 = 501760000L;
-    const int32_t v58 = QG_SHL(((t10 < t11) ? t10 : t11), 1);
+    const int32_t v58 = ((t10 < t11) ? t10 : t11);
     out0[6] = v58;
     out1[6] = v58;
     const int32_t v59 = qg_mul(QG_HI15(v32), 17214);
@@ -1069,7 +1070,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t v62 = ((t12 > t13) ? t12 : t13);
     const int32_t t14 = v62;
     const int32_t t15 = 250880000L;
-    const int32_t v63 = QG_SHL(((t14 < t15) ? t14 : t15), 2);
+    const int32_t v63 = ((t14 < t15) ? t14 : t15);
     out0[7] = v63;
     out1[7] = v63;
     const int32_t v64 = (v48 + qg_asr(v50, 4));
@@ -1079,7 +1080,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t v66 = ((t16 > t17) ? t16 : t17);
     const int32_t t18 = v66;
     const int32_t t19 = 501760000L;
-    const int32_t v67 = QG_SHL(((t18 < t19) ? t18 : t19), 1);
+    const int32_t v67 = ((t18 < t19) ? t18 : t19);
     out0[8] = v67;
     out1[8] = v67;
     const int32_t v68 = (v48 + qg_asr(v59, 1));
@@ -1089,7 +1090,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t v70 = ((t20 > t21) ? t20 : t21);
     const int32_t t22 = v70;
     const int32_t t23 = 250880000L;
-    const int32_t v71 = QG_SHL(((t22 < t23) ? t22 : t23), 2);
+    const int32_t v71 = ((t22 < t23) ? t22 : t23);
     out0[9] = v71;
     out1[9] = v71;
     const int32_t v77 = qg_mul(QG_HI15(v11), 16777);
@@ -1134,10 +1135,10 @@ void qg_law_init(qg_memory_t *mem)
     mem->v[3] = 0L;  /* int_phi */
     mem->v[4] = 0L;  /* int_theta */
     mem->v[5] = 0L;  /* int_psi */
-    mem->v[6] = 333778198L;  /* w2_1 */
-    mem->v[7] = 333778198L;  /* w2_2 */
-    mem->v[8] = 333778198L;  /* w2_3 */
-    mem->v[9] = 333778198L;  /* w2_4 */
+    mem->v[6] = 166889099L;  /* w2_1 */
+    mem->v[7] = 83444550L;  /* w2_2 */
+    mem->v[8] = 166889099L;  /* w2_3 */
+    mem->v[9] = 83444550L;  /* w2_4 */
 }
 
 void qg_law_step(const qg_state_t *x, const qg_reference_t *r, qg_memory_t *mem, qg_command_t *out)
@@ -1245,10 +1246,10 @@ void qg_memory_from_float(qg_memory_t *mem, const float v[QG_NM])
     mem->v[3] = qg_from_float(v[3], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
     mem->v[4] = qg_from_float(v[4], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
     mem->v[5] = qg_from_float(v[5], 28, -1073741824L, 1073741824L, -536870912L, 536870912L);
-    mem->v[6] = qg_from_float(v[6], 13, 1147207680L, 1206862336L, 7372800L, 1003520000L);
-    mem->v[7] = qg_from_float(v[7], 13, 1147207680L, 1206862336L, 7372800L, 1003520000L);
-    mem->v[8] = qg_from_float(v[8], 13, 1147207680L, 1206862336L, 7372800L, 1003520000L);
-    mem->v[9] = qg_from_float(v[9], 13, 1147207680L, 1206862336L, 7372800L, 1003520000L);
+    mem->v[6] = qg_from_float(v[6], 12, 1147207680L, 1206862336L, 3686400L, 501760000L);
+    mem->v[7] = qg_from_float(v[7], 11, 1147207680L, 1206862336L, 1843200L, 250880000L);
+    mem->v[8] = qg_from_float(v[8], 12, 1147207680L, 1206862336L, 3686400L, 501760000L);
+    mem->v[9] = qg_from_float(v[9], 11, 1147207680L, 1206862336L, 1843200L, 250880000L);
 }
 
 void qg_command_to_float(const qg_command_t *out, float v[QG_NU])
@@ -1268,10 +1269,10 @@ float qg_command_elem_to_float(const qg_command_t *out, uint8_t i)
     case 3: return qg_to_float(out->v[3], 32);
     case 4: return qg_to_float(out->v[4], 30);
     case 5: return qg_to_float(out->v[5], 28);
-    case 6: return qg_to_float(out->v[6], 13);
-    case 7: return qg_to_float(out->v[7], 13);
-    case 8: return qg_to_float(out->v[8], 13);
-    case 9: return qg_to_float(out->v[9], 13);
+    case 6: return qg_to_float(out->v[6], 12);
+    case 7: return qg_to_float(out->v[7], 11);
+    case 8: return qg_to_float(out->v[8], 12);
+    case 9: return qg_to_float(out->v[9], 11);
     default: return 0.0f;
     }
 }
@@ -1284,8 +1285,8 @@ void qg_memory_to_float(const qg_memory_t *mem, float v[QG_NM])
     v[3] = qg_to_float(mem->v[3], 28);
     v[4] = qg_to_float(mem->v[4], 28);
     v[5] = qg_to_float(mem->v[5], 28);
-    v[6] = qg_to_float(mem->v[6], 13);
-    v[7] = qg_to_float(mem->v[7], 13);
-    v[8] = qg_to_float(mem->v[8], 13);
-    v[9] = qg_to_float(mem->v[9], 13);
+    v[6] = qg_to_float(mem->v[6], 12);
+    v[7] = qg_to_float(mem->v[7], 11);
+    v[8] = qg_to_float(mem->v[8], 12);
+    v[9] = qg_to_float(mem->v[9], 11);
 }

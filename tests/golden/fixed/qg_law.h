@@ -64,10 +64,10 @@ typedef struct { int32_t v[QG_NM]; } qg_memory_t;
 #define QG_MEMORY_FRAC_BITS_3 28
 #define QG_MEMORY_FRAC_BITS_4 28
 #define QG_MEMORY_FRAC_BITS_5 28
-#define QG_MEMORY_FRAC_BITS_6 13
-#define QG_MEMORY_FRAC_BITS_7 13
-#define QG_MEMORY_FRAC_BITS_8 13
-#define QG_MEMORY_FRAC_BITS_9 13
+#define QG_MEMORY_FRAC_BITS_6 12
+#define QG_MEMORY_FRAC_BITS_7 11
+#define QG_MEMORY_FRAC_BITS_8 12
+#define QG_MEMORY_FRAC_BITS_9 11
 
 /* U1, U2, U3, U4, phi_d, theta_d, w2_1, w2_2, w2_3, w2_4 */
 typedef struct { int32_t v[QG_NU]; } qg_command_t;
@@ -77,10 +77,10 @@ typedef struct { int32_t v[QG_NU]; } qg_command_t;
 #define QG_COMMAND_FRAC_BITS_3 32
 #define QG_COMMAND_FRAC_BITS_4 30
 #define QG_COMMAND_FRAC_BITS_5 28
-#define QG_COMMAND_FRAC_BITS_6 13
-#define QG_COMMAND_FRAC_BITS_7 13
-#define QG_COMMAND_FRAC_BITS_8 13
-#define QG_COMMAND_FRAC_BITS_9 13
+#define QG_COMMAND_FRAC_BITS_6 12
+#define QG_COMMAND_FRAC_BITS_7 11
+#define QG_COMMAND_FRAC_BITS_8 12
+#define QG_COMMAND_FRAC_BITS_9 11
 
 void qg_law_init(qg_memory_t *mem);
 void qg_law_step(const qg_state_t *x, const qg_reference_t *r, qg_memory_t *mem, qg_command_t *out);
