@@ -116,7 +116,8 @@ class Cascade:
         accel = model.dynamics(X, ca.vertcat(U1, zero_torques), ca.SX(0), q)
         f, g = affine_channel(accel[_X["vz"]], U1)
         g_min = lim.min_cos_tilt / q["m"]
-        thrust = (a_up - q["g"] - f) / ca.fmax(g, g_min)
+        # (g + f) first: f is -g without a disturbance model, and CasADi folds the constant sum
+        thrust = (a_up - (q["g"] + f)) / ca.fmax(g, g_min)
         return thrust, phi_d, theta_d, next_int
 
     def _finish(self, X, att_ref, U1, mem, outer_int):
