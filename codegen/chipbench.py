@@ -98,6 +98,16 @@ def _measure(run: Path, work: Path, sources: list[Path], elf_name: str, werror: 
             avrbuild.linked_size(fw.elf, work / "obj" / f"{sources[-1].name}.o"))
 
 
+def peer_main(law, step: str = "step") -> str:
+    """The benchmark's main() for CasADi's C of the step: vectors sized by the Function, the memory
+    starting as qg_law_init leaves it and carried from point to point, as for quadgen's step."""
+    f = getattr(law, STEPS[step].law_attr)
+    return render("bench_main.c.j2", banner=f"quadgen chip benchmark, CasADi peer of {f.name()}",
+                  peer=True, fname=f.name(), points=_points(law, step), sz_w=max(1, f.sz_w()),
+                  sz_iw=max(1, f.sz_iw()), n_command=f.size1_out(0), n_memory=f.size1_in(2),
+                  memory=[float_literal(v) for v in law.initial_memory()])
+
+
 def casadi_peer(law, work: Path, step: str = "step") -> tuple[int, avrbuild.Size]:
     """Cycles of CasADi's own generated C of law.step (or law.attitude_step) on the chip."""
     work.mkdir(parents=True, exist_ok=True)
@@ -108,9 +118,7 @@ def casadi_peer(law, work: Path, step: str = "step") -> tuple[int, avrbuild.Size
     peer_c = work / "casadi_peer.c"
     peer_c.write_text("#include <stdint.h>\n" + peer_c.read_text())
     main = work / "bench_peer.c"
-    main.write_text(render("bench_main.c.j2", banner=f"quadgen chip benchmark, CasADi peer of {f.name()}",
-                           peer=True, fname=f.name(), points=_points(law, step), sz_w=max(1, f.sz_w()),
-                           sz_iw=max(1, f.sz_iw())))
+    main.write_text(peer_main(law, step))
     return _measure(runner(work), work, [main, peer_c], "bench_peer.elf", werror=set())
 
 

@@ -81,3 +81,22 @@ def test_one_table_array_serves_several_input_formats():
     assert a[0] == b[0] != c[0]
     assert (a[1].in_frac, b[1].in_frac) == (12, 13) and a[1].span_bits + 1 == b[1].span_bits
     assert [n for n, _ in bank.unique()] == [a[0], c[0]]
+
+
+@pytest.mark.parametrize("step", ["step", "attitude"])
+def test_chip_benchmark_peer_reads_the_whole_memory_from_the_initial_one(smc, step):
+    """CasADi's C in the chip benchmark gets what quadgen's step gets: memory vectors of the
+    Function's size (they were 7 floats while the memory grew to 10: the peer read past them),
+    starting at the law's initial memory and carried from point to point."""
+    import re
+
+    from quadgen.codegen.chipbench import peer_main
+    from quadgen.codegen.emit.cnames import float_literal
+
+    text = peer_main(smc, step)
+    nm = len(MEMORY_NAMES)
+    decl = re.search(r"static float m\[(\d+)\] = \{ ([^}]*) \}, u\[(\d+)\], mn\[(\d+)\]", text)
+    assert decl and int(decl.group(1)) == int(decl.group(4)) == nm
+    assert int(decl.group(3)) == smc.step.size1_out(0)
+    assert decl.group(2).split(", ") == [float_literal(v) for v in smc.initial_memory()]
+    assert re.search(rf"for \(i = 0; i < {nm}; \+\+i\)\s+m\[i\] = mn\[i\];", text)
