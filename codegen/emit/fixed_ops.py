@@ -350,16 +350,17 @@ class FixedEmitter:
 
     def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
-        a, b = self.fine(a), self.fine(b)
         if a.const is not None:
             a, b = b, a
+        if b.const is not None and math.frexp(abs(b.const))[0] == 0.5:
+            # a power of two: the raw reinterpreted, exact at any format (no widening first)
+            k, e = b.const, math.frexp(abs(b.const))[1]
+            self.last_share = 0.0
+            return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
+        a, b = self.fine(a), self.fine(b)
         if b.const is not None:
             k = b.const
-            m, e = math.frexp(abs(k))
             self.last_share = 1.0 if level < 2 else 0.0
-            if m == 0.5:  # power of two: reinterpret the raw, exact
-                self.last_share = 0.0
-                return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
             sa = self._shift_add(a, k)
             if sa is not None:
                 self.last_share = 0.0
