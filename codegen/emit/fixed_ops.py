@@ -13,6 +13,7 @@ Multiplies come in three precisions, chosen per instruction by `levels` (see cfi
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -141,6 +142,30 @@ def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
     return (a.lo >= 0 and bl >= 0) or (a.hi <= 0 and bh <= 0)
 
 
+_WIDENED = re.compile(r"\s*const int32_t (t\d+) = QG_SHL\((\w+), (\d+)\);$")
+
+
+def _single_operand_widenings(lines: list[str]) -> list[str]:
+    """A kept value widened (`tN = QG_SHL(v, k)`) for one 16 x 16 operand only (`QG_HI15(tN)`, its
+    one reader): the operand taken from v in one shift of k + 1 (QG_HI15_SHL), and no tN."""
+    text = "\n".join(lines)
+    rewrite = {}
+    for line in lines:
+        m = _WIDENED.match(line)
+        if (m and (int(m.group(3)) + 1) % 8 in (0, 6, 7) and len(re.findall(rf"\b{m.group(1)}\b", text)) == 2
+                and f"QG_HI15({m.group(1)})" in text):
+            rewrite[m.group(1)] = f"QG_HI15_SHL({m.group(2)}, {m.group(3)})"
+    out = []
+    for line in lines:
+        m = _WIDENED.match(line)
+        if m and m.group(1) in rewrite:
+            continue
+        for t, expr in rewrite.items():
+            line = line.replace(f"QG_HI15({t})", expr)
+        out.append(line)
+    return out
+
+
 class FixedEmitter:
     """Translate one Program; `lines` is the C body, `outputs` {(port, elem): Sig}."""
 
@@ -242,6 +267,7 @@ class FixedEmitter:
                 self.op(ins)
             elif isinstance(ins, Output):
                 self.outputs[(ins.port, ins.elem)] = self.sig[ins.arg]
+        self.lines = _single_operand_widenings(self.lines)
         return self
 
     def op(self, ins: Op) -> None:
