@@ -441,3 +441,17 @@ def test_fixed_c_compiles_for_the_avr_at_the_flight_rates(name, rate, tmp_path):
         (tmp_path / fname).write_text(text)
     obj = avrbuild.compile_object(tmp_path / "qg_law.c", tmp_path / "qg_law.o", [tmp_path], werror=True)
     assert obj.stat().st_size > 0
+
+
+def test_single_operand_widening_read_in_one_shift():
+    """A kept value widened by k for its one 16 x 16 operand is read as QG_HI15_SHL(v, k) when
+    k + 1 is a byte move or the byte trick (0, 6, 7 mod 8); any other k, a second reader, or a
+    32-bit reader keeps the widened temp."""
+    from quadgen.codegen.emit.fixed_ops import _single_operand_widenings
+
+    lines = ["const int32_t t1 = QG_SHL(v5, 7);", "const int32_t v6 = qg_mul(QG_HI15(t1), 123);",
+             "const int32_t t2 = QG_SHL(v7, 2);", "const int32_t v8 = qg_mul(QG_HI15(t2), 5);",
+             "const int32_t t3 = QG_SHL(v9, 5);", "const int32_t v10 = qg_mul(QG_HI15(t3), QG_HI15(t3));",
+             "const int32_t t4 = QG_SHL(v11, 15);", "const int32_t v12 = qg_mulf(t4, v6);"]
+    assert _single_operand_widenings(lines) == [
+        "const int32_t v6 = qg_mul(QG_HI15_SHL(v5, 7), 123);", *lines[2:]]
