@@ -455,3 +455,16 @@ def test_single_operand_widening_read_in_one_shift():
              "const int32_t t4 = QG_SHL(v11, 15);", "const int32_t v12 = qg_mulf(t4, v6);"]
     assert _single_operand_widenings(lines) == [
         "const int32_t v6 = qg_mul(QG_HI15_SHL(v5, 7), 123);", *lines[2:]]
+
+
+def test_in_place_memory_store_waits_for_the_last_read_of_its_element():
+    """The attitude step updates the memory in place: a store into in2[k] goes after the last line
+    reading in2[k] (not just after its own operands), and an element stored as read is dropped."""
+    from quadgen.codegen.emit.cfixed import _early_stores, _unchanged
+
+    lines = ["const int32_t v1 = in2[0] + in0[1];", "const int32_t v2 = v1 + in2[1];",
+             "const int32_t v3 = qg_mul(QG_HI15(in2[0]), 3);", "const int32_t v4 = v3 + v2;"]
+    stores = ["in2[0] = v1;", "in2[1] = in2[1];", "out0[0] = v2;"]
+    kept = [st for st in stores if not _unchanged(st)]
+    assert kept == ["in2[0] = v1;", "out0[0] = v2;"]
+    assert _early_stores(lines, kept) == [lines[0], lines[1], "out0[0] = v2;", lines[2], "in2[0] = v1;", lines[3]]

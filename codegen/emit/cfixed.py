@@ -99,18 +99,36 @@ def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str
     return lines, errs
 
 
+# The functions that update the memory in place, with restrict pointers (the callers' vectors are
+# distinct objects): no copy of the memory at the end, no spill of its new values until then.
+# Measured (simavr): attitude steps -123 / -207 / -18 cycles (backstepping / fl-lqi / smc); the
+# full steps +263 / +179 / +21 (+68 / +100 / +24 without restrict): there gcc's freedom to keep
+# inputs in registers across the stores costs more spills than the copy, so it keeps `next`.
+MEMORY_IN_PLACE = {"qg_eval_attitude"}
+
+
+def _unchanged(store: str) -> bool:
+    """A memory element stored as it was read (in2[k] = in2[k];): nothing to do in place."""
+    target, rhs = store.rstrip(";").split(" = ", 1)
+    return target == rhs
+
+
 def _early_stores(lines: list[str], stores: list[str]) -> list[str]:
-    """Each output store right after the last line assigning a name it reads (the law's outputs
-    never alias its inputs): the value leaves the registers there instead of being kept, or spilled
-    to the stack, until the end (measured: 2-4 % fewer cycles per step on the AVR)."""
+    """Each output store right after the last line assigning a name it reads, and a store into
+    the memory (updated in place) also after the last line reading that element: the value leaves
+    the registers there instead of being kept, or spilled to the stack, until the end (measured:
+    2-4 % fewer cycles per step on the AVR)."""
     last: dict[str, int] = {}
     for i, line in enumerate(lines):
         for name in re.findall(r"\b(\w+) = ", line):
             last[name] = i
+        for elem in re.findall(r"\bin2\[\d+\]", line):
+            last[elem] = i
     after: dict[int, list[str]] = {}
     for st in stores:
-        rhs = st.split(" = ", 1)[1]
-        at = max((last[n] for n in re.findall(r"\b\w+\b", rhs) if n in last), default=-1)
+        target, rhs = st.split(" = ", 1)
+        reads = [n for n in re.findall(r"\b\w+\b", rhs) if n in last] + ([target] if target in last else [])
+        at = max((last[n] for n in reads), default=-1)
         after.setdefault(at, []).append(st)
     out = []
     for i, line in enumerate(lines):
@@ -360,17 +378,21 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
     step, attitude = fixed_programs(law, step, attitude)
     rng, fracs, bank, ems = analyse(law, step, attitude)
     functions, bounds = [], {}
-    for key, cname, ref in (("step", "qg_eval_step", "const int32_t *in1"),
-                            ("attitude", "qg_eval_attitude", "const int32_t *in1")):
+    for key, cname in (("step", "qg_eval_step"), ("attitude", "qg_eval_attitude")):
         em = ems[key]
+        in_place = cname in MEMORY_IN_PLACE
         ucode, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
-        mcode, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "out1")
+        mcode, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "in2" if in_place else "out1")
         bounds[key] = np.array(uerr + merr)
         prog = step if key == "step" else attitude
+        params = (["const int32_t *restrict in0", "const int32_t *restrict in1", "int32_t *restrict in2",
+                   "int32_t *restrict out0"] if in_place else
+                  ["const int32_t *in0", "const int32_t *in1", "const int32_t *in2", "int32_t *out0", "int32_t *out1"])
         functions.append({
-            "name": cname, "doc": f"{prog.name}: integer only, {len(em.lines)} statements",
-            "params": ["const int32_t *in0", ref, "const int32_t *in2", "int32_t *out0", "int32_t *out1"],
-            "body": _early_stores(em.lines, ucode + mcode)})
+            "name": cname, "params": params,
+            "doc": f"{prog.name}: integer only, {len(em.lines)} statements"
+                   + ("; the memory in2 updated in place, each element after its last read" if in_place else ""),
+            "body": _early_stores(em.lines, ucode + [m for m in mcode if not _unchanged(m)])})
     full_scale = np.concatenate(output_full_scale(law))
     tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
                "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.unique()]
@@ -488,6 +510,7 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
     fixed_h = render("qg_fixed.h.j2", banner=banner)
     ctypes = {v.key: "int32_t" for v in api.VECTORS}
     return {"functions": functions, "converters": _converters(rng, fracs), "valid_body": valid,
+            "memory_in_place": sorted(MEMORY_IN_PLACE),
             "preamble": preamble, "step_epilogue": ["qg_last_clamped = qg_clamped;", "qg_clamped = 0;"],
             "ctypes": ctypes, "frac_bits": {k: v for k, v in fracs.items()},
             "extra_files": {"qg_fixed.h": fixed_h, "qg_fixed_report.md": report},

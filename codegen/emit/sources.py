@@ -117,7 +117,8 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
         "qg_law.c": render("qg_law.c.j2", law_functions=[step.name(), attitude.name()],
                            functions=ctx["functions"], converters=ctx["converters"],
                            valid_body=ctx["valid_body"], preamble=ctx["preamble"],
-                           step_epilogue=ctx["step_epilogue"], memory_names=law.memory_names,
+                           step_epilogue=ctx["step_epilogue"], memory_in_place=ctx.get("memory_in_place", []),
+                           memory_names=law.memory_names,
                            memory_init=_memory_init(law, ctx["frac_bits"].get("memory")), **common),
         "qg_params.h": params_header(law, numeric),
     }

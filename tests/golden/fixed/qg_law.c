@@ -1008,8 +1008,8 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     out1[5] = v158;
 }
 
-/* fake_attitude_step: integer only, 94 statements */
-static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
+/* fake_attitude_step: integer only, 94 statements; the memory in2 updated in place, each element after its last read */
+static void qg_eval_attitude(const int32_t *restrict in0, const int32_t *restrict in1, int32_t *restrict in2, int32_t *restrict out0)
 {
     const int32_t t1 = in0[6] - -655911555L;
     const int32_t v97 = QG_SHL(qg_lut(qg_lut0_sec, qg_asr(t1, 5)), 5);
@@ -1061,7 +1061,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t11 = 501760000L;
     const int32_t v58 = ((t10 < t11) ? t10 : t11);
     out0[6] = v58;
-    out1[6] = v58;
+    in2[6] = v58;
     const int32_t v59 = qg_mul(QG_HI15(v32), 17214);
     const int32_t v60 = (v48 - qg_asr(v59, 1));
     const int32_t v61 = qg_asr((v60 - qg_asr(v53, 1)), 1);
@@ -1072,7 +1072,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t15 = 250880000L;
     const int32_t v63 = ((t14 < t15) ? t14 : t15);
     out0[7] = v63;
-    out1[7] = v63;
+    in2[7] = v63;
     const int32_t v64 = (v48 + qg_asr(v50, 4));
     const int32_t v65 = (v64 + qg_asr(v53, 1));
     const int32_t t16 = v65;
@@ -1082,7 +1082,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t19 = 501760000L;
     const int32_t v67 = ((t18 < t19) ? t18 : t19);
     out0[8] = v67;
-    out1[8] = v67;
+    in2[8] = v67;
     const int32_t v68 = (v48 + qg_asr(v59, 1));
     const int32_t v69 = qg_asr((v68 - qg_asr(v53, 1)), 1);
     const int32_t t20 = v69;
@@ -1092,7 +1092,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t23 = 250880000L;
     const int32_t v71 = ((t22 < t23) ? t22 : t23);
     out0[9] = v71;
-    out1[9] = v71;
+    in2[9] = v71;
     const int32_t v77 = qg_mul(QG_HI15(v11), 16777);
     const int32_t v78 = (in2[3] + qg_asr(v77, 10));
     const int32_t t24 = v78;
@@ -1101,7 +1101,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t26 = v80;
     const int32_t t27 = 536870912L;
     const int32_t v82 = ((t26 < t27) ? t26 : t27);
-    out1[3] = v82;
+    in2[3] = v82;
     const int32_t v84 = qg_mul(QG_HI15(v34), 16777);
     const int32_t v85 = (in2[4] + qg_asr(v84, 10));
     const int32_t t28 = v85;
@@ -1110,7 +1110,7 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t30 = v86;
     const int32_t t31 = 536870912L;
     const int32_t v87 = ((t30 < t31) ? t30 : t31);
-    out1[4] = v87;
+    in2[4] = v87;
     const int32_t v89 = qg_mul(QG_HI15(v41), 16777);
     const int32_t v90 = (in2[5] + qg_asr(v89, 8));
     const int32_t t32 = v90;
@@ -1119,12 +1119,9 @@ static void qg_eval_attitude(const int32_t *in0, const int32_t *in1, const int32
     const int32_t t34 = v91;
     const int32_t t35 = 536870912L;
     const int32_t v92 = ((t34 < t35) ? t34 : t35);
-    out1[5] = v92;
+    in2[5] = v92;
     out0[4] = in1[0];
     out0[5] = qg_asr(in1[1], 2);
-    out1[0] = in2[0];
-    out1[1] = in2[1];
-    out1[2] = in2[2];
 }
 
 void qg_law_init(qg_memory_t *mem)
@@ -1152,11 +1149,9 @@ void qg_law_step(const qg_state_t *x, const qg_reference_t *r, qg_memory_t *mem,
 
 void qg_attitude_step(const qg_state_t *x, const qg_attitude_reference_t *a, qg_memory_t *mem, qg_command_t *out)
 {
-    qg_memory_t next = { {0} };  /* every element is written by the eval; zeroed so no reader (or cppcheck) sees garbage */
-    qg_eval_attitude(x->v, a->v, mem->v, out->v, next.v);
+    qg_eval_attitude(x->v, a->v, mem->v, out->v);  /* the memory updated in place */
     qg_last_clamped = qg_clamped;
     qg_clamped = 0;
-    *mem = next;
 }
 
 int qg_command_is_valid(const qg_command_t *out)
