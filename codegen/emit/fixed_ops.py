@@ -147,7 +147,9 @@ _WIDENED = re.compile(r"\s*const int32_t (t\d+) = QG_SHL\((\w+), (\d+)\);$")
 
 def _single_operand_widenings(lines: list[str]) -> list[str]:
     """A kept value widened (`tN = QG_SHL(v, k)`) for one 16 x 16 operand only (`QG_HI15(tN)`, its
-    one reader): the operand taken from v in one shift of k + 1 (QG_HI15_SHL), and no tN."""
+    one reader): the operand taken from v in one shift of k + 1 (QG_HI15_SHL), and no tN. Only where
+    k + 1 is byte moves or qg_shl's byte trick (0, 6, 7 mod 8): for other k the one longer run of
+    single steps measured slower than gcc's own shift of QG_HI15 after QG_SHL."""
     text = "\n".join(lines)
     rewrite = {}
     for line in lines:
