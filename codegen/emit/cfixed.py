@@ -292,18 +292,19 @@ def _diffs(law, ports: list[str]) -> dict[tuple, float]:
     return out
 
 
+def _computed(ems: dict, port: int, elem: int) -> list:
+    """The signals the functions compute an output as (constant outputs left out)."""
+    return [s for em in ems.values() if (s := em.outputs.get((port, elem))) is not None and s.const is None]
+
+
 def _need(ems: dict, port: int, elem: int) -> int:
-    fs = [FixedEmitter.out_frac(s.mag, s.err) for em in ems.values()
-          if (s := em.outputs.get((port, elem))) is not None and s.const is None]
-    return min(fs, default=30)
+    return min((FixedEmitter.out_frac(s.mag, s.err) for s in _computed(ems, port, elem)), default=30)
 
 
 def _natural(ems: dict, port: int, elem: int) -> int:
     """The coarsest format the functions compute an output at: storing it finer is a left shift
     that adds no information."""
-    fs = [s.frac for em in ems.values()
-          if (s := em.outputs.get((port, elem))) is not None and s.const is None]
-    return min(fs, default=30)
+    return min((s.frac for s in _computed(ems, port, elem)), default=30)
 
 
 def _key(v: np.float32) -> int:

@@ -380,14 +380,14 @@ class FixedEmitter:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
         if a.const is not None:
             a, b = b, a
-        if b.const is not None and math.frexp(abs(b.const))[0] == 0.5:
-            # a power of two: the raw reinterpreted, exact at any format (no widening first)
-            k, e = b.const, math.frexp(abs(b.const))[1]
-            self.last_share = 0.0
-            return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
-        a, b = self.fine(a), self.fine(b)
         if b.const is not None:
             k = b.const
+            m, e = math.frexp(abs(k))
+            if m == 0.5:  # a power of two: the raw reinterpreted, exact at any format (no widening first)
+                self.last_share = 0.0
+                return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
+        a, b = self.fine(a), self.fine(b)
+        if b.const is not None:  # k as above
             self.last_share = 1.0 if level < 2 else 0.0
             sa = self._shift_add(a, k)
             if sa is not None:

@@ -57,12 +57,12 @@ def detectable(A: np.ndarray, Q: np.ndarray) -> bool:
 def design_channel(channel: str, weights: dict, ts: float) -> LqiDesign:
     Q = np.diag(weights["Q"])
     R = np.array([[weights["R"]]])
-    if not detectable(discrete_augmented(ts)[0], Q):
+    A_d, B_d = discrete_augmented(ts)
+    if not detectable(A_d, Q):
         raise ConfigError(f"[gains.fl_lqi] {channel}: LQI design leaves a mode that Q does not weight undamped "
                           "(the pair is not detectable); raise q_e and q_int")
     try:
         K_c, _, _ = control.lqr(A_CONT, B_CONT, Q, R)
-        A_d, B_d = discrete_augmented(ts)
         K_d, _, poles = control.dlqr(A_d, B_d, Q * ts, R * ts)
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
         raise ConfigError(
