@@ -113,10 +113,12 @@ class Runner:
                         said += f" (arm command answered {names})"
                     raise ExperimentError(f"the board did not arm within {self.arm_timeout:g} s{said}: level the "
                                           f"bench, check the throttle is zero and the IMU is connected")
-                if now - self.last_sp >= self.dt:
-                    self.send_setpoint(link, 0.0, 0.0, thrust=0.0)  # arming needs zero throttle
-                    self.last_sp = now
                 if now - self.last_arm >= 0.5:
+                    # arming needs zero throttle: the board keeps the last setpoint, so one goes just
+                    # before each request, not a stream at the setpoint rate while the board is not
+                    # armed (that stream competed with its start-up check for the background: a PIL
+                    # board slower than real time saw it several times faster and refused its rate)
+                    self.send_setpoint(link, 0.0, 0.0, thrust=0.0)
                     link.send(arm_command(link, True))
                     self.last_arm = now
                 return None
