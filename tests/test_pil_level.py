@@ -97,12 +97,14 @@ def _cli_board(fw, eeprom=None):
 
 
 def _level_cli(board, *args):
-    """`quadgen level --port <the PIL board's pty> ARGS`, the board stepped while it runs."""
+    """`quadgen level --port <the PIL board's pty> ARGS`, the board stepped while it runs. The
+    board's answers take ~1 s of board time, which simavr on a loaded machine stretches past the
+    real-time defaults: the waits get --timeout 30 (wall-clock seconds)."""
     import os
     import subprocess
     import sys
     cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "level", "--port", board.harness.pty,
-                            "--wait", "30", *args], stdout=subprocess.PIPE,
+                            "--wait", "30", "--timeout", "30", *args], stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     t_end = board.t + 60.0
     try:
@@ -153,6 +155,14 @@ def test_quadgen_level_refuses_a_bad_config_before_touching_the_port(tmp_path):
     p = run_cli("level", "--port", "/dev/null-no-such-port", "--params", str(bad), "--write", str(tmp_path / "o.toml"))
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "[quad]" in p.stderr
     assert not (tmp_path / "o.toml").exists()
+
+
+@pytest.mark.parametrize("timeout", ["0", "-1", "nan", "inf", "1e9"])
+def test_quadgen_level_refuses_a_bad_timeout_before_touching_the_port(tmp_path, timeout):
+    from conftest import run_cli
+    p = run_cli("level", "--port", "/dev/null-no-such-port", "--timeout", timeout, "--write", str(tmp_path / "o.toml"))
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1 and "--timeout" in p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "o.toml").exists()
 
 
 # ---------------------------------------------------------------- the EEPROM record

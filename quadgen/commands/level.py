@@ -16,6 +16,10 @@ def register(sub) -> None:
     p.add_argument("--port", default="auto", help="serial port of the board (default: auto)")
     p.add_argument("--baud", type=int, default=115200)
     p.add_argument("--wait", type=float, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
+    p.add_argument("--timeout", type=float, metavar="S",
+                   help="seconds to wait for each of the board's answers (default: 5 for the measurement, "
+                        "2 for the EEPROM write, 3 for the erase); raise it for a board slower than real "
+                        "time, such as the PIL board in simavr")
     p.add_argument("--params", metavar="FILE", help="the config to start from (default: the bundled OS4 config)")
     p.add_argument("--write", metavar="FILE", help="write the config with the measured acc_offset here")
     p.add_argument("--erase", action="store_true",
@@ -33,6 +37,9 @@ def run(args) -> int:
     from quadgen.host.ports import resolve_port
     from quadgen.host.runlog import Link
 
+    if args.timeout is not None and not (0 < args.timeout <= 3600):
+        raise LevelError(f"--timeout {args.timeout:g} s is outside (0, 3600] s: give the seconds to wait for the board")
+    waits = {} if args.timeout is None else {"timeout_s": args.timeout}
     if args.erase and (args.write or args.params):
         raise LevelError("--erase measures nothing: it takes no --write or --params")
     if args.params:
@@ -48,11 +55,11 @@ def run(args) -> int:
     try:
         link.wait_heartbeat(args.wait)
         if args.erase:
-            erase_level(link)
+            erase_level(link, **waits)
             print(f"erased the stored level calibration on {port}: the config's acc_offset applies from its next reset")
             return 0
-        offset = measure_level(link)
-        stored = wait_stored(link)
+        offset = measure_level(link, **waits)
+        stored = wait_stored(link, **waits)
     finally:
         link.close()
     line = "acc_offset = [" + ", ".join(f"{v:.4f}" for v in offset) + "]"
