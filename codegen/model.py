@@ -95,8 +95,10 @@ def dynamics(X, U, omega_r: Scalar, p: Mapping[str, Scalar], force=None, torque=
     force = ca.DM.zeros(3) if force is None else force
     torque = ca.DM.zeros(3) if torque is None else torque
     acc = thrust_dir * U[0] / m + force / m - ca.vertcat(0, 0, g)
-    ddphi = c["a1"] * dtheta * dpsi + c["a2"] * omega_r * dtheta + c["b1"] * (U[1] + torque[0])
-    ddtheta = c["a3"] * dphi * dpsi - c["a4"] * omega_r * dphi + c["b2"] * (U[2] + torque[1])
+    # dtheta (a1 dpsi + a2 Omega_r) rather than a1 dtheta dpsi + a2 Omega_r dtheta: the same terms
+    # with one product fewer in every law that inverts them (and in the generated C)
+    ddphi = dtheta * (c["a1"] * dpsi + c["a2"] * omega_r) + c["b1"] * (U[1] + torque[0])
+    ddtheta = dphi * (c["a3"] * dpsi - c["a4"] * omega_r) + c["b2"] * (U[2] + torque[1])
     ddpsi = c["a5"] * dphi * dtheta + c["b3"] * (U[3] + torque[2])
     return ca.vertcat(vx, vy, vz, acc, dphi, dtheta, dpsi, ddphi, ddtheta, ddpsi)
 
