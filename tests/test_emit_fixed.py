@@ -369,10 +369,11 @@ def test_a_clamp_the_ranges_prove_inactive_emits_no_comparison(op, k, binds):
 
 
 # the step's 9 table reads proven inside their tables: 1/cos of roll and pitch (inputs: their
-# writers clamp them), 1 reciprocal square-root mantissa (normalised), 2 quarter-wave fractions
-# (masked), asin x2 and 1/sqrt(1 - y^2) of the tilt-clamped thrust direction. The 4 square roots
-# of the memory's rotor speeds^2 keep their clamp: nothing proves what a caller stored there.
-UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "qsin": 2, "asin": 2, "rsqrt1msq": 1}
+# writers clamp them), 1 reciprocal square-root mantissa (normalised), sin and cos of yaw from
+# one sin table (yaw and yaw + pi/2: the input's writer clamps it), asin x2 and 1/sqrt(1 - y^2) of
+# the tilt-clamped thrust direction. The 4 square roots of the memory's rotor speeds^2 keep their
+# clamp: nothing proves what a caller stored there.
+UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "sin": 2, "asin": 2, "rsqrt1msq": 1}
 
 
 @pytest.mark.parametrize("name", LAWS)

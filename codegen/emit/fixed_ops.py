@@ -26,7 +26,10 @@ from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
 LUT_TARGET = 2.0 ** -19  # method error target of tables, relative to max |f| (~2e-6: flash, see cfixed.TABLE_FLASH)
-LUT_TARGET_SCALE = {"qsin": 0.1}  # the quarter-wave table serves every wide-range sin and cos: tighter
+# the quarter-wave table serves every wide-range sin and cos: tighter; the shared sin table of a
+# yaw angle spans 8 rad, where 2^11 cells put its method error at the target itself (h^2/8 = 2^-19)
+# and the entries' rounding would double it to 2^12 cells (16 KB, past TABLE_FLASH): a little looser
+LUT_TARGET_SCALE = {"qsin": 0.1, "sin": 1.25}
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
 MULK_UNITS = 6          # qg_mulk / qg_mulf: truncation bound in units of the result's last place
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
@@ -688,8 +691,26 @@ class FixedEmitter:
         y = self.temp(texpr)
         return f"(({q} & 2u) ? -{y} : {y})", tf, terr + math.pi / 2 * u_err
 
+    def _shared_sin(self, a: Sig, func: str) -> tuple[str, int, float] | None:
+        """sin or cos of a wide angle range from one sin table on [lo, hi + pi/2], read at a (sin)
+        or at a + pi/2 (cos): sin and cos of an angle share the table, and neither needs the
+        quadrant method's product and mirroring. None if a + pi/2 would not fit its raw."""
+        a = self.fine(a)
+        lo, hi = a.lo, a.hi + math.pi / 2
+        raws = self.raw_bounds(a)
+        off, off_err = const_raw(math.pi / 2, a.frac, 32)
+        if raws is None or raws[1] + off >= 2 ** 31 or (hi + a.err) * 2.0 ** a.frac >= 2.0 ** 31:
+            return None
+        if func == "cos":
+            x = self.temp(f"{a.name} + {int_literal(off, 32)}")
+            a = Sig(x, a.frac, a.lo + math.pi / 2, hi, a.alpha + off_err, a.beta)
+            raws = (raws[0] + off, raws[1] + off)
+        expr, fr, err, _ = self.lookup("sin", a, lo, hi, raws=raws)
+        return expr, fr, err
+
     def _trig(self, ins, rng, a, func):
-        quad = self._quadrant_trig(a, func) if func in ("sin", "cos") and a.hi - a.lo > WIDE_TRIG_SPAN else None
+        wide = func in ("sin", "cos") and a.hi - a.lo > WIDE_TRIG_SPAN
+        quad = (self._shared_sin(a, func) or self._quadrant_trig(a, func)) if wide else None
         if quad is not None:
             expr, fr, err = quad
         else:
