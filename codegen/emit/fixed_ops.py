@@ -145,20 +145,23 @@ def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
     return (a.lo >= 0 and bl >= 0) or (a.hi <= 0 and bh <= 0)
 
 
-_WIDENED = re.compile(r"\s*const int32_t (t\d+) = QG_SHL\((\w+), (\d+)\);$")
+# a widened temp of a kept value, or a table read widened into its signal's format
+_WIDENED = re.compile(r"\s*const int32_t ([tv]\d+) = QG_SHL\((\w+|qg_lut\(\w+, [^;]*\)), (\d+)\);$")
 
 
-def _single_operand_widenings(lines: list[str]) -> list[str]:
-    """A kept value widened (`tN = QG_SHL(v, k)`) for one 16 x 16 operand only (`QG_HI15(tN)`, its
-    one reader): the operand taken from v in one shift of k + 1 (QG_HI15_SHL), and no tN. Only where
-    k + 1 is byte moves or qg_shl's byte trick (0, 6, 7 mod 8): for other k the one longer run of
-    single steps measured slower than gcc's own shift of QG_HI15 after QG_SHL."""
+def _single_operand_widenings(lines: list[str], stored: set[str]) -> list[str]:
+    """A kept value or a table read widened (`tN = QG_SHL(v, k)`, `vN = QG_SHL(qg_lut(...), k)`)
+    for one 16 x 16 operand only (`QG_HI15(tN)`, its one reader; not an output, `stored`): the
+    operand taken from v in one shift of k + 1 (QG_HI15_SHL), and no tN. Only where k + 1 is byte
+    moves or qg_shl's byte trick (0, 6, 7 mod 8): for other k the one longer run of single steps
+    measured slower than gcc's own shift of QG_HI15 after QG_SHL. (The table reads: 1/cos of roll
+    and pitch and 1/sqrt(1 - y^2), 29-47 cycles a full step.)"""
     text = "\n".join(lines)
     rewrite = {}
     for line in lines:
         m = _WIDENED.match(line)
         if (m and (int(m.group(3)) + 1) % 8 in (0, 6, 7) and len(re.findall(rf"\b{m.group(1)}\b", text)) == 2
-                and f"QG_HI15({m.group(1)})" in text):
+                and f"QG_HI15({m.group(1)})" in text and m.group(1) not in stored):
             rewrite[m.group(1)] = f"QG_HI15_SHL({m.group(2)}, {m.group(3)})"
     out = []
     for line in lines:
@@ -272,7 +275,7 @@ class FixedEmitter:
                 self.op(ins)
             elif isinstance(ins, Output):
                 self.outputs[(ins.port, ins.elem)] = self.sig[ins.arg]
-        self.lines = _single_operand_widenings(self.lines)
+        self.lines = _single_operand_widenings(self.lines, {s.name for s in self.outputs.values()})
         return self
 
     def op(self, ins: Op) -> None:

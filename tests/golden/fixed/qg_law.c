@@ -820,7 +820,7 @@ static inline __attribute__((always_inline)) int32_t qg_sat_shl(int32_t x, uint8
     return QG_SHL(x, n);
 }
 
-/* fake_step: integer only, 155 statements */
+/* fake_step: integer only, 151 statements */
 static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
     const int32_t v4 = qg_sat_shl(in1[2] - in0[2], 8, 3145728L);
@@ -831,10 +831,8 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v12 = (v10 + qg_asr(in1[10], 3));
     const int32_t v13 = qg_mul(QG_HI15(v12), 17039);
     const int32_t t1 = in0[6] - -655911555L;
-    const int32_t v166 = QG_SHL(qg_lut(qg_lut0_sec, qg_asr(t1, 5)), 5);
     const int32_t t2 = in0[7] - -655911555L;
-    const int32_t v167 = QG_SHL(qg_lut(qg_lut0_sec, qg_asr(t2, 5)), 5);
-    const int32_t v168 = qg_mul(QG_HI15(v166), QG_HI15(v167));
+    const int32_t v168 = qg_mul(QG_HI15_SHL(qg_lut(qg_lut0_sec, qg_asr(t1, 5)), 5), QG_HI15_SHL(qg_lut(qg_lut0_sec, qg_asr(t2, 5)), 5));
     const int32_t v170 = v168;
     const int32_t t3 = QG_SHL(v13, 1);
     const int32_t t4 = QG_SHL(v170, 1);
@@ -846,7 +844,6 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v31 = (qg_asr(v27, 1) - v30);
     const int32_t v33 = qg_asr((v31 + in1[8]), 1);
     const int32_t t5 = in1[3] - -843314208L;
-    const int32_t v35 = QG_SHL(qg_lut(qg_lut1_sin, qg_asr(t5, 4)), 7);
     const int32_t v37 = ((v33 < 0) ? -v33 : v33);
     const int32_t v38 = (v37 + 134217728L);
     int32_t qg_m6 = v38;
@@ -855,11 +852,10 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     if (qg_m6 < 536870912L) { qg_m6 = QG_SHL(qg_m6, 1); qg_k6 += 1; }
     const int32_t t7 = qg_m6 - 536870912L;
     const int32_t t8 = qg_shr_in(qg_lut(qg_lut2_recip, qg_asr(t7, 4)), (int8_t)(-3 - qg_k6), -6, -3);
-    const int32_t v39 = qg_mul(QG_HI15(v35), QG_HI15(t8));
+    const int32_t v39 = qg_mul(QG_HI15_SHL(qg_lut(qg_lut1_sin, qg_asr(t5, 4)), 7), QG_HI15(t8));
     const int32_t t9 = in1[3] + 421657428L;
     const int32_t t10 = t9 - -843314208L;
-    const int32_t v41 = QG_SHL(qg_lut(qg_lut1_sin, qg_asr(t10, 4)), 7);
-    const int32_t v42 = qg_mul(QG_HI15(v41), 20972);
+    const int32_t v42 = qg_mul(QG_HI15_SHL(qg_lut(qg_lut1_sin, qg_asr(t10, 4)), 7), 20972);
     const int32_t v43 = QG_SHL((v39 + qg_asr(v42, 7)), 1);
     const int32_t v44 = qg_mul(QG_HI15(v33), QG_HI15(v43));
     const int32_t v47 = qg_sat_shl(in1[1] - in0[1], 8, 3145728L);
@@ -1000,14 +996,12 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     out1[5] = v158;
 }
 
-/* fake_attitude_step: integer only, 94 statements; the memory in2 updated in place, each element after its last read */
+/* fake_attitude_step: integer only, 92 statements; the memory in2 updated in place, each element after its last read */
 static void qg_eval_attitude(const int32_t *restrict in0, const int32_t *restrict in1, int32_t *restrict in2, int32_t *restrict out0)
 {
     const int32_t t1 = in0[6] - -655911555L;
-    const int32_t v97 = QG_SHL(qg_lut(qg_lut0_sec, qg_asr(t1, 5)), 5);
     const int32_t t2 = in0[7] - -655911555L;
-    const int32_t v98 = QG_SHL(qg_lut(qg_lut0_sec, qg_asr(t2, 5)), 5);
-    const int32_t v99 = qg_mul(QG_HI15(v97), QG_HI15(v98));
+    const int32_t v99 = qg_mul(QG_HI15_SHL(qg_lut(qg_lut0_sec, qg_asr(t1, 5)), 5), QG_HI15_SHL(qg_lut(qg_lut0_sec, qg_asr(t2, 5)), 5));
     const int32_t v101 = v99;
     const int32_t t3 = QG_SHL(v101, 1);
     const int32_t v8 = qg_mul(QG_HI15(in1[3]), QG_HI15(t3));
