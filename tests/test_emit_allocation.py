@@ -6,8 +6,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadgen.codegen.emit.allocation import LEVEL_CYCLES, cheapest
+from quadgen.codegen.emit import allocation
+from quadgen.codegen.emit.allocation import cheapest
 from quadgen.codegen.params import load_config
+
+# synthetic problems of three levels (16 x 16, 32 x 16, 32 x 32) at these cycles: the solver is
+# what is tested here, not the back end's weights
+LEVEL_CYCLES = (22, 53, 70)
+
+
+@pytest.fixture
+def three_levels(monkeypatch):
+    monkeypatch.setattr(allocation, "LEVEL_CYCLES", LEVEL_CYCLES)
+
 
 # per product: its error contribution at level 0, 1, 2 (one output, allowed up to 10)
 ERRORS = {1: (8.0, 4.0, 0.0), 2: (7.0, 4.0, 0.0), 3: (2.0, 1.0, 0.0)}
@@ -26,6 +37,7 @@ def _emitted(penalty=lambda levels: 0.0):
     return emitted
 
 
+@pytest.mark.usefixtures("three_levels")
 def test_the_cheapest_allocation_is_the_covering_of_fewest_cycles():
     """Feasible (bound <= 10): one of products 1, 2 at 16 x 16 with the other at 32 x 32 and product
     3 at 16 x 16 (bounds 10 and 9), 22 + 70 + 22 = 114 cycles; every cheaper one is over (both at
@@ -36,6 +48,7 @@ def test_the_cheapest_allocation_is_the_covering_of_fewest_cycles():
     assert _emitted()(best)[0][0] <= 10.0
 
 
+@pytest.mark.usefixtures("three_levels")
 def test_a_solution_whose_real_bound_is_over_is_not_kept():
     """The real bound is 1 above the additive model's when product 1 is at 16 x 16: the model's
     optimum that lowers it (bound 11) is refused, the other one (product 2 lowered, bound 9) kept."""
@@ -44,6 +57,7 @@ def test_a_solution_whose_real_bound_is_over_is_not_kept():
     assert best == {1: 2, 2: 0, 3: 0}
 
 
+@pytest.mark.usefixtures("three_levels")
 def test_a_gain_below_the_noise_keeps_the_greedy_allocation():
     """The cheapest allocation (114 cycles) is 14 cycles below 1, 2 at 32 x 16 (128, bound 10) and
     31 below 1 at 32 x 32, 2 at 16 x 16, 3 at 32 x 16 (145, bound 8): gains under MIN_GAIN, not taken."""

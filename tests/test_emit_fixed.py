@@ -97,6 +97,8 @@ int main(void)
         emit((uint32_t)qg_mulf(a, b));
         emit((uint32_t)qg_mulk(a, (int16_t)(b >> 16), (int16_t)(b & 0x7FFF)));
         emit((uint32_t)qg_sqf(a));
+        emit((uint32_t)qg_mul24(a, b));
+        emit((uint32_t)qg_sq24(a));
         emit((uint32_t)qg_mulw(a, (int16_t)b));
         emit((uint32_t)qg_mul((int16_t)a, (int16_t)(b >> 16)));
         emit((uint32_t)qg_shr_var(a >> 2, (int8_t)(j % 29 - 8)));
@@ -483,3 +485,53 @@ def test_in_place_memory_store_waits_for_the_last_read_of_its_element():
     kept = [st for st in stores if not _unchanged(st)]
     assert kept == ["in2[0] = v1;", "out0[0] = v2;"]
     assert _early_stores(lines, kept) == [lines[0], lines[1], "out0[0] = v2;", lines[2], "in2[0] = v1;", lines[3]]
+
+
+MUL24_MAIN = r"""
+#include <stdio.h>
+#include "qg_fixed.h"
+int main(void)
+{
+    long a, b;
+    while (scanf("%ld %ld", &a, &b) == 2)
+        printf("%ld %ld\n", (long)qg_mul24((int32_t)a, (int32_t)b), (long)qg_sq24((int32_t)a));
+    return 0;
+}
+"""
+
+
+def test_24_bit_products_stay_within_the_bounds_the_emitter_states(tmp_path):
+    """qg_mul24 (a b) >> 30 and qg_sq24 a^2 >> 30 from the operands' bits 7..30: against exact
+    integers at |a|, |b| < 2^30 (random, and the extremes), within what fixed_ops charges them:
+    each operand up to MUL24_DROP raw units below its 24-bit form, the products then at most 3
+    (mul24) or 2 (sq24) units below; and their error is not just the bound's slack (the largest
+    seen is over half of it)."""
+    import subprocess
+    from fractions import Fraction
+
+    from quadgen.codegen.emit.fixed_ops import MUL24_DROP
+    from quadgen.codegen.emit.render import render
+
+    (tmp_path / "qg_fixed.h").write_text(render("qg_fixed.h.j2", banner="test"))
+    (tmp_path / "main.c").write_text(MUL24_MAIN)
+    exe = tmp_path / "a.out"
+    subprocess.run(["gcc", "-O1", "-Wall", "-Wextra", "-Werror", "-fsanitize=undefined,address",
+                    str(tmp_path / "main.c"), "-I", str(tmp_path), "-o", str(exe)], check=True)
+    gen = np.random.default_rng(11)
+    top = 2 ** 30 - 1
+    pairs = [(x, y) for x in (top, -top - 1, 0, -1, 127, -128) for y in (top, -top - 1, 1, -1)]
+    pairs += [tuple(int(v) for v in gen.integers(-2 ** 30, 2 ** 30, 2)) for _ in range(20_000)]
+    out = subprocess.run([str(exe)], input="".join(f"{a} {b}\n" for a, b in pairs),
+                         capture_output=True, text=True, check=True).stdout.split("\n")
+    worst_mul = worst_sq = 0.0
+    for (a, b), line in zip(pairs, out):
+        r_mul, r_sq = (int(v) for v in line.split())
+        d = MUL24_DROP
+        err_mul = abs(Fraction(a * b, 2 ** 30) - r_mul)
+        bound_mul = Fraction(d * (abs(a) + abs(b)) + d * d, 2 ** 30) + 3
+        err_sq = abs(Fraction(a * a, 2 ** 30) - r_sq)
+        bound_sq = Fraction(2 * d * abs(a) + d * d, 2 ** 30) + 2
+        assert err_mul <= bound_mul, (a, b, r_mul)
+        assert err_sq <= bound_sq, (a, r_sq)
+        worst_mul, worst_sq = max(worst_mul, err_mul / bound_mul), max(worst_sq, err_sq / bound_sq)
+    assert worst_mul > 0.5 and worst_sq > 0.5

@@ -16,9 +16,9 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 
-# AVR cycles of a product at level 0, 1, 2 (qg_mul; qg_mulw; qg_mulk, qg_mulf or qg_sqf), operand
+# AVR cycles of a product at level 0, 1, 2, 3 (qg_mul; qg_mulw; qg_mul24, qg_sq24 or qg_mulk; qg_mulf, qg_sqf or qg_mulk), operand
 # moves included: from the simavr PC profile of the smc step
-LEVEL_CYCLES = (22, 53, 70)
+LEVEL_CYCLES = (22, 53, 66, 80)
 MARGINS = (1.0, 0.98, 0.95, 0.9)  # share of each output's room the model may use, tried in turn
 MIN_GAIN = 40  # model cycles: below this a change is noise (register allocation moves the real
                # count by up to ~70 cycles either way, measured on backstepping's step)

@@ -19,7 +19,7 @@ from .allocation import MIN_GAIN, cheapest
 from .cost import estimate
 from .cnames import int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
-from .fixed_ops import FixedEmitter, TableBank
+from .fixed_ops import TOP_LEVEL, FixedEmitter, TableBank
 from .luts import check_table
 from .qformat import frac_bits, shift
 from .render import render
@@ -192,7 +192,7 @@ def analyse(law, step: Program, attitude: Program):
                     continue
                 port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
                 for v in fans[key].get((port, elem), ()):
-                    if levels[key].get(v, 0) < 2 and em.share.get(v, 0.0) > thresholds[0]:
+                    if levels[key].get(v, 0) < TOP_LEVEL and em.share.get(v, 0.0) > thresholds[0]:
                         levels[key][v] = levels[key].get(v, 0) + 1
                         changed = True
         if not changed:
@@ -228,7 +228,7 @@ def _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> b
         # 32 x 32 (the most precise start), its result replaces the first one only if it is cheaper
         # by more than the estimate's noise (fl-lqi's step: no result from the greedy levels, 5,131
         # -> 4,609 estimated cycles from the top)
-        top = cheapest({v: 2 for v in products}, products, emitted, allow)
+        top = cheapest({v: TOP_LEVEL for v in products}, products, emitted, allow)
         if top is not None and emitted(top)[2] <= emitted(better or levels[key])[2] - MIN_GAIN:
             better = top
         if better is not None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import re
 
-HELPER_CYCLES = {"qg_mulk(": 70, "qg_mulf(": 80, "qg_sqf(": 63, "qg_mulw(": 58, "qg_mul(": 22, "qg_lut(": 55,
+HELPER_CYCLES = {"qg_mulk(": 70, "qg_mulf(": 80, "qg_sqf(": 63, "qg_mul24(": 71, "qg_sq24(": 49, "qg_mulw(": 58, "qg_mul(": 22, "qg_lut(": 55,
                  "qg_span(": 12, "qg_sat_shl(": 10, "qg_shr_in(": 20}
 ADD_CYCLES = 4     # an int32 add or subtract
 SELECT_CYCLES = 8  # an int32 compare and select

@@ -22,7 +22,7 @@ from quadgen.errors import EmitError
 from . import cfloat
 from .cfixed import table_lines
 from .cnames import float_literal
-from .fixed_ops import LUT_TARGET, FixedEmitter, TableBank
+from .fixed_ops import LUT_TARGET, TOP_LEVEL, FixedEmitter, TableBank
 from .luts import Table, make_table
 from .qformat import frac_bits, shift
 from .render import render
@@ -48,7 +48,7 @@ class FixedEstimator:
     in_fracs: dict[str, list[list[int]]]
     out_fracs: dict[str, list[list[int]]]
     bounds: dict[str, list[np.ndarray]]     # per function, per output port: error bound per element
-    level: int                               # multiply precision used (0: 16x16, 1: 32x16, 2: 32x32)
+    level: int                               # multiply precision used (0: 16x16, 1: 32x16, 2: 24x24, 3: 32x32)
     functions: list[dict]
     tables: list[str]
 
@@ -146,7 +146,7 @@ def analyse_fixed(est: Estimator) -> FixedEstimator:
     fr = _in_fracs(est)
     why = ""
     for bg_scale in (BACKGROUND_COARSE, TICK_COARSE):
-        for level in (0, 1, 2):
+        for level in range(TOP_LEVEL + 1):
             got = _attempt(est, level, bg_scale, fr)
             if isinstance(got, str):
                 why = got

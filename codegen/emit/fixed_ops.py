@@ -7,8 +7,10 @@ The bounds are sound for inputs inside the declared envelope (the converters cla
 A table read clamps its cell index into the table (qg_span) unless the stored input's proven raw
 bounds keep it there (see lookup).
 
-Multiplies come in three precisions, chosen per instruction by `levels` (see cfixed.analyse):
-0 = int16 x int16 -> int32, 1 = int32 x int16 (two 16-bit products), 2 = int32 x int32 (three).
+Multiplies come in four precisions, chosen per instruction by `levels` (see cfixed.analyse):
+0 = int16 x int16 -> int32, 1 = int32 x int16 (two 16-bit products), 2 = of two signals, their
+24-bit forms (eight 8 x 8 products; a constant factor: int32 x int32 already), 3 = int32 x int32
+(three 16-bit products).
 """
 from __future__ import annotations
 
@@ -32,6 +34,8 @@ LUT_TARGET = 2.0 ** -19  # method error target of tables, relative to max |f| (~
 LUT_TARGET_SCALE = {"qsin": 0.1, "sin": 1.25}
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
 MULK_UNITS = 6          # qg_mulk / qg_mulf: truncation bound in units of the result's last place
+MUL24_DROP = 127        # qg_mul24 / qg_sq24: raw units of an operand below its 24-bit form (bits 7..30)
+TOP_LEVEL = 3           # the most precise product
 SHIFT_ADD_TERMS = 3     # constant factors with at most this many signed digits: shifts and adds
 RELATIVE_RATIO = 4.0    # a factor's error is carried as relative when its range spans at most this ratio
 DIRECT_SQRT_RATIO = 32.0  # sqrt by one direct table when its error is this far below the carried error
@@ -422,6 +426,9 @@ class FixedEmitter:
                 xb, fb, qb = self._operand(b)
                 expr, fp, qa = f"qg_mulw({a.name}, {xb})", a.frac + fb - OPERAND_SHIFT, 0.0
             qp = lsb(fp)
+        elif level == 2:  # 24-bit operands (each up to MUL24_DROP raw units below), at most 3 units below
+            fp = a.frac + b.frac - 30
+            expr, qa, qb, qp = f"qg_mul24({a.name}, {b.name})", MUL24_DROP * lsb(a.frac), MUL24_DROP * lsb(b.frac), 3 * lsb(fp)
         else:
             fp = a.frac + b.frac - 30
             expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, MULK_UNITS * lsb(fp)
@@ -460,6 +467,8 @@ class FixedEmitter:
             x, fx, q = self._operand(a)
             expr, fp, qp = f"qg_mulw({a.name}, {x})", a.frac + fx - OPERAND_SHIFT, 0.0
             q, qp = q / 2, lsb(a.frac + fx - OPERAND_SHIFT)  # one of the two factors is truncated
+        elif level == 2:
+            expr, fp, q, qp = f"qg_sq24({a.name})", 2 * a.frac - 30, MUL24_DROP * lsb(a.frac), 2 * lsb(2 * a.frac - 30)
         else:
             expr, fp, q, qp = f"qg_sqf({a.name})", 2 * a.frac - 30, 0.0, 3 * lsb(2 * a.frac - 30)
         def sq_error(A: float, qp: float) -> tuple[float, float]:

@@ -317,6 +317,90 @@ static inline __attribute__((always_inline)) int32_t qg_sqf(int32_t a)
 #endif
 }
 
+/* (a * b) >> 30 for |a|, |b| < 2^30 from the 24-bit operands A = a >> 7, B = b >> 7 (bits 7..30):
+   the top 32 bits of the 48-bit A B, its products of low bytes left out (A0 B0, and the low bytes of
+   A1 B0 and A0 B1). R = floor-ish(A B / 2^16) is at most 3 units below A B / 2^16; the operands'
+   truncation (a - 2^7 A in [0, 127]) is the emitter's to bound. Eight 8 x 8 products where qg_mulf
+   takes ten and a run-time split of b: the precision between qg_mulw's and qg_mulf's. */
+#ifdef __AVR__
+/* a, b copied into r16..r19, r20..r23 (mulsu reads only these) and shifted left once: A is
+   r17 (A0), r18 (A1), r19 (A2, signed), B is r21, r22, r23; the result goes into a's registers.
+   A signed partial product at R's bytes 1..2 (0..1) is sign-extended by subtracting its sign (the
+   carry after muls/mulsu) from the byte (bytes) above before it is added. */
+#define QG_ASM_A24 \
+    "movw r16, %A[a]\n\t" "movw r18, %C[a]\n\t" "lsl r16\n\t" "rol r17\n\t" "rol r18\n\t" "rol r19\n\t"
+#endif
+static inline __attribute__((always_inline)) int32_t qg_mul24(int32_t a, int32_t b)
+{
+#ifdef __AVR__
+    uint8_t z;
+    __asm__("movw r20, %A[b]\n\t" "movw r22, %C[b]\n\t" "lsl r20\n\t" "rol r21\n\t" "rol r22\n\t" "rol r23\n\t"
+            QG_ASM_A24
+            "clr %[z]\n\t"
+            "muls r19, r23\n\t" "movw %C[a], r0\n\t"                       /* A2 B2 at bytes 2..3 */
+            "mul r18, r22\n\t" "movw %A[a], r0\n\t"                        /* A1 B1 at bytes 0..1 */
+            "mulsu r19, r22\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
+            "mulsu r23, r18\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
+            "mulsu r19, r21\n\t" "sbc %C[a], %[z]\n\t" "sbc %D[a], %[z]\n\t"
+            "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
+            "mulsu r23, r17\n\t" "sbc %C[a], %[z]\n\t" "sbc %D[a], %[z]\n\t"
+            "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
+            "mul r18, r21\n\t" "add %A[a], r1\n\t" "adc %B[a], %[z]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
+            "mul r17, r22\n\t" "add %A[a], r1\n\t" "adc %B[a], %[z]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
+            "clr __zero_reg__"
+            : [a] "+r"(a), [z] "=&r"(z)
+            : [b] "r"(b)
+            : "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23");
+    return a;
+#else
+    const int32_t A = qg_asr(a, 7), B = qg_asr(b, 7);
+    const int32_t a2 = A >> 16, b2 = B >> 16;                 /* signed top bytes */
+    const uint32_t a1 = ((uint32_t)A >> 8) & 0xFFu, a0 = (uint32_t)A & 0xFFu;
+    const uint32_t b1 = ((uint32_t)B >> 8) & 0xFFu, b0 = (uint32_t)B & 0xFFu;
+    uint32_t r = (uint32_t)(a2 * b2) << 16;
+    r += a1 * b1;
+    r += (uint32_t)(a2 * (int32_t)b1 + b2 * (int32_t)a1) << 8;
+    r += (uint32_t)(a2 * (int32_t)b0 + b2 * (int32_t)a0);
+    r += (a1 * b0) >> 8;
+    r += (a0 * b1) >> 8;
+    return (int32_t)r;
+#endif
+}
+
+/* qg_mul24(a, a): A^2 = A2^2 2^32 + 2 A2 A1 2^24 + (A1^2 + 2 A2 A0) 2^16 + 2 A1 A0 2^8 + A0^2, A0^2
+   and the low byte of 2 A1 A0 left out: at most 2 units below A^2 / 2^16, five 8 x 8 products */
+static inline __attribute__((always_inline)) int32_t qg_sq24(int32_t a)
+{
+#ifdef __AVR__
+    uint8_t z, s;
+    __asm__(QG_ASM_A24
+            "clr %[z]\n\t"
+            "muls r19, r19\n\t" "movw %C[a], r0\n\t"                       /* A2^2 at bytes 2..3 */
+            "mul r18, r18\n\t" "movw %A[a], r0\n\t"                        /* A1^2 at bytes 0..1 */
+            "mulsu r19, r18\n\t" "lsl r0\n\t" "rol r1\n\t" "sbc %[s], %[s]\n\t"  /* 2 A2 A1, 17 bits */
+            "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[s]\n\t"
+            "mulsu r19, r17\n\t" "lsl r0\n\t" "rol r1\n\t" "sbc %[s], %[s]\n\t"  /* 2 A2 A0 */
+            "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[s]\n\t" "adc %D[a], %[s]\n\t"
+            "mul r18, r17\n\t" "lsl r0\n\t" "rol r1\n\t" "clr %[s]\n\t" "rol %[s]\n\t"  /* (2 A1 A0) >> 8 */
+            "add %A[a], r1\n\t" "adc %B[a], %[s]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
+            "clr __zero_reg__"
+            : [a] "+r"(a), [z] "=&r"(z), [s] "=&r"(s)
+            :
+            : "r16", "r17", "r18", "r19");
+    return a;
+#else
+    const int32_t A = qg_asr(a, 7);
+    const int32_t a2 = A >> 16;
+    const uint32_t a1 = ((uint32_t)A >> 8) & 0xFFu, a0 = (uint32_t)A & 0xFFu;
+    uint32_t r = (uint32_t)(a2 * a2) << 16;
+    r += a1 * a1;
+    r += (uint32_t)(2 * a2 * (int32_t)a1) << 8;
+    r += (uint32_t)(2 * a2 * (int32_t)a0);
+    r += (2u * a1 * a0) >> 8;
+    return (int32_t)r;
+#endif
+}
+
 /* x >> n for n >= 0, x << -n otherwise */
 static inline int32_t qg_shr_var(int32_t x, int8_t n)
 {
