@@ -98,6 +98,8 @@ int main(void)
         emit((uint32_t)qg_mulk(a, (int16_t)(b >> 16), (int16_t)(b & 0x7FFF)));
         emit((uint32_t)qg_sqf(a));
         emit((uint32_t)qg_mul24(a, b));
+        emit((uint32_t)qg_mul24(a, 0x2ABCDE80L));    /* constants (multiples of 2^7): loaded with ldi */
+        emit((uint32_t)qg_mul24(a, -0x1F00F080L));
         emit((uint32_t)qg_sq24(a));
         emit((uint32_t)qg_mulw(a, (int16_t)b));
         emit((uint32_t)qg_mul((int16_t)a, (int16_t)(b >> 16)));

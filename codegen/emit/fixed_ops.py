@@ -398,7 +398,7 @@ class FixedEmitter:
                 return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
         a, b = self.fine(a), self.fine(b)
         if b.const is not None:  # k as above
-            self.last_share = 1.0 if level < 2 else 0.0
+            self.last_share = 1.0 if level < TOP_LEVEL else 0.0
             sa = self._shift_add(a, k)
             if sa is not None:
                 self.last_share = 0.0
@@ -411,8 +411,14 @@ class FixedEmitter:
                 fr = a.frac + g - OPERAND_SHIFT
                 return f"qg_mulw({a.name}, {k16})", fr, abs(k) * a.alpha + lsb(fr), a.beta + kerr / abs(k)
             g32 = frac_bits(k)
-            k32, kerr32 = const_raw(k, g32, 32)
             fr = a.frac + g32 - 30
+            k24 = int(round(k * 2.0 ** (g32 - 7))) << 7  # k's 24-bit form: its bits 7..30 exact
+            if level == 2 and abs(k24) < 2 ** 30:
+                # qg_mul24: a up to MUL24_DROP raw units below its 24-bit form, the product 3 units
+                kq = abs(k24) * 2.0 ** -g32
+                return (f"qg_mul24({a.name}, {int_literal(k24, 32)})", fr, kq * (a.alpha + MUL24_DROP * lsb(a.frac))
+                        + 3 * lsb(fr), kq / abs(k) * a.beta + abs(k - k24 * 2.0 ** -g32) / abs(k))
+            k32, kerr32 = const_raw(k, g32, 32)
             return f"{_mulk(a.name, k32)}", fr, abs(k) * a.alpha + MULK_UNITS * lsb(fr), a.beta + kerr32 / abs(k)
         if level == 0:
             xa, fa, qa = self._operand(a)

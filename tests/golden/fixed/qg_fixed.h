@@ -330,27 +330,39 @@ static inline __attribute__((always_inline)) int32_t qg_sqf(int32_t a)
 #define QG_ASM_A24 \
     "movw r16, %A[a]\n\t" "movw r18, %C[a]\n\t" "lsl r16\n\t" "rol r17\n\t" "rol r18\n\t" "rol r19\n\t"
 #endif
+#ifdef __AVR__
+/* the product of A (r17..r19) and B (r21..r23) into a's registers */
+#define QG_ASM_MUL24_BODY \
+    QG_ASM_A24 \
+    "clr %[z]\n\t" \
+    "muls r19, r23\n\t" "movw %C[a], r0\n\t"                       /* A2 B2 at bytes 2..3 */ \
+    "mul r18, r22\n\t" "movw %A[a], r0\n\t"                        /* A1 B1 at bytes 0..1 */ \
+    "mulsu r19, r22\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t" \
+    "mulsu r23, r18\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t" \
+    "mulsu r19, r21\n\t" "sbc %C[a], %[z]\n\t" "sbc %D[a], %[z]\n\t" \
+    "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t" \
+    "mulsu r23, r17\n\t" "sbc %C[a], %[z]\n\t" "sbc %D[a], %[z]\n\t" \
+    "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t" \
+    "mul r18, r21\n\t" "add %A[a], r1\n\t" "adc %B[a], %[z]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t" \
+    "mul r17, r22\n\t" "add %A[a], r1\n\t" "adc %B[a], %[z]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t" \
+    "clr __zero_reg__"
+#endif
 static inline __attribute__((always_inline)) int32_t qg_mul24(int32_t a, int32_t b)
 {
 #ifdef __AVR__
     uint8_t z;
-    __asm__("movw r20, %A[b]\n\t" "movw r22, %C[b]\n\t" "lsl r20\n\t" "rol r21\n\t" "rol r22\n\t" "rol r23\n\t"
-            QG_ASM_A24
-            "clr %[z]\n\t"
-            "muls r19, r23\n\t" "movw %C[a], r0\n\t"                       /* A2 B2 at bytes 2..3 */
-            "mul r18, r22\n\t" "movw %A[a], r0\n\t"                        /* A1 B1 at bytes 0..1 */
-            "mulsu r19, r22\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
-            "mulsu r23, r18\n\t" "sbc %D[a], %[z]\n\t" "add %B[a], r0\n\t" "adc %C[a], r1\n\t" "adc %D[a], %[z]\n\t"
-            "mulsu r19, r21\n\t" "sbc %C[a], %[z]\n\t" "sbc %D[a], %[z]\n\t"
-            "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
-            "mulsu r23, r17\n\t" "sbc %C[a], %[z]\n\t" "sbc %D[a], %[z]\n\t"
-            "add %A[a], r0\n\t" "adc %B[a], r1\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
-            "mul r18, r21\n\t" "add %A[a], r1\n\t" "adc %B[a], %[z]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
-            "mul r17, r22\n\t" "add %A[a], r1\n\t" "adc %B[a], %[z]\n\t" "adc %C[a], %[z]\n\t" "adc %D[a], %[z]\n\t"
-            "clr __zero_reg__"
-            : [a] "+r"(a), [z] "=&r"(z)
-            : [b] "r"(b)
-            : "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23");
+    if (__builtin_constant_p(b))  /* a constant's 24-bit form loaded as it is */
+        __asm__("ldi r21, lo8(%[k])\n\t" "ldi r22, hi8(%[k])\n\t" "ldi r23, hlo8(%[k])\n\t"
+                QG_ASM_MUL24_BODY
+                : [a] "+r"(a), [z] "=&r"(z)
+                : [k] "i"(b >> 7)
+                : "r16", "r17", "r18", "r19", "r21", "r22", "r23");
+    else
+        __asm__("movw r20, %A[b]\n\t" "movw r22, %C[b]\n\t" "lsl r20\n\t" "rol r21\n\t" "rol r22\n\t" "rol r23\n\t"
+                QG_ASM_MUL24_BODY
+                : [a] "+r"(a), [z] "=&r"(z)
+                : [b] "r"(b)
+                : "r16", "r17", "r18", "r19", "r20", "r21", "r22", "r23");
     return a;
 #else
     const int32_t A = qg_asr(a, 7), B = qg_asr(b, 7);
