@@ -8,8 +8,8 @@ A table read clamps its cell index into the table (qg_span) unless the stored in
 bounds keep it there (see lookup).
 
 Multiplies come in four precisions, chosen per instruction by `levels` (see cfixed.analyse):
-0 = int16 x int16 -> int32, 1 = int32 x int16 (two 16-bit products), 2 = of two signals, their
-24-bit forms (eight 8 x 8 products; a constant factor: int32 x int32 already), 3 = int32 x int32
+0 = int16 x int16 -> int32, 1 = int32 x int16 (two 16-bit products), 2 = the 24-bit forms of both
+operands (eight 8 x 8 products; a constant factor rounded to its 24-bit form), 3 = int32 x int32
 (three 16-bit products).
 """
 from __future__ import annotations
@@ -32,7 +32,8 @@ LUT_TARGET = 2.0 ** -19  # method error target of tables, relative to max |f| (~
 # yaw angle spans 8 rad, where 2^11 cells put its method error at the target itself (h^2/8 = 2^-19)
 # and the entries' rounding would double it to 2^12 cells (16 KB, past TABLE_FLASH): a little looser
 LUT_TARGET_SCALE = {"qsin": 0.1, "sin": 1.25}
-WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: by quadrant from one quarter-wave table
+WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: one sin table read at x and x + pi/2
+                          # (_shared_sin), else by quadrant from one quarter-wave table
 MULK_UNITS = 6          # qg_mulk / qg_mulf: truncation bound in units of the result's last place
 MUL24_DROP = 127        # qg_mul24 / qg_sq24: raw units of an operand below its 24-bit form (bits 7..30)
 TOP_LEVEL = 3           # the most precise product
