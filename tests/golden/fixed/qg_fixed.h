@@ -329,8 +329,6 @@ static inline __attribute__((always_inline)) int32_t qg_sqf(int32_t a)
    carry after muls/mulsu) from the byte (bytes) above before it is added. */
 #define QG_ASM_A24 \
     "movw r16, %A[a]\n\t" "movw r18, %C[a]\n\t" "lsl r16\n\t" "rol r17\n\t" "rol r18\n\t" "rol r19\n\t"
-#endif
-#ifdef __AVR__
 /* the product of A (r17..r19) and B (r21..r23) into a's registers */
 #define QG_ASM_MUL24_BODY \
     QG_ASM_A24 \
