@@ -133,6 +133,15 @@ int main(void)
 """
 
 
+def _host_build(sources, include):
+    """A host executable (a.out in `include`) of test C sources, warnings as errors, under ASan/UBSan."""
+    import subprocess
+    exe = include / "a.out"
+    subprocess.run(["gcc", "-O1", "-Wall", "-Wextra", "-Werror", "-fsanitize=undefined,address",
+                    *map(str, sources), "-I", str(include), "-o", str(exe)], check=True)
+    return exe
+
+
 @pytest.mark.parametrize("name", LAWS)
 def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     """The AVR-only parts of qg_fixed.h (inline-asm multiply, shift steps) compute exactly what the
@@ -170,10 +179,7 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
         for fname, text in law_sources(law, "fixed").items():
             (tmp_path / d / fname).write_text(text)
         (tmp_path / d / "onchip_main.c").write_text(main)
-    host = tmp_path / "host" / "a.out"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Wextra", "-Werror", "-fsanitize=undefined,address",
-                    str(tmp_path / "host" / "onchip_main.c"), str(tmp_path / "host" / "qg_law.c"),
-                    "-I", str(tmp_path / "host"), "-o", str(host)], check=True)
+    host = _host_build([tmp_path / "host" / "onchip_main.c", tmp_path / "host" / "qg_law.c"], tmp_path / "host")
     want = [int(v) for v in subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout.split()]
     avr = tmp_path / "avr"
     try:
@@ -516,9 +522,7 @@ def test_24_bit_products_stay_within_the_bounds_the_emitter_states(tmp_path):
 
     (tmp_path / "qg_fixed.h").write_text(render("qg_fixed.h.j2", banner="test"))
     (tmp_path / "main.c").write_text(MUL24_MAIN)
-    exe = tmp_path / "a.out"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Wextra", "-Werror", "-fsanitize=undefined,address",
-                    str(tmp_path / "main.c"), "-I", str(tmp_path), "-o", str(exe)], check=True)
+    exe = _host_build([tmp_path / "main.c"], tmp_path)
     gen = np.random.default_rng(11)
     top = 2 ** 30 - 1
     pairs = [(x, y) for x in (top, -top - 1, 0, -1, 127, -128) for y in (top, -top - 1, 1, -1)]
