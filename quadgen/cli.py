@@ -17,8 +17,15 @@ from quadgen.errors import QuadgenError
 COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "plot", "robust", "bench")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's refusals as one line, like the commands' own (the usage is one --help away)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="quadgen",
         description="Nonlinear quadcopter control: CasADi laws -> simulation -> C -> Arduino MEGA 2560.",
     )

@@ -131,6 +131,7 @@ def test_ctrl_c_disarms(bench, tmp_path):
 
 
 def test_bad_arguments_one_line(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "quadgen.cli", "experiment", "pitch-step", "--amplitude", "90",
+    p = subprocess.run([sys.executable, "-m", "quadgen.cli", "experiment", "pitch-step", "--amplitude", "0",
                         "--hold", "1", "--port", "/dev/null"], capture_output=True, text=True, timeout=60)
-    assert p.returncode == 2 and "at most 45 degrees" in p.stderr and len(p.stderr.strip().splitlines()) == 1
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+    assert p.stderr.startswith("quadgen experiment: error: --amplitude 0 is no step: give a non-zero amplitude")

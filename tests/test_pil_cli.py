@@ -42,5 +42,6 @@ def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
 def test_quadgen_pil_refuses_a_seed_flight_longer_than_two_minutes(tmp_path):
     p = run_cli("pil", "--law", "smc", "--scenario", "seed", "--duration", "200", "--out", str(tmp_path))
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
-    assert p.stderr.strip() == "quadgen pil: error: --duration 200: give 0 < S <= 120 seconds"
+    assert p.stderr.strip() == ("quadgen pil: error: argument --duration: '200' is not a length in seconds in "
+                                "(0, 120]: give one in that range")
     assert not any(tmp_path.iterdir())                       # nothing written

@@ -4,6 +4,7 @@ Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's
 --loop: the firmware's loop budget and the highest rate held (PIL). --sim: the simulator's speed
 against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
+from quadgen.commands._numbers import count, number
 
 
 def register(sub) -> None:
@@ -22,11 +23,11 @@ def register(sub) -> None:
     what.add_argument("--sim", action="store_true", help="simulator speed: 60 s seed flight vs Python RK4, RotorPy")
     what.add_argument("--robust", action="store_true",
                       help="robustness report: Monte Carlo runs held, firmware faults survived, bad inputs tried")
-    p.add_argument("--runs", type=int, default=20, metavar="N", help="with --robust: Monte Carlo runs per law (default 20)")
-    p.add_argument("--seconds", type=float, default=10.0, metavar="S", help="with --loop: armed seconds per rate (default 10)")
+    p.add_argument("--runs", type=count(100000, "a number of runs"), default=20, metavar="N", help="with --robust: Monte Carlo runs per law (default 20)")
+    p.add_argument("--seconds", type=number(0, 600, what="a length in seconds"), default=10.0, metavar="S", help="with --loop: armed seconds per rate (default 10)")
     p.add_argument("--mode", choices=("bench", "flight"), default="bench",
                    help="with --loop: the firmware mode (flight: the full cascade on host position, the seed spiral)")
-    p.add_argument("--repeats", type=int, default=5, metavar="K", help="with --sim: timing repeats, median (default 5)")
+    p.add_argument("--repeats", type=count(1000, "a number of repeats"), default=5, metavar="K", help="with --sim: timing repeats, median (default 5)")
     p.set_defaults(func=run)
 
 
@@ -72,7 +73,6 @@ def run_other(args) -> int:
     import json
 
     from quadgen.codegen.laws import LAWS
-    from quadgen.errors import ConfigError
 
     if args.sim:
         from quadgen.codegen import simbench
@@ -87,8 +87,6 @@ def run_other(args) -> int:
         print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))
         return 0
     from quadgen import robustness
-    if args.runs < 1:
-        raise ConfigError(f"--runs must be at least 1, got {args.runs}")
     sections, tables = robustness.run(runs=args.runs)
     if args.json:
         print(json.dumps([{"check": c.name, "tried": c.tried, "held": c.held, "lost": c.lost, "notes": c.notes}

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from quadgen.commands._common import add_law_argument
+from quadgen.commands._numbers import CTRL_RATE_HZ
 
 
 def register(sub) -> None:
@@ -11,7 +12,7 @@ def register(sub) -> None:
     add_law_argument(p, allow_all=False)
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    p.add_argument("--ctrl-rate", type=float, metavar="HZ",
+    p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
                    help="controller (firmware loop) rate; default 250 Hz, the rate the MEGA holds with every law "
                         "(flight mode: see --mode)")
     p.add_argument("--mode", choices=("bench", "flight"),

@@ -1,5 +1,6 @@
 """`quadgen flash`: upload a HEX (or build a law first) to the MEGA 2560 through its bootloader."""
 from __future__ import annotations
+from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 
 def register(subparsers) -> None:
@@ -17,8 +18,8 @@ def register(subparsers) -> None:
     p.add_argument("--port", default="auto", help="serial port, or 'auto' (default) to find the board")
     p.add_argument("--tool", choices=("arduino-cli", "avrdude"), default=None,
                    help="upload tool (default: arduino-cli if installed, else avrdude)")
-    p.add_argument("--baud", type=int, default=115200, help="bootloader baud rate (avrdude -b)")
-    p.add_argument("--timeout", type=float, default=120.0, help="seconds before the upload is declared hung")
+    p.add_argument("--baud", type=BAUD, default=115200, help="bootloader baud rate (avrdude -b)")
+    p.add_argument("--timeout", type=WAIT_SECONDS, default=120.0, help="seconds before the upload is declared hung")
     p.add_argument("--dry-run", action="store_true", help="print the exact upload command, run nothing")
     p.set_defaults(func=run)
 

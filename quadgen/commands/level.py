@@ -1,5 +1,6 @@
 """`quadgen level`: measure the board's accelerometer offset on the level rig and write it to a config."""
 from __future__ import annotations
+from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 
 def register(sub) -> None:
@@ -14,9 +15,9 @@ def register(sub) -> None:
                                    "(MAV_CMD_PREFLIGHT_STORAGE, reset to defaults): the config's applies "
                                    "again from the board's next reset.")
     p.add_argument("--port", default="auto", help="serial port of the board (default: auto)")
-    p.add_argument("--baud", type=int, default=115200)
-    p.add_argument("--wait", type=float, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
-    p.add_argument("--timeout", type=float, metavar="S",
+    p.add_argument("--baud", type=BAUD, default=115200)
+    p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
+    p.add_argument("--timeout", type=WAIT_SECONDS, metavar="S",
                    help="seconds to wait for each of the board's answers (default: 5 for the measurement, "
                         "2 for the EEPROM write, 3 for the erase); raise it for a board slower than real "
                         "time, such as the PIL board in simavr")
@@ -37,8 +38,6 @@ def run(args) -> int:
     from quadgen.host.ports import resolve_port
     from quadgen.host.runlog import Link
 
-    if args.timeout is not None and not (0 < args.timeout <= 3600):
-        raise LevelError(f"--timeout {args.timeout:g} s is outside (0, 3600] s: give the seconds to wait for the board")
     waits = {} if args.timeout is None else {"timeout_s": args.timeout}
     if args.erase and (args.write or args.params):
         raise LevelError("--erase measures nothing: it takes no --write or --params")

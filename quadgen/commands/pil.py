@@ -1,5 +1,6 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
+from quadgen.commands._numbers import CTRL_RATE_HZ, number
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
 
@@ -18,11 +19,11 @@ def register(sub) -> None:
                    help="bench-pitch-step, bench-roll-step (test rig, translation locked), hover (free flight, "
                         "attitude hold at hover thrust): bench-mode firmware; seed (the chapter's spiral with its "
                         "disturbances): flight-mode firmware, the full cascade on host position at 100 Hz")
-    p.add_argument("--duration", type=float, metavar="S",
+    p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
                    help="simulated seconds (default: 4; seed: 60, from the arming)")
-    p.add_argument("--amplitude", type=float, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
+    p.add_argument("--amplitude", type=number(-45, 45, low_open=False, what="an amplitude in degrees"), default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    p.add_argument("--ctrl-rate", type=float, metavar="HZ",
+    p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
                    help=f"loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz; seed: "
                         + ", ".join(f"{n} {r:g} Hz" for n, r in FLIGHT_RATE_HZ.items()) + ")")
     p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
@@ -37,7 +38,7 @@ def run(args) -> int:
     import numpy as np
 
     from quadgen.codegen.outputs import flight_summary, write_csv, write_json
-    from quadgen.pil.driver import FAULT_BITS, PilError, build_firmware, run_pil, step_metrics
+    from quadgen.pil.driver import FAULT_BITS, build_firmware, run_pil, step_metrics
 
     from quadgen.firmware import FLIGHT_RATE_HZ
     from quadgen.pil.driver import DEFAULT_RATE_HZ
@@ -45,8 +46,6 @@ def run(args) -> int:
     seed = args.scenario == "seed"
     if args.duration is None:
         args.duration = 60.0 if seed else 4.0
-    if args.duration <= 0 or args.duration > 120:
-        raise PilError(f"--duration {args.duration:g}: give 0 < S <= 120 seconds")
     if args.ctrl_rate is None:
         args.ctrl_rate = FLIGHT_RATE_HZ[args.numeric] if seed else DEFAULT_RATE_HZ
     out = Path(args.out)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from quadgen.commands._numbers import number, WAIT_SECONDS
 
 
 def register(subparsers) -> None:
@@ -15,8 +16,8 @@ def register(subparsers) -> None:
     p.add_argument("--title", default=None)
     p.add_argument("--live", action="store_true",
                    help="re-render every second while `quadgen telemetry` records (reads RUN.csv.part)")
-    p.add_argument("--every", type=float, default=1.0, help=argparse_help_every())
-    p.add_argument("--timeout", type=float, default=None, help="--live: stop after this many seconds")
+    p.add_argument("--every", type=number(0, 3600, what="an interval in seconds"), default=1.0, help=argparse_help_every())
+    p.add_argument("--timeout", type=WAIT_SECONDS, default=None, help="--live: stop after this many seconds")
     p.set_defaults(func=run)
 
 

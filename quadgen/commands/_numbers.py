@@ -1,0 +1,49 @@
+"""argparse types of the subcommands' numeric options.
+
+A bad number (not a number, nan, inf, out of range) is refused by the parser with the option's name
+and the range it takes, exit code 2, before anything is built, opened or written. The library
+functions behind the commands keep their own checks for callers from Python.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+
+
+def _plain(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+def number(low: float, high: float, *, kind: type = float, low_open: bool = True,
+           what: str = "a number") -> Callable[[str], float]:
+    """A parser of `kind` values in (low, high] (or [low, high] when not low_open), finite."""
+    span = f"{'(' if low_open else '['}{_plain(low)}, {_plain(high)}]"
+
+    def parse(text: str) -> float:
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        inside = value is not None and math.isfinite(value) and (low < value if low_open else low <= value) \
+            and value <= high
+        if not inside:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what} in {span}: give one in that range")
+        return value
+
+    return parse
+
+
+# Waits for a board or a tool: a positive number of real seconds, up to an hour.
+WAIT_SECONDS = number(0, 3600, what="a wait in seconds")
+# A flight or a recording: a positive number of simulated (or recorded) seconds, up to a day.
+FLIGHT_SECONDS = number(0, 86400, what="a length in seconds")
+# The controller's rate: the plant integrates at 100 us, so no law runs faster than 10 kHz.
+CTRL_RATE_HZ = number(0, 10000, what="a rate in Hz")
+# The serial link: the USB-serial bridges of MEGA boards run up to 2 Mbaud.
+BAUD = number(300, 2_000_000, kind=int, low_open=False, what="a baud rate")
+
+
+def count(high: int, what: str = "a count") -> Callable[[str], int]:
+    """A parser of whole numbers in [1, high]."""
+    return number(1, high, kind=int, low_open=False, what=what)
