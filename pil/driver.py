@@ -45,6 +45,8 @@ GCS_SYSID, GCS_COMPID = 255, 190
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
 from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
 RATE_REFUSED_TEXT = "FAULT loop rate refused"   # the firmware's STATUSTEXT for fault 128
+RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"   # the check's second window repeats
+RATE_BUSY_S = 20 * 0.15 + 0.2   # the firmware's QG_IDLE_RETRIES windows of QG_RATE_CHECK_MS, and a margin
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
@@ -539,14 +541,19 @@ class Board:
             raise PilError(f"firmware did not finish its gyro calibration in {timeout:g} s "
                            f"(texts: {[s for _, s in self.texts()]})")
         self.run_for(0.25, until=refused)
-        if self.faults() & 128 or refused(self):
-            raise PilError(f"firmware refused the loop rate {self.law.ctrl_rate:g} Hz (fault 128); "
-                           "choose a lower --ctrl-rate")
-        deadline = self.t + 2.0
+        deadline, extended = self.t + 2.0, False
         while self.t < deadline:
+            if self.faults() & 128 or refused(self):
+                raise PilError(f"firmware refused the loop rate {self.law.ctrl_rate:g} Hz (fault 128); "
+                               "choose a lower --ctrl-rate")
+            if not extended and any(s == RATE_BUSY_TEXT for _, s in self.texts()):
+                # the check repeats its second window while the background is short of idle;
+                # arming waits for the first window that passes, or the refusal
+                deadline, extended = deadline + RATE_BUSY_S, True
             self.link.arm(True)
             self.events.append((self.t, "arm command"))
-            if self.run_for(0.1, until=lambda b: any(s == "armed" for _, s in b.texts())):
+            if self.run_for(0.1, until=lambda b: refused(b) or any(s == "armed" for _, s in b.texts())) \
+                    and not refused(self):
                 break
         else:
             raise PilError(f"firmware did not arm (faults {self.faults()}, texts {[s for _, s in self.texts()]})")

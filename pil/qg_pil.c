@@ -10,7 +10,7 @@
  *        -> pwm <t_us> <pw1> <pw2> <pw3> <pw4> <period_us> <cpu_state>
  *   set <name> <value>      acc_noise gyro_noise acc_bias_{x,y,z} gyro_bias_{x,y,z} temp
  *        -> ok
- *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n>,
+ *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n bytes>,
  *   fault wdreset, fault uart_slow <baud|0>        -> ok
  *   stats -> stats <key=value ...>
  *   eeprom peek <offset> <n> -> data <hex>      eeprom save -> ok (also done at quit)
@@ -323,20 +323,8 @@ static void do_fault(char *args)
     else if (!strcmp(name, "freeze")) mpu.freeze = (int)val;
     else if (!strcmp(name, "glitch")) mpu.glitch_nack = 1;
     else if (!strcmp(name, "whoami") && n == 2) mpu.whoami = (uint8_t)val;
-    else if (!strcmp(name, "rxflood") && n == 2) {
-        uint8_t buf[256];
-        long left = val;
-        uint64_t s = 0x243F6A8885A308D3ULL ^ (uint64_t)avr->cycle;
-        while (left > 0) {
-            size_t k = left > (long)sizeof buf ? sizeof buf : (size_t)left;
-            for (size_t i = 0; i < k; i++) {
-                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
-                buf[i] = (uint8_t)s;
-            }
-            qg_uart_pty_inject(&uart, buf, k);
-            left -= (long)k;
-        }
-    } else if (!strcmp(name, "uart_slow") && n == 2) {
+    else if (!strcmp(name, "rxflood") && n == 2)
+        qg_uart_pty_flood(&uart, val > 0 ? (uint64_t)val : 0, 0x243F6A8885A308D3ULL ^ (uint64_t)avr->cycle); else if (!strcmp(name, "uart_slow") && n == 2) {
         if (uart_slow(val) != 0) {
             reply("err uart_slow: no UART0 module or negative baud");
             return;
@@ -438,13 +426,14 @@ int main(int argc, char **argv)
         else if (!strcmp(line, "eeprom")) do_eeprom(args, eeprom);
         else if (!strcmp(line, "stats"))
             reply("stats t_us=%.1f mpu_samples=%llu mpu_bursts=%llu mpu_nacks=%llu mpu_reads=%llu "
-                  "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_tx_dropped=%llu forced_resets=%llu "
+                  "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_rx_chip=%llu uart_tx_dropped=%llu forced_resets=%llu "
                   "mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
                   avr->cycle / (F_CPU_HZ / 1e6), (unsigned long long)mpu.samples,
                   (unsigned long long)mpu.bursts, (unsigned long long)mpu.nacks_sent,
                   (unsigned long long)mpu.reads, (unsigned long long)mpu.writes,
                   (unsigned long long)uart.tx_bytes, (unsigned long long)uart.rx_bytes,
-                  (unsigned long long)uart.tx_dropped, (unsigned long long)forced_resets,
+                  (unsigned long long)uart.rx_delivered, (unsigned long long)uart.tx_dropped,
+                  (unsigned long long)forced_resets,
                   mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C]);
         else if (!strcmp(line, "peek")) {
             /* peek <data address> <n>: n bytes of SRAM as hex (a firmware variable by symbol) */

@@ -36,8 +36,35 @@ static void flush_tx(qg_uart_pty_t *u)
     }
 }
 
+/* The flood keeps at most 64 bytes queued ahead (the RX poll runs every ~22 us, a byte takes 93):
+   the wire stays full, and the host's bytes from the pty go in between, ~20 ms behind at most
+   (this queue and the chip's 64-byte FIFO), as a host's frames would on a noisy line. */
+static void refill_flood(qg_uart_pty_t *u)
+{
+    uint8_t buf[64];
+    while (u->flood_left > 0 && u->rx_len < sizeof buf) {
+        size_t k = u->flood_left > sizeof buf ? sizeof buf : (size_t)u->flood_left;
+        for (size_t i = 0; i < k; i++) {
+            uint64_t s = u->flood_state;
+            s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+            u->flood_state = s;
+            buf[i] = (uint8_t)s;
+        }
+        qg_uart_pty_inject(u, buf, k);
+        u->flood_left -= k;
+    }
+}
+
+void qg_uart_pty_flood(qg_uart_pty_t *u, uint64_t n, uint64_t seed)
+{
+    u->flood_left = n;
+    u->flood_state = seed ? seed : 1;
+    refill_flood(u);
+}
+
 static void feed_rx(qg_uart_pty_t *u)
 {
+    refill_flood(u);
     /* refill from the pty if there is room */
     if (u->rx_len < QG_UART_PTY_BUF / 2) {
         uint8_t tmp[QG_UART_PTY_BUF / 2];
@@ -52,6 +79,7 @@ static void feed_rx(qg_uart_pty_t *u)
         uint8_t b = u->rx[u->rx_head];
         u->rx_head = (u->rx_head + 1) % QG_UART_PTY_BUF;
         u->rx_len--;
+        u->rx_delivered++;
         avr_raise_irq(u->uart_in, b);
     }
 }

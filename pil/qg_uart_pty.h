@@ -44,6 +44,10 @@ typedef struct qg_uart_pty_t {
     uint8_t tx[QG_UART_PTY_BUF];
     size_t tx_len;
     uint64_t tx_bytes, rx_bytes, tx_dropped, rx_dropped;
+    uint64_t rx_delivered;    /* bytes pushed into the chip's UART */
+    /* a flood of random bytes still to come, refilled as the chip drains the queue: the wire
+       full at the chip's baud rate for as long as it lasts, the host's bytes in between */
+    uint64_t flood_left, flood_state;
     char uart_name;
     avr_io_t reset_io;        /* a pseudo peripheral whose reset() re-arms us */
 } qg_uart_pty_t;
@@ -55,6 +59,8 @@ int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *l
 int qg_uart_pty_set_capture(qg_uart_pty_t *u, const char *path);
 /* Queue bytes for the chip's RX as if they came down the wire. Returns bytes queued. */
 size_t qg_uart_pty_inject(qg_uart_pty_t *u, const uint8_t *data, size_t n);
+/* Queue n random bytes (xorshift from seed), fed as the chip takes them. */
+void qg_uart_pty_flood(qg_uart_pty_t *u, uint64_t n, uint64_t seed);
 /* Move pending bytes both ways now (also done by the cycle timer). */
 void qg_uart_pty_pump(qg_uart_pty_t *u);
 /* call after avr_reset(): re-arms the RX poll timer and the no-echo flag (simavr clears

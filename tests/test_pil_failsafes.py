@@ -132,8 +132,10 @@ def test_garbage_flood_on_rx_is_ignored(fw):
         ovr0 = board.link.messages and [v for t, v in
                                         [(t, m.value) for t, m in board.link.messages
                                          if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]][-1]
-        board.harness.fault("rxflood", 20000)           # ~1.7 s of random bytes at 115200 baud
+        rx0 = int(board.harness.stats()["uart_rx_chip"])
+        board.harness.fault("rxflood", 20000)           # 1.9 s of random bytes, the wire full at 115200 baud
         board.run_for(2.0)
+        assert int(board.harness.stats()["uart_rx_chip"]) - rx0 >= 20000   # all of it reached the chip
         assert board.armed() and not outputs_off(board)
         hbs = _after(board)
         assert hbs and hbs[-1].custom_mode == 0

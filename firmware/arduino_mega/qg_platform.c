@@ -216,6 +216,7 @@ enum { CK_WAIT1, CK_WINDOW1, CK_WAIT2, CK_WINDOW2, CK_DONE };
 static uint8_t check_state;
 static uint16_t check_n;
 static uint32_t check_max, check_ovr, check_c0, check_idle0;
+static uint8_t check_retries;           /* second windows repeated for a busy background */
 
 /* telemetry schedule (background only) */
 enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_POS, M_TGT, M_N };
@@ -255,11 +256,12 @@ static const char t_level_fail[] PROGMEM = "level calibration: not still or not 
 static const char t_ee_loaded[] PROGMEM = "level: acc_offset from EEPROM";
 static const char t_ee_stored[] PROGMEM = "level: acc_offset stored in EEPROM";
 static const char t_ee_erased[] PROGMEM = "level: EEPROM record erased, config acc_offset after reset";
+static const char t_rate_busy[] PROGMEM = "rate check: background busy (link?), repeating";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
                                             t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail,
-                                            t_ee_loaded, t_ee_stored, t_ee_erased};
+                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy};
 enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL,
-       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED };
+       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY };
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -539,7 +541,10 @@ static void calibrate(void)
  * overrun refuses at once); in the second also at least QG_IDLE_MIN_PCT of the CPU left idle by
  * the background (telemetry, RX: its average load, measured in the steady state, not in the
  * boot's backlog of texts and frames). Else the rate is refused (fault 128, never arms). Arming
- * waits for both. In a window the disarmed tick does an armed tick's work (setpoint latch, the
+ * waits for both. The idle share alone falling short repeats the second window, up to
+ * QG_IDLE_RETRIES times: the background's load includes the link's, which the host sets (a wire
+ * full of bytes at boot takes ~30 % of the CPU at 115200 baud), and a burst of it is no reason to
+ * refuse the loop's rate for the whole power cycle; a load that lasts still refuses. In a window the disarmed tick does an armed tick's work (setpoint latch, the
  * law with its integrators running, the ESC values); only the pins stay off. */
 static void check_rate(uint32_t loop_cycles)
 {
@@ -564,8 +569,16 @@ static void check_rate(uint32_t loop_cycles)
         return;
     {
         uint32_t window = cycles_since(0) - check_c0, idle = idle_cycles - check_idle0;
-        if (overruns != check_ovr || check_max + check_max / 10UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT ||
-            (check_state == CK_WINDOW2 && idle < window / 100UL * QG_IDLE_MIN_PCT)) {
+        uint8_t slow = overruns != check_ovr || check_max + check_max / 10UL > PERIOD_CYC / 100UL * QG_LOOP_BUDGET_PCT;
+        uint8_t busy = check_state == CK_WINDOW2 && idle < window / 100UL * QG_IDLE_MIN_PCT;
+        if (busy && !slow && check_retries < QG_IDLE_RETRIES) {
+            if (check_retries++ == 0)
+                say(TX_RATE_BUSY);
+            check_state = CK_WAIT2;    /* the next tick opens the window again */
+            check_n = 3;
+            return;
+        }
+        if (slow || busy) {
             faults_boot |= QG_FAULT_RATE_REFUSED;
             check_state = CK_DONE;
             return;

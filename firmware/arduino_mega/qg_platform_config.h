@@ -28,6 +28,11 @@
 #ifndef QG_IDLE_MIN_PCT
 #define QG_IDLE_MIN_PCT 10
 #endif
+/* an idle share short of QG_IDLE_MIN_PCT repeats the second window up to this many times
+   (20 x 150 ms: a busy link for 3 s) before the rate is refused */
+#ifndef QG_IDLE_RETRIES
+#define QG_IDLE_RETRIES 20
+#endif
 
 /* MPU-6050 */
 #ifndef QG_MPU_ADDR
