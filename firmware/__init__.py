@@ -1,6 +1,7 @@
 """Firmware platforms (hand-written C copied into every generated sketch) and their build-time helpers."""
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,18 @@ FIRMWARE_RATE_HZ = 250.0
 # Flight mode ([firmware] mode = "flight": the full cascade every tick on host position): the rate
 # the firmware holds per numeric back end with the seed scenario's host traffic (PIL, docs/pil.md).
 FLIGHT_RATE_HZ = {"fixed": 640.0, "float": 160.0}
+
+
+def platform_default(name: str) -> float:
+    """The default of a `#define NAME value` in the MEGA platform's qg_platform_config.h (a number;
+    an integer suffix such as UL allowed): for host code that waits on the firmware."""
+    from importlib import resources
+    text = (resources.files("quadgen.firmware.arduino_mega") / "qg_platform_config.h").read_text()
+    m = re.search(rf"^#define {re.escape(name)} ([0-9.]+)[uUlLfF]*\b", text, re.M)
+    if m is None:
+        raise ToolchainError(f"{name} is not defined with a number in qg_platform_config.h: "
+                             "the firmware platform is incomplete, reinstall quadgen")
+    return float(m.group(1))
 
 
 def mavlink_xml() -> Path:

@@ -43,10 +43,13 @@ BENCH_TRAVEL_DEG = 45.0              # the rig's hard stops on roll and pitch
 GCS_SYSID, GCS_COMPID = 255, 190
 # Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
-from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
+from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ, platform_default  # noqa: E402
 RATE_REFUSED_TEXT = "FAULT loop rate refused"   # the firmware's STATUSTEXT for fault 128
 RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"   # the check's second window repeats
-RATE_BUSY_S = 20 * 0.15 + 0.2   # the firmware's QG_IDLE_RETRIES windows of QG_RATE_CHECK_MS, and a margin
+# the start-up check's window and its repeats for a busy background, as the firmware defines them
+RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
+IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
+RATE_BUSY_S = IDLE_RETRIES * RATE_CHECK_S + 0.2     # every repeat, and a margin
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
