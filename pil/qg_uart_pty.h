@@ -44,7 +44,7 @@ typedef struct qg_uart_pty_t {
     uint8_t tx[QG_UART_PTY_BUF];
     size_t tx_len;
     uint64_t tx_bytes, rx_bytes, tx_dropped, rx_dropped;
-    uint64_t rx_delivered;    /* bytes pushed into the chip's UART */
+    uint64_t rx_delivered;    /* bytes handed to the chip's UART (which drops them while its receiver is off) */
     /* a flood of random bytes still to come, refilled as the chip drains the queue: the wire
        full at the chip's baud rate for as long as it lasts, the host's bytes in between */
     uint64_t flood_left, flood_state;

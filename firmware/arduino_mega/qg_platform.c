@@ -543,9 +543,10 @@ static void calibrate(void)
  * boot's backlog of texts and frames). Else the rate is refused (fault 128, never arms). Arming
  * waits for both. The idle share alone falling short repeats the second window, up to
  * QG_IDLE_RETRIES times: the background's load includes the link's, which the host sets (a wire
- * full of bytes at boot takes ~30 % of the CPU at 115200 baud), and a burst of it is no reason to
- * refuse the loop's rate for the whole power cycle; a load that lasts still refuses. In a window the disarmed tick does an armed tick's work (setpoint latch, the
- * law with its integrators running, the ESC values); only the pins stay off. */
+ * full of bytes takes ~15 % of the CPU at 115200 baud), and a burst of it at boot is no reason
+ * to refuse the loop's rate for the whole power cycle; a load that lasts still refuses. In a
+ * window the disarmed tick does an armed tick's work (setpoint latch, the law with its
+ * integrators running, the ESC values); only the pins stay off. */
 static void check_rate(uint32_t loop_cycles)
 {
     if (check_state == CK_DONE || !imu_fresh)
@@ -574,8 +575,8 @@ static void check_rate(uint32_t loop_cycles)
         if (busy && !slow && check_retries < QG_IDLE_RETRIES) {
             if (check_retries++ == 0)
                 say(TX_RATE_BUSY);
-            check_state = CK_WAIT2;    /* the next tick opens the window again */
-            check_n = 3;
+            check_state = CK_WAIT2;    /* the next tick opens the window again (++check_n > 2) */
+            check_n = 2;
             return;
         }
         if (slow || busy) {

@@ -17,7 +17,8 @@ def add_law_argument(parser: argparse.ArgumentParser, allow_all: bool = True, de
 def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> None:
     parser.add_argument("--scenario", choices=SCENARIOS, default="seed", help="flight scenario (default: seed)")
     parser.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    parser.add_argument("--duration", type=FLIGHT_SECONDS, metavar="S", help="flight length in seconds (default: the scenario's)")
+    parser.add_argument("--duration", type=FLIGHT_SECONDS, metavar="S",
+                        help="flight length in seconds (default: the scenario's)")
     parser.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ", help="controller rate (default: config, 1000 Hz)")
     parser.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {out_default})")
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on stdout")

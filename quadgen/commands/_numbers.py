@@ -42,6 +42,11 @@ FLIGHT_SECONDS = number(0, 86400, what="a length in seconds")
 CTRL_RATE_HZ = number(0, 10000, what="a rate in Hz")
 # The serial link: the USB-serial bridges of MEGA boards run up to 2 Mbaud.
 BAUD = number(300, 2_000_000, kind=int, low_open=False, what="a baud rate")
+# A step on the test rig, either way, within its travel (its hard stops are at 45 degrees).
+STEP_DEGREES = number(-45, 45, low_open=False, what="an amplitude in degrees")
+# Seconds of a profile's phase (0 allowed where the phase may be left out).
+PHASE_SECONDS = number(0, 3600, what="a time in seconds")
+PHASE_SECONDS_OR_0 = number(0, 3600, low_open=False, what="a time in seconds")
 
 
 def count(high: int, what: str = "a count") -> Callable[[str], int]:

@@ -4,6 +4,7 @@ Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's
 --loop: the firmware's loop budget and the highest rate held (PIL). --sim: the simulator's speed
 against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
+
 from quadgen.commands._numbers import count, number
 
 
@@ -23,11 +24,14 @@ def register(sub) -> None:
     what.add_argument("--sim", action="store_true", help="simulator speed: 60 s seed flight vs Python RK4, RotorPy")
     what.add_argument("--robust", action="store_true",
                       help="robustness report: Monte Carlo runs held, firmware faults survived, bad inputs tried")
-    p.add_argument("--runs", type=count(100000, "a number of runs"), default=20, metavar="N", help="with --robust: Monte Carlo runs per law (default 20)")
-    p.add_argument("--seconds", type=number(0, 600, what="a length in seconds"), default=10.0, metavar="S", help="with --loop: armed seconds per rate (default 10)")
+    p.add_argument("--runs", type=count(100000, "a number of runs"), default=20, metavar="N",
+                   help="with --robust: Monte Carlo runs per law (default 20)")
+    p.add_argument("--seconds", type=number(0, 600, what="a length in seconds"), default=10.0, metavar="S",
+                   help="with --loop: armed seconds per rate (default 10)")
     p.add_argument("--mode", choices=("bench", "flight"), default="bench",
                    help="with --loop: the firmware mode (flight: the full cascade on host position, the seed spiral)")
-    p.add_argument("--repeats", type=count(1000, "a number of repeats"), default=5, metavar="K", help="with --sim: timing repeats, median (default 5)")
+    p.add_argument("--repeats", type=count(1000, "a number of repeats"), default=5, metavar="K",
+                   help="with --sim: timing repeats, median (default 5)")
     p.set_defaults(func=run)
 
 

@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import signal
 import sys
-from quadgen.commands._numbers import BAUD, count, number, WAIT_SECONDS
+
+from quadgen.commands._numbers import BAUD, PHASE_SECONDS, PHASE_SECONDS_OR_0, STEP_DEGREES, WAIT_SECONDS, \
+    count, number
 
 
 def register(subparsers) -> None:
@@ -13,15 +15,17 @@ def register(subparsers) -> None:
                     "AMPLITUDE for HOLD s, back to 0 for HOLD s; records telemetry (CSV + .tlog); disarms at the "
                     "end, on Ctrl-C or on error; plots the response.")
     p.add_argument("kind", choices=("pitch-step", "roll-step"))
-    p.add_argument("--amplitude", type=number(-45, 45, low_open=False, what="an amplitude in degrees"), required=True, metavar="DEG", help="step size in degrees")
-    p.add_argument("--hold", type=WAIT_SECONDS, required=True, metavar="S", help="seconds at the step (and back at 0)")
-    p.add_argument("--settle", type=number(0, 3600, low_open=False, what="a settling time in seconds"), default=1.0, metavar="S", help="seconds at 0 before the step")
+    p.add_argument("--amplitude", type=STEP_DEGREES, required=True, metavar="DEG", help="step size in degrees")
+    p.add_argument("--hold", type=PHASE_SECONDS, required=True, metavar="S", help="seconds at the step (and back at 0)")
+    p.add_argument("--settle", type=PHASE_SECONDS_OR_0, default=1.0, metavar="S", help="seconds at 0 before the step")
     p.add_argument("--repeat", type=count(1000, "a number of cycles"), default=1, help="number of step/return cycles")
     p.add_argument("--port", default="auto")
     p.add_argument("--baud", type=BAUD, default=115200)
     p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, help="seconds to wait for the first HEARTBEAT")
-    p.add_argument("--rate", type=number(0, 200, what="a message rate in Hz"), default=25.0, help="setpoint message rate (Hz)")
-    p.add_argument("--thrust", type=number(0, 1, low_open=False, what="a thrust fraction"), default=0.0, help="thrust field of SET_ATTITUDE_TARGET (0..1)")
+    p.add_argument("--rate", type=number(0, 200, what="a message rate in Hz"), default=25.0,
+                   help="setpoint message rate (Hz)")
+    p.add_argument("--thrust", type=number(0, 1, low_open=False, what="a thrust fraction"), default=0.0,
+                   help="thrust field of SET_ATTITUDE_TARGET (0..1)")
     p.add_argument("--arm-timeout", type=WAIT_SECONDS, default=5.0, help="seconds to wait for the board to arm")
     p.add_argument("--out", default=None, help="CSV (default: KIND.csv; .tlog and .png next to it)")
     p.add_argument("--no-plot", action="store_true")

@@ -1,5 +1,6 @@
 """`quadgen flash`: upload a HEX (or build a law first) to the MEGA 2560 through its bootloader."""
 from __future__ import annotations
+
 from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 

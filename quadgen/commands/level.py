@@ -1,5 +1,6 @@
 """`quadgen level`: measure the board's accelerometer offset on the level rig and write it to a config."""
 from __future__ import annotations
+
 from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 

@@ -1,6 +1,7 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
-from quadgen.commands._numbers import CTRL_RATE_HZ, number
+
+from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
 
@@ -21,7 +22,7 @@ def register(sub) -> None:
                         "disturbances): flight-mode firmware, the full cascade on host position at 100 Hz")
     p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
                    help="simulated seconds (default: 4; seed: 60, from the arming)")
-    p.add_argument("--amplitude", type=number(-45, 45, low_open=False, what="an amplitude in degrees"), default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
+    p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
                    help=f"loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz; seed: "

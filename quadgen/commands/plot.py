@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 import sys
-from quadgen.commands._numbers import number, WAIT_SECONDS
+
+from quadgen.commands._numbers import WAIT_SECONDS, number
 
 
 def register(subparsers) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import signal
 import sys
 from pathlib import Path
+
 from quadgen.commands._numbers import BAUD, FLIGHT_SECONDS, WAIT_SECONDS
 
 
