@@ -82,7 +82,8 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
 
 # the simulator unrolls plant_rate / ctrl_rate RK4 steps per tick: below 100 Hz its build
 # runs for minutes (1e-300 Hz passed the loader and hung `quadgen sim`)
-control_rate = between(100.0, 10000.0, "Hz")
+CTRL_RATE_RANGE_HZ = (100.0, 10000.0)
+control_rate = between(*CTRL_RATE_RANGE_HZ, "Hz")
 
 
 def positive_triple(where: str, value: Any) -> tuple[float, float, float]:

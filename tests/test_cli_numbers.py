@@ -51,6 +51,7 @@ BAD = [
     (["pil", "--law", "smc"], "--amplitude", "nan"),
     (["pil", "--law", "smc", "--scenario", "seed"], "--duration", "200"),
     (["pil", "--law", "smc"], "--ctrl-rate", "0"),
+    (["sil", "--law", "smc"], "--ctrl-rate", "99"),
     (["build", "--law", "smc"], "--ctrl-rate", "-100"),
     (["sim", "--law", "smc"], "--duration", "abc"),
     (["sil", "--law", "smc"], "--duration", "1e9"),

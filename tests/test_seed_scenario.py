@@ -110,10 +110,10 @@ def test_sim_cli_outputs(tmp_path):
 
 
 def test_sim_cli_rejects_a_rate_outside_its_range(tmp_path):
-    for rate, message in (("1e-300", "must be between 100 and 10000 Hz"), ("50", "must be between 100 and 10000 Hz"),
-                          ("20000", "must be between 100 and 10000 Hz"), ("nan", "must be finite")):
+    for rate in ("1e-300", "50", "20000", "nan"):
         result = run_cli("sim", "--law", "smc", "--ctrl-rate", rate, "--out", str(tmp_path / "o"))
-        assert result.returncode == 2 and f"--ctrl-rate: {message}" in result.stderr, rate
+        assert result.returncode == 2, rate
+        assert f"--ctrl-rate: '{rate}' is not a rate in Hz in [100, 10000]" in result.stderr, rate
         assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "o").exists()
 

@@ -10,6 +10,8 @@ import argparse
 import math
 from collections.abc import Callable
 
+from quadgen.codegen.params import CTRL_RATE_RANGE_HZ
+
 
 def _plain(value: float) -> str:
     return str(int(value)) if float(value).is_integer() else f"{value:g}"
@@ -38,8 +40,9 @@ def number(low: float, high: float, *, kind: type = float, low_open: bool = True
 WAIT_SECONDS = number(0, 3600, what="a wait in seconds")
 # A flight or a recording: a positive number of simulated (or recorded) seconds, up to a day.
 FLIGHT_SECONDS = number(0, 86400, what="a length in seconds")
-# The controller's rate: the plant integrates at 100 us, so no law runs faster than 10 kHz.
-CTRL_RATE_HZ = number(0, 10000, what="a rate in Hz")
+# The controller's rate, in the range the config loader takes (the plant integrates at 100 us;
+# below 100 Hz the simulator's unrolled build runs for minutes).
+CTRL_RATE_HZ = number(*CTRL_RATE_RANGE_HZ, low_open=False, what="a rate in Hz")
 # The serial link: the USB-serial bridges of MEGA boards run up to 2 Mbaud.
 BAUD = number(300, 2_000_000, kind=int, low_open=False, what="a baud rate")
 # A step on the test rig, either way, within its travel (its hard stops are at 45 degrees).
