@@ -15,6 +15,9 @@ FIRMWARE_RATE_HZ = 250.0
 # Flight mode ([firmware] mode = "flight": the full cascade every tick on host position): the rate
 # the firmware holds per numeric back end with the seed scenario's host traffic (PIL, docs/pil.md).
 FLIGHT_RATE_HZ = {"fixed": 640.0, "float": 160.0}
+# The pitch/roll test rig's hard stops (degrees either way): the PIL bench's, and the largest step
+# `quadgen experiment` and `quadgen pil` command.
+BENCH_TRAVEL_DEG = 45.0
 
 
 def platform_default(name: str) -> float:

@@ -39,11 +39,11 @@ F_CPU = 16_000_000
 STEP_US = 1000                       # plant step = lock-step quantum (1 ms of chip time)
 HARNESS_SOURCES = ("qg_pil.c", "qg_mpu6050.c", "qg_uart_pty.c", "qg_mpu6050.h", "qg_uart_pty.h")
 SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
-BENCH_TRAVEL_DEG = 45.0              # the rig's hard stops on roll and pitch
 GCS_SYSID, GCS_COMPID = 255, 190
 # Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
-from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ, platform_default  # noqa: E402
+from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
+from quadgen.firmware import BENCH_TRAVEL_DEG, platform_default  # noqa: E402  (the rig's hard stops)
 RATE_REFUSED_TEXT = "FAULT loop rate refused"   # the firmware's STATUSTEXT for fault 128
 RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"   # the check's second window repeats
 # the start-up check's window and its repeats for a busy background, as the firmware defines them

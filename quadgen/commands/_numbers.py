@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 
 from quadgen.codegen.params import CTRL_RATE_RANGE_HZ
+from quadgen.firmware import BENCH_TRAVEL_DEG
 
 
 def _plain(value: float) -> str:
@@ -45,8 +46,8 @@ FLIGHT_SECONDS = number(0, 86400, what="a length in seconds")
 CTRL_RATE_HZ = number(*CTRL_RATE_RANGE_HZ, low_open=False, what="a rate in Hz")
 # The serial link: the USB-serial bridges of MEGA boards run up to 2 Mbaud.
 BAUD = number(300, 2_000_000, kind=int, low_open=False, what="a baud rate")
-# A step on the test rig, either way, within its travel (its hard stops are at 45 degrees).
-STEP_DEGREES = number(-45, 45, low_open=False, what="an amplitude in degrees")
+# A step on the test rig, either way, within its travel.
+STEP_DEGREES = number(-BENCH_TRAVEL_DEG, BENCH_TRAVEL_DEG, low_open=False, what="an amplitude in degrees")
 # Seconds of a profile's phase (0 allowed where the phase may be left out).
 PHASE_SECONDS = number(0, 3600, what="a time in seconds")
 PHASE_SECONDS_OR_0 = number(0, 3600, low_open=False, what="a time in seconds")

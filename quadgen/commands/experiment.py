@@ -6,6 +6,7 @@ import sys
 
 from quadgen.commands._numbers import BAUD, PHASE_SECONDS, PHASE_SECONDS_OR_0, STEP_DEGREES, WAIT_SECONDS, \
     count, number
+from quadgen.firmware import BENCH_TRAVEL_DEG
 
 
 def register(subparsers) -> None:
@@ -39,8 +40,9 @@ def run(args) -> int:
     from quadgen.host.experiment import ExperimentError, Profile, run_experiment
     from quadgen.host.ports import resolve_port
 
-    if args.amplitude == 0:                       # the parser holds it to the bench's travel, 45 degrees
-        raise ExperimentError("--amplitude 0 is no step: give a non-zero amplitude, at most 45 degrees")
+    if args.amplitude == 0:                       # the parser holds it to the rig's travel
+        raise ExperimentError(f"--amplitude 0 is no step: give a non-zero amplitude, at most "
+                              f"{BENCH_TRAVEL_DEG:g} degrees")
 
     def handler(signum, frame):
         raise KeyboardInterrupt
