@@ -16,6 +16,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
+from quadgen.firmware import RATE_BUSY_TEXT
 from quadgen.host.mavstream import OUR_SYSID
 from quadgen.host.runlog import FAULT_BITS, Link, Progress, record, summary
 
@@ -106,13 +107,17 @@ class Runner:
                                           f"fix them and retry")
                 if now - self.t_arm_req > self.arm_timeout:
                     said = f" (board said: {dec.statustext[-1]})" if dec.statustext else ""
+                    advice = "level the bench, check the throttle is zero and the IMU is connected"
+                    if RATE_BUSY_TEXT in dec.statustext:
+                        # its start-up check is repeating for a busy background: arming waits for it
+                        advice = ("the board's start-up rate check was repeating for a busy link: stop any "
+                                  "other program writing to the port, or wait longer (--arm-timeout)")
                     refused = sorted({r for r in acks if r != mavlink.MAV_RESULT_ACCEPTED})
                     if refused:
                         names = ", ".join(mavlink.enums["MAV_RESULT"][r].name.replace("MAV_RESULT_", "")
                                           if r in mavlink.enums["MAV_RESULT"] else str(r) for r in refused)
                         said += f" (arm command answered {names})"
-                    raise ExperimentError(f"the board did not arm within {self.arm_timeout:g} s{said}: level the "
-                                          f"bench, check the throttle is zero and the IMU is connected")
+                    raise ExperimentError(f"the board did not arm within {self.arm_timeout:g} s{said}: {advice}")
                 if now - self.last_arm >= 0.5:
                     # arming needs zero throttle: the board keeps the last setpoint, so one goes just
                     # before each request, not a stream at the setpoint rate while the board is not

@@ -106,6 +106,17 @@ def test_board_refusing_to_arm(bench, tmp_path):
     assert [v for _, v in peer.arm_log].count(1.0) >= 5 and peer.arm_log[-1][1] == 0.0
 
 
+def test_a_board_whose_rate_check_repeats_is_named_as_the_cause(bench, tmp_path):
+    from quadgen.firmware import RATE_BUSY_TEXT
+    peer = bench(refuse_arm=True, boot_texts=(RATE_BUSY_TEXT,))
+    p = subprocess.run([sys.executable, "-m", "quadgen.cli", "experiment", "pitch-step", "--amplitude", "5",
+                        "--hold", "1", "--port", peer.port, "--out", str(tmp_path / "p.csv"), "--wait", "5",
+                        "--arm-timeout", "2"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert "did not arm within 2 s" in p.stderr and "start-up rate check was repeating for a busy link" in p.stderr
+    assert "level the bench" not in p.stderr
+
+
 def test_ctrl_c_disarms(bench, tmp_path):
     peer = bench()
     out = tmp_path / "p.csv"

@@ -69,7 +69,8 @@ class PtyPeer:
 
 
 def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, boot_delay: float = 0.3,
-                 tau: float = 0.08, refuse_arm: bool = False, failsafe_after: float | None = None) -> None:
+                 tau: float = 0.08, refuse_arm: bool = False, failsafe_after: float | None = None,
+                 boot_texts: tuple[str, ...] = ()) -> None:
     """A bench that behaves like the firmware's contract: heartbeat 1 Hz with the armed flag,
     ATTITUDE at rate_hz tracking the SET_ATTITUDE_TARGET setpoint with a first-order lag while
     armed, ATTITUDE_TARGET / SERVO_OUTPUT_RAW / U234 / U1 at half rate, loop_us at 5 Hz."""
@@ -117,6 +118,9 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
             if now >= next_hb:
                 base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if peer.armed else 0
                 peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base, faults, 4 if peer.armed else 3, 3))
+                if next_hb == 1.0:     # with the second heartbeat (the firmware's check says it ~1.3 s in)
+                    for text in boot_texts:
+                        peer.send(mavlink.MAVLink_statustext_message(6, text.encode(), 0, 0))
                 next_hb += 1.0
             peer.send(mavlink.MAVLink_attitude_message(tb, phi, theta, 0.0, dphi, dtheta, 0.0))
             if k % 2 == 0:
