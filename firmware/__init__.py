@@ -18,8 +18,10 @@ FLIGHT_RATE_HZ = {"fixed": 640.0, "float": 160.0}
 # The pitch/roll test rig's hard stops (degrees either way): the PIL bench's, and the largest step
 # `quadgen experiment` and `quadgen pil` command.
 BENCH_TRAVEL_DEG = 45.0
-# The firmware's STATUSTEXT while its start-up rate check repeats its second window for a busy
-# background (qg_platform.c's t_rate_busy): host tools name the cause when the board will not arm.
+# The firmware's STATUSTEXTs of its start-up rate check (qg_platform.c's t_rate, t_rate_busy): the
+# refusal (fault 128), and its second window repeating for a busy background; host tools name the
+# cause when the board will not arm.
+RATE_REFUSED_TEXT = "FAULT loop rate refused"
 RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"
 
 

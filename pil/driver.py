@@ -43,8 +43,7 @@ GCS_SYSID, GCS_COMPID = 255, 190
 # Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
 from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
-from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, platform_default  # noqa: E402
-RATE_REFUSED_TEXT = "FAULT loop rate refused"   # the firmware's STATUSTEXT for fault 128
+from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT, platform_default  # noqa: E402
 # the start-up check's window and its repeats for a busy background, as the firmware defines them
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
 IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))

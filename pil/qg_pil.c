@@ -324,7 +324,8 @@ static void do_fault(char *args)
     else if (!strcmp(name, "glitch")) mpu.glitch_nack = 1;
     else if (!strcmp(name, "whoami") && n == 2) mpu.whoami = (uint8_t)val;
     else if (!strcmp(name, "rxflood") && n == 2)
-        qg_uart_pty_flood(&uart, val > 0 ? (uint64_t)val : 0, 0x243F6A8885A308D3ULL ^ (uint64_t)avr->cycle); else if (!strcmp(name, "uart_slow") && n == 2) {
+        qg_uart_pty_flood(&uart, val > 0 ? (uint64_t)val : 0, 0x243F6A8885A308D3ULL ^ (uint64_t)avr->cycle);
+    else if (!strcmp(name, "uart_slow") && n == 2) {
         if (uart_slow(val) != 0) {
             reply("err uart_slow: no UART0 module or negative baud");
             return;
