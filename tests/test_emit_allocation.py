@@ -30,10 +30,16 @@ def _cycles(levels):
     return sum(LEVEL_CYCLES[levels.get(v, 0)] for v in ERRORS)
 
 
-def _emitted(penalty=lambda levels: 0.0):
-    def emitted(levels):
-        bound = sum(ERRORS[v][levels.get(v, 0)] for v in ERRORS) + penalty(levels)
-        return np.array([bound]), True, _cycles(levels)
+# values that may be int16 signals: the error each adds, and the cycles each saves
+SHORT_ERRORS = {10: 3.0, 11: 5.0}
+SAVINGS = {10: 60, 11: 60}
+
+
+def _emitted(penalty=lambda levels, narrow: 0.0):
+    def emitted(levels, narrow=frozenset()):
+        bound = (sum(ERRORS[v][levels.get(v, 0)] for v in ERRORS) + sum(SHORT_ERRORS[v] for v in narrow)
+                 + penalty(levels, narrow))
+        return np.array([bound]), True, _cycles(levels) - sum(SAVINGS[v] for v in narrow)
     return emitted
 
 
@@ -44,17 +50,18 @@ def test_the_cheapest_allocation_is_the_covering_of_fewest_cycles():
     32 x 16: 4 + 4 + 2 = 10 costs 128)."""
     best = cheapest(dict(GREEDY), sorted(ERRORS), _emitted(), ALLOW)
     assert best is not None
-    assert _cycles(best) == 114
-    assert _emitted()(best)[0][0] <= 10.0
+    levels, narrow = best
+    assert narrow == frozenset() and _cycles(levels) == 114
+    assert _emitted()(levels)[0][0] <= 10.0
 
 
 @pytest.mark.usefixtures("three_levels")
 def test_a_solution_whose_real_bound_is_over_is_not_kept():
     """The real bound is 1 above the additive model's when product 1 is at 16 x 16: the model's
     optimum that lowers it (bound 11) is refused, the other one (product 2 lowered, bound 9) kept."""
-    penalty = lambda levels: 1.0 if levels.get(1, 0) == 0 else 0.0  # noqa: E731
+    penalty = lambda levels, narrow: 1.0 if levels.get(1, 0) == 0 else 0.0  # noqa: E731
     best = cheapest(dict(GREEDY), sorted(ERRORS), _emitted(penalty), ALLOW)
-    assert best == {1: 2, 2: 0, 3: 0}
+    assert best == ({1: 2, 2: 0, 3: 0}, frozenset())
 
 
 @pytest.mark.usefixtures("three_levels")
@@ -107,3 +114,23 @@ def test_an_unreadable_cache_entry_is_analysed_again(fake, monkeypatch, tmp_path
     assert law_sources(fake, "fixed") == first
     assert len(calls) == 2
     assert law_sources(fake, "fixed") == first and len(calls) == 2  # rewritten whole
+
+
+@pytest.mark.usefixtures("three_levels")
+def test_int16_values_are_chosen_with_the_levels():
+    """Both values int16 (errors 3 + 5, -120 cycles) on the greedy levels (bound 2): bound 10, 42
+    cycles. Any allocation with fewer int16 values costs more (one of them: at best 145 - 60 = 85)."""
+    best = cheapest(dict(GREEDY), sorted(ERRORS), _emitted(), ALLOW, SAVINGS)
+    assert best == (GREEDY, frozenset({10, 11}))
+    assert _emitted()(*best)[0][0] <= 10.0
+
+
+@pytest.mark.usefixtures("three_levels")
+def test_int16_values_whose_real_bound_is_over_are_not_kept():
+    """Together the two int16 values cost 1 more than their sum: on the greedy levels bound 11,
+    refused; the levels make room instead, product 3 at 32 x 16 (bound 1 + 9 = 10, 193 - 120 = 73
+    cycles; with one int16 value at best 145 - 60 = 85)."""
+    penalty = lambda levels, narrow: 1.0 if len(narrow) == 2 else 0.0  # noqa: E731
+    best = cheapest(dict(GREEDY), sorted(ERRORS), _emitted(penalty), ALLOW, SAVINGS)
+    assert best == ({1: 2, 2: 2, 3: 1}, frozenset({10, 11}))
+    assert _emitted(penalty)(*best)[0][0] <= 10.0

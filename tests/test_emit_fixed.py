@@ -105,6 +105,8 @@ int main(void)
         emit((uint32_t)qg_mul((int16_t)a, (int16_t)(b >> 16)));
         emit((uint32_t)qg_shr_var(a >> 2, (int8_t)(j % 29 - 8)));
         emit((uint32_t)(int32_t)qg_mulhi_su((int16_t)a, (uint16_t)b));
+        emit((uint32_t)(int32_t)QG_ASR16((int16_t)(a >> 17), 5));   /* int16 signals: |raw| < 2^14 */
+        emit((uint32_t)(int32_t)QG_SHL16((int16_t)(a >> 17), 1));
     }
     for (k = 0; k < NK; ++k) {
         qg_state_t x;
@@ -541,3 +543,65 @@ def test_24_bit_products_stay_within_the_bounds_the_emitter_states(tmp_path):
         assert err_sq <= bound_sq, (a, r_sq)
         worst_mul, worst_sq = max(worst_mul, err_mul / bound_mul), max(worst_sq, err_sq / bound_sq)
     assert worst_mul > 0.5 and worst_sq > 0.5
+
+
+INT16_MAIN = r"""
+#include <stdio.h>
+#include "qg_fixed.h"
+int main(void)
+{
+    long a, b;
+    while (scanf("%ld %ld", &a, &b) == 2) {
+        const int32_t in0[2] = {(int32_t)a, (int32_t)b};
+@BODY@
+        printf("%ld\n", (long)(@OUT@));
+    }
+    return 0;
+}
+"""
+
+
+def test_int16_signals_are_computed_in_16_bits_within_their_stated_bound(tmp_path):
+    """Every value but the output an int16 signal (FixedEmitter's `narrow`): the adds, clamps and
+    shift-adds between them are int16 lines, the products read them directly, and the host-built C
+    stays within the bound the emitter states, which counts the narrowing (larger than with int32
+    signals), at random inputs and at the corners."""
+    import subprocess
+
+    import casadi as ca
+
+    from quadgen.codegen.emit.fixed_ops import FixedEmitter, TableBank
+    from quadgen.codegen.emit.qformat import frac_bits
+    from quadgen.codegen.emit.render import render
+    from quadgen.codegen.emit.walk import Op, Output, walk
+
+    x = ca.SX.sym("x", 2)
+    e = 0.75 * (x[0] - x[1]) + 0.1 * x[0]
+    f = ca.Function("f", [x], [ca.fmin(ca.fmax(e, -0.4), 0.6) * (x[0] + 0.5) - 0.3 * x[1] * x[1]])
+    prog = walk(f)
+    stored = {ins.arg for ins in prog.body if isinstance(ins, Output)}
+    narrow = frozenset(ins.out for ins in prog.body if isinstance(ins, Op) and ins.out not in stored)
+    rng, fr = [(np.array([-1.0, -1.0]), np.array([1.0, 1.0]))], [[frac_bits(1.0)] * 2]
+    short = FixedEmitter(prog, rng, fr, TableBank(), narrow=narrow).run()
+    wide = FixedEmitter(prog, rng, fr, TableBank()).run()
+    (out,) = short.outputs.values()
+    (out32,) = wide.outputs.values()
+    assert out.err > out32.err
+    int16_lines = [ln for ln in short.lines if ln.startswith("const int16_t v")]
+    assert len(int16_lines) >= 5
+    assert any(" ? " in ln for ln in short.lines if ln.startswith("const int16_t"))  # a clamp in 16 bits
+    assert any("QG_ASR16(" in ln for ln in int16_lines)                             # an int16 add aligned
+    (tmp_path / "qg_fixed.h").write_text(render("qg_fixed.h.j2", banner="test"))
+    body = "\n".join("        " + ln for ln in short.lines)
+    (tmp_path / "main.c").write_text(INT16_MAIN.replace("@BODY@", body).replace("@OUT@", out.name))
+    exe = _host_build([tmp_path / "main.c"], tmp_path)
+    gen = np.random.default_rng(5)
+    pts = np.vstack([gen.uniform(-1.0, 1.0, (4000, 2)), [[1, 1], [1, -1], [-1, 1], [-1, -1], [0, 0]]])
+    raws = np.round(pts * 2.0 ** fr[0][0]).astype(np.int64)
+    text = subprocess.run([str(exe)], input="".join(f"{a} {b}\n" for a, b in raws), capture_output=True,
+                          text=True, check=True).stdout.split()
+    got = np.array([int(v) for v in text]) * 2.0 ** -out.frac
+    exact = np.array([float(f(r * 2.0 ** -fr[0][0])) for r in raws])
+    err = np.abs(got - exact)
+    assert np.all(err <= out.alpha + out.beta * np.abs(exact))
+    assert err.max() > 2.0 ** -(fr[0][0] - 6)  # the narrowing is real: far above the int32 inputs' grid

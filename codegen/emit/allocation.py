@@ -23,33 +23,66 @@ MARGINS = (1.0, 0.98, 0.95, 0.9)  # share of each output's room the model may us
 MIN_GAIN = 40  # model cycles: below this a change is noise (register allocation moves the real
                # count by up to ~70 cycles either way, measured on backstepping's step)
 
-# levels -> (bound per output, emitted and every output in its format, estimated cycles)
-Emitted = Callable[[dict[int, int]], "tuple[np.ndarray, bool, int]"]
+# (levels, int16 values) -> (bound per output, emitted and every output in its format, estimated cycles)
+Emitted = Callable[[dict[int, int], frozenset[int]], "tuple[np.ndarray, bool, int]"]
+SHORT = -1  # the choice "this value is an int16 signal" (FixedEmitter's `narrow`)
 
 
-def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted,
-             allow: np.ndarray) -> dict[int, int] | None:
-    """An allocation cheaper than `levels` (feasible: its bounds within `allow`) whose real bounds
-    stay within `allow`, or None."""
-    ref, _, base = emitted(levels)
-    choices = [(v, lv) for v in products for lv in range(len(LEVEL_CYCLES))]
+def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allow: np.ndarray,
+             savings: dict[int, int] | None = None) -> tuple[dict[int, int], frozenset[int]] | None:
+    """An allocation cheaper than `levels` (feasible: its bounds within `allow`, no int16 value)
+    whose real bounds stay within `allow`: (levels, int16 values), or None. `savings` {value:
+    estimated cycles it saves as an int16 signal}: each may be chosen as well, its effect on the
+    bounds measured alone like a product's level (the saving is measured with every other one
+    int16 too: an int16 value between int32 ones saves less, which the final emission checks)."""
+    savings = savings or {}
+    none: frozenset[int] = frozenset()
+    ref, _, base = emitted(levels, none)
+    choices = [(v, lv) for v in products for lv in range(len(LEVEL_CYCLES))] + [(v, SHORT) for v in savings]
     effect = np.zeros((len(ref), len(choices)))
     for j, (v, lv) in enumerate(choices):
-        if lv != levels.get(v, 0):
-            bounds, ok, _ = emitted({**levels, v: lv})
-            effect[:, j] = bounds - ref if ok else 1e9  # a level that fails rules itself out
-    cycles = np.array([LEVEL_CYCLES[lv] - LEVEL_CYCLES[levels.get(v, 0)] for v, lv in choices], float)
+        if lv == SHORT:
+            bounds, ok, _ = emitted(levels, frozenset({v}))
+        elif lv != levels.get(v, 0):
+            bounds, ok, _ = emitted({**levels, v: lv}, none)
+        else:
+            continue
+        effect[:, j] = bounds - ref if ok else 1e9  # a choice that fails rules itself out
+    cycles = np.array([-savings[v] if lv == SHORT else LEVEL_CYCLES[lv] - LEVEL_CYCLES[levels.get(v, 0)]
+                       for v, lv in choices], float)
     one_each = np.zeros((len(products), len(choices)))
-    for j, (v, _) in enumerate(choices):
-        one_each[products.index(v), j] = 1.0
+    for j, (v, lv) in enumerate(choices):
+        if lv != SHORT:
+            one_each[products.index(v), j] = 1.0
+    constraints = [LinearConstraint(one_each, 1, 1)] if products else []
     for margin in MARGINS:
         room = np.maximum(margin * allow - ref, 0.0)  # the greedy allocation stays a solution
         res = milp(cycles, integrality=np.ones(len(choices)), bounds=Bounds(0, 1),
-                   constraints=[LinearConstraint(one_each, 1, 1), LinearConstraint(effect, -np.inf, room)])
+                   constraints=[*constraints, LinearConstraint(effect, -np.inf, room)])
         if res.x is None or res.fun > -MIN_GAIN:
             return None
-        trial = {**levels, **{choices[j][0]: choices[j][1] for j in range(len(choices)) if res.x[j] > 0.5}}
-        bounds, ok, est = emitted(trial)
+        picked = [choices[j] for j in range(len(choices)) if res.x[j] > 0.5]
+        trial = {**levels, **{v: lv for v, lv in picked if lv != SHORT}}
+        narrow = frozenset(v for v, lv in picked if lv == SHORT)
+        bounds, ok, est = emitted(trial, narrow)
+        if ok and np.all(bounds <= allow) and savings:
+            narrow, est = _settle(trial, narrow, sorted(savings), emitted, allow, est)
         if ok and np.all(bounds <= allow) and est < base:
-            return trial
+            return trial, narrow
     return None
+
+
+def _settle(levels: dict[int, int], narrow: frozenset[int], candidates: list[int], emitted: Emitted,
+            allow: np.ndarray, est: int) -> tuple[frozenset[int], int]:
+    """The int16 values moved one at a time (in or out) while that lowers the real estimate and
+    keeps the bounds: the savings the programme used are those with every candidate int16, and an
+    int16 value between int32 ones costs its conversions instead."""
+    improved = True
+    while improved:
+        improved = False
+        for v in candidates:
+            trial = narrow ^ {v}
+            bounds, ok, cycles = emitted(levels, trial)
+            if ok and np.all(bounds <= allow) and cycles < est:
+                narrow, est, improved = trial, cycles, True
+    return narrow, est

@@ -19,7 +19,7 @@ from .allocation import MIN_GAIN, cheapest
 from .cost import estimate
 from .cnames import int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
-from .fixed_ops import TOP_LEVEL, FixedEmitter, TableBank
+from .fixed_ops import SHORT_OPS, TOP_LEVEL, FixedEmitter, TableBank
 from .luts import check_table
 from .qformat import frac_bits, shift
 from .render import render
@@ -53,11 +53,12 @@ def _g(v: float) -> str:
 
 
 def _emit(law, prog: Program, ports: list[str], rng: dict, fracs: dict, bank: TableBank,
-          levels: dict[int, int]) -> FixedEmitter:
-    """One function at the given formats and multiply levels (its outputs never alias its inputs)."""
+          levels: dict[int, int], narrow: frozenset[int] = frozenset()) -> FixedEmitter:
+    """One function at the given formats, multiply levels and int16 signals (its outputs never
+    alias its inputs)."""
     return FixedEmitter(prog, [rng[n] for n in ports], [fracs[n] for n in ports], bank, levels,
                         _diffs(law, ports), direct_inputs=True, input_raws=_input_raws(ports, rng, fracs),
-                        input_errors=_memory_errors(law, ports)).run()
+                        input_errors=_memory_errors(law, ports), narrow=narrow).run()
 
 
 def _memory_errors(law, ports: list[str]) -> dict[tuple[int, int], float]:
@@ -205,44 +206,76 @@ def analyse(law, step: Program, attitude: Program):
     if _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
         bank = TableBank()
         ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
-    if _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
+    narrows = {k: frozenset() for k in progs}
+    if _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_scale):
         bank = TableBank()
-        ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
+        ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k], narrows[k]) for k, p in progs.items()}
     return rng, fracs, bank, ems
 
 
-def _cheapest(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> bool:
-    """Replace each function's greedy levels by the cheapest allocation (allocation.cheapest) that
-    keeps every output under BUDGET of its full scale, or under its greedy bound if that was above,
-    and in its format."""
+def _short_savings(law, prog: Program, ports, rng, fracs, bank, levels) -> dict[int, int]:
+    """{value: estimated cycles it saves as an int16 signal, with every other candidate int16 too}
+    for the values that may be: not an output, and read only by instructions that take an int16
+    operand as it is (SHORT_OPS, squares; a table, root or reciprocal would widen it again)."""
+    readers: dict[int, set[str]] = {}
+    for ins in prog.body:
+        if isinstance(ins, Op):
+            for arg in ins.args:
+                readers.setdefault(arg, set()).add(ins.op)
+        elif isinstance(ins, Output):
+            readers.setdefault(ins.arg, set()).add("output")
+    candidates = frozenset(ins.out for ins in prog.body if isinstance(ins, Op) and ins.op in SHORT_OPS | {"sq"}
+                           and readers.get(ins.out) and readers[ins.out] <= SHORT_OPS | {"sq"})
+
+    def cost(narrow: frozenset[int]) -> int:
+        return estimate(_emit(law, prog, ports, rng, fracs, TableBank(dict(bank.tables)), levels, narrow).lines)
+
+    every = cost(candidates)
+    savings = {v: cost(candidates - {v}) - every for v in sorted(candidates)}
+    return {v: c for v, c in savings.items() if c > 0}
+
+
+def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_scale) -> bool:
+    """Replace each function's greedy levels by the cheapest allocation (allocation.cheapest: the
+    levels and the int16 signals, `narrows`) that keeps every output under BUDGET of its full
+    scale, or under its greedy bound if that was above, and in its format."""
     changed = False
     for key, prog in progs.items():
-        def emitted(lv, prog=prog, key=key):
-            em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv)
+        def emitted(lv, narrow, prog=prog, key=key):
+            em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv, narrow)
             return bounds, ok, estimate(em.lines)
         ref, _ = _bounds_and_fit(ems[key], fracs)
         allow = np.maximum(BUDGET * full_scale, ref)
         products = sorted(ems[key].share)
-        better = cheapest(levels[key], products, emitted, allow)
+        none: frozenset[int] = frozenset()
+        best = cheapest(levels[key], products, emitted, allow) or (levels[key], none)
         # the integer programme is linearised at its start: solved again from every product at
         # 32 x 32 (the most precise start), its result replaces the first one only if it is cheaper
         # by more than the estimate's noise (fl-lqi's step: no result from the greedy levels, 5,131
         # -> 4,609 estimated cycles from the top)
         top = cheapest({v: TOP_LEVEL for v in products}, products, emitted, allow)
-        if top is not None and emitted(top)[2] <= emitted(better or levels[key])[2] - MIN_GAIN:
-            better = top
-        if better is not None:
-            levels[key] = better
+        if top is not None and emitted(*top)[2] <= emitted(*best)[2] - MIN_GAIN:
+            best = top
+        # then int16 signals, from the cheapest int32 allocation (whose levels may rise to make room)
+        savings = _short_savings(law, prog, ports[key], rng, fracs, bank, best[0])
+        short = cheapest(best[0], products, emitted, allow, savings) if savings else None
+        if short is not None and emitted(*short)[2] <= emitted(*best)[2] - MIN_GAIN:
+            best = short
+        if best != (levels[key], none):
+            levels[key], narrows[key] = best
             changed = True
     return changed
 
 
-def _trial(law, prog, ports, rng, fracs, bank, levels) -> tuple[FixedEmitter, np.ndarray, bool]:
+def _trial(law, prog, ports, rng, fracs, bank, levels, narrow: frozenset[int] = frozenset()) -> tuple[FixedEmitter, np.ndarray, bool]:
     """One function emitted at trial levels (on a copy of the bank: a trial adds no table to it):
     the emitter, its bounds, and whether it emitted without failure and every output fits."""
-    em = _emit(law, prog, ports, rng, fracs, TableBank(dict(bank.tables)), levels)
+    tables = TableBank(dict(bank.tables))
+    em = _emit(law, prog, ports, rng, fracs, tables, levels, narrow)
     bounds, fit = _bounds_and_fit(em, fracs)
-    return em, bounds, fit and not em.failures
+    # int16 signals must not move a table read to another format (a new table: flash)
+    same_tables = not narrow or tables.tables.keys() <= bank.tables.keys()
+    return em, bounds, fit and not em.failures and same_tables
 
 
 def _bounds_and_fit(em: FixedEmitter, fracs: dict) -> tuple[np.ndarray, bool]:

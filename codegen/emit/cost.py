@@ -12,7 +12,9 @@ HELPER_CYCLES = {"qg_mulk(": 70, "qg_mulf(": 80, "qg_sqf(": 63, "qg_mul24(": 71,
                  "qg_span(": 12, "qg_sat_shl(": 10, "qg_shr_in(": 20}
 ADD_CYCLES = 4     # an int32 add or subtract
 SELECT_CYCLES = 8  # an int32 compare and select
+ADD16_CYCLES, SELECT16_CYCLES = 2, 5  # ... in a line defining an int16 signal (or temp)
 _SHIFT = re.compile(r"(?:qg_asr|QG_SHL)\((?:[^()]|\([^()]*\))*?, (\d+)\)")
+_SHIFT16 = re.compile(r"(?:QG_ASR16|QG_SHL16)\((?:[^()]|\([^()]*\))*?, (\d+)\)")
 _ADD = re.compile(r"[\w\])] [+-] ")
 
 
@@ -26,9 +28,17 @@ def shift_cycles(n: int) -> int:
     return moves + 4 * r
 
 
+def shift16_cycles(n: int) -> int:
+    """A constant int16 shift (QG_ASR16 / QG_SHL16): avr-gcc's inline steps, a byte move from 8."""
+    return 2 * n if n < 8 else 3 + 2 * (n - 8)
+
+
 def estimate(lines: list[str]) -> int:
     text = "\n".join(lines)
     cycles = sum(w * text.count(name) for name, w in HELPER_CYCLES.items())
     cycles += sum(shift_cycles(int(m.group(1))) for m in _SHIFT.finditer(text))
-    cycles += ADD_CYCLES * len(_ADD.findall(text)) + SELECT_CYCLES * text.count(" ? ")
-    return cycles
+    cycles += sum(shift16_cycles(int(m.group(1))) for m in _SHIFT16.finditer(text))
+    short = "\n".join(line for line in lines if line.lstrip().startswith("const int16_t"))
+    adds16, selects16 = len(_ADD.findall(short)), short.count(" ? ")
+    cycles += ADD_CYCLES * (len(_ADD.findall(text)) - adds16) + SELECT_CYCLES * (text.count(" ? ") - selects16)
+    return cycles + ADD16_CYCLES * adds16 + SELECT16_CYCLES * selects16

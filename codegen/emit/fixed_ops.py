@@ -23,7 +23,8 @@ from quadgen.errors import EmitError
 
 from .cnames import int_literal
 from .luts import MAX_BITS, Table, make_table, max_abs, span_bits
-from .qformat import OPERAND_SHIFT, const_raw, frac_bits, int16_const, lsb, shift
+from .qformat import (OPERAND_SHIFT, SHORT_HEADROOM_BITS, Short, const_raw, frac_bits, int16_const, lsb, narrow,
+                      shift, shift16)
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
@@ -32,6 +33,9 @@ LUT_TARGET = 2.0 ** -19  # method error target of tables, relative to max |f| (~
 # yaw angle spans 8 rad, where 2^11 cells put its method error at the target itself (h^2/8 = 2^-19)
 # and the entries' rounding would double it to 2^12 cells (16 KB, past TABLE_FLASH): a little looser
 LUT_TARGET_SCALE = {"qsin": 0.1, "sin": 1.25}
+# the instructions computed in 16 bits when they define an int16 signal from int16 signals (and
+# constants); any other reads its int16 operands widened, except a 16 x 16 product
+SHORT_OPS = frozenset({"add", "sub", "neg", "assign", "twice", "mul", "fmin", "fmax"})
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: one sin table read at x and x + pi/2
                           # (_shared_sin), else by quadrant from one quarter-wave table
 MULK_UNITS = 6          # qg_mulk / qg_mulf: truncation bound in units of the result's last place
@@ -61,6 +65,7 @@ class Sig:
     src: tuple[int, int] | None = None  # (port, elem) of an input
     full: int | None = None  # a product kept in its natural format: the finer one its raw fits (see finish)
     raws: tuple[int, int] | None = None  # proven bounds of the raw itself (a clamp with constants)
+    short: bool = False  # an int16 raw (|raw| < 2^14; FixedEmitter's `narrow` set), else int32
 
     @property
     def mag(self) -> float:
@@ -185,7 +190,7 @@ class FixedEmitter:
     def __init__(self, prog: Program, in_ranges: list[tuple], in_fracs: list[list[int]], bank: TableBank,
                  levels: dict[int, int] | None = None, diffs: dict[tuple, float] | None = None,
                  direct_inputs: bool = False, input_raws: dict[tuple[int, int], tuple[int, int]] | None = None,
-                 input_errors: dict[tuple[int, int], float] | None = None):
+                 input_errors: dict[tuple[int, int], float] | None = None, narrow: frozenset[int] = frozenset()):
         """`diffs` {((port, elem), (port, elem)): bound}: declared ranges of input differences a - b.
         `direct_inputs`: every use reads in<port>[<elem>] itself (no local copy), for callers whose
         outputs never alias the inputs: on the AVR gcc then reloads an input from its array instead
@@ -194,7 +199,10 @@ class FixedEmitter:
         a table read straight from an input without them keeps its clamp.
         `input_errors` {(port, elem): error}: what an input's writer may have left in its value (the
         law's memory: its own memory_next, within the budget). Bounds treat inputs as exact; this
-        only lets a root of such an input read the direct table the value's own error dwarfs."""
+        only lets a root of such an input read the direct table the value's own error dwarfs.
+        `narrow`: the values stored as int16 signals (see SHORT_OPS); adds, subtractions, clamps and
+        shift-adds of int16 signals into one are computed in 16 bits, a 16 x 16 product reads one
+        directly, every other reader widens it once (`wide`)."""
         self.prog, self.in_ranges, self.in_fracs, self.bank = prog, in_ranges, in_fracs, bank
         self.direct_inputs = direct_inputs
         self.diffs = diffs or {}
@@ -211,17 +219,60 @@ class FixedEmitter:
         self.last_share = 0.0
         self.quadrant_base: dict[str, str] = {}  # angle's C name -> temp holding 2 angle / pi
         self.widened: dict[str, Sig] = {}  # a kept product's C name -> the same value at its finer format
+        self.narrow = narrow
+        self.shortened: dict[str, Sig] = {}  # an int32 signal's C name -> the same value as an int16
+        self.out_short = False  # the instruction being translated defines an int16 signal
 
     # --- helpers -------------------------------------------------------------------------
     def where(self, ins) -> str:
         return f"{self.prog.name} v{getattr(ins, 'out', '?')}"
 
     def define(self, out: int, expr: str, frac: int, rng: Interval, alpha: float, beta: float, op: str) -> Sig:
+        """v<out> = expr (raw at frac; an int16 expression if a `Short`). A value in `narrow` is
+        stored as an int16 at the finest format its raw fits with SHORT_HEADROOM_BITS (the
+        truncation added to its bound); any other is an int32 (a Short one widened exactly)."""
         name = f"v{out}"
-        self.lines.append(f"const int32_t {name} = {expr};")
-        s = Sig(name, frac, rng[0], rng[1], alpha, beta, op=op)
+        short = out in self.narrow
+        if short:
+            mag = max(abs(rng[0]), abs(rng[1]))
+            f16 = frac_bits(mag + alpha + beta * mag + lsb(frac), SHORT_HEADROOM_BITS)
+            expr, t = narrow(expr, frac, f16)
+            frac, alpha = f16, alpha + t
+        elif isinstance(expr, Short):
+            expr = str(expr)
+        self.lines.append(f"const {'int16_t' if short else 'int32_t'} {name} = {expr};")
+        s = Sig(name, frac, rng[0], rng[1], alpha, beta, op=op, short=short)
         self.sig[out] = s
         return s
+
+    def wide(self, s: Sig) -> Sig:
+        """An int16 signal as an int32 at the finest format its raw fits (exact; shared)."""
+        if not s.short:
+            return s
+        if s.name not in self.widened:
+            f = self.out_frac(s.mag, s.err)
+            name = self.temp(shift(s.name, s.frac, f)[0])
+            self.widened[s.name] = Sig(name, f, s.lo, s.hi, s.alpha, s.beta, op=s.op, stored_lo=s.stored_lo,
+                                       raws=_shift_raws(s.raws, s.frac, f))
+        return self.widened[s.name]
+
+    def short(self, s: Sig) -> Sig:
+        """An int32 signal as an int16 at the finest format its raw fits with SHORT_HEADROOM_BITS
+        (its truncation added to the bound; shared)."""
+        if s.short or s.const is not None:
+            return s
+        if s.name not in self.shortened:
+            f16 = frac_bits(s.mag + s.err + lsb(s.frac), SHORT_HEADROOM_BITS)
+            expr, t = narrow(s.name, s.frac, f16)
+            self.shortened[s.name] = Sig(self.temp(expr, "int16_t"), f16, s.lo, s.hi, s.alpha + t, s.beta, op=s.op,
+                                         stored_lo=s.stored_lo - t, raws=_shift_raws(self.raw_bounds(s), s.frac, f16),
+                                         short=True)
+        return self.shortened[s.name]
+
+    @staticmethod
+    def same_width(a: Sig, expr: str) -> str:
+        """expr built from a's raw alone (its sign or selection): as wide as a."""
+        return Short(expr) if a.short else expr
 
     def temp(self, expr: str, ctype: str = "int32_t") -> str:
         self.tmp += 1
@@ -238,6 +289,8 @@ class FixedEmitter:
         product whose format is finer than its natural one stays natural (a left shift adds no
         information): adds and stores align it anyway, and `fine` shifts it once where an operand
         needs every bit (multiplies, tables, roots, reciprocals)."""
+        if self.out_short:  # define narrows it straight from f_from (one shift)
+            return self.define(ins.out, expr, f_from, rng, alpha, beta, op)
         mag = max(abs(rng[0]), abs(rng[1]))
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(f_from, 60)))
         if f_c > f_from and op in ("mul", "sq", "div"):
@@ -249,6 +302,8 @@ class FixedEmitter:
 
     def fine(self, s: Sig) -> Sig:
         """s at its finest format (a kept product shifted left once; the shifted copy is shared)."""
+        if s.short:
+            return self.wide(s)
         if s.full is None or s.const is not None:
             return s
         if s.name not in self.widened:
@@ -259,7 +314,8 @@ class FixedEmitter:
 
     def keep(self, out: Sig, a: Sig) -> Sig:
         """`out` has a's raw (up to sign or selection): it can be widened like a."""
-        out.full = a.full
+        if not out.short:
+            out.full = a.full
         return out
 
     # --- instructions --------------------------------------------------------------------
@@ -293,13 +349,20 @@ class FixedEmitter:
         handler = getattr(self, f"op_{ins.op}", None)
         if handler is None:
             raise EmitError(f"{self.where(ins)}: the fixed-point back end does not support {ins.op!r}")
+        self.out_short = ins.out in self.narrow
+        if ins.op in ("mul", "sq"):
+            pass  # products read int16 operands directly (see product)
+        elif self.out_short and ins.op in SHORT_OPS:
+            args = [self.short(x) for x in args]  # computed in 16 bits
+        else:
+            args = [self.wide(x) for x in args]  # computed in int32 (narrowed by define if in `narrow`)
         handler(ins, rng, *args)
 
     # add / sub -----------------------------------------------------------------------------
     def _add(self, ins, rng, a: Sig, b: Sig, sign: int, op: str) -> None:
         if a.const is not None:
             if sign < 0:  # k - b = (-b) + k
-                nb = Sig(f"(-{b.name})", b.frac, -b.hi, -b.lo, b.alpha, b.beta)
+                nb = Sig(f"(-{b.name})", b.frac, -b.hi, -b.lo, b.alpha, b.beta, short=b.short)
                 self._add(ins, rng, nb, a, +1, op)
                 return
             a, b = b, a
@@ -311,12 +374,17 @@ class FixedEmitter:
                 alpha, beta = a.alpha + a.beta * a.mag, 0.0
             else:
                 alpha, beta = a.alpha + a.beta * abs(k), a.beta
+            if a.short:  # in 16 bits at the coarser format; define re-formats the sum
+                f_w = min(a.frac, frac_bits(k, SHORT_HEADROOM_BITS))
+                kraw, kerr = const_raw(k, f_w, 16)
+                ea, ta = shift16(a.name, a.frac, f_w)
+                self.define(ins.out, Short(f"({ea} + {kraw})"), f_w, rng, alpha + kerr + ta, beta, op)
+                return
             f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
             f_w = min(a.frac, frac_bits(k))  # |a|, |k| < 2^30 there: the sum fits int32
             kraw, kerr = const_raw(k, f_w, 32)
             ea, ta = shift(a.name, a.frac, f_w)
-            expr, tc = shift(f"({ea} + {int_literal(kraw, 32)})", f_w, f_c)
-            self.define(ins.out, expr, f_c, rng, alpha + kerr + ta + tc, beta, op)
+            self.finish_sum(ins, rng, f"({ea} + {int_literal(kraw, 32)})", f_w, f_c, alpha + kerr + ta, beta, op)
             return
         declared = self.diffs.get((a.src, b.src)) if sign < 0 and a.src and b.src else None
         if declared is not None:  # a declared difference range: saturate where inputs leave it
@@ -326,14 +394,28 @@ class FixedEmitter:
             alpha, beta = a.alpha + b.alpha, max(a.beta, b.beta)
         else:
             alpha, beta = a.err + b.err, 0.0
+        f_w = min(a.frac, b.frac)  # both < 2^30 (int16: 2^14) there: the sum fits, one shift after it
+        if a.short:  # both: in 16 bits, re-formatted by define
+            ea, ta = shift16(a.name, a.frac, f_w)
+            eb, tb = shift16(b.name, b.frac, f_w)
+            expr = Short(f"({ea} {'+' if sign > 0 else '-'} {eb})")
+            self.define(ins.out, expr, f_w, rng, alpha + ta + tb, beta, op)
+            return
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(a.frac, b.frac)))
-        f_w = min(a.frac, b.frac)  # both < 2^30 there: the sum fits int32, one shift after it
         ea, ta = shift(a.name, a.frac, f_w)
         eb, tb = shift(b.name, b.frac, f_w)
-        expr, tc = shift(f"({ea} {'+' if sign > 0 else '-'} {eb})", f_w, f_c)
         if declared is not None and f_c > f_w:
             expr = f"qg_sat_shl({ea} {'+' if sign > 0 else '-'} {eb}, {f_c - f_w}, {int_literal(round(declared * 2.0 ** f_w), 32)})"
-        self.define(ins.out, expr, f_c, rng, alpha + ta + tb + tc, beta, op)
+            self.define(ins.out, expr, f_c, rng, alpha + ta + tb, beta, op)
+            return
+        self.finish_sum(ins, rng, f"({ea} {'+' if sign > 0 else '-'} {eb})", f_w, f_c, alpha + ta + tb, beta, op)
+
+    def finish_sum(self, ins, rng, expr: str, f_w: int, f_c: int, alpha: float, beta: float, op: str) -> None:
+        """A sum (raw at f_w) defined at its format f_c, or narrowed by define in one shift."""
+        if not self.out_short:
+            expr, tc = shift(expr, f_w, f_c)
+            f_w, alpha = f_c, alpha + tc
+        self.define(ins.out, expr, f_w, rng, alpha, beta, op)
 
     def op_add(self, ins, rng, a, b):
         self._add(ins, rng, a, b, +1, "add")
@@ -342,17 +424,19 @@ class FixedEmitter:
         self._add(ins, rng, a, b, -1, "sub")
 
     def op_neg(self, ins, rng, a):
-        self.keep(self.define(ins.out, f"(-{a.name})", a.frac, rng, a.alpha, a.beta, "neg"), a)
+        self.keep(self.define(ins.out, self.same_width(a, f"(-{a.name})"), a.frac, rng, a.alpha, a.beta, "neg"), a)
 
     def op_assign(self, ins, rng, a):
-        self.keep(self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, "assign"), a)
+        self.keep(self.define(ins.out, self.same_width(a, a.name), a.frac, rng, a.alpha, a.beta, "assign"), a)
 
     def op_twice(self, ins, rng, a):
         # 2a: the same raw read with one fractional bit less (exact), then re-formatted
-        self.finish(ins, rng, a.name, a.frac - 1, 2 * a.alpha, a.beta, "twice")
+        self.finish(ins, rng, self.same_width(a, a.name), a.frac - 1, 2 * a.alpha, a.beta, "twice")
 
     # products ------------------------------------------------------------------------------
     def _operand(self, s: Sig) -> tuple[str, int, float]:
+        if s.short:
+            return s.name, s.frac, 0.0
         return f"QG_HI15({s.name})", s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
 
     def _shift_add(self, a: Sig, k: float) -> tuple[str, int, float, float] | None:
@@ -363,29 +447,29 @@ class FixedEmitter:
         digits = _csd(abs(k32))
         if len(digits) > SHIFT_ADD_TERMS:
             return None
+        if a.short and not self.out_short:
+            a = self.wide(a)
         kq = abs(k32) * 2.0 ** -g
         weight = sum(2.0 ** (p - g) for p, _ in digits)
         # the terms' partial sums only need to fit int32 (< 2^31); the result, at most the product's
         # own format (|raw| < 2^30), so that no shift follows the sum when the two agree
-        f_w = min(frac_bits((a.mag + a.err) * weight, 31), self.out_frac(kq * (a.mag + a.err), 0.0))
+        # (an int16 a, only for an int16 result: in 16 bits, at most 2^15 and 2^14)
+        bits, head = (15, SHORT_HEADROOM_BITS) if a.short else (31, 30)
+        f_w = min(frac_bits((a.mag + a.err) * weight, bits), frac_bits(kq * (a.mag + a.err), head))
         terms, trunc = [], 0
         for p, d in sorted(digits, reverse=True):
             sh = a.frac - f_w - (p - g)
-            if sh > 30:
+            if sh > head:
                 return None
-            if sh > 0:
-                t, trunc = f"qg_asr({a.name}, {sh})", trunc + 1
-            elif sh < 0:
-                t = f"QG_SHL({a.name}, {-sh})"
-            else:
-                t = a.name
+            t, cut = (shift16 if a.short else shift)(a.name, a.frac, a.frac - sh)
+            trunc += cut > 0
             terms.append((d if k > 0 else -d, t))
         expr = ("-" if terms[0][0] < 0 else "") + terms[0][1]
         for d, t in terms[1:]:
             expr += f" {'+' if d > 0 else '-'} {t}"
         alpha = kq * a.alpha + trunc * lsb(f_w)
         beta = kq / abs(k) * a.beta + kerr / abs(k)
-        return f"({expr})", f_w, alpha, beta
+        return self.same_width(a, f"({expr})"), f_w, alpha, beta
 
     def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
@@ -396,8 +480,13 @@ class FixedEmitter:
             m, e = math.frexp(abs(k))
             if m == 0.5:  # a power of two: the raw reinterpreted, exact at any format (no widening first)
                 self.last_share = 0.0
-                return (a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
-        a, b = self.fine(a), self.fine(b)
+                if a.short and not self.out_short:
+                    a = self.wide(a)
+                return self.same_width(a, a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
+        # an int16 operand is read directly: by any product of two signals (16 bits of it are
+        # exact), by a constant's 16-bit product (level 0 or 1) and by an int16 shift-add
+        direct = b.const is None or level <= 1
+        a, b = (x if x.short and direct else self.fine(x) for x in (a, b))
         if b.const is not None:  # k as above
             self.last_share = 1.0 if level < TOP_LEVEL else 0.0
             sa = self._shift_add(a, k)
@@ -405,7 +494,7 @@ class FixedEmitter:
                 self.last_share = 0.0
                 return sa
             k16, g, kerr = int16_const(k)
-            if level == 0:
+            if level == 0 or a.short:
                 x, fx, tx = self._operand(a)
                 return f"qg_mul({x}, {k16})", fx + g, abs(k) * (a.alpha + tx), a.beta + kerr / abs(k)
             if level == 1:
@@ -421,10 +510,14 @@ class FixedEmitter:
                         + 3 * lsb(fr), kq / abs(k) * a.beta + abs(k - k24 * 2.0 ** -g32) / abs(k))
             k32, kerr32 = const_raw(k, g32, 32)
             return f"{_mulk(a.name, k32)}", fr, abs(k) * a.alpha + MULK_UNITS * lsb(fr), a.beta + kerr32 / abs(k)
-        if level == 0:
+        if level == 0 or (a.short and b.short):
             xa, fa, qa = self._operand(a)
             xb, fb, qb = self._operand(b)
             expr, fp, qp = f"qg_mul({xa}, {xb})", fa + fb, 0.0
+        elif a.short or b.short:  # the int32 one's 32 bits times the int16: exact but for the low half
+            w, x = (b, a) if a.short else (a, b)
+            fp = w.frac + x.frac - OPERAND_SHIFT
+            expr, qa, qb, qp = f"qg_mulw({w.name}, {x.name})", 0.0, 0.0, lsb(fp)
         elif level == 1:  # keep 32 bits of the operand whose truncation would cost more
             if a.mag * lsb(b.frac - OPERAND_SHIFT) >= b.mag * lsb(a.frac - OPERAND_SHIFT):
                 xa, fa, qa = self._operand(a)
@@ -465,9 +558,9 @@ class FixedEmitter:
         self.finish(ins, rng, expr, fp, alpha, beta, "mul")
 
     def op_sq(self, ins, rng, a):
-        a = self.fine(a)
         level = self.levels.get(ins.out, 0)
-        if level == 0:
+        a = a if a.short else self.fine(a)
+        if level == 0 or a.short:
             x, fx, q = self._operand(a)
             expr, fp, qp = f"qg_mul({x}, {x})", 2 * fx, 0.0
         elif level == 1:
@@ -494,8 +587,8 @@ class FixedEmitter:
         if a.const is not None:
             a, b = b, a
         if b.const is not None and self._never_binds(a, b.const, op):
-            out = self.keep(self.define(ins.out, a.name, a.frac, rng, a.alpha, a.beta, op), a)
-            out.stored_lo, out.raws = a.stored_lo, a.raws
+            out = self.keep(self.define(ins.out, self.same_width(a, a.name), a.frac, rng, a.alpha, a.beta, op), a)
+            out.stored_lo, out.raws = a.stored_lo, _shift_raws(a.raws, a.frac, out.frac)
             return
         mag = max(abs(rng[0]), abs(rng[1]))
         if b.const is not None:  # a clamp: the error is a's (bounded with |exact| of the result, see report)
@@ -503,25 +596,27 @@ class FixedEmitter:
         else:
             alpha, beta = max(a.err, b.err), 0.0
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
-        f_w = min(a.frac, b.frac if b.const is None else frac_bits(b.const))
-        ea, ta = shift(a.name, a.frac, f_w)
+        # (int16 signals, only into an int16 result: compared in 16 bits; define re-formats it)
+        bits, sh, ctype = (16, shift16, "int16_t") if a.short else (32, shift, "int32_t")
+        f_w = min(a.frac, b.frac if b.const is None else frac_bits(b.const, bits - 2))
+        ea, ta = sh(a.name, a.frac, f_w)
         if b.const is not None:
-            k, kerr = const_raw(b.const, f_w, 32)
-            eb, tb = int_literal(k, 32), kerr
+            k, kerr = const_raw(b.const, f_w, bits)
+            eb, tb = int_literal(k, bits), kerr
         else:
-            eb, tb = shift(b.name, b.frac, f_w)
-        x, y = self.temp(ea), self.temp(eb)
+            eb, tb = sh(b.name, b.frac, f_w)
+        x, y = self.temp(ea, ctype), self.temp(eb, ctype)
         cmp = "<" if op == "fmin" else ">"
-        natural = f_c > f_w  # kept at f_w (a left shift adds no information): `fine` widens it where needed
-        f_out = f_w if natural else f_c
-        expr, tc = shift(f"(({x} {cmp} {y}) ? {x} : {y})", f_w, f_out)
+        natural = f_c > f_w and not self.out_short  # kept at f_w (a left shift adds no information): `fine` widens it where needed
+        f_out = f_w if natural or self.out_short else f_c  # (define narrows it in one shift)
+        expr, tc = sh(f"(({x} {cmp} {y}) ? {x} : {y})", f_w, f_out)
         out = self.define(ins.out, expr, f_out, rng, alpha + max(ta, tb) + tc, beta, op)
         if natural:
             out.full = f_c
         if b.const is not None:  # the stored value is clamped too (to k's raw, then re-formatted down)
-            klo = k * 2.0 ** -f_w - lsb(f_c)
+            klo = k * 2.0 ** -f_w - lsb(out.frac if out.short else f_c)
             out.stored_lo = max(a.stored_lo, klo) if op == "fmax" else min(a.stored_lo, klo)
-            out.raws = _shift_raws(_clamp_raws(_shift_raws(self.raw_bounds(a), a.frac, f_w), k, op), f_w, f_out)
+            out.raws = _shift_raws(_clamp_raws(_shift_raws(self.raw_bounds(a), a.frac, f_w), k, op), f_w, out.frac)
 
     @staticmethod
     def _never_binds(a: Sig, k: float, op: str) -> bool:

@@ -13,6 +13,14 @@ from quadgen.errors import EmitError
 HEADROOM_BITS = 30          # |raw| < 2^30
 MARGIN = 1.0 + 2.0 ** -6    # ranges are widened by this before choosing a format
 OPERAND_SHIFT = 15          # int16 operand = raw >> 15 (|operand| < 2^15)
+SHORT_HEADROOM_BITS = 14    # an int16 signal (FixedEmitter's `narrow` set): |raw| < 2^14, so that the
+                            # sum of two aligned ones still fits int16 (and AVR's 16-bit int)
+
+
+class Short(str):
+    """A C expression whose value is an int16 raw (shifts on it are 16-bit: QG_ASR16 / QG_SHL16).
+    Any other string is an int32 expression; formatting a Short into a larger one gives a plain
+    str, which is right: C promotes the int16 value exactly."""
 
 
 def frac_bits(magnitude: float, limit_bits: int = HEADROOM_BITS) -> int:
@@ -44,6 +52,25 @@ def shift(expr: str, f_from: int, f_to: int) -> tuple[str, float]:
     if f_to < f_from:
         return f"qg_asr({expr}, {f_from - f_to})", lsb(f_to)
     return f"QG_SHL({expr}, {f_to - f_from})", 0.0
+
+
+def shift16(expr: str, f_from: int, f_to: int) -> tuple[Short, float]:
+    """`shift` of an int16 expression, in 16 bits (the result's raw must fit: the caller's format)."""
+    if f_to == f_from:
+        return Short(expr), 0.0
+    if f_to < f_from:
+        return Short(f"QG_ASR16({expr}, {f_from - f_to})"), lsb(f_to)
+    return Short(f"QG_SHL16({expr}, {f_to - f_from})"), 0.0
+
+
+def narrow(expr: str, f_from: int, f_to: int) -> tuple[Short, float]:
+    """An int32 (or int16) expression at f_from as an int16 raw at f_to (which it must fit)."""
+    if isinstance(expr, Short):
+        return shift16(expr, f_from, f_to)
+    if f_from - f_to == OPERAND_SHIFT:
+        return Short(f"QG_HI15({expr})"), lsb(f_to)
+    wide, t = shift(expr, f_from, f_to)
+    return Short(f"(int16_t){wide}"), t
 
 
 def const_raw(value: float, frac: int, bits: int) -> tuple[int, float]:

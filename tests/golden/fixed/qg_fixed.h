@@ -151,6 +151,10 @@ static inline __attribute__((always_inline)) int32_t qg_mul(int16_t a, int16_t b
 
 /* the top 16 bits of a 31-bit value, and x >> 15 for |x| < 2^30, without a shift loop */
 #define QG_HI15(a) ((int16_t)(((uint32_t)(a) << 1) >> 16))
+/* shifts of an int16 signal by a constant (|raw| < 2^14): avr-gcc emits every 16-bit constant shift
+   inline, two cycles a bit; the left shift through uint16_t (no signed overflow in C) */
+#define QG_ASR16(x, n) ((int16_t)((int16_t)(x) >> (n)))
+#define QG_SHL16(x, n) ((int16_t)(uint16_t)((uint16_t)(x) << (n)))
 /* QG_HI15(QG_SHL(a, k)) in one shift of k + 1 (byte moves where they apply), for |a << k| < 2^30 */
 #define QG_HI15_SHL(a, k) ((int16_t)((uint32_t)qg_shl((a), (uint8_t)((k) + 1)) >> 16))
 #define QG_SR15(x) (((int32_t)((uint32_t)(x) << 1)) >> 16)
