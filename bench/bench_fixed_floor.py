@@ -3,9 +3,10 @@
 Cycles of one full-cascade `qg_law_step` (simavr, as `quadgen bench --numeric fixed`) with the
 analysis as shipped (every bound under 0.5 % of its output's full scale), with the rotor commands'
 bounds (w2_1..w2_4, command and memory_next: the ones at the budget) left free, and with no bound
-at all (every product 16 x 16, nothing raised). The last column is the
-floor of the int32-signal datapath: what no precision work can go below. Not a test: the bounds
-that are left free here are required by the shipped build.
+at all (every product 16 x 16, nothing raised, int16 signals wherever the estimate gains). The
+last column is the floor of the datapath: what no precision work can go below (measured, eleventh
+session: smc 3,926, fl-lqi 4,608, backstepping 4,628; with int32 signals only 4,030 / 4,608 / 4,628).
+Not a test: the bounds that are left free here are required by the shipped build.
 """
 import argparse
 import sys

@@ -134,3 +134,12 @@ def test_int16_values_whose_real_bound_is_over_are_not_kept():
     best = cheapest(dict(GREEDY), sorted(ERRORS), _emitted(penalty), ALLOW, SAVINGS)
     assert best == ({1: 2, 2: 2, 3: 1}, frozenset({10, 11}))
     assert _emitted(penalty)(*best)[0][0] <= 10.0
+
+
+@pytest.mark.usefixtures("three_levels")
+def test_int16_values_over_the_bound_are_dropped_then_settled():
+    """_settle from both values int16 on the greedy levels (real bound 11 > 10): value 11, the
+    last, is dropped (bound 5, feasible), and neither move from there (10 out: 162 cycles; 11 back
+    in: bound 11) is taken."""
+    penalty = lambda levels, narrow: 1.0 if len(narrow) == 2 else 0.0  # noqa: E731
+    assert allocation._settle(dict(GREEDY), frozenset({10, 11}), [10, 11], _emitted(penalty), ALLOW) == frozenset({10})

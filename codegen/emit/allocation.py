@@ -55,28 +55,42 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
         if lv != SHORT:
             one_each[products.index(v), j] = 1.0
     constraints = [LinearConstraint(one_each, 1, 1)] if products else []
+    best = None  # with int16 choices: the cheapest of the margins' (settled) solutions
     for margin in MARGINS:
         room = np.maximum(margin * allow - ref, 0.0)  # the greedy allocation stays a solution
         res = milp(cycles, integrality=np.ones(len(choices)), bounds=Bounds(0, 1),
                    constraints=[*constraints, LinearConstraint(effect, -np.inf, room)])
         if res.x is None or res.fun > -MIN_GAIN:
-            return None
+            break
         picked = [choices[j] for j in range(len(choices)) if res.x[j] > 0.5]
         trial = {**levels, **{v: lv for v, lv in picked if lv != SHORT}}
         narrow = frozenset(v for v, lv in picked if lv == SHORT)
+        if savings:
+            narrow = _settle(trial, narrow, sorted(savings), emitted, allow)
         bounds, ok, est = emitted(trial, narrow)
-        if ok and np.all(bounds <= allow) and savings:
-            narrow, est = _settle(trial, narrow, sorted(savings), emitted, allow, est)
         if ok and np.all(bounds <= allow) and est < base:
-            return trial, narrow
-    return None
+            if not savings:
+                return trial, narrow
+            if best is None or est < best[0]:
+                best = (est, trial, narrow)
+    return None if best is None else best[1:]
 
 
 def _settle(levels: dict[int, int], narrow: frozenset[int], candidates: list[int], emitted: Emitted,
-            allow: np.ndarray, est: int) -> tuple[frozenset[int], int]:
-    """The int16 values moved one at a time (in or out) while that lowers the real estimate and
-    keeps the bounds: the savings the programme used are those with every candidate int16, and an
-    int16 value between int32 ones costs its conversions instead."""
+            allow: np.ndarray) -> frozenset[int]:
+    """The programme's int16 values made feasible (dropped from the last while the real bounds are
+    over, or an output leaves its format: the model is additive, the bounds are not quite), then
+    moved one at a time (in or out) while that lowers the real estimate and keeps the bounds: the
+    savings the programme used are those with every candidate int16, and an int16 value between
+    int32 ones costs its conversions instead."""
+    bounds, ok, est = emitted(levels, narrow)
+    for v in sorted(narrow, reverse=True):
+        if ok and np.all(bounds <= allow):
+            break
+        narrow = narrow - {v}
+        bounds, ok, est = emitted(levels, narrow)
+    if not (ok and np.all(bounds <= allow)):
+        return narrow
     improved = True
     while improved:
         improved = False
@@ -85,4 +99,4 @@ def _settle(levels: dict[int, int], narrow: frozenset[int], candidates: list[int
             bounds, ok, cycles = emitted(levels, trial)
             if ok and np.all(bounds <= allow) and cycles < est:
                 narrow, est, improved = trial, cycles, True
-    return narrow, est
+    return narrow
