@@ -1,4 +1,5 @@
-"""The cheapest multiply precision levels that keep every output's error bound: an integer programme.
+"""The cheapest multiply precision levels (and int16 signals) that keep every output's error
+bound: an integer programme.
 
 cfixed.analyse finds a feasible allocation greedily (raise the products feeding an output over
 budget, then lower what is not needed). Which products to raise is a covering problem that the
@@ -7,7 +8,9 @@ at each level, one change at a time from the greedy allocation; the bounds are t
 in those effects, and the allocation of the fewest multiply cycles (LEVEL_CYCLES) under that
 model is solved exactly (scipy's milp, HiGHS, deterministic). The model is only nearly linear,
 and a product's level also moves the shifts after it: a solution is kept only if, emitted, its
-real bounds hold and its whole code's estimate (cost.estimate) is lower.
+real bounds hold and its whole code's estimate (cost.estimate) is lower. The same programme may
+also make values int16 signals (`savings`): binary choices beside the levels, each with its
+measured effect on the bounds and its estimated saving, the solution settled by single moves.
 """
 from __future__ import annotations
 
@@ -26,6 +29,8 @@ MIN_GAIN = 40  # model cycles: below this a change is noise (register allocation
 # (levels, int16 values) -> (bound per output, emitted and every output in its format, estimated cycles)
 Emitted = Callable[[dict[int, int], frozenset[int]], "tuple[np.ndarray, bool, int]"]
 SHORT = -1  # the choice "this value is an int16 signal" (FixedEmitter's `narrow`)
+SETTLE_PASSES = 8  # passes of single moves over the candidates at most (each ~85 emissions,
+                   # ~0.8 s; the three laws settle in 2-4)
 
 
 def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allow: np.ndarray,
@@ -38,7 +43,10 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
     savings = savings or {}
     none: frozenset[int] = frozenset()
     ref, _, base = emitted(levels, none)
-    choices = [(v, lv) for v in products for lv in range(len(LEVEL_CYCLES))] + [(v, SHORT) for v in savings]
+    # with int16 choices the levels start from the cheapest int32 allocation: they may only rise
+    # (to make room for an int16 value), which halves the product effects to measure
+    choices = [(v, lv) for v in products for lv in range(len(LEVEL_CYCLES)) if not savings or lv >= levels.get(v, 0)]
+    choices += [(v, SHORT) for v in savings]
     effect = np.zeros((len(ref), len(choices)))
     for j, (v, lv) in enumerate(choices):
         if lv == SHORT:
@@ -55,7 +63,7 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
         if lv != SHORT:
             one_each[products.index(v), j] = 1.0
     constraints = [LinearConstraint(one_each, 1, 1)] if products else []
-    best = None  # with int16 choices: the cheapest of the margins' (settled) solutions
+    first = None  # with int16 choices: the first margin's solution, repaired if no margin's holds
     for margin in MARGINS:
         room = np.maximum(margin * allow - ref, 0.0)  # the greedy allocation stays a solution
         res = milp(cycles, integrality=np.ones(len(choices)), bounds=Bounds(0, 1),
@@ -65,15 +73,22 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
         picked = [choices[j] for j in range(len(choices)) if res.x[j] > 0.5]
         trial = {**levels, **{v: lv for v, lv in picked if lv != SHORT}}
         narrow = frozenset(v for v, lv in picked if lv == SHORT)
-        if savings:
-            narrow = _settle(trial, narrow, sorted(savings), emitted, allow)
+        first = first or (trial, narrow)
+        bounds, ok, est = emitted(trial, narrow)
+        if ok and np.all(bounds <= allow):
+            if savings:  # settled once (each settling is hundreds of emissions): kept or not
+                narrow = _settle(trial, narrow, sorted(savings), emitted, allow)
+                est = emitted(trial, narrow)[2]
+                return (trial, narrow) if est < base else None
+            if est < base:
+                return trial, narrow
+    if savings and first is not None:
+        trial, narrow = first
+        narrow = _settle(trial, narrow, sorted(savings), emitted, allow)
         bounds, ok, est = emitted(trial, narrow)
         if ok and np.all(bounds <= allow) and est < base:
-            if not savings:
-                return trial, narrow
-            if best is None or est < best[0]:
-                best = (est, trial, narrow)
-    return None if best is None else best[1:]
+            return trial, narrow
+    return None
 
 
 def _settle(levels: dict[int, int], narrow: frozenset[int], candidates: list[int], emitted: Emitted,
@@ -91,12 +106,13 @@ def _settle(levels: dict[int, int], narrow: frozenset[int], candidates: list[int
         bounds, ok, est = emitted(levels, narrow)
     if not (ok and np.all(bounds <= allow)):
         return narrow
-    improved = True
-    while improved:
+    for _ in range(SETTLE_PASSES):
         improved = False
         for v in candidates:
             trial = narrow ^ {v}
             bounds, ok, cycles = emitted(levels, trial)
             if ok and np.all(bounds <= allow) and cycles < est:
                 narrow, est, improved = trial, cycles, True
+        if not improved:
+            break
     return narrow

@@ -241,9 +241,14 @@ def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_sc
     scale, or under its greedy bound if that was above, and in its format."""
     changed = False
     for key, prog in progs.items():
-        def emitted(lv, narrow, prog=prog, key=key):
-            em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv, narrow)
-            return bounds, ok, estimate(em.lines)
+        seen: dict = {}  # the same allocation is asked for again (settling, comparisons): emitted once
+
+        def emitted(lv, narrow, prog=prog, key=key, seen=seen):
+            k = (tuple(sorted(lv.items())), narrow)
+            if k not in seen:
+                em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv, narrow)
+                seen[k] = (bounds, ok, estimate(em.lines))
+            return seen[k]
         ref, _ = _bounds_and_fit(ems[key], fracs)
         allow = np.maximum(BUDGET * full_scale, ref)
         products = sorted(ems[key].share)
