@@ -19,7 +19,7 @@ from .allocation import MIN_GAIN, cheapest
 from .cost import estimate
 from .cnames import int_literal
 from .envelope import difference_ranges, input_ranges, output_full_scale
-from .fixed_ops import SHORT_OPS, TOP_LEVEL, FixedEmitter, TableBank
+from .fixed_ops import SHORT_READERS, TOP_LEVEL, FixedEmitter, TableBank
 from .luts import check_table
 from .qformat import frac_bits, shift
 from .render import render
@@ -213,10 +213,11 @@ def analyse(law, step: Program, attitude: Program):
     return rng, fracs, bank, ems
 
 
-def _short_savings(law, prog: Program, ports, rng, fracs, bank, levels) -> dict[int, int]:
+def _short_savings(prog: Program, levels: dict[int, int], emitted) -> dict[int, int]:
     """{value: estimated cycles it saves as an int16 signal, with every other candidate int16 too}
     for the values that may be: not an output, and read only by instructions that take an int16
-    operand as it is (SHORT_OPS, squares; a table, root or reciprocal would widen it again)."""
+    operand as it is (SHORT_READERS; a table, root or reciprocal would widen it again).
+    `emitted`: _cheapest's (levels, int16 values) -> (bounds, ok, estimate)."""
     readers: dict[int, set[str]] = {}
     for ins in prog.body:
         if isinstance(ins, Op):
@@ -224,14 +225,10 @@ def _short_savings(law, prog: Program, ports, rng, fracs, bank, levels) -> dict[
                 readers.setdefault(arg, set()).add(ins.op)
         elif isinstance(ins, Output):
             readers.setdefault(ins.arg, set()).add("output")
-    candidates = frozenset(ins.out for ins in prog.body if isinstance(ins, Op) and ins.op in SHORT_OPS | {"sq"}
-                           and readers.get(ins.out) and readers[ins.out] <= SHORT_OPS | {"sq"})
-
-    def cost(narrow: frozenset[int]) -> int:
-        return estimate(_emit(law, prog, ports, rng, fracs, TableBank(dict(bank.tables)), levels, narrow).lines)
-
-    every = cost(candidates)
-    savings = {v: cost(candidates - {v}) - every for v in sorted(candidates)}
+    candidates = frozenset(ins.out for ins in prog.body if isinstance(ins, Op) and ins.op in SHORT_READERS
+                           and readers.get(ins.out) and readers[ins.out] <= SHORT_READERS)
+    every = emitted(levels, candidates)[2]
+    savings = {v: emitted(levels, candidates - {v})[2] - every for v in sorted(candidates)}
     return {v: c for v, c in savings.items() if c > 0}
 
 
@@ -262,7 +259,7 @@ def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_sc
         if top is not None and emitted(*top)[2] <= emitted(*best)[2] - MIN_GAIN:
             best = top
         # then int16 signals, from the cheapest int32 allocation (whose levels may rise to make room)
-        savings = _short_savings(law, prog, ports[key], rng, fracs, bank, best[0])
+        savings = _short_savings(prog, best[0], emitted)
         short = cheapest(best[0], products, emitted, allow, savings) if savings else None
         if short is not None and emitted(*short)[2] <= emitted(*best)[2] - MIN_GAIN:
             best = short

@@ -24,7 +24,7 @@ from quadgen.errors import EmitError
 from .cnames import int_literal
 from .luts import MAX_BITS, Table, make_table, max_abs, span_bits
 from .qformat import (OPERAND_SHIFT, SHORT_HEADROOM_BITS, Short, const_raw, frac_bits, int16_const, lsb, narrow,
-                      shift, shift16)
+                      shift, shift16, short_frac)
 from .ranges import Interval, op_range
 from .walk import Const, Input, Op, Output, Program
 
@@ -36,6 +36,7 @@ LUT_TARGET_SCALE = {"qsin": 0.1, "sin": 1.25}
 # the instructions computed in 16 bits when they define an int16 signal from int16 signals (and
 # constants); any other reads its int16 operands widened, except a 16 x 16 product
 SHORT_OPS = frozenset({"add", "sub", "neg", "assign", "twice", "mul", "fmin", "fmax"})
+SHORT_READERS = SHORT_OPS | {"sq"}  # the instructions that take an int16 operand as it is
 WIDE_TRIG_SPAN = math.pi  # sin and cos of an angle range wider than this: one sin table read at x and x + pi/2
                           # (_shared_sin), else by quadrant from one quarter-wave table
 MULK_UNITS = 6          # qg_mulk / qg_mulf: truncation bound in units of the result's last place
@@ -235,7 +236,7 @@ class FixedEmitter:
         short = out in self.narrow
         if short:
             mag = max(abs(rng[0]), abs(rng[1]))
-            f16 = frac_bits(mag + alpha + beta * mag + lsb(frac), SHORT_HEADROOM_BITS)
+            f16 = short_frac(mag, alpha + beta * mag, frac)
             expr, t = narrow(expr, frac, f16)
             frac, alpha = f16, alpha + t
         elif isinstance(expr, Short):
@@ -262,7 +263,7 @@ class FixedEmitter:
         if s.short or s.const is not None:
             return s
         if s.name not in self.shortened:
-            f16 = frac_bits(s.mag + s.err + lsb(s.frac), SHORT_HEADROOM_BITS)
+            f16 = short_frac(s.mag, s.err, s.frac)
             expr, t = narrow(s.name, s.frac, f16)
             self.shortened[s.name] = Sig(self.temp(expr, "int16_t"), f16, s.lo, s.hi, s.alpha + t, s.beta, op=s.op,
                                          stored_lo=s.stored_lo - t, raws=_shift_raws(self.raw_bounds(s), s.frac, f16),

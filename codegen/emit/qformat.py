@@ -45,22 +45,24 @@ def fits(magnitude: float, frac: int, bits: int = 31) -> bool:
     return magnitude * 2.0 ** frac < 2.0 ** bits
 
 
-def shift(expr: str, f_from: int, f_to: int) -> tuple[str, float]:
+def shift(expr: str, f_from: int, f_to: int, asr: str = "qg_asr", shl: str = "QG_SHL") -> tuple[str, float]:
     """`expr` (raw at f_from) re-expressed at f_to, and the truncation error bound it adds."""
     if f_to == f_from:
         return expr, 0.0
     if f_to < f_from:
-        return f"qg_asr({expr}, {f_from - f_to})", lsb(f_to)
-    return f"QG_SHL({expr}, {f_to - f_from})", 0.0
+        return f"{asr}({expr}, {f_from - f_to})", lsb(f_to)
+    return f"{shl}({expr}, {f_to - f_from})", 0.0
 
 
 def shift16(expr: str, f_from: int, f_to: int) -> tuple[Short, float]:
     """`shift` of an int16 expression, in 16 bits (the result's raw must fit: the caller's format)."""
-    if f_to == f_from:
-        return Short(expr), 0.0
-    if f_to < f_from:
-        return Short(f"QG_ASR16({expr}, {f_from - f_to})"), lsb(f_to)
-    return Short(f"QG_SHL16({expr}, {f_to - f_from})"), 0.0
+    out, t = shift(expr, f_from, f_to, "QG_ASR16", "QG_SHL16")
+    return Short(out), t
+
+
+def short_frac(mag: float, err: float, frac: int) -> int:
+    """The format of an int16 signal of |value| <= mag with error err, computed at frac."""
+    return frac_bits(mag + err + lsb(frac), SHORT_HEADROOM_BITS)
 
 
 def narrow(expr: str, f_from: int, f_to: int) -> tuple[Short, float]:
