@@ -7,6 +7,10 @@ at all (every product 16 x 16, nothing raised, int16 signals wherever the estima
 last column is the floor of the datapath: what no precision work can go below (measured, eleventh
 session: smc 3,926, fl-lqi 4,608, backstepping 4,628; with int32 signals only 4,030 / 4,608 / 4,628).
 Not a test: the bounds that are left free here are required by the shipped build.
+
+`--profile` also prints, for each case, where those cycles go (codegen.chipprofile: simavr's
+cycles per instruction by class), and the cycles left without the compiler's stack-frame traffic
+(spills and saved registers): what even a perfect register allocation could not go below.
 """
 import argparse
 import sys
@@ -15,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadgen.codegen import chipbench
+from quadgen.codegen import chipbench, chipprofile
 from quadgen.codegen.emit import cfixed
 from quadgen.codegen.laws import LAWS, build_law
 from quadgen.codegen.params import load_config
@@ -39,21 +43,31 @@ def _free(names: set[str] | None):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--law", choices=(*LAWS, "all"), default="all")
+    ap.add_argument("--profile", action="store_true", help="also the cycles by instruction class")
     args = ap.parse_args(argv)
     cfg = load_config()
     cases = (("shipped", None, False), ("w2 free", {"w2_1", "w2_2", "w2_3", "w2_4"}, True), ("no bound", None, True))
     print(f"{'law':<14}" + "".join(f"{c:>14}" for c, _, _ in cases))
+    profiles = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in LAWS if args.law == "all" else (args.law,):
             law, row = build_law(name, cfg), []
             for label, names, free in cases:
                 cfixed.output_full_scale = _free(names) if free else _SHIPPED
+                work = Path(tmp) / name / label.replace(" ", "_")
                 try:
-                    cycles, _ = chipbench.generated(law, "fixed", Path(tmp) / name / label.replace(" ", "_"))
+                    if args.profile:
+                        cycles, classes = chipprofile.profile(law, "fixed", work)
+                        profiles.append((f"{name}, {label}", cycles, classes))
+                    else:
+                        cycles, _ = chipbench.generated(law, "fixed", work)
                 finally:
                     cfixed.output_full_scale = _SHIPPED
                 row.append(cycles)
             print(f"{name:<14}" + "".join(f"{c:>14,}" for c in row), flush=True)
+    if profiles:
+        print()
+        print(chipprofile.format_classes(profiles))
     return 0
 
 

@@ -31,6 +31,7 @@ class Row:
     flash: int         # bytes of the law's own code + tables as linked (libgcc/libm routines not counted)
     ram: int           # static RAM of the law's own symbols
     casadi_cycles: int
+    classes: dict[str, int] | None = None  # with bench(profile=True): cycles by class (codegen.chipprofile)
 
     @property
     def us(self) -> float:
@@ -41,7 +42,10 @@ class Row:
         return self.cycles / self.casadi_cycles
 
     def as_json(self) -> dict:
-        return asdict(self)
+        row = asdict(self)
+        if self.classes is None:
+            del row["classes"]
+        return row
 
 
 def runner(work: Path) -> Path:
@@ -60,8 +64,11 @@ def runner(work: Path) -> Path:
     return exe
 
 
-def count_cycles(runner_exe: Path, elf: Path) -> list[int]:
-    done = subprocess.run([str(runner_exe), str(elf), str(MAX_CYCLES)], capture_output=True, text=True, timeout=600)
+def count_cycles(runner_exe: Path, elf: Path, profile: Path | None = None) -> list[int]:
+    """The cycles of every marker pulse; with `profile`, the runner also writes there the cycles
+    spent at each instruction inside the pulses (codegen.chipprofile reads it)."""
+    cmd = [str(runner_exe), str(elf), str(MAX_CYCLES), *([str(profile)] if profile else [])]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     if done.returncode != 0:
         raise ToolchainError(f"simavr run of {elf.name} failed (exit {done.returncode}): {done.stderr.strip()[-500:]}")
     return [int(v) for v in re.findall(r"^cycles (\d+)$", done.stdout, re.M)]
@@ -134,11 +141,16 @@ def generated(law, numeric: str, work: Path, step: str = "step") -> tuple[int, a
     return _measure(runner(work), work, [main, work / "qg_law.c"], "bench.elf", werror={"qg_law.c", "bench_main.c"})
 
 
-def bench(laws: list, numerics: list[str], work: Path, step: str = "step") -> list[Row]:
+def bench(laws: list, numerics: list[str], work: Path, step: str = "step", profile: bool = False) -> list[Row]:
+    """A Row per law and back end; with `profile`, each with the cycles by class of quadgen's step."""
+    from quadgen.codegen import chipprofile  # it builds on this module
+
     rows = []
     for law in laws:
         peer, _ = casadi_peer(law, Path(work) / law.name / f"casadi_{step}", step)
         for numeric in numerics:
-            cycles, size = generated(law, numeric, Path(work) / law.name / f"{numeric}_{step}", step)
-            rows.append(Row(law.name, numeric, cycles, size.flash, size.ram, peer))
+            own = Path(work) / law.name / f"{numeric}_{step}"
+            cycles, size = generated(law, numeric, own, step)
+            classes = chipprofile.classes_of(own / "bench.elf", own) if profile else None
+            rows.append(Row(law.name, numeric, cycles, size.flash, size.ram, peer, classes))
     return rows

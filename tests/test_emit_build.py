@@ -8,6 +8,7 @@ import pytest
 
 from quadgen.cli import main
 from quadgen.codegen import avrbuild
+from quadgen.codegen.chipprofile import CLASSES
 from quadgen.errors import ToolchainError
 
 needs_avr = pytest.mark.skipif(shutil.which("avr-gcc") is None or not avrbuild.ARDUINO_AVR.exists(),
@@ -54,19 +55,24 @@ def test_bench_json_rows(capsys, tmp_path):
     """The full cascade, then the attitude step (--attitude): each faster than CasADi's C of the
     same step, and the attitude step (a part of the cascade) faster than the full one."""
     rows = {}
-    for flag in ([], ["--attitude"]):
-        assert main(["bench", "--law", "smc", "--json", "--out", str(tmp_path), *flag]) == 0
-        rows[bool(flag)] = json.loads(capsys.readouterr().out)
-    for step in rows.values():
+    for attitude, flag in ((False, "--profile"), (True, "--attitude")):
+        assert main(["bench", "--law", "smc", "--json", "--out", str(tmp_path), flag]) == 0
+        rows[attitude] = json.loads(capsys.readouterr().out)
+    keys = {"law", "numeric", "cycles", "flash", "ram", "casadi_cycles"}
+    for attitude, step in rows.items():
         assert [(r["law"], r["numeric"]) for r in step] == [("smc", "float"), ("smc", "fixed")]
         for r in step:
-            assert set(r) == {"law", "numeric", "cycles", "flash", "ram", "casadi_cycles"}
+            assert set(r) == (keys if attitude else keys | {"classes"})
             assert 0 < r["cycles"] < r["casadi_cycles"]
+    for r in rows[False]:  # --profile: the classes (rounded means) account for the step's cycles
+        assert set(r["classes"]) == set(CLASSES)
+        assert abs(sum(r["classes"].values()) - r["cycles"]) <= len(CLASSES) / 2
     for full, attitude in zip(rows[False], rows[True]):
         assert attitude["cycles"] < full["cycles"] and attitude["casadi_cycles"] < full["casadi_cycles"]
 
 
-def test_bench_attitude_with_another_benchmark_is_one_line(capsys):
-    assert main(["bench", "--attitude", "--loop"]) == 2
+@pytest.mark.parametrize("flag", ["--attitude", "--profile"])
+def test_chip_bench_option_with_another_benchmark_is_one_line(capsys, flag):
+    assert main(["bench", flag, "--loop"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--attitude selects the step of the chip benchmark" in err
+    assert err.count("\n") == 1 and f"{flag} is an option of the chip benchmark" in err

@@ -19,6 +19,9 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
     p.add_argument("--attitude", action="store_true",
                    help="the attitude step (qg_attitude_step, what bench mode flies) instead of the full cascade")
+    p.add_argument("--profile", action="store_true",
+                   help="also where quadgen's cycles go: simavr's cycles per instruction by class (multiply, "
+                        "add/shift, moves, stack-frame spills, vector loads/stores, ...)")
     what = p.add_mutually_exclusive_group()
     what.add_argument("--loop", action="store_true", help="firmware loop budget per part, highest rate held (PIL)")
     what.add_argument("--sim", action="store_true", help="simulator speed: 60 s seed flight vs Python RK4, RotorPy")
@@ -49,9 +52,10 @@ def run(args) -> int:
     from pathlib import Path
 
     if args.loop or args.sim or args.robust:
-        if args.attitude:
-            from quadgen.errors import ConfigError
-            raise ConfigError("--attitude selects the step of the chip benchmark: use it without --loop, --sim or --robust")
+        for flag in ("attitude", "profile"):
+            if getattr(args, flag):
+                from quadgen.errors import ConfigError
+                raise ConfigError(f"--{flag} is an option of the chip benchmark: use it without --loop, --sim or --robust")
         return run_other(args)
 
     from quadgen.codegen.chipbench import bench
@@ -62,7 +66,7 @@ def run(args) -> int:
     names = LAWS if args.law == "all" else (args.law,)
     numerics = ["float", "fixed"] if args.numeric == "all" else [args.numeric]
     step = "attitude" if args.attitude else "step"
-    rows = bench([build_law(n, cfg) for n in names], numerics, Path(args.out), step)
+    rows = bench([build_law(n, cfg) for n in names], numerics, Path(args.out), step, profile=args.profile)
     if args.json:
         print(json.dumps([r.as_json() for r in rows], indent=2))
     else:
@@ -70,6 +74,10 @@ def run(args) -> int:
         print(f"cycles per {what}, ATmega2560 @ 16 MHz in simavr, avr-gcc -Os; "
               "mean of 8 envelope points; ratio = cycles / CasADi's own generated C of the same step")
         print(format_rows(rows))
+        if args.profile:
+            from quadgen.codegen.chipprofile import format_classes
+            print("\nwhere quadgen's cycles go (per step, simavr's cycles per instruction by class):")
+            print(format_classes([(f"{r.law} {r.numeric}", r.cycles, r.classes) for r in rows]))
     return 0
 
 
