@@ -49,12 +49,15 @@ class Row:
 
 
 def runner(work: Path) -> Path:
-    """Build the libsimavr cycle counter (host gcc + libsimavr-dev)."""
+    """Build the libsimavr cycle counter (host gcc + libsimavr-dev), or reuse the one in `work`
+    if it was built from the same source (a work folder kept from an older quadgen is rebuilt)."""
     exe = work / "qg_cycles"
-    if exe.exists():
-        return exe
     src = work / "cycles_runner.c"
-    src.write_text(render("cycles_runner.c.j2", banner="quadgen chip benchmark: simavr cycle counter"))
+    text = render("cycles_runner.c.j2", banner="quadgen chip benchmark: simavr cycle counter")
+    if exe.exists() and src.exists() and src.read_text() == text:
+        return exe
+    exe.unlink(missing_ok=True)
+    src.write_text(text)
     cc = shutil.which("gcc")
     if cc is None or not Path("/usr/include/simavr/sim_avr.h").exists():
         raise ToolchainError("the chip benchmark needs gcc and libsimavr (Debian: apt-get install gcc libsimavr-dev simavr)")

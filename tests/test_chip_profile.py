@@ -76,3 +76,14 @@ def test_profile_of_a_law_step_accounts_for_its_cycles(tmp_path):
     assert abs(sum(classes.values()) - cycles) <= len(chipprofile.CLASSES) / 2
     # float C: the soft-float library's multiplies and the step's vector traffic are both there
     assert classes["multiply"] > 0 and classes["vector load/store"] > 0
+
+
+def test_the_cycle_counter_is_rebuilt_only_from_another_source(tmp_path):
+    exe = _runner(tmp_path)
+    built = exe.stat().st_mtime_ns
+    assert chipbench.runner(tmp_path).stat().st_mtime_ns == built  # same source: reused
+    (tmp_path / "cycles_runner.c").write_text("/* a counter from an older quadgen */\n")
+    exe.write_text("#!/bin/sh\necho cycles 1\n")  # ... and its binary, without the profile mode
+    rebuilt = chipbench.runner(tmp_path)
+    assert (tmp_path / "cycles_runner.c").read_text().startswith("/* quadgen chip benchmark")
+    assert rebuilt.read_bytes()[:4] == b"\x7fELF"
