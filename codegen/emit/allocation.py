@@ -63,7 +63,9 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
         if lv != SHORT:
             one_each[products.index(v), j] = 1.0
     constraints = [LinearConstraint(one_each, 1, 1)] if products else []
-    first = None  # with int16 choices: the first margin's solution, repaired if no margin's holds
+    # with int16 choices, the one solution settled (each settling is hundreds of emissions): the
+    # first margin's whose real bounds hold, else the first margin's, repaired by _settle
+    start = None
     for margin in MARGINS:
         room = np.maximum(margin * allow - ref, 0.0)  # the greedy allocation stays a solution
         res = milp(cycles, integrality=np.ones(len(choices)), bounds=Bounds(0, 1),
@@ -73,17 +75,18 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
         picked = [choices[j] for j in range(len(choices)) if res.x[j] > 0.5]
         trial = {**levels, **{v: lv for v, lv in picked if lv != SHORT}}
         narrow = frozenset(v for v, lv in picked if lv == SHORT)
-        first = first or (trial, narrow)
         bounds, ok, est = emitted(trial, narrow)
-        if ok and np.all(bounds <= allow):
-            if savings:  # settled once (each settling is hundreds of emissions): kept or not
-                narrow = _settle(trial, narrow, sorted(savings), emitted, allow)
-                est = emitted(trial, narrow)[2]
-                return (trial, narrow) if est < base else None
-            if est < base:
+        holds = ok and np.all(bounds <= allow)
+        if not savings:
+            if holds and est < base:
                 return trial, narrow
-    if savings and first is not None:
-        trial, narrow = first
+            continue
+        if start is None or holds:
+            start = (trial, narrow)
+        if holds:
+            break
+    if start is not None:
+        trial, narrow = start
         narrow = _settle(trial, narrow, sorted(savings), emitted, allow)
         bounds, ok, est = emitted(trial, narrow)
         if ok and np.all(bounds <= allow) and est < base:
