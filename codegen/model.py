@@ -9,6 +9,8 @@ Deviations from the printed equations are listed in docs/errata.md (E1-E3 concer
 """
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import Mapping, Union
 
 import casadi as ca
@@ -33,40 +35,132 @@ def rotation_body_to_inertial(phi: Scalar, theta: Scalar, psi: Scalar) -> ca.SX:
     )
 
 
-def allocation_matrix(p: Mapping[str, Scalar]):
-    """Eq. 12: U = A w^2 (thrust, roll torque, pitch torque, yaw torque)."""
+@dataclass(frozen=True)
+class Rotor:
+    """One rotor of a frame: its number (its place in every w2 vector and ESC output), where it
+    sits, which way it turns and the MEGA pin of its ESC signal."""
+
+    number: int                      # 1..4
+    position: tuple[float, float]    # (x forward, y left) of its axis, in units of the arm length l
+    spin: int                        # +1 clockwise seen from above, -1 counter-clockwise
+    pin: int                         # Arduino MEGA digital pin of its ESC signal
+    place: str                       # where it sits, in words ("front", "front-right", ...)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A quadrotor layout. The allocation (eq. 12), its inverse (the mixer) and the gyroscopic
+    rotor sum Omega_r are all derived from these four rotors.
+
+    Body axes as the chapter's model: x forward, y left, z up. A rotor at (x, y) l with thrust
+    b w^2 gives roll torque +y l b w^2 and pitch torque -x l b w^2; a clockwise rotor (seen from
+    above, its angular velocity along -z) drags the body counter-clockwise: yaw torque +d w^2.
+    Omega_r sums the speeds signed like the yaw torque."""
+
+    name: str
+    rotors: tuple[Rotor, ...]
+
+    def row(self, axis: str) -> tuple[float, ...]:
+        """The unit coefficients of one row of eq. 12: "roll" (y), "pitch" (-x), "yaw" (spin)."""
+        if axis == "roll":
+            return tuple(r.position[1] for r in self.rotors)
+        if axis == "pitch":
+            return tuple(-r.position[0] for r in self.rotors)
+        return tuple(float(r.spin) for r in self.rotors)
+
+    def by_pin(self) -> dict[int, Rotor]:
+        return {r.pin: r for r in self.rotors}
+
+
+_H = math.sqrt(0.5)   # an X frame's arm at 45 degrees: its x and y in units of l
+
+FRAMES: dict[str, Frame] = {
+    # the chapter's (and OS4's): motor 1 on the x axis, numbered clockwise seen from above
+    "plus": Frame("plus", (
+        Rotor(1, (1.0, 0.0), +1, 5, "front"),
+        Rotor(2, (0.0, -1.0), -1, 2, "right"),
+        Rotor(3, (-1.0, 0.0), +1, 3, "back"),
+        Rotor(4, (0.0, 1.0), -1, 6, "left"),
+    )),
+    # the plus frame turned 45 degrees clockwise: the same numbers, spins and pins
+    "x": Frame("x", (
+        Rotor(1, (_H, -_H), +1, 5, "front-right"),
+        Rotor(2, (-_H, -_H), -1, 2, "back-right"),
+        Rotor(3, (-_H, _H), +1, 3, "back-left"),
+        Rotor(4, (_H, _H), -1, 6, "front-left"),
+    )),
+}
+FRAME_NAMES = tuple(FRAMES)
+DEFAULT_FRAME = "plus"
+
+
+def frame_of(frame: str | Frame) -> Frame:
+    return frame if isinstance(frame, Frame) else FRAMES[frame]
+
+
+def _signed_sum(coefficients, terms):
+    """sum(c * t): +-1 as an addition or subtraction and 0 left out, so the plus frame's
+    expressions are the plain sums and differences (and its generated C stays as it was)."""
+    total = None
+    for c, t in zip(coefficients, terms):
+        if c == 0:
+            continue
+        if total is None:
+            total = t if c == 1 else -t if c == -1 else c * t
+        else:
+            total = total + t if c == 1 else total - t if c == -1 else total + c * t
+    return total
+
+
+def allocation_matrix(p: Mapping[str, Scalar], frame: str | Frame):
+    """Eq. 12: U = A w^2 (thrust, roll torque, pitch torque, yaw torque) of a frame."""
+    f = frame_of(frame)
     b, d, l = p["b"], p["d"], p["l"]
-    return ca.vertcat(
-        ca.horzcat(b, b, b, b),
-        ca.horzcat(0, -b * l, 0, b * l),
-        ca.horzcat(-b * l, 0, b * l, 0),
-        ca.horzcat(d, -d, d, -d),
-    )
+
+    def entry(c, scale):
+        return 0 if c == 0 else scale if c == 1 else -scale if c == -1 else c * scale
+    rows = [[b] * 4, [entry(c, b * l) for c in f.row("roll")], [entry(c, b * l) for c in f.row("pitch")],
+            [entry(c, d) for c in f.row("yaw")]]
+    return ca.vertcat(*(ca.horzcat(*row) for row in rows))
 
 
-def inputs_from_rotor_speeds(w, p: Mapping[str, Scalar]):
+def inputs_from_rotor_speeds(w, p: Mapping[str, Scalar], frame: str | Frame):
     """Eq. 11/12: U1..U4 from the four rotor speeds (rad/s)."""
-    return ca.mtimes(allocation_matrix(p), w**2)
+    return ca.mtimes(allocation_matrix(p, frame), w**2)
 
 
-def gyro_speed(w) -> Scalar:
-    """Omega_r = w1 - w2 + w3 - w4: the signed sum of the counter-rotating pairs."""
-    return w[0] - w[1] + w[2] - w[3]
+def gyro_speed(w, frame: str | Frame) -> Scalar:
+    """Omega_r: the rotor speeds signed by their spin (plus: w1 - w2 + w3 - w4)."""
+    return _signed_sum(frame_of(frame).row("yaw"), [w[i] for i in range(4)])
 
 
-def mixer_unsaturated(U, p: Mapping[str, Scalar]):
-    """Inverse of eq. 12: squared rotor speeds that produce U exactly (may be out of range)."""
+def mixer_unsaturated(U, p: Mapping[str, Scalar], frame: str | Frame):
+    """Inverse of eq. 12: squared rotor speeds that produce U exactly (may be out of range).
+
+    The rows of eq. 12 are orthogonal in both frames, and within a row every rotor that takes part
+    has the same |coefficient| k, so each axis is one quotient U_i / (sum(c^2) / k * b l or d),
+    added with the rotor's sign."""
+    f = frame_of(frame)
     b, d, l = p["b"], p["d"], p["l"]
+    axes = []
+    for i, (axis, factors) in enumerate((("roll", (b, l)), ("pitch", (b, l)), ("yaw", (d,)))):
+        row = f.row(axis)
+        k = max(abs(c) for c in row)
+        if any(c != 0 and abs(c) != k for c in row):
+            raise ValueError(f"frame {f.name}: the {axis} row {row} is not of one magnitude")
+        signs = tuple(0 if c == 0 else int(math.copysign(1, c)) for c in row)
+        divisor = sum(c * c for c in row) / k
+        for factor in factors:        # (n * b) * l, as the plus frame's U / (2 * b * l) was written
+            divisor = divisor * factor
+        axes.append((signs, U[i + 1] / divisor))
     thrust = U[0] / (4 * b)
-    roll = U[1] / (2 * b * l)
-    pitch = U[2] / (2 * b * l)
-    yaw = U[3] / (4 * d)
-    return ca.vertcat(thrust - pitch + yaw, thrust - roll - yaw, thrust + pitch + yaw, thrust + roll - yaw)
+    return ca.vertcat(*(_signed_sum((1,) + tuple(s[j] for s, _ in axes), [thrust] + [q for _, q in axes])
+                        for j in range(4)))
 
 
-def mixer(U, p: Mapping[str, Scalar]):
+def mixer(U, p: Mapping[str, Scalar], frame: str | Frame):
     """Squared rotor speeds for U, saturated to [omega_min^2, omega_max^2] (what is flown)."""
-    w2 = mixer_unsaturated(U, p)
+    w2 = mixer_unsaturated(U, p, frame)
     return ca.fmin(ca.fmax(w2, p["omega_min"] ** 2), p["omega_max"] ** 2)
 
 

@@ -15,6 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+from quadgen.codegen.model import DEFAULT_FRAME, FRAME_NAMES
 from quadgen.errors import ConfigError
 
 QUAD_KEYS = ("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")
@@ -112,6 +113,13 @@ def smc_switch(where: str, value: Any) -> str:
     return value
 
 
+def frame_name(where: str, value: Any) -> str:
+    if value not in FRAME_NAMES:
+        raise ConfigError(f"{where}: unknown frame {value!r}; choose one of "
+                          f"{', '.join(repr(n) for n in FRAME_NAMES)}")
+    return value
+
+
 def firmware_mode(where: str, value: Any) -> str:
     if value not in ("bench", "flight"):
         raise ConfigError(f"{where}: must be \"bench\" (attitude loops, the chapter's rig) or \"flight\" "
@@ -195,7 +203,7 @@ def pulse_range(where: str, value: Any) -> tuple[int, int]:
 
 # section -> key -> validator. Nested gain tables are "gains.<law>".
 SCHEMA: dict[str, dict[str, Validator]] = {
-    "quad": {key: positive for key in QUAD_KEYS},
+    "quad": {**{key: positive for key in QUAD_KEYS}, "frame": frame_name},
     "controller": {
         "ctrl_rate": control_rate,
         "max_tilt_deg": tilt_degrees,
@@ -245,6 +253,7 @@ class Config:
     estimator: dict[str, Any]
     firmware: dict[str, Any]
     source: str = "os4.toml (default)"
+    frame: str = DEFAULT_FRAME   # [quad] frame: a key of quadgen.codegen.model.FRAMES
 
     def law_gains(self, law: str) -> dict[str, Any]:
         return self.gains[law_key(law)]
@@ -357,12 +366,15 @@ def load_config(path: str | Path | None = None) -> Config:
     _check_estimator(merged, origin)
     _check_firmware(merged, origin)
     gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
+    quad = dict(merged["quad"])
+    frame = quad.pop("frame", DEFAULT_FRAME)   # a name, kept apart from the vehicle's numbers
     return Config(
-        quad=merged["quad"],
+        quad=quad,
         controller=merged["controller"],
         gains=gains,
         envelope=merged["envelope"],
         estimator=merged["estimator"],
         firmware=merged["firmware"],
         source=str(path) if path is not None else origin,
+        frame=frame,
     )

@@ -57,8 +57,9 @@ def plant_step_for(ctrl_rate: float) -> float:
     return 1.0 / (ctrl_rate * substeps_for(ctrl_rate))
 
 
-def _plant_rk4(bench: bool, h: float = PLANT_STEP) -> ca.Function:
-    """One RK4 step of h seconds of the true plant: (xp, w_cmd, disturbance[6], p) -> xp_next."""
+def _plant_rk4(bench: bool, frame: str, h: float = PLANT_STEP) -> ca.Function:
+    """One RK4 step of h seconds of the true plant of a frame (model.FRAMES):
+    (xp, w_cmd, disturbance[6], p) -> xp_next."""
     xp, w_cmd = ca.SX.sym("xp", NXP), ca.SX.sym("w_cmd", 4)
     dist, pv = ca.SX.sym("dist", 6), ca.SX.sym("p", len(PLANT_PARAM_NAMES))
     p = dict(zip(PLANT_PARAM_NAMES, ca.vertsplit(pv)))
@@ -66,8 +67,8 @@ def _plant_rk4(bench: bool, h: float = PLANT_STEP) -> ca.Function:
 
     def f(s):
         X, w = s[:model.NX], s[model.NX:]
-        U = model.inputs_from_rotor_speeds(w, p)
-        dX = model.dynamics(X, U, model.gyro_speed(w), p, dist[:3], dist[3:])
+        U = model.inputs_from_rotor_speeds(w, p, frame)
+        dX = model.dynamics(X, U, model.gyro_speed(w, frame), p, dist[:3], dist[3:])
         if bench:  # the chapter's rig: translation locked, attitude free
             dX = ca.vertcat(ca.SX.zeros(6), dX[6:])
         dw = ca.if_else(tau > 0, (w_cmd - w) / ca.fmax(tau, 1e-9), ca.SX.zeros(4))
@@ -91,11 +92,11 @@ def _advance(rk4: ca.Function, xp, w2, dist, pv, substeps: int):
     return xp
 
 
-def plant_tick_function(ctrl_rate: float, bench: bool = False) -> ca.Function:
+def plant_tick_function(ctrl_rate: float, frame: str, bench: bool = False) -> ca.Function:
     """(xp, w2, dist, p) -> xp after one controller period with w2 held."""
     xp, w2 = ca.SX.sym("xp", NXP), ca.SX.sym("w2", 4)
     dist, pv = ca.SX.sym("dist", 6), ca.SX.sym("p", len(PLANT_PARAM_NAMES))
-    nxt = _advance(_plant_rk4(bench, plant_step_for(ctrl_rate)), xp, w2, dist, pv, substeps_for(ctrl_rate))
+    nxt = _advance(_plant_rk4(bench, frame, plant_step_for(ctrl_rate)), xp, w2, dist, pv, substeps_for(ctrl_rate))
     return ca.Function("plant_tick", [xp, w2, dist, pv], [nxt])
 
 
@@ -107,8 +108,8 @@ def closed_loop_tick_function(law: Law, bench: bool = False) -> ca.Function:
     dist, noise = ca.SX.sym("dist", 6), ca.SX.sym("noise", model.NX)
     pv = ca.SX.sym("p", len(PLANT_PARAM_NAMES))
     command, mem_next = law.step(xp[:model.NX] + noise, ref, mem)
-    w2 = model.mixer(command[:4] + dU, law.config.quad)  # disturbance added to the command signals
-    xp_next = _advance(_plant_rk4(bench, plant_step_for(law.ctrl_rate)), xp, w2, dist, pv, substeps)
+    w2 = model.mixer(command[:4] + dU, law.config.quad, law.config.frame)  # disturbance added to the command signals
+    xp_next = _advance(_plant_rk4(bench, law.config.frame, plant_step_for(law.ctrl_rate)), xp, w2, dist, pv, substeps)
     command = ca.vertcat(command[:6], w2)
     return ca.Function("closed_loop_tick", [xp, mem, ref, dU, dist, noise, pv], [xp_next, mem_next, command])
 
@@ -202,8 +203,8 @@ def simulate(law: Law, scenario: Scenario, duration: float | None = None, *,
 class PlantStepper:
     """The true plant advanced one controller period at a time (for controllers outside CasADi)."""
 
-    def __init__(self, ctrl_rate: float, plant_params: np.ndarray, bench: bool = False):
-        self.tick = compile_function(plant_tick_function(ctrl_rate, bench))
+    def __init__(self, ctrl_rate: float, plant_params: np.ndarray, bench: bool = False, *, frame: str):
+        self.tick = compile_function(plant_tick_function(ctrl_rate, frame, bench))
         self.params = np.asarray(plant_params, dtype=float)
 
     def advance(self, xp: np.ndarray, w2: np.ndarray, disturbance: np.ndarray) -> np.ndarray:
@@ -220,9 +221,9 @@ def fly_external(controller: Controller, law: Law, scenario: Scenario, duration:
     `simulate`: the command disturbance is added and the controller's mixer applied here."""
     inp = flight_inputs(law, scenario, duration, noise, external)
     pv = plant_param_vector(law.config.quad) if plant_params is None else plant_params
-    stepper = PlantStepper(law.ctrl_rate, pv)
+    stepper = PlantStepper(law.ctrl_rate, pv, frame=law.config.frame)
     U = ca.SX.sym("U", 4)
-    mix = ca.Function("mix", [U], [model.mixer(U, law.config.quad)])
+    mix = ca.Function("mix", [U], [model.mixer(U, law.config.quad, law.config.frame)])
     n = len(inp.t)
     states, commands = np.zeros((n, model.NX)), np.zeros((n, 10))
     xp = inp.xp0.copy()

@@ -35,9 +35,9 @@ def _median_time(fn, repeats: int) -> float:
 def python_rk4_seconds(law, slice_s: float = 1.0) -> float:
     """Wall time of a Python-loop RK4 flight of `slice_s` seconds (CasADi VM per evaluation)."""
     inp = flight_inputs(law, make_scenario("seed"), slice_s)
-    rk4 = _plant_rk4(bench=False)
+    rk4 = _plant_rk4(bench=False, frame=law.config.frame)
     U = ca.SX.sym("U", 4)
-    mix = ca.Function("mix", [U], [model.mixer(U, law.config.quad)])
+    mix = ca.Function("mix", [U], [model.mixer(U, law.config.quad, law.config.frame)])
     pv = plant_param_vector(law.config.quad)
     n_sub = substeps_for(law.ctrl_rate)
     xp, mem = inp.xp0.copy(), law.initial_memory()

@@ -158,12 +158,19 @@ def symbol_address(elf: Path, name: str) -> int:
 # ---------------------------------------------------------------- the harness process
 
 
+# the pins of the harness's "pwm" reply, in its order (qg_pil.c: OC3A, OC3B, OC3C, OC4A)
+HARNESS_PINS = (5, 2, 3, 6)
+
+
 @dataclass
 class Pwm:
     t_us: float
-    us: tuple[float, float, float, float]
+    us: tuple[float, float, float, float]   # pulse widths on HARNESS_PINS, in that order
     period_us: float
     cpu_state: int
+
+    def on_pin(self, pin: int) -> float:
+        return self.us[HARNESS_PINS.index(pin)]
 
 
 class Harness:
@@ -431,7 +438,8 @@ class Board:
         for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):
             self.harness.set(f"gyro_bias_{axis}", gb)
             self.harness.set(f"acc_bias_{axis}", ab)
-        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench)
+        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench,
+                                    frame=self.law.config.frame)
         self.xp = np.zeros(model.NX + 4)
         self.t = 0.0
         self.w2 = np.zeros(4)
@@ -440,7 +448,8 @@ class Board:
         self.send_heartbeats = True
         self._next_hb = 0.0
         self.events: list[tuple[float, str]] = []
-        self.alloc = np.array(model.allocation_matrix(self.quad), dtype=float)  # eq. 12
+        self.alloc = np.array(model.allocation_matrix(self.quad, self.law.config.frame), dtype=float)  # eq. 12
+        self.motor_pins = tuple(r.pin for r in model.FRAMES[self.law.config.frame].rotors)
         self.rows: list[np.ndarray] = []
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None
@@ -463,7 +472,7 @@ class Board:
         self.pwm = pwm
         self.link.poll(self.t)
         omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
-        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
+        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in self.motor_us()])
         if self.command_disturbance.any():
             w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2
@@ -482,6 +491,10 @@ class Board:
         if self.on_step:
             self.on_step(self)
         return pwm
+
+    def motor_us(self) -> tuple[float, ...]:
+        """The pulse on each motor's pin, in motor order (the frame's table)."""
+        return tuple(self.pwm.on_pin(pin) for pin in self.motor_pins)
 
     def _hard_stops(self) -> None:
         lim = math.radians(BENCH_TRAVEL_DEG)
@@ -728,7 +741,7 @@ def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: f
     from quadgen.codegen import model
     from quadgen.codegen.sim import PlantStepper, plant_param_vector
     q = law.config.quad
-    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True)
+    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True, frame=law.config.frame)
     xp = np.zeros(model.NX + 4)
     mem = np.asarray(law.initial_memory(), dtype=float).ravel()
     u1 = q["m"] * q["g"]

@@ -22,7 +22,7 @@ def fake_functions(config):
         U = ca.vertcat(U1 / cos_t, 0.05 * e[0] - 0.01 * x[9] + 1e-4 * om * x[10], 0.05 * e[1] - 0.01 * x[10],
                        0.02 * e[2] - 0.005 * x[11])
         ints = ca.fmin(ca.fmax(mem[3:6] + dt * e, -2.0), 2.0)
-        w2 = model.mixer(U, p)
+        w2 = model.mixer(U, p, config.frame)
         return ca.vertcat(U, phi_d, theta_d, w2), ca.vertcat(mem[0:3], ints, w2)
 
     ex, ey, ez = r[0] - x[0], r[1] - x[1], r[2] - x[2]

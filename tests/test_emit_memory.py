@@ -34,7 +34,7 @@ def test_initial_memory_is_hover_with_no_rotor_sum(smc):
     assert mem.shape == (len(MEMORY_NAMES),) and np.all(mem[:W2.start] == 0.0)
     # hover: the four rotors carry m g together (eq. 12: U1 = b sum w2)
     assert 4 * q["b"] * mem[W2] == pytest.approx([q["m"] * q["g"]] * 4, rel=1e-12)
-    assert float(model.gyro_speed(np.sqrt(mem[W2]))) == 0.0
+    assert float(model.gyro_speed(np.sqrt(mem[W2]), smc.config.frame)) == 0.0
 
 
 @pytest.mark.parametrize("numeric", ["float", "fixed"])

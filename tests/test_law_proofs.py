@@ -61,9 +61,9 @@ def symbols():
     return ca.SX.sym("X", 12), ca.SX.sym("r", 12), ca.SX.sym("m", len(MEMORY_NAMES))
 
 
-def rotor_sum(mem):
+def rotor_sum(mem, frame):
     """Omega_r of the rotor speeds last commanded (the memory's w2_1..w2_4)."""
-    return model.gyro_speed(ca.sqrt(mem[ROTOR_MEMORY]))
+    return model.gyro_speed(ca.sqrt(mem[ROTOR_MEMORY]), frame)
 
 
 def assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed):
@@ -87,7 +87,7 @@ def test_attitude_channel_closed_loop(laws, law_name, channel):
     law = laws[law_name]
     X, ref, mem = symbols()
     cmd, _ = law.step(X, ref, mem)
-    acc = model.dynamics(X, cmd[:4], rotor_sum(mem), law.config.quad)
+    acc = model.dynamics(X, cmd[:4], rotor_sum(mem, law.config.frame), law.config.quad)
     i_state, i_mem = ATTITUDE[channel]
     angle_ref = {"phi": cmd[4], "theta": cmd[5], "psi": ref[3]}[channel]
     e, de = angle_ref - X[i_state], -X[i_state + 3]
@@ -104,7 +104,7 @@ def test_position_channel_closed_loop(laws, law_name, axis):
     # The attitude loop has converged: fly the model at the commanded attitude.
     X_at = ca.vertcat(X[:6], cmd[4], cmd[5], X[8:])
     cmd_at, _ = law.step(X_at, ref, mem)
-    acc = model.dynamics(X_at, cmd_at[:4], rotor_sum(mem), law.config.quad)
+    acc = model.dynamics(X_at, cmd_at[:4], rotor_sum(mem, law.config.frame), law.config.quad)
     i_state, i_mem, key = POSITION[axis]
     e = ref[i_state] - X[i_state]
     de = ref[4 + i_state] - X[3 + i_state]

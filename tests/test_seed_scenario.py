@@ -134,7 +134,7 @@ def test_a_rate_that_does_not_divide_10_khz_flies_rk4_steps_under_100_us(config)
     x0[NX:] = math.sqrt(w2.mean())
     ends = []
     for rate, ticks in ((800.0, 160), (1000.0, 200)):   # 0.2 s either way
-        stepper, x = PlantStepper(rate, pv), x0.copy()
+        stepper, x = PlantStepper(rate, pv, frame=config.frame), x0.copy()
         for _ in range(ticks):
             x = stepper.advance(x, w2, np.zeros(6))
         ends.append(x)

@@ -60,7 +60,7 @@ def output_full_scale(law) -> tuple[np.ndarray, np.ndarray]:
     from quadgen.codegen.model import allocation_matrix
 
     q = law.config.quad
-    A = np.asarray(ca.DM(allocation_matrix(q)))
+    A = np.asarray(ca.DM(allocation_matrix(q, law.config.frame)))
     lo, hi = q["omega_min"] ** 2, q["omega_max"] ** 2
     u_fs = np.sum(np.maximum(np.abs(A * lo), np.abs(A * hi)) * (A != 0), axis=1)
     # rows with mixed signs reach their extreme with w^2 at opposite ends of the range

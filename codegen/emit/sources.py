@@ -66,7 +66,14 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_ARM_LEVEL_DEG", float_literal(fw["arm_level_deg"], "[firmware] arm_level_deg")),
             ("QG_TILT_LIMIT_DEG", float_literal(fw["tilt_limit_deg"], "[firmware] tilt_limit_deg")),
             ("QG_BENCH_MODE", "1" if fw["mode"] == "bench" else "0"),
-            ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"]))]
+            ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"])),
+            *frame_macros(config)]
+
+
+def frame_macros(config: Config) -> list[tuple[str, str]]:
+    """[quad] frame: the ESC pin of each motor (qg_esc.c routes motor i's pulse to its pin)."""
+    from quadgen.codegen.model import FRAMES
+    return [(f"QG_MOTOR_PIN_{r.number}", str(r.pin)) for r in FRAMES[config.frame].rotors]
 
 
 def estimator_macros(config: Config) -> list[tuple[str, str]]:

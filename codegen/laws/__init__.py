@@ -87,7 +87,7 @@ def build_law(name: str, cfg: Config, ctrl_rate: float | None = None) -> Law:
                     integrator_limit=ctl["integrator_limit"], min_thrust_ratio=ctl["min_thrust_ratio"],
                     min_cos_tilt=ctl["min_cos_tilt"])
     design, flown, extra = _design(name, cfg, limits.dt)
-    cascade = Cascade(design, cfg.quad, limits)
+    cascade = Cascade(design, cfg.quad, limits, cfg.frame)
     return Law(name=name, config=cfg, ctrl_rate=rate, step=cascade.step_function(),
                attitude_step=cascade.attitude_step_function(), channel_gains=flown,
                extra={"limits": limits, **extra})

@@ -58,9 +58,10 @@ def affine_channel(accel: ca.SX, u: ca.SX) -> tuple[ca.SX, ca.SX]:
 class Cascade:
     """Builds the CasADi step functions of one law from its channel design and parameters."""
 
-    def __init__(self, design: ChannelDesign, quad: dict[str, float], limits: Limits):
+    def __init__(self, design: ChannelDesign, quad: dict[str, float], limits: Limits, frame: str):
         self.design = design
         self.quad = quad
+        self.frame = frame
         self.limits = limits
 
     # --- pieces -------------------------------------------------------------------------
@@ -122,10 +123,10 @@ class Cascade:
 
     def _finish(self, X, att_ref, U1, mem, outer_int):
         # the gyroscopic term's rotor sum from the rotor speeds last commanded (memory holds w2)
-        omega_r = model.gyro_speed(ca.sqrt(mem[ROTOR_MEMORY]))
+        omega_r = model.gyro_speed(ca.sqrt(mem[ROTOR_MEMORY]), self.frame)
         torques, att_int = self._attitude_inputs(X, att_ref, U1, omega_r, mem)
         U = ca.vertcat(U1, *torques)
-        w2 = model.mixer(U, self.quad)
+        w2 = model.mixer(U, self.quad, self.frame)
         command = ca.vertcat(U, att_ref[0], att_ref[1], w2)
         mem_next = ca.vertcat(*outer_int, *att_int, w2)
         return command, mem_next

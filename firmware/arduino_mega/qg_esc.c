@@ -7,6 +7,26 @@
 
 #define ESC_TOP ((uint16_t)(F_CPU / 8UL / QG_ESC_HZ - 1))   /* prescaler 8: 0.5 us ticks */
 
+/* The four outputs, by Arduino pin: D5 OC3A, D2 OC3B, D3 OC3C, D6 OC4A. Motor i goes to
+ * QG_MOTOR_PIN_i (the frame's table in quadgen.codegen.model, through qg_params.h); a pin that
+ * is not one of the four does not compile. */
+#define ESC_OCR_PIN5 OCR3A
+#define ESC_OCR_PIN2 OCR3B
+#define ESC_OCR_PIN3 OCR3C
+#define ESC_OCR_PIN6 OCR4A
+#define ESC_CAT(a, b) a##b
+#define ESC_OCR(pin) ESC_CAT(ESC_OCR_PIN, pin)
+#ifndef QG_MOTOR_PIN_1   /* the chapter's plus frame: 1 front D5, 2 right D2, 3 back D3, 4 left D6 */
+#define QG_MOTOR_PIN_1 5
+#define QG_MOTOR_PIN_2 2
+#define QG_MOTOR_PIN_3 3
+#define QG_MOTOR_PIN_4 6
+#endif
+#if QG_MOTOR_PIN_1 + QG_MOTOR_PIN_2 + QG_MOTOR_PIN_3 + QG_MOTOR_PIN_4 != 16 || \
+    QG_MOTOR_PIN_1 * QG_MOTOR_PIN_2 * QG_MOTOR_PIN_3 * QG_MOTOR_PIN_4 != 180
+#error "QG_MOTOR_PIN_1..4 must be the ESC outputs 5, 2, 3 and 6, each once"
+#endif
+
 uint16_t qg_esc_us[4];
 
 static uint16_t clamp_us(uint16_t us)
@@ -25,10 +45,10 @@ void qg_esc_write_us(const uint16_t us[4])
         t[i] = (uint16_t)(qg_esc_us[i] * 2U - 1U);   /* high for OCR+1 ticks */
     }
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        OCR3A = t[0];
-        OCR3B = t[1];
-        OCR3C = t[2];
-        OCR4A = t[3];
+        ESC_OCR(QG_MOTOR_PIN_1) = t[0];
+        ESC_OCR(QG_MOTOR_PIN_2) = t[1];
+        ESC_OCR(QG_MOTOR_PIN_3) = t[2];
+        ESC_OCR(QG_MOTOR_PIN_4) = t[3];
     }
 }
 

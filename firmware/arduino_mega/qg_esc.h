@@ -1,5 +1,6 @@
 /* Four ESC outputs at QG_ESC_HZ (400 Hz) on Timer3 OC3A/OC3B/OC3C (D5, D2, D3) and Timer4
- * OC4A (D6), fast PWM with ICR as TOP, 0.5 us resolution. */
+ * OC4A (D6), fast PWM with ICR as TOP, 0.5 us resolution. The us[4] arrays are in motor order;
+ * motor i's pin is QG_MOTOR_PIN_i (qg_params.h, from the frame's table). */
 #ifndef QG_ESC_H
 #define QG_ESC_H
 
