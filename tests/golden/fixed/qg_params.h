@@ -36,6 +36,10 @@
 #define QG_TILT_LIMIT_DEG 40.0f
 #define QG_BENCH_MODE 1
 #define QG_POSITION_TIMEOUT_MS 100
+#define QG_MOTOR_PIN_1 5
+#define QG_MOTOR_PIN_2 2
+#define QG_MOTOR_PIN_3 3
+#define QG_MOTOR_PIN_4 6
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f
