@@ -120,6 +120,14 @@ def frame_name(where: str, value: Any) -> str:
     return value
 
 
+def imu_rotation(where: str, value: Any) -> str:
+    from quadgen.codegen.imu import ROTATION_NAMES
+    if value not in ROTATION_NAMES:
+        raise ConfigError(f"{where}: unknown rotation {value!r}; use an ArduPilot board rotation in lower case "
+                          f"({', '.join(ROTATION_NAMES[:4])}, ..., {ROTATION_NAMES[-1]}; docs/hardware.md lists them)")
+    return value
+
+
 def firmware_mode(where: str, value: Any) -> str:
     if value not in ("bench", "flight"):
         raise ConfigError(f"{where}: must be \"bench\" (attitude loops, the chapter's rig) or \"flight\" "
@@ -222,6 +230,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "accel_fs_g": one_of(2.0, 4.0, 8.0, 16.0),
         "acc_offset": accel_offset,
     },
+    "imu": {"rotation": imu_rotation},
     "firmware": {
         "outer_rate_hz": whole_between(1, 1000, "Hz"),
         "esc_us": pulse_range,
@@ -252,6 +261,7 @@ class Config:
     envelope: dict[str, float]
     estimator: dict[str, Any]
     firmware: dict[str, Any]
+    imu: dict[str, Any] = dataclasses.field(default_factory=lambda: {"rotation": "none"})
     source: str = "os4.toml (default)"
     frame: str = DEFAULT_FRAME   # [quad] frame: a key of quadgen.codegen.model.FRAMES
 
@@ -375,6 +385,7 @@ def load_config(path: str | Path | None = None) -> Config:
         envelope=merged["envelope"],
         estimator=merged["estimator"],
         firmware=merged["firmware"],
+        imu=merged["imu"],
         source=str(path) if path is not None else origin,
         frame=frame,
     )

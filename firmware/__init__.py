@@ -23,6 +23,9 @@ BENCH_TRAVEL_DEG = 45.0
 # cause when the board will not arm.
 RATE_REFUSED_TEXT = "FAULT loop rate refused"
 RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"
+# qg_platform.c's t_mount: at rest the accelerometer (turned by [imu] rotation) does not read
+# gravity down the body z axis; the board never calibrates, so never arms
+MOUNT_TEXT = "imu mount: gravity not down, check [imu] rotation"
 
 
 def platform_default(name: str) -> float:

@@ -233,6 +233,11 @@ class Harness:
             raise PilError(f"simulated chip stopped (state {pwm.cpu_state}) at t = {self.t_us / 1e6:.3f} s")
         return pwm
 
+    def registers(self) -> list[int]:
+        """The simulated chip's data registers 0x3B..0x48 now, as signed words: ax ay az temp gx gy gz."""
+        data = bytes.fromhex(self.request("regs").split()[1])
+        return [int.from_bytes(data[i:i + 2], "big", signed=True) for i in range(0, 14, 2)]
+
     def set(self, name: str, value: float) -> None:
         self.request(f"set {name} {value!r}")
 
@@ -420,11 +425,14 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None):
-        from quadgen.codegen import model
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, imu_mount: str = "none"):
+        from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
         self.fw, self.law, self.bench = fw, fw.law, bench
+        # the simulated chip as it sits on the frame: body-frame motion in the chip's axes
+        self.imu_mount = imu_mount
+        self.to_chip = imu.matrix(imu_mount).T
         self.quad = self.law.config.quad
         out = Path(out) if out else None
         if out:
@@ -468,7 +476,7 @@ class Board:
         if self.send_heartbeats and self.t >= self._next_hb:
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
-        pwm = self.harness.step(STEP_US, acc, gyro)
+        pwm = self.harness.step(STEP_US, self.to_chip @ np.asarray(acc), self.to_chip @ np.asarray(gyro))
         self.pwm = pwm
         self.link.poll(self.t)
         omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
@@ -650,20 +658,24 @@ class FlightBoard(Board):
         return t_arm
 
 
-def flight_board(fw: BuiltFirmware, out: Path | None = None) -> Board:
+def flight_board(fw: BuiltFirmware, out: Path | None = None, imu_mount: str = "none") -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
     boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
+    from quadgen.codegen import imu
     from quadgen.codegen.scenarios import make_scenario
-    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
+    # acc_offset is in the body's axes (the firmware subtracts it after turning the counts); the
+    # chip's own bias is in the chip's
+    bias = imu.matrix(imu_mount).T @ np.asarray(fw.law.config.estimator["acc_offset"])
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(bias), imu_mount=imu_mount)
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
 
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float = 4.0,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
-            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, imu_mount: str = "none") -> PilRun:
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
@@ -675,7 +687,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         raise PilError(f"scenario {scenario} needs a firmware built in "
                        f"{'flight' if flight_mode else 'bench'} mode, this one is in {built_mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = flight_board(fw, out) if flight_mode else Board(fw, bench=scenario.startswith("bench"), out=out)
+    board = flight_board(fw, out, imu_mount) if flight_mode else \
+        Board(fw, bench=scenario.startswith("bench"), out=out, imu_mount=imu_mount)
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None

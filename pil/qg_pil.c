@@ -13,6 +13,7 @@
  *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n bytes>,
  *   fault wdreset, fault uart_slow <baud|0>        -> ok
  *   stats -> stats <key=value ...>
+ *   regs -> data <hex>      the MPU-6050's 14 data registers 0x3B..0x48 as they are now
  *   eeprom peek <offset> <n> -> data <hex>      eeprom save -> ok (also done at quit)
  *   quit  -> bye
  * Any other line -> err <text>. Everything simavr prints goes to stderr.
@@ -436,6 +437,8 @@ int main(int argc, char **argv)
                   (unsigned long long)uart.rx_delivered, (unsigned long long)uart.tx_dropped,
                   (unsigned long long)forced_resets,
                   mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C]);
+        else if (!strcmp(line, "regs"))
+            reply_hex(&mpu.reg[0x3B], 14);   /* the chip's data registers ACCEL_XOUT_H..GYRO_ZOUT_L now */
         else if (!strcmp(line, "peek")) {
             /* peek <data address> <n>: n bytes of SRAM as hex (a firmware variable by symbol) */
             unsigned long addr = 0, n = 0;

@@ -53,7 +53,8 @@ def params_header(law, numeric: str) -> str:
     rate_hz = f"{rate:.0f}UL" if rate == int(rate) else float_literal(rate, "ctrl_rate")
     return render("qg_params.h.j2", banner=banner(law.name, numeric, config), ctrl_rate_hz=rate_hz,
                   ctrl_dt=float_literal(1.0 / rate, "1/ctrl_rate"), quad=quad, controller=ctrl, gains=gains,
-                  estimator=estimator_macros(config), firmware=firmware_macros(config))
+                  estimator=estimator_macros(config),
+                  firmware=firmware_macros(config) + frame_macros(config) + imu_macros(config))
 
 
 def firmware_macros(config: Config) -> list[tuple[str, str]]:
@@ -66,8 +67,13 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_ARM_LEVEL_DEG", float_literal(fw["arm_level_deg"], "[firmware] arm_level_deg")),
             ("QG_TILT_LIMIT_DEG", float_literal(fw["tilt_limit_deg"], "[firmware] tilt_limit_deg")),
             ("QG_BENCH_MODE", "1" if fw["mode"] == "bench" else "0"),
-            ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"])),
-            *frame_macros(config)]
+            ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"]))]
+
+
+def imu_macros(config: Config) -> list[tuple[str, str]]:
+    """[imu] rotation: the body axes as expressions of the chip's raw counts (qg_imu.c)."""
+    from quadgen.codegen.imu import c_macros
+    return c_macros(config.imu["rotation"])
 
 
 def frame_macros(config: Config) -> list[tuple[str, str]]:

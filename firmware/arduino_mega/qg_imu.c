@@ -16,6 +16,8 @@
 
 static uint8_t last_raw[14];
 
+#include "qg_imu_mount.h"
+
 float qg_imu_gyro_scale(void)  /* rad/s per LSB */
 {
     return (3.14159265f / 180.0f) / (131.0f / (float)(1 << QG_MPU_GYRO_FS));
@@ -98,6 +100,10 @@ qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who)
     if (st != QG_TWI_OK)
         return st;
     memcpy(s->raw, burst, sizeof burst);
+#if QG_IMU_ROTATION != 0
+    qg_imu_to_body(s->raw);                /* everything after this reads body-frame counts */
+    qg_imu_to_body(s->raw + 8);
+#endif
     if (who_mode && who_st == QG_TWI_OK)
         *who = who_byte;
     return QG_TWI_OK;
@@ -108,4 +114,11 @@ uint8_t qg_imu_same_as_last(const qg_imu_sample_t *s)
     uint8_t same = memcmp(s->raw, last_raw, 14) == 0;
     memcpy(last_raw, s->raw, 14);
     return same;
+}
+
+uint8_t qg_imu_gravity_down(const qg_imu_sample_t *s)
+{
+    /* at rest the accelerometer reads +1 g up the body z axis (the reaction to gravity); below
+       half of it (tilted past 60 degrees, on its side, upside down) the mounting is wrong */
+    return qg_imu_raw(s, 2) > (int16_t)((16384L >> QG_MPU_ACCEL_FS) / 2);
 }

@@ -7,7 +7,8 @@
 #include "qg_twi.h"
 
 typedef struct {
-    uint8_t raw[14]; /* the burst as read: ax ay az temp gx gy gz, big-endian int16 (body frame) */
+    uint8_t raw[14]; /* the burst: ax ay az temp gx gy gz, big-endian int16, turned from the chip's
+                        axes into the body's by qg_imu_collect() ([imu] rotation) */
 } qg_imu_sample_t;
 
 /* raw word k of the burst: 0..2 accel x/y/z, 3 temperature, 4..6 gyro x/y/z (LSB) */
@@ -31,5 +32,8 @@ qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who);
 float qg_imu_gyro_scale(void);                        /* rad/s per gyro LSB (QG_MPU_GYRO_FS) */
 qg_twi_status_t qg_imu_whoami(uint8_t *who);
 uint8_t qg_imu_same_as_last(const qg_imu_sample_t *s); /* bit-identical to the previous read */
+/* the sample's (body-frame) accelerometer has gravity down the body z axis, within 60 degrees:
+ * a board at rest that fails it has its chip mounted otherwise than [imu] rotation says */
+uint8_t qg_imu_gravity_down(const qg_imu_sample_t *s);
 
 #endif

@@ -257,11 +257,12 @@ static const char t_ee_loaded[] PROGMEM = "level: acc_offset from EEPROM";
 static const char t_ee_stored[] PROGMEM = "level: acc_offset stored in EEPROM";
 static const char t_ee_erased[] PROGMEM = "level: EEPROM record erased, config acc_offset after reset";
 static const char t_rate_busy[] PROGMEM = "rate check: background busy (link?), repeating";
+static const char t_mount[] PROGMEM = "imu mount: gravity not down, check [imu] rotation";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
                                             t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail,
-                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy};
+                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy, t_mount};
 enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL,
-       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY };
+       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY, TX_MOUNT };
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -512,8 +513,17 @@ static void read_imu(void)
 static void calibrate(void)
 {
     uint8_t i, w;
+    static uint8_t mount_said;
     if (!imu_fresh) {
         calib_n = 0;               /* needs an unbroken still window */
+        return;
+    }
+    if (!qg_imu_gravity_down(&imu)) {   /* chip mounted otherwise than [imu] rotation: never arms */
+        calib_n = 0;
+        if (!mount_said) {
+            mount_said = 1;
+            say(TX_MOUNT);
+        }
         return;
     }
     w = still_window_add(&calib_n, gsum, 4);

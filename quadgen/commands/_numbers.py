@@ -56,3 +56,13 @@ PHASE_SECONDS_OR_0 = number(0, 3600, low_open=False, what="a time in seconds")
 def count(high: int, what: str = "a count") -> Callable[[str], int]:
     """A parser of whole numbers in [1, high]."""
     return number(1, high, kind=int, low_open=False, what=what)
+
+
+def rotation(text: str) -> str:
+    """An IMU mounting: one of ArduPilot's board rotations in lower case ([imu] rotation's names)."""
+    from quadgen.codegen.params import imu_rotation
+    from quadgen.errors import ConfigError
+    try:
+        return imu_rotation("rotation", text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("rotation: ")) from None

@@ -1,7 +1,7 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
 
-from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
+from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number, rotation
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
 
@@ -27,6 +27,9 @@ def register(sub) -> None:
     p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
                    help=f"loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz; seed: "
                         + ", ".join(f"{n} {r:g} Hz" for n, r in FLIGHT_RATE_HZ.items()) + ")")
+    p.add_argument("--imu-mount", type=rotation, default="none", metavar="ROTATION",
+                   help="how the simulated MPU-6050 sits on the frame, an ArduPilot board rotation in lower case "
+                        "(default: none); the firmware flies it when [imu] rotation says the same")
     p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=run)
@@ -53,7 +56,7 @@ def run(args) -> int:
     fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware",
                         mode="flight" if seed else "bench")
     run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, ctrl_rate=args.ctrl_rate, out=out,
-                   amplitude_deg=args.amplitude, fw=fw)
+                   amplitude_deg=args.amplitude, fw=fw, imu_mount=args.imu_mount)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")

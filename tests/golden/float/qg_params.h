@@ -40,6 +40,10 @@
 #define QG_MOTOR_PIN_2 2
 #define QG_MOTOR_PIN_3 3
 #define QG_MOTOR_PIN_4 6
+#define QG_IMU_ROTATION 0
+#define QG_IMU_BODY_X(x, y, z) ((x))
+#define QG_IMU_BODY_Y(x, y, z) ((y))
+#define QG_IMU_BODY_Z(x, y, z) ((z))
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f
