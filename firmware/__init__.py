@@ -26,6 +26,9 @@ RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"
 # qg_platform.c's t_mount: at rest the accelerometer (turned by [imu] rotation) does not read
 # gravity down the body z axis; the board never calibrates, so never arms
 MOUNT_TEXT = "imu mount: gravity not down, check [imu] rotation"
+# qg_platform.c's t_who_unknown, with the WHO_AM_I byte read: not one of the MPU family the
+# driver knows (qg_imu_family); the board never arms
+WHO_UNKNOWN_TEXT = "imu WHO_AM_I 0x{:02X} unknown: not MPU-6050/6500/92x0"
 
 
 def platform_default(name: str) -> float:

@@ -425,7 +425,8 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None, imu_mount: str = "none"):
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, imu_mount: str = "none",
+                 chip: int = 0x68):
         from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
@@ -441,6 +442,8 @@ class Board:
         self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
                                log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
         self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
+        if chip != 0x68:                       # another of the MPU family, by its WHO_AM_I
+            self.harness.set("chip", chip)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)
         for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):

@@ -15,6 +15,7 @@
 #define R_CONFIG 0x1A
 #define R_GYRO_CONFIG 0x1B
 #define R_ACCEL_CONFIG 0x1C
+#define R_ACCEL_CONFIG2 0x1D           /* MPU-6500 family only: the accelerometer's own DLPF */
 #define R_INT_STATUS 0x3A
 #define R_DATA 0x3B
 #define R_PWR_MGMT_1 0x6B
@@ -22,6 +23,10 @@
 
 static const char *irq_names[2] = {"8>mpu6050.out", "32<mpu6050.in"};
 static const double dlpf_bw_hz[8] = {260, 184, 94, 44, 21, 10, 5, 260};
+/* MPU-6500 / 9250 register map (RM-MPU-6500A, CONFIG and ACCEL_CONFIG 2): the gyro's DLPF in
+ * CONFIG, the accelerometer's in ACCEL_CONFIG2 (A_DLPF_CFG; reset 0: 460 Hz) */
+static const double gyro_bw_6500_hz[8] = {250, 184, 92, 41, 20, 10, 5, 3600};
+static const double accel_bw_6500_hz[8] = {460, 184, 92, 41, 20, 10, 5, 460};
 
 static double uniform(qg_mpu6050_t *m)
 {   /* xorshift64* */
@@ -48,7 +53,8 @@ static void put16(uint8_t *p, double v)
 static void reset_regs(qg_mpu6050_t *m)
 {
     memset(m->reg, 0, sizeof m->reg);
-    m->reg[R_PWR_MGMT_1] = 0x40;   /* sleep after power-up */
+    /* after power-up: the MPU-6050 asleep; the MPU-6500 family awake on the auto-selected clock */
+    m->reg[R_PWR_MGMT_1] = m->family_6500 ? 0x01 : 0x40;
     m->filt_init = 0;
 }
 
@@ -65,13 +71,15 @@ static void take_sample(qg_mpu6050_t *m, double dt)
         return;                       /* asleep or frozen: registers keep their value */
     double acc_lsb = 16384.0 / (double)(1 << ((m->reg[R_ACCEL_CONFIG] >> 3) & 3));   /* LSB per g */
     double gyro_lsb = 131.0 / (double)(1 << ((m->reg[R_GYRO_CONFIG] >> 3) & 3));     /* LSB per deg/s */
-    double bw = dlpf_bw_hz[m->reg[R_CONFIG] & 7];
+    double bw = m->family_6500 ? gyro_bw_6500_hz[m->reg[R_CONFIG] & 7] : dlpf_bw_hz[m->reg[R_CONFIG] & 7];
+    double bw_acc = m->family_6500 ? accel_bw_6500_hz[m->reg[R_ACCEL_CONFIG2] & 7] : bw;
     double a = dt / (dt + 1.0 / (6.283185307179586 * bw));
+    double a_acc = dt / (dt + 1.0 / (6.283185307179586 * bw_acc));
     for (int i = 0; i < 3; i++) {
         double acc = m->true_acc[i] + m->acc_bias[i];
         double gyr = m->true_gyro[i] + m->gyro_bias[i];
         if (!m->filt_init) { m->filt_acc[i] = acc; m->filt_gyro[i] = gyr; }
-        m->filt_acc[i] += a * (acc - m->filt_acc[i]);
+        m->filt_acc[i] += a_acc * (acc - m->filt_acc[i]);
         m->filt_gyro[i] += a * (gyr - m->filt_gyro[i]);
         double an = m->filt_acc[i] + m->acc_noise * gauss(m);
         double gn = m->filt_gyro[i] + m->gyro_noise * gauss(m);
@@ -252,4 +260,13 @@ void qg_mpu6050_attach(qg_mpu6050_t *m, char twi_name)
     m->reset_io.kind = "qg_mpu6050";
     m->reset_io.reset = reset_hook;
     avr_register_io(m->avr, &m->reset_io);
+}
+
+void qg_mpu6050_set_chip(qg_mpu6050_t *m, uint8_t whoami)
+{
+    m->whoami = whoami;
+    /* 0x70 MPU-6500, 0x71 MPU-9250, 0x73 MPU-9255, 0x75 a 9250 without its magnetometer: the
+       6500's accelerometer/gyro registers; anything else behaves as an MPU-6050 */
+    m->family_6500 = whoami == 0x70 || whoami == 0x71 || whoami == 0x73 || whoami == 0x75;
+    reset_regs(m);
 }

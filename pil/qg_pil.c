@@ -9,6 +9,7 @@
  *   step <us> <ax> <ay> <az> <gx> <gy> <gz>   true specific force (m/s^2) and body rates (rad/s)
  *        -> pwm <t_us> <pw1> <pw2> <pw3> <pw4> <period_us> <cpu_state>
  *   set <name> <value>      acc_noise gyro_noise acc_bias_{x,y,z} gyro_bias_{x,y,z} temp
+ *                           chip <WHO_AM_I> (the MPU family member, at power-up)
  *        -> ok
  *   fault nack|sda|freeze <0|1>, fault glitch, fault whoami <v>, fault rxflood <n bytes>,
  *   fault wdreset, fault uart_slow <baud|0>        -> ok
@@ -185,6 +186,7 @@ static void do_set(char *args)
     if (!strcmp(name, "acc_noise")) mpu.acc_noise = val;
     else if (!strcmp(name, "gyro_noise")) mpu.gyro_noise = val;
     else if (!strcmp(name, "temp")) mpu.temp_c = val;
+    else if (!strcmp(name, "chip") && val >= 0 && val <= 255) qg_mpu6050_set_chip(&mpu, (uint8_t)val);
     else if (!strncmp(name, "acc_bias_", 9) && name[9] && strchr(axes, name[9]) && !name[10])
         mpu.acc_bias[strchr(axes, name[9]) - axes] = val;
     else if (!strncmp(name, "gyro_bias_", 10) && name[10] && strchr(axes, name[10]) && !name[11])
@@ -429,14 +431,14 @@ int main(int argc, char **argv)
         else if (!strcmp(line, "stats"))
             reply("stats t_us=%.1f mpu_samples=%llu mpu_bursts=%llu mpu_nacks=%llu mpu_reads=%llu "
                   "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_rx_chip=%llu uart_tx_dropped=%llu forced_resets=%llu "
-                  "mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
+                  "mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x accel_cfg2=%02x",
                   avr->cycle / (F_CPU_HZ / 1e6), (unsigned long long)mpu.samples,
                   (unsigned long long)mpu.bursts, (unsigned long long)mpu.nacks_sent,
                   (unsigned long long)mpu.reads, (unsigned long long)mpu.writes,
                   (unsigned long long)uart.tx_bytes, (unsigned long long)uart.rx_bytes,
                   (unsigned long long)uart.rx_delivered, (unsigned long long)uart.tx_dropped,
                   (unsigned long long)forced_resets,
-                  mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C]);
+                  mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C], mpu.reg[0x1D]);
         else if (!strcmp(line, "regs"))
             reply_hex(&mpu.reg[0x3B], 14);   /* the chip's data registers ACCEL_XOUT_H..GYRO_ZOUT_L now */
         else if (!strcmp(line, "peek")) {

@@ -1,4 +1,4 @@
-/* MPU-6050 register-level driver. See qg_imu.h. */
+/* MPU-6050 / MPU-6500 family register-level driver. See qg_imu.h. */
 #include "qg_imu.h"
 #include "qg_platform_config.h"
 
@@ -10,11 +10,35 @@
 #define R_CONFIG 0x1A
 #define R_GYRO_CONFIG 0x1B
 #define R_ACCEL_CONFIG 0x1C
+#define R_ACCEL_CONFIG2 0x1D            /* MPU-6500 family: the accelerometer's DLPF */
+#define R_SIGNAL_PATH_RESET 0x68
 #define R_ACCEL_XOUT_H 0x3B
 #define R_PWR_MGMT_1 0x6B
 #define R_WHO_AM_I 0x75
 
 static uint8_t last_raw[14];
+static uint8_t who_accepted;            /* the WHO_AM_I the set-up accepted (0: none) */
+
+uint8_t qg_imu_family(uint8_t who)
+{
+    switch (who) {
+    case 0x68:              /* MPU-6050 (and MPU-6000) */
+    case 0x72:              /* GY-521 clones: MPU-6050 registers */
+        return QG_IMU_MPU6050;
+    case 0x70:              /* MPU-6500 */
+    case 0x71:              /* MPU-9250 */
+    case 0x73:              /* MPU-9255 */
+    case 0x75:              /* MPU-9250 boards without the magnetometer: MPU-6500 registers */
+        return QG_IMU_MPU6500;
+    default:
+        return 0;
+    }
+}
+
+uint8_t qg_imu_who_accepted(void)
+{
+    return who_accepted;
+}
 
 #include "qg_imu_mount.h"
 
@@ -39,17 +63,27 @@ static void wait_ms(uint16_t ms)
 qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
 {
     qg_twi_status_t s;
-    uint8_t div, back[4];
+    uint8_t div, back[5], family, n;
     *whoami = 0;
+    who_accepted = 0;
     s = qg_imu_whoami(whoami);
     if (s != QG_TWI_OK)
         return s;
-    if (*whoami != 0x68)
+    family = qg_imu_family(*whoami);
+    if (!family)
         return QG_TWI_ERROR;
     if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_PWR_MGMT_1, 0x80)) != QG_TWI_OK)   /* device reset */
         return s;
     wait_ms(100);
-    if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_PWR_MGMT_1, 0x01)) != QG_TWI_OK)   /* wake, PLL X gyro */
+    if (family == QG_IMU_MPU6500) {
+        /* the 6500's register map: reset the gyro, accelerometer and temperature signal paths
+           after the device reset */
+        if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_SIGNAL_PATH_RESET, 0x07)) != QG_TWI_OK)
+            return s;
+        wait_ms(100);
+    }
+    /* wake on the X gyro's PLL (MPU-6050) / the best clock available (6500: CLKSEL 1) */
+    if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_PWR_MGMT_1, 0x01)) != QG_TWI_OK)
         return s;
     wait_ms(10);
     /* sample rate = 1 kHz / (1 + div) with the DLPF on; at least the loop rate */
@@ -58,13 +92,19 @@ qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
     if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_CONFIG, QG_MPU_DLPF & 7)) != QG_TWI_OK) return s;
     if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_GYRO_CONFIG, (QG_MPU_GYRO_FS & 3) << 3)) != QG_TWI_OK) return s;
     if ((s = qg_twi_write_reg(QG_MPU_ADDR, R_ACCEL_CONFIG, (QG_MPU_ACCEL_FS & 3) << 3)) != QG_TWI_OK) return s;
-    if ((s = qg_twi_read_regs(QG_MPU_ADDR, R_SMPLRT_DIV, back, 4)) != QG_TWI_OK)
+    /* the 6500 filters its accelerometer by ACCEL_CONFIG2 (460 Hz after reset): the same
+       bandwidth code as the gyro's (2: 92 Hz; the 6050's DLPF 2 is 94 Hz for both) */
+    if (family == QG_IMU_MPU6500 &&
+        (s = qg_twi_write_reg(QG_MPU_ADDR, R_ACCEL_CONFIG2, QG_MPU_DLPF & 7)) != QG_TWI_OK) return s;
+    n = family == QG_IMU_MPU6500 ? 5 : 4;
+    if ((s = qg_twi_read_regs(QG_MPU_ADDR, R_SMPLRT_DIV, back, n)) != QG_TWI_OK)
         return s;
     if (back[0] != div || back[1] != (QG_MPU_DLPF & 7) || back[2] != ((QG_MPU_GYRO_FS & 3) << 3) ||
-        back[3] != ((QG_MPU_ACCEL_FS & 3) << 3))
+        back[3] != ((QG_MPU_ACCEL_FS & 3) << 3) || (n == 5 && back[4] != (QG_MPU_DLPF & 7)))
         return QG_TWI_ERROR;
     wait_ms(20);                                 /* first samples through the DLPF */
     memset(last_raw, 0, sizeof last_raw);
+    who_accepted = *whoami;
     return QG_TWI_OK;
 }
 

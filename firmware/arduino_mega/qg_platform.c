@@ -257,12 +257,14 @@ static const char t_ee_loaded[] PROGMEM = "level: acc_offset from EEPROM";
 static const char t_ee_stored[] PROGMEM = "level: acc_offset stored in EEPROM";
 static const char t_ee_erased[] PROGMEM = "level: EEPROM record erased, config acc_offset after reset";
 static const char t_rate_busy[] PROGMEM = "rate check: background busy (link?), repeating";
+static const char t_who_unknown[] PROGMEM = "imu WHO_AM_I 0x?? unknown: not MPU-6050/6500/92x0";   /* ?? = the byte */
 static const char t_mount[] PROGMEM = "imu mount: gravity not down, check [imu] rotation";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
                                             t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail,
-                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy, t_mount};
+                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy, t_mount, t_who_unknown};
 enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL,
-       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY, TX_MOUNT };
+       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY, TX_MOUNT, TX_WHO_UNKNOWN };
+static uint8_t who_unknown;               /* the WHO_AM_I byte that was not one of the family */
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -495,7 +497,7 @@ static void read_imu(void)
         }
         imu_fresh = frozen_n < IMU_FROZEN_N;
         if (who >= 0)
-            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
+            whoami_bad_n = who == qg_imu_who_accepted() ? 0 : (uint16_t)(whoami_bad_n + 1);
     } else {
         imu_last_err = (uint8_t)st;
         imu_errors++;
@@ -971,7 +973,16 @@ static void send_text(void)
     }
     strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
     buf[sizeof buf - 1] = 0;
-    qg_tlm_statustext(id < QG_N_FAULTS ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
+    if (id == TX_WHO_UNKNOWN) {           /* the byte read, in hex, at the "??" */
+        static const char hex[] = "0123456789ABCDEF";
+        char *at = strchr(buf, '?');
+        if (at) {
+            at[0] = hex[who_unknown >> 4];
+            at[1] = hex[who_unknown & 15];
+        }
+    }
+    qg_tlm_statustext(id < QG_N_FAULTS || id == TX_MOUNT || id == TX_WHO_UNKNOWN ? 2 : 6,
+                      buf);                            /* MAV_SEVERITY_CRITICAL / INFO */
 }
 
 static void send_frame(uint8_t m, uint32_t now)
@@ -1156,9 +1167,11 @@ void qg_platform_setup(void)
             break;
     }
     if (st != QG_TWI_OK) {
-        if (st == QG_TWI_ERROR && who != 0x68)
+        if (st == QG_TWI_ERROR && !qg_imu_family(who)) {
             whoami_bad_n = 2;
-        else {
+            who_unknown = who;
+            say(TX_WHO_UNKNOWN);
+        } else {
             imu_fail_n = IMU_FAIL_N;
             imu_last_err = (uint8_t)st;
         }
