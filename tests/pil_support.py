@@ -35,3 +35,12 @@ def armed_board(fw, **kw):
     board.run_for(0.3)
     assert not outputs_off(board), board.pwm.us     # motors spin at hover thrust
     return board
+
+
+def arm_after_boot(board, boot_s: float = 2.5) -> list[str]:
+    """Boot with thrust at zero, ask to arm once, wait 0.3 s; the board's texts so far."""
+    board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+    board.run_for(boot_s)
+    board.link.arm(True)
+    board.run_for(0.3)
+    return [s for _, s in board.texts()]

@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from pil_support import require_toolchain
+from pil_support import arm_after_boot, require_toolchain
 from quadgen.firmware import MOUNT_TEXT
 
 pytestmark = pytest.mark.slow
@@ -84,11 +84,7 @@ def test_chip_upside_down_is_refused_before_arming(fw_none):
     from quadgen.pil.driver import Board
     board = Board(fw_none, bench=True, imu_mount="roll_180")
     try:
-        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        board.run_for(2.5)
-        board.link.arm(True)
-        board.run_for(0.3)
-        texts = [s for _, s in board.texts()]
+        texts = arm_after_boot(board)
         assert MOUNT_TEXT in texts and not any("calibrated" in s for s in texts)
         assert not board.armed() and all(us == pytest.approx(1000.0, abs=0.01) for us in board.pwm.us)
     finally:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pil_support import build, outputs_off
+from pil_support import arm_after_boot, build, outputs_off
 from quadgen.firmware import WHO_UNKNOWN_TEXT
 
 pytestmark = pytest.mark.slow
@@ -38,11 +38,7 @@ def test_unknown_whoami_is_named_and_refused(fw):
     from quadgen.pil.driver import Board
     board = Board(fw, bench=True, chip=0x5A)
     try:
-        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        board.run_for(2.5)
-        board.link.arm(True)
-        board.run_for(0.3)
-        texts = [s for _, s in board.texts()]
+        texts = arm_after_boot(board)
         assert WHO_UNKNOWN_TEXT.format(0x5A) in texts
         assert not board.armed() and board.faults() & 4 and outputs_off(board)
     finally:
