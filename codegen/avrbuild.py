@@ -5,6 +5,7 @@ arduino-cli is used when installed; otherwise avr-gcc directly against Debian's 
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import re
@@ -67,8 +68,38 @@ def compile_object(src: Path, obj: Path, includes: list[Path], werror: bool, ext
     if src.suffix == ".S":
         cmd = [tool("avr-gcc"), "-c", *COMMON, *CORE_DEFS, "-x", "assembler-with-cpp", *[f"-I{d}" for d in includes]]
     obj.parent.mkdir(parents=True, exist_ok=True)
+    cached = _object_cache(cmd, src)
+    if cached is not None and cached.exists():
+        shutil.copyfile(cached, obj)
+        return obj
     _run(cmd + [str(src), "-o", str(obj)], f"avr compile of {src.name}")
+    if cached is not None:
+        tmp = cached.with_name(f"{cached.name}.{os.getpid()}")
+        shutil.copyfile(obj, tmp)
+        tmp.replace(cached)
     return obj
+
+
+@functools.lru_cache(maxsize=None)
+def _version(compiler: str) -> str:
+    return _run([compiler, "--version"], f"{Path(compiler).name} --version").splitlines()[0]
+
+
+def _object_cache(cmd: list[str], src: Path) -> Path | None:
+    """Where the object of this compile is kept, keyed by the compiler, its flags and the source
+    as preprocessed (every header it includes, by content, not by name or date); None when
+    QUADGEN_OBJ_CACHE is "off". Identical sources give identical code, so a cached object is the
+    one the compiler would make again (only its debug info may name another source path)."""
+    if os.environ.get("QUADGEN_OBJ_CACHE", "") == "off":
+        return None
+    pre = subprocess.run(cmd + ["-E", "-P", str(src)], capture_output=True)
+    if pre.returncode != 0:
+        return None  # the real compile reports the error
+    flags = [a for a in cmd[1:] if not a.startswith("-I")]  # where headers are found: in the text
+    key = hashlib.sha256(repr((_version(cmd[0]), flags, src.suffix)).encode() + b"\0" + pre.stdout).hexdigest()[:24]
+    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen" / "avr-obj"
+    root.mkdir(parents=True, exist_ok=True)
+    return root / f"{src.stem}-{key}.o"
 
 
 def core_library(cache: Path | None = None) -> Path:
@@ -76,8 +107,7 @@ def core_library(cache: Path | None = None) -> Path:
     core, variant = ARDUINO_AVR / "cores" / "arduino", ARDUINO_AVR / "variants" / "mega"
     if not (core / "Arduino.h").exists():
         raise ToolchainError(f"Arduino core not found at {core}: install arduino-cli, or on Debian apt-get install {DEBIAN_PACKAGES}")
-    version = _run([tool("avr-gcc"), "--version"], "avr-gcc --version").splitlines()[0]
-    key = hashlib.sha256(repr((version, COMMON, CORE_DEFS, str(core))).encode()).hexdigest()[:12]
+    key = hashlib.sha256(repr((_version(tool("avr-gcc")), COMMON, CORE_DEFS, str(core))).encode()).hexdigest()[:12]
     root = cache or Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen" / f"avr-core-{key}"
     lib = root / "core.a"
     if lib.exists():

@@ -1,7 +1,13 @@
 #!/usr/bin/env bash
-# The whole test suite (unit, proofs, emitter, SIL, PIL in simavr, host end-to-end), in the
-# virtual environment made by scripts/setup.sh. Extra arguments go to pytest.
+# The test suite in the virtual environment made by scripts/setup.sh, on every core (pytest-xdist).
+#   bash scripts/test.sh           the whole suite (unit, proofs, emitter, SIL, PIL in simavr, host end-to-end)
+#   bash scripts/test.sh --quick   the quick tier for the inner loop: everything not marked slow
+# Other arguments go to pytest (e.g. -n 0 to run in one process, -k NAME to pick tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export PATH="$PWD/.venv/bin:$PATH"
-exec python -m pytest -q -p no:cacheprovider "$@"
+args=()
+for a in "$@"; do
+    if [ "$a" = "--quick" ]; then args+=(-m "not slow"); else args+=("$a"); fi
+done
+exec python -m pytest -q -p no:cacheprovider -n auto --dist loadfile "${args[@]}"
