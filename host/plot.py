@@ -1,5 +1,6 @@
 """Pitch/roll step responses against their setpoints (the chapter's figures 8-9), U2/U3 below,
-with overshoot, rise time and steady-state error annotated; any number of run CSVs overlaid
+with overshoot, rise time and steady-state error annotated (quadgen.codegen.stepresponse's
+definitions); any number of run CSVs overlaid
 (sim, sil, pil or board telemetry: the shared run-log columns, radians)."""
 from __future__ import annotations
 
@@ -7,11 +8,11 @@ import csv
 import math
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from quadgen.codegen.stepresponse import TAIL_FRACTION, StepMetrics, step_metrics
 from quadgen.errors import QuadgenError
 
 
@@ -23,67 +24,6 @@ REQUIRED = ("t", "phi", "theta")
 
 
 # --------------------------------------------------------------------------- metrics
-@dataclass
-class StepMetrics:
-    t_step: float
-    start: float          # value before the step
-    target: float         # setpoint after the step
-    final: float          # steady-state value of the response (mean over the last tail)
-    overshoot_pct: float  # (peak - final) / (final - start), in %, 0 if no overshoot
-    rise_time: float      # first crossing of lo..hi of the way from start to final (s); nan if never
-    ss_error: float       # target - final
-    peak: float
-    t_peak: float
-
-
-def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float:
-    """First time y reaches ``level`` going from below (y already normalised: rising), linearly
-    interpolated between samples; nan if it never does."""
-    above = np.nonzero(y >= level)[0]
-    if above.size == 0:
-        return math.nan
-    k = int(above[0])
-    if k == 0:
-        return float(t[0])
-    y0, y1 = y[k - 1], y[k]
-    return float(t[k - 1] + (level - y0) * (t[k] - t[k - 1]) / (y1 - y0))
-
-
-def step_metrics(t, y, target: float, t_step: float | None = None, start: float | None = None,
-                 tail: float = 0.1, rise: tuple[float, float] = (0.1, 0.9)) -> StepMetrics:
-    """Metrics of one step response ``y(t)`` towards ``target``.
-
-    The step happens at ``t_step`` (default t[0]); ``start`` is the value before it (default y at
-    t_step). The steady state is the mean of the last ``tail`` fraction of the window. Overshoot
-    and rise time are relative to the travel start -> steady state (the usual control-textbook
-    definitions); the steady-state error is target - steady state.
-    """
-    t = np.asarray(t, float)
-    y = np.asarray(y, float)
-    if t.size < 3 or t.size != y.size:
-        raise PlotError("a step response needs at least 3 samples of t and y")
-    if t_step is None:
-        t_step = float(t[0])
-    sel = t >= t_step
-    ts, ys = t[sel], y[sel]
-    if ts.size < 3:
-        raise PlotError(f"fewer than 3 samples after the step at t={t_step:g}")
-    if start is None:
-        start = float(ys[0])
-    n_tail = max(1, int(round(tail * ts.size)))
-    final = float(np.mean(ys[-n_tail:]))
-    travel = final - start
-    if abs(travel) < 1e-12:
-        return StepMetrics(t_step, start, target, final, math.nan, math.nan, target - final,
-                           float(ys[0]), float(ts[0]))
-    z = (ys - start) / travel  # 0 -> 1, rising, whatever the step's sign
-    kp = int(np.argmax(z))
-    over = max(0.0, float(z[kp]) - 1.0) * 100.0
-    r_lo, r_hi = _crossing(ts, z, rise[0]), _crossing(ts, z, rise[1])
-    return StepMetrics(t_step, start, target, final, over, r_hi - r_lo, target - final,
-                       float(ys[kp]), float(ts[kp]))
-
-
 def find_steps(t, ref, min_step: float = math.radians(0.5)) -> list[int]:
     """Indices where the setpoint jumps by at least ``min_step``."""
     ref = np.asarray(ref, float)
@@ -99,8 +39,8 @@ def axis_metrics(run: dict, axis: str, min_step: float = math.radians(0.5)) -> S
     Telemetry logs the setpoint as the board echoes it (ATTITUDE_TARGET at half the ATTITUDE
     rate), so the logged step can trail the response by a frame or two. The window therefore
     opens a margin (50 ms, at least 3 samples) before the logged step and closes the same margin
-    before the next one; the start value is the steady state before the step (mean of the last
-    10 % of the previous segment)."""
+    before the next one; the start value is the steady state before the step (the mean of the previous
+    segment's tail window)."""
     ref = run.get(f"{axis}_d")
     if ref is None:
         return None
@@ -127,7 +67,7 @@ def axis_metrics(run: dict, axis: str, min_step: float = math.radians(0.5)) -> S
         return None
     seg = y[prev + (m if j > 0 else 0) : a]
     seg = seg[np.isfinite(seg)]
-    start = float(np.mean(seg[-max(1, int(0.1 * seg.size)):])) if seg.size else float(y[a])
+    start = float(np.mean(seg[-max(1, int(TAIL_FRACTION * seg.size)):])) if seg.size else float(y[a])
     return step_metrics(t[a:b], y[a:b], float(ref[i0]), t_step=float(t[a]), start=start)
 
 

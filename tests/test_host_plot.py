@@ -1,4 +1,4 @@
-"""Step metrics against closed-form second-order responses; the plot command on run CSVs."""
+"""The plot command on run CSVs: the largest setpoint step of each axis measured, figures overlaid."""
 from __future__ import annotations
 
 import csv
@@ -10,52 +10,13 @@ import time
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from quadgen.cli import main
-from quadgen.host.plot import axis_metrics, find_steps, live, read_run, step_metrics
+from quadgen.host.plot import axis_metrics, find_steps, live, read_run
+from test_step_response import second_order
 
 SIM_COLUMNS = ("t,x,y,z,vx,vy,vz,phi,theta,psi,dphi,dtheta,dpsi,x_d,y_d,z_d,psi_d,phi_d,theta_d,"
                "U1,U2,U3,U4,w1,w2,w3,w4").split(",")
-
-
-def second_order(t, zeta, wn, amp=1.0, gain=1.0, start=0.0):
-    """Unit-step response of wn^2 / (s^2 + 2 zeta wn s + wn^2), scaled: start + amp*gain*(...)"""
-    wd = wn * math.sqrt(1 - zeta**2)
-    phi = math.acos(zeta)
-    s = 1 - np.exp(-zeta * wn * t) / math.sqrt(1 - zeta**2) * np.sin(wd * t + phi)
-    return start + amp * gain * s
-
-
-@pytest.mark.parametrize("zeta,wn,amp,gain,start", [(0.3, 12.0, 0.2, 1.0, 0.0), (0.6, 8.0, -0.1, 0.95, 0.05),
-                                                    (0.8, 20.0, 0.35, 1.02, -0.1)])
-def test_metrics_match_closed_form_second_order(zeta, wn, amp, gain, start):
-    t = np.arange(0.0, 12.0 / (zeta * wn) + 2.0, 1e-3)
-    y = second_order(t, zeta, wn, amp, gain, start)
-    target = start + amp
-    m = step_metrics(t, y, target)
-    wd = wn * math.sqrt(1 - zeta**2)
-    os_exact = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
-    assert m.overshoot_pct == pytest.approx(os_exact, abs=0.01)
-    assert m.t_peak == pytest.approx(math.pi / wd, abs=1.5e-3)
-    assert m.ss_error == pytest.approx(amp * (1 - gain), abs=1e-6)
-    assert m.final == pytest.approx(start + amp * gain, abs=1e-6)
-    # rise time 0 -> 100 %: (pi - acos zeta) / wd exactly
-    m100 = step_metrics(t, y, target, rise=(0.0, 1.0))
-    assert m100.rise_time == pytest.approx((math.pi - math.acos(zeta)) / wd, abs=1e-4)
-    # 10 -> 90 %: the roots of the closed form
-    f = lambda tt, lvl: second_order(np.array([tt]), zeta, wn)[0] - lvl  # noqa: E731
-    t10 = brentq(f, 0.0, math.pi / wd, args=(0.1,))
-    t90 = brentq(f, 0.0, math.pi / wd, args=(0.9,))
-    assert m.rise_time == pytest.approx(t90 - t10, abs=1e-4)
-
-
-def test_no_overshoot_first_order():
-    t = np.arange(0, 3, 1e-3)
-    y = 1 - np.exp(-t / 0.1)
-    m = step_metrics(t, y, 1.0)
-    assert m.overshoot_pct == pytest.approx(0.0, abs=1e-6)
-    assert m.rise_time == pytest.approx(0.1 * math.log(9), abs=1e-4)  # tau ln 9
 
 
 def write_run(path, t, cols: dict, columns=SIM_COLUMNS):

@@ -95,14 +95,13 @@ def test_arming_refused_when_not_level_or_throttle_up(fw):
 
 @pytest.mark.parametrize("scenario,col", [("bench-pitch-step", 7), ("bench-roll-step", 6)])
 def test_bench_step_converges(runs, scenario, col):
-    from quadgen.pil.driver import step_metrics
     run = runs(scenario)
     f = run.flight
-    m = step_metrics(f.t, f.state[:, col], run.step_time, run.amplitude)
+    m = run.step_response()
     late = (f.t > run.step_time + 1.0) & (f.t < f.t[-1] - 0.1)
     err = np.degrees(f.state[late, col] - run.amplitude)
     assert np.abs(err).max() < 1.0, np.abs(err).max()       # within 1 deg of the 10 deg step
-    assert m["rise_time_s"] < 0.5 and m["overshoot_pct"] < 25.0, m
+    assert m.rise_time < 0.5 and m.overshoot_pct < 25.0, m
     other = 6 if col == 7 else 7
     assert np.degrees(np.abs(f.state[f.t > run.step_time, other])).max() < 2.0   # little cross-coupling
     # the firmware's estimate (ATTITUDE) against the plant's truth, after the step

@@ -12,14 +12,12 @@ pytestmark = pytest.mark.slow
 
 @pytest.mark.parametrize("law,numeric", [("smc", "fixed"), ("fl-lqi", "float"), ("backstepping", "fixed")])
 def test_pitch_step_other_laws_and_fixed_point(tmp_path_factory, law, numeric):
-    from quadgen.pil.driver import run_pil, step_metrics
+    from quadgen.pil.driver import run_pil
     fw = build(tmp_path_factory, law=law, numeric=numeric)
     run = run_pil(law, numeric, "bench-pitch-step", duration=3.0, fw=fw)
     f = run.flight
-    m = step_metrics(f.t, f.state[:, 7], run.step_time, run.amplitude)
+    m = run.step_response()
     late = (f.t > run.step_time + 0.8) & (f.t < f.t[-1] - 0.1)
     assert np.degrees(np.abs(f.state[late, 7] - run.amplitude)).max() < 1.0
-    assert m["rise_time_s"] < 0.5 and m["overshoot_pct"] < 25.0, m
+    assert m.rise_time < 0.5 and m.overshoot_pct < 25.0, m
     assert run.named("ovr")[-1][1] == 0.0
-    print(f"{law} {numeric}: flash {fw.flash} B RAM {fw.ram} B, rise {m['rise_time_s']:.3f} s, "
-          f"overshoot {m['overshoot_pct']:.1f} %, c_law max {max(v for _, v in run.named('c_law')):.0f} cycles")

@@ -35,7 +35,8 @@ def _wait_calibrated(board):
 
 
 def test_level_calibration_measures_the_simulated_bias_and_removes_the_pitch_offset(fw):
-    from quadgen.pil.driver import named_values, step_metrics
+    from quadgen.codegen.stepresponse import step_metrics
+    from quadgen.pil.driver import named_values
     board = _board(fw)
     try:
         _wait_calibrated(board)
@@ -61,7 +62,7 @@ def test_level_calibration_measures_the_simulated_bias_and_removes_the_pitch_off
         settled = np.degrees(np.mean(f.state[(f.t > t0 + 2.0), 7]))
         print(f"pitch settles at {settled:.3f} deg")
         assert settled == pytest.approx(10.0, abs=0.1)       # 10.37 deg without the calibration
-        assert step_metrics(f.t, f.state[:, 7], t0, amp)["rise_time_s"] < 0.5
+        assert step_metrics(f.t, f.state[:, 7], amp, t_step=t0).rise_time < 0.5
     finally:
         board.close()
 
