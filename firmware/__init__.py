@@ -10,11 +10,23 @@ from quadgen.errors import ToolchainError
 
 MAVLINK_DIR = "mavlink"
 # The loop rate the MEGA firmware holds with every law in both back ends (highest rate with zero
-# overruns over 10 s in PIL, docs/pil.md); `quadgen build` and `quadgen pil` default to it.
+# overruns over 10 s in PIL, docs/pil.md): bench mode's default.
 FIRMWARE_RATE_HZ = 250.0
 # Flight mode ([firmware] mode = "flight": the full cascade every tick on host position): the rate
 # the firmware holds per numeric back end with the seed scenario's host traffic (PIL, docs/pil.md).
 FLIGHT_RATE_HZ = {"fixed": 640.0, "float": 160.0}
+
+
+def default_rate(mode: str, numeric: str) -> float:
+    """The firmware loop rate when none is given: the one place that decides it (build, flash,
+    pil and the benchmarks ask here)."""
+    return FLIGHT_RATE_HZ[numeric] if mode == "flight" else FIRMWARE_RATE_HZ
+
+
+def default_rates_text() -> str:
+    """The defaults in words, for the commands' --ctrl-rate help."""
+    return (f"{FIRMWARE_RATE_HZ:g} Hz in bench mode, in flight mode "
+            + ", ".join(f"{r:g} Hz {n}" for n, r in FLIGHT_RATE_HZ.items()))
 # The pitch/roll test rig's hard stops (degrees either way): the PIL bench's, and the largest step
 # `quadgen experiment` and `quadgen pil` command.
 BENCH_TRAVEL_DEG = 45.0

@@ -203,15 +203,8 @@ def flash(hex_path: str | Path, port: str | None = "auto", tool: str | None = No
     return res
 
 
-def build_hex(law: str, out_dir: str | Path, extra: list[str] | None = None) -> Path:
-    """`quadgen build --law L` into ``out_dir``; returns the .hex it made."""
-    from quadgen.cli import main
-    out_dir = Path(out_dir)
-    t0 = time.time()
-    rc = main(["build", "--law", law, "--out", str(out_dir), *(extra or [])])
-    if rc != 0:
-        raise FlashError(f"quadgen build --law {law} failed (exit {rc}): fix the build first")
-    hexes = [p for p in out_dir.rglob("*.hex") if p.stat().st_mtime >= t0 - 1]
-    if not hexes:
-        raise FlashError(f"quadgen build --law {law} made no .hex under {out_dir}")
-    return max(hexes, key=lambda p: p.stat().st_mtime)
+def build_hex(law: str, out_dir: str | Path, numeric: str = "float", log=None) -> Path:
+    """The law's firmware built (quadgen.codegen.firmwarebuild: gated, RAM checked) into ``out_dir``;
+    returns its .hex."""
+    from quadgen.codegen.firmwarebuild import build_firmware
+    return build_firmware(law, numeric, out=Path(out_dir), log=log).hex

@@ -12,7 +12,7 @@ to it exactly as a host tool talks to a board. Every wait is bounded (socket tim
                                                 # rxflood <n>, wdreset
     harness.close()
 
-`run_pil(...)` flies a scenario (bench-pitch-step, bench-roll-step, hover) and returns a
+`run_pil(...)` flies a scenario of SCENARIOS (bench-pitch-step, bench-roll-step, hover, seed) and returns a
 `PilRun` with the Flight rows (same CSV columns as `quadgen sim`), the decoded telemetry and the
 raw byte log of the UART.
 """
@@ -38,11 +38,28 @@ from quadgen.errors import QuadgenError, ToolchainError
 F_CPU = 16_000_000
 STEP_US = 1000                       # plant step = lock-step quantum (1 ms of chip time)
 HARNESS_SOURCES = ("qg_pil.c", "qg_mpu6050.c", "qg_uart_pty.c", "qg_mpu6050.h", "qg_uart_pty.h")
-SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
+
+
+
+@dataclass(frozen=True)
+class PilScenario:
+    mode: str              # the firmware mode it needs: bench or flight
+    rig: bool              # on the pitch/roll rig (translation locked), else free flight
+    duration_s: float      # simulated seconds by default (flight: from the arming)
+    step_axis: str | None  # the bench step's axis (theta, phi), None without a step
+    help: str
+
+
+# The PIL scenarios, the one registry (`quadgen pil --scenario` offers these).
+SCENARIOS = {
+    "bench-pitch-step": PilScenario("bench", True, 4.0, "theta", "test rig, translation locked: a pitch step"),
+    "bench-roll-step": PilScenario("bench", True, 4.0, "phi", "test rig, translation locked: a roll step"),
+    "hover": PilScenario("bench", False, 4.0, None, "free flight, attitude hold at hover thrust, taken off by hand"),
+    "seed": PilScenario("flight", False, 60.0, None, "the chapter's spiral with its disturbances: flight-mode firmware, "
+                                              "the full cascade on host position at 100 Hz"),
+}
 GCS_SYSID, GCS_COMPID = 255, 190
-# Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
-# the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
-from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
+from quadgen.codegen.firmwarebuild import BuiltFirmware, build_firmware  # noqa: E402,F401 (re-exported)
 from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT, platform_default  # noqa: E402
 # the start-up check's window and its repeats for a busy background, as the firmware defines them
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
@@ -91,38 +108,6 @@ def build_harness(cache: Path | None = None) -> Path:
         raise ToolchainError(f"PIL harness build failed:\n{' '.join(cmd)}\n{done.stderr.strip()[-3000:]}")
     tmp.replace(exe)
     return exe
-
-
-@dataclass
-class BuiltFirmware:
-    elf: Path
-    hex: Path
-    sketch: Path
-    flash: int
-    ram: int
-    law: object
-
-
-def build_firmware(law_name: str, numeric: str = "float", params: str | None = None,
-                   ctrl_rate: float | None = None, out: Path | None = None, mode: str | None = None) -> BuiltFirmware:
-    """The real firmware: generated law + platform sketch + mavgen headers, compiled for the MEGA.
-
-    ctrl_rate None means DEFAULT_RATE_HZ (not the config's 1000 Hz, which the float laws' loop
-    cannot hold: the firmware would refuse to arm). mode "bench" or "flight" overrides the
-    config's [firmware] mode."""
-    from quadgen.codegen import avrbuild
-    from quadgen.codegen.emit.sketch import write_sketch
-    from quadgen.codegen.laws import build_law
-    from quadgen.codegen.params import load_config, with_firmware_mode
-    from quadgen.firmware import prepare_sketch
-
-    cfg = with_firmware_mode(load_config(params), mode)
-    law = build_law(law_name, cfg, DEFAULT_RATE_HZ if ctrl_rate is None else ctrl_rate)
-    out = Path(out) if out else _cache_root() / "pil-fw"
-    folder = write_sketch(law, numeric, out)
-    prepare_sketch(folder)
-    fw = avrbuild.compile_sketch(folder, out / "build" / folder.name)
-    return BuiltFirmware(fw.elf, fw.hex, folder, fw.size.flash, fw.size.ram, law)
 
 
 def symbols(elf: Path, demangle: bool = False) -> dict[str, tuple[int, int]]:
@@ -402,6 +387,21 @@ class PilRun:
         return [(t, m.value) for t, m in self.telemetry
                 if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
+    def step_response(self):
+        """The bench step's metrics (quadgen.codegen.stepresponse) of the true pitch or roll, from
+        the step to the disarm command (after it the motors stop and the rig falls back)."""
+        from quadgen.codegen.stepresponse import step_metrics
+        if self.step_time is None:
+            raise PilError(f"scenario {self.scenario} has no setpoint step")
+        col = 7 if self.step_axis == "theta" else 6
+        return step_metrics(self.flight.t, self.flight.state[:, col], self.amplitude,
+                            t_step=self.step_time, t_end=self.disarm_time)
+
+    @property
+    def disarm_time(self) -> float | None:
+        """When the driver commanded the disarm (None if it never did)."""
+        return next((t for t, e in self.events if e == "disarm command"), None)
+
 
 class Board:
     """The simulated board flying the plant: harness + MAVLink link + plant, stepped 1 ms at a time.
@@ -648,21 +648,22 @@ def flight_board(fw: BuiltFirmware, out: Path | None = None) -> Board:
     return board
 
 
-def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float = 4.0,
+def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float | None = None,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
             amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
-    flight_mode = scenario == "seed"
+    spec = SCENARIOS[scenario]
+    flight_mode = spec.mode == "flight"
+    duration = spec.duration_s if duration is None else duration
     fw = fw or build_firmware(law_name, numeric, params, ctrl_rate, Path(out) / "firmware" if out else None,
-                              mode="flight" if flight_mode else "bench")
-    built_mode = fw.law.config.firmware["mode"]
-    if built_mode != ("flight" if flight_mode else "bench"):
-        raise PilError(f"scenario {scenario} needs a firmware built in "
-                       f"{'flight' if flight_mode else 'bench'} mode, this one is in {built_mode} mode")
+                              mode=spec.mode)
+    if fw.mode != spec.mode:
+        raise PilError(f"scenario {scenario} needs a firmware built in {spec.mode} mode, "
+                       f"this one is in {fw.mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = flight_board(fw, out) if flight_mode else Board(fw, bench=scenario.startswith("bench"), out=out)
+    board = flight_board(fw, out) if flight_mode else Board(fw, bench=spec.rig, out=out)
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None
@@ -671,8 +672,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
             board.events.append((board.t, "trajectory starts (seed spiral), host position at 100 Hz"))
             board.run_for(max(0.0, duration))
             t_end = board.t
-        elif scenario.startswith("bench"):
-            axis = "theta" if scenario == "bench-pitch-step" else "phi"
+        elif spec.step_axis:
+            axis = spec.step_axis
             board.run_for(0.5)
             step_time = board.t
             sp = (0.0, amp, 0.0) if axis == "theta" else (amp, 0.0, 0.0)
@@ -705,21 +706,6 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
                       step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats)
     finally:
         board.close()
-
-
-def step_metrics(t: np.ndarray, y: np.ndarray, t0: float, target: float) -> dict[str, float]:
-    """Overshoot (%), 10-90 % rise time (s), steady-state error (last 20 % of the record) of a step."""
-    sel = t >= t0
-    t, y = t[sel] - t0, y[sel]
-    if len(t) < 10 or target == 0:
-        return {"overshoot_pct": float("nan"), "rise_time_s": float("nan"), "steady_state_error": float("nan")}
-    peak = float(np.max(y / target))
-    r10 = np.argmax(y / target >= 0.1)
-    r90 = np.argmax(y / target >= 0.9)
-    rise = float(t[r90] - t[r10]) if (y / target >= 0.9).any() else float("nan")
-    tail = y[int(0.8 * len(y)):]
-    return {"overshoot_pct": max(0.0, (peak - 1.0) * 100.0), "rise_time_s": rise,
-            "steady_state_error": float(target - np.mean(tail))}
 
 
 def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: float):
@@ -819,7 +805,9 @@ def highest_rate_held(law_name: str, numeric: str = "float", rates=(1000, 800, 5
     costs ~0.4 s of simulation (the firmware's rate check ends 0.15 s after its first tick)."""
     tried = []
     for rate in sorted(rates, reverse=True):
-        fw = build_firmware(law_name, numeric, params, float(rate), Path(out) / f"{rate:g}" if out else None, mode)
+        # the chip's budget at each rate, not the flight: no gate (the build's seed flight)
+        fw = build_firmware(law_name, numeric, params, float(rate), Path(out) / f"{rate:g}" if out else None, mode,
+                            gate=False)
         b = loop_budget(fw, seconds)
         tried.append(b)
         if b.held:

@@ -145,7 +145,7 @@ def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_h
     """Build the firmware once, then a fresh armed board per fault."""
     from quadgen.pil.driver import Board, build_firmware
 
-    fw = build_firmware(law, numeric, None, rate_hz, Path(work))
+    fw = build_firmware(law, numeric, None, rate_hz, Path(work), gate=False)  # the firmware's reactions, not the law's flight
     rows = []
     for name in faults or FAULTS:
         board = Board(fw, bench=True)

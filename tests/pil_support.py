@@ -1,4 +1,8 @@
-"""Shared helpers of the PIL/firmware tests (test_pil_*.py, test_firmware_*.py)."""
+"""Shared helpers of the PIL/firmware tests (test_pil_*.py, test_firmware_*.py).
+
+Their firmware is built by the one build function with gate=False: these tests fly the firmware
+itself in simavr; the gate (the law's seed flight in the simulator) is the build command's check,
+tested in test_build_flies.py."""
 from __future__ import annotations
 
 import shutil
@@ -7,7 +11,7 @@ import pytest
 
 from quadgen.pil.faults import outputs_off  # noqa: F401 (the tests import it from here)
 
-RATE_HZ = 250.0          # the firmware rate the PIL tests fly (the float laws hold it)
+from quadgen.firmware import FIRMWARE_RATE_HZ as RATE_HZ  # the bench rate every law holds
 
 
 def require_toolchain():
@@ -23,7 +27,7 @@ def build(tmp_path_factory, law="smc", numeric="float", rate=RATE_HZ, name=None)
     from quadgen.pil.driver import build_firmware
     require_toolchain()
     out = tmp_path_factory.mktemp(name or f"fw_{law}_{numeric}_{int(rate)}")
-    return build_firmware(law, numeric, None, rate, out)
+    return build_firmware(law, numeric, None, rate, out, gate=False)
 
 
 

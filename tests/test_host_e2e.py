@@ -38,7 +38,7 @@ def _firmware(tmp_path):
         pytest.skip(f"the PIL driver is not there: {exc}")
     from quadgen.errors import QuadgenError
     try:
-        return build_firmware("smc", "float", out=tmp_path / "fw")
+        return build_firmware("smc", "float", out=tmp_path / "fw", gate=False)
     except (QuadgenError, subprocess.CalledProcessError) as exc:
         pytest.skip(f"the firmware does not build right now: {str(exc).splitlines()[0][:200]}")
 

@@ -22,7 +22,7 @@ def fw(tmp_path_factory):
     params = out / "rig.toml"
     params.write_text(f"{quad}\n[firmware]\nesc_us = [{ESC_US[0]}, {ESC_US[1]}]\n"
                       f"heartbeat_timeout_ms = {HEARTBEAT_MS}\n")
-    return build_firmware("smc", "float", str(params), RATE_HZ, out)
+    return build_firmware("smc", "float", str(params), RATE_HZ, out, gate=False)
 
 
 def test_configured_esc_range_and_heartbeat_timeout_fly(fw):

@@ -76,11 +76,9 @@ def test_seed_in_pil_tracks_like_sil(tmp_path, law, numeric, duration):
 
 @pytest.fixture(scope="module")
 def flight_fw(tmp_path_factory):
-    from quadgen.firmware import FLIGHT_RATE_HZ
     from quadgen.pil.driver import build_firmware
     require_toolchain()
-    return build_firmware("smc", "fixed", None, FLIGHT_RATE_HZ["fixed"], tmp_path_factory.mktemp("fw_flight"),
-                          mode="flight")
+    return build_firmware("smc", "fixed", out=tmp_path_factory.mktemp("fw_flight"), mode="flight", gate=False)
 
 
 def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):

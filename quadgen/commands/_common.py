@@ -1,4 +1,4 @@
-"""Arguments shared by the subcommands that fly laws (sim, sil, pil, build, robust)."""
+"""Arguments shared by the subcommands (each option declared once, here)."""
 from __future__ import annotations
 
 import argparse
@@ -14,13 +14,42 @@ def add_law_argument(parser: argparse.ArgumentParser, allow_all: bool = True, de
                         help="control law" + (" (all: the three side by side)" if allow_all else ""))
 
 
+NUMERICS = ("float", "fixed")
+
+
+def add_numeric_argument(parser: argparse.ArgumentParser, allow_all: bool = False,
+                         help: str = "numeric back end") -> None:
+    default = "all" if allow_all else "float"
+    parser.add_argument("--numeric", choices=(*NUMERICS, "all") if allow_all else NUMERICS, default=default,
+                        help=f"{help} (default: {default})")
+
+
+def add_params_argument(parser: argparse.ArgumentParser,
+                        help: str = "TOML configuration (default: the bundled OS4 quadrotor)") -> None:
+    parser.add_argument("--params", metavar="FILE", help=help)
+
+
+def add_mode_argument(parser: argparse.ArgumentParser, help: str, default: str | None = None) -> None:
+    parser.add_argument("--mode", choices=("bench", "flight"), default=default, help=help)
+
+
+def add_firmware_rate_argument(parser: argparse.ArgumentParser, what: str = "controller (firmware loop) rate") -> None:
+    from quadgen.firmware import default_rates_text
+    parser.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
+                        help=f"{what}; default {default_rates_text()}: the rates the MEGA holds with every law")
+
+
+def add_out_argument(parser: argparse.ArgumentParser, default: str, what: str = "output folder") -> None:
+    parser.add_argument("--out", metavar="DIR", default=default, help=f"{what} (default: {default})")
+
+
 def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> None:
     parser.add_argument("--scenario", choices=SCENARIOS, default="seed", help="flight scenario (default: seed)")
-    parser.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
+    add_params_argument(parser)
     parser.add_argument("--duration", type=FLIGHT_SECONDS, metavar="S",
                         help="flight length in seconds (default: the scenario's)")
     parser.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ", help="controller rate (default: config, 1000 Hz)")
-    parser.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {out_default})")
+    add_out_argument(parser, out_default)
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on stdout")
 
 

@@ -5,6 +5,8 @@ Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's
 against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
 
+from quadgen.commands._common import (add_law_argument, add_mode_argument, add_numeric_argument, add_out_argument,
+                                      add_params_argument)
 from quadgen.commands._numbers import count, number
 
 
@@ -12,10 +14,10 @@ def register(sub) -> None:
     p = sub.add_parser("bench", help="cycles per law step on the ATmega2560 in simavr, vs CasADi's generated C",
                        description="Compile each law's generated C (float, fixed) and CasADi's own "
                                    "Function.generate C with avr-gcc -Os, run them in simavr and count cycles.")
-    p.add_argument("--law", choices=("backstepping", "fl-lqi", "smc", "all"), default="all")
-    p.add_argument("--numeric", choices=("float", "fixed", "all"), default="all")
-    p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    p.add_argument("--out", metavar="DIR", default="runs/bench", help="work folder (default: runs/bench)")
+    add_law_argument(p, default="all")
+    add_numeric_argument(p, allow_all=True)
+    add_params_argument(p)
+    add_out_argument(p, "runs/bench", what="work folder")
     p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
     p.add_argument("--attitude", action="store_true",
                    help="the attitude step (qg_attitude_step, what bench mode flies) instead of the full cascade")
@@ -31,8 +33,8 @@ def register(sub) -> None:
                    help="with --robust: Monte Carlo runs per law (default 20)")
     p.add_argument("--seconds", type=number(0, 600, what="a length in seconds"), default=10.0, metavar="S",
                    help="with --loop: armed seconds per rate (default 10)")
-    p.add_argument("--mode", choices=("bench", "flight"), default="bench",
-                   help="with --loop: the firmware mode (flight: the full cascade on host position, the seed spiral)")
+    add_mode_argument(p, "with --loop: the firmware mode (flight: the full cascade on host position, the seed spiral)",
+                      default="bench")
     p.add_argument("--repeats", type=count(1000, "a number of repeats"), default=5, metavar="K",
                    help="with --sim: timing repeats, median (default 5)")
     p.set_defaults(func=run)

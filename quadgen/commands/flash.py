@@ -1,6 +1,7 @@
 """`quadgen flash`: upload a HEX (or build a law first) to the MEGA 2560 through its bootloader."""
 from __future__ import annotations
 
+from quadgen.commands._common import add_numeric_argument
 from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 
@@ -14,7 +15,7 @@ def register(subparsers) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--law", choices=LAWS, help="build this law first (quadgen build), then flash it")
     src.add_argument("--hex", metavar="FILE", help="flash this Intel HEX file")
-    p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="--law: numeric back end")
+    add_numeric_argument(p, help="--law: numeric back end")
     p.add_argument("--build-dir", default="build", help="--law: build output folder (default: build)")
     p.add_argument("--port", default="auto", help="serial port, or 'auto' (default) to find the board")
     p.add_argument("--tool", choices=("arduino-cli", "avrdude"), default=None,
@@ -40,6 +41,6 @@ def run(args) -> int:
             import shlex
             print(shlex.join(command(choose_tool(args.tool), hex_path, resolve_port(args.port), args.baud)))
             return 0
-        hex_path = build_hex(args.law, args.build_dir, ["--numeric", args.numeric])
+        hex_path = build_hex(args.law, args.build_dir, args.numeric, log=print)
     flash(hex_path, port=args.port, tool=args.tool, dry_run=args.dry_run, baud=args.baud, timeout_s=args.timeout)
     return 0

@@ -1,33 +1,29 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
 
-from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
-
-PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
+from quadgen.commands._common import (add_firmware_rate_argument, add_law_argument, add_numeric_argument,
+                                      add_out_argument, add_params_argument)
+from quadgen.commands._numbers import STEP_DEGREES, number
 
 
 def register(sub) -> None:
-    from quadgen.firmware import FLIGHT_RATE_HZ
-    from quadgen.pil.driver import DEFAULT_RATE_HZ as DEFAULT_RATE
+    from quadgen.pil.driver import SCENARIOS
 
     p = sub.add_parser("pil", help="processor in the loop: the real .elf in simavr, simulated MPU-6050, UART on a pty",
                        description="Build the firmware (generated law + MEGA platform), run it in simavr as an "
                                    "atmega2560 at 16 MHz against the plant in lock step, arm it over MAVLink and "
                                    "fly the scenario. Writes the sim CSV/JSON plus the firmware's telemetry log.")
-    p.add_argument("--law", choices=("backstepping", "fl-lqi", "smc"), required=True, help="control law")
-    p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
-    p.add_argument("--scenario", choices=PIL_SCENARIOS, default="bench-pitch-step",
-                   help="bench-pitch-step, bench-roll-step (test rig, translation locked), hover (free flight, "
-                        "attitude hold at hover thrust): bench-mode firmware; seed (the chapter's spiral with its "
-                        "disturbances): flight-mode firmware, the full cascade on host position at 100 Hz")
+    add_law_argument(p, allow_all=False)
+    add_numeric_argument(p)
+    p.add_argument("--scenario", choices=tuple(SCENARIOS), default="bench-pitch-step",
+                   help="; ".join(f"{name}: {s.help} ({s.mode}-mode firmware)" for name, s in SCENARIOS.items()))
     p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
-                   help="simulated seconds (default: 4; seed: 60, from the arming)")
+                   help="simulated seconds (default: " + ", ".join(
+                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the arming)")
     p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
-    p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
-    p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
-                   help=f"loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz; seed: "
-                        + ", ".join(f"{n} {r:g} Hz" for n, r in FLIGHT_RATE_HZ.items()) + ")")
-    p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
+    add_params_argument(p)
+    add_firmware_rate_argument(p, what="loop rate built into the firmware")
+    add_out_argument(p, "runs/pil")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.set_defaults(func=run)
 
@@ -39,21 +35,15 @@ def run(args) -> int:
     import numpy as np
 
     from quadgen.codegen.outputs import flight_summary, write_csv, write_json
-    from quadgen.pil.driver import FAULT_BITS, build_firmware, run_pil, step_metrics
+    from quadgen.pil.driver import FAULT_BITS, SCENARIOS, build_firmware, run_pil
 
-    from quadgen.firmware import FLIGHT_RATE_HZ
-    from quadgen.pil.driver import DEFAULT_RATE_HZ
-
+    spec = SCENARIOS[args.scenario]
     seed = args.scenario == "seed"
-    if args.duration is None:
-        args.duration = 60.0 if seed else 4.0
-    if args.ctrl_rate is None:
-        args.ctrl_rate = FLIGHT_RATE_HZ[args.numeric] if seed else DEFAULT_RATE_HZ
     out = Path(args.out)
-    fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware",
-                        mode="flight" if seed else "bench")
-    run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, ctrl_rate=args.ctrl_rate, out=out,
-                   amplitude_deg=args.amplitude, fw=fw)
+    fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware", mode=spec.mode,
+                        log=None if args.json else print)
+    args.ctrl_rate = fw.rate_hz
+    run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, out=out, amplitude_deg=args.amplitude, fw=fw)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
@@ -61,10 +51,9 @@ def run(args) -> int:
     if seed:
         metrics = seed_metrics(flight, fw.law, args.numeric, out / "sil")
     elif run_.step_time is not None:
-        col = 7 if run_.step_axis == "theta" else 6
-        metrics = step_metrics(flight.t, flight.state[:, col], run_.step_time, run_.amplitude)
+        metrics = run_.step_response().as_dict()
     else:
-        t_end = next((t for t, e in run_.events if e == "disarm command"), flight.t[-1])
+        t_end = run_.disarm_time or flight.t[-1]
         tail = (flight.t >= t_end - 1.0) & (flight.t < t_end)
         metrics = {"rms_tilt_deg_last_1s_armed": float(np.degrees(np.sqrt(np.mean(
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}

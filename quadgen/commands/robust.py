@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 from quadgen.codegen.params import LAWS
+from quadgen.commands._common import add_out_argument, add_params_argument
 
 
 def register(sub) -> None:
@@ -22,11 +23,11 @@ def register(sub) -> None:
     p.add_argument("--rotor-lag", default="40", metavar="MS", help="rotor time constant uniform in 0..MS ms (default 40)")
     p.add_argument("--seed", default="0", metavar="K", help="sweep seed; run k is the same draw for any executor (default 0)")
     p.add_argument("--duration", metavar="S", help="flight length in seconds (default: the scenario's, 60 s)")
-    p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
+    add_params_argument(p)
     p.add_argument("--workers", metavar="W", help="local worker processes (default: all cores)")
     p.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
                    help="where the runs fly (default: local multiprocessing pool)")
-    p.add_argument("--out", metavar="DIR", default="runs/robust", help="output folder (default: runs/robust)")
+    add_out_argument(p, "runs/robust")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=run)

@@ -1,7 +1,7 @@
 """`quadgen sil`: fly the generated C (host-compiled) against the simulator's plant; same outputs as `sim`."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_flight_arguments, add_law_argument
+from quadgen.commands._common import add_flight_arguments, add_law_argument, add_numeric_argument
 
 
 def register(sub) -> None:
@@ -9,7 +9,7 @@ def register(sub) -> None:
                        description="Compile the generated law C for the host and fly it in closed loop "
                                    "against the Python/CasADi plant at the controller rate.")
     add_law_argument(p, allow_all=False)
-    p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
+    add_numeric_argument(p)
     add_flight_arguments(p, out_default="runs/sil")
     p.add_argument("--sanitize", action="store_true", help="compile with -fsanitize=undefined,address")
     p.set_defaults(func=run)
