@@ -77,6 +77,7 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
         if not lo <= value <= hi:
             raise ConfigError(f"{where}: must be between {lo:g} and {hi:g} {unit}, got {value:g}")
         return value
+    check.accepts = f"{lo:g} to {hi:g}"  # for docs/config.md (codegen/configdoc.py)
     return check
 
 
@@ -166,6 +167,7 @@ def one_of(*choices: float) -> Validator:
         if value not in choices:
             raise ConfigError(f"{where}: must be one of {', '.join(f'{c:g}' for c in choices)}, got {value:g}")
         return value
+    check.accepts = "one of " + ", ".join(f"{c:g}" for c in choices)
     return check
 
 
@@ -179,6 +181,7 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
             zero = "0 (off) or " if off else ""
             raise ConfigError(f"{where}: must be {zero}a whole number of {unit} within {lo}..{hi}, got {value:g}")
         return int(value)
+    check.accepts = ("0 (off) or " if off else "") + f"a whole number, {lo} to {hi}"
     return check
 
 
