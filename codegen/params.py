@@ -78,6 +78,7 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
         if not lo <= value <= hi:
             raise ConfigError(f"{where}: must be between {lo:g} and {hi:g} {unit}, got {value:g}")
         return value
+    check.accepts = f"{lo:g} to {hi:g}"  # for docs/config.md (codegen/configdoc.py)
     return check
 
 
@@ -120,12 +121,20 @@ def frame_name(where: str, value: Any) -> str:
     return value
 
 
+frame_name.accepts = " or ".join(f'"{n}"' for n in FRAME_NAMES)   # type: ignore[attr-defined]
+
+
 def imu_rotation(where: str, value: Any) -> str:
     from quadgen.codegen.imu import ROTATION_NAMES
     if value not in ROTATION_NAMES:
         raise ConfigError(f"{where}: unknown rotation {value!r}; use an ArduPilot board rotation in lower case "
                           f"({', '.join(ROTATION_NAMES[:4])}, ..., {ROTATION_NAMES[-1]}; docs/hardware.md lists them)")
     return value
+
+
+imu_rotation.accepts = ('an ArduPilot board rotation (AHRS_ORIENTATION) in lower case, a multiple of 45 deg: '   # type: ignore[attr-defined]
+                        '"none", "yaw_45" ... "yaw_315", "roll_180", "roll_180_yaw_45" ..., "pitch_180", "roll_90", "roll_270", ... '
+                        '(docs/hardware.md lists the 40)')
 
 
 def firmware_mode(where: str, value: Any) -> str:
@@ -182,6 +191,7 @@ def one_of(*choices: float) -> Validator:
         if value not in choices:
             raise ConfigError(f"{where}: must be one of {', '.join(f'{c:g}' for c in choices)}, got {value:g}")
         return value
+    check.accepts = "one of " + ", ".join(f"{c:g}" for c in choices)
     return check
 
 
@@ -195,6 +205,7 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
             zero = "0 (off) or " if off else ""
             raise ConfigError(f"{where}: must be {zero}a whole number of {unit} within {lo}..{hi}, got {value:g}")
         return int(value)
+    check.accepts = ("0 (off) or " if off else "") + f"a whole number, {lo} to {hi}"
     return check
 
 
