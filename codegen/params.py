@@ -137,6 +137,18 @@ imu_rotation.accepts = ('an ArduPilot board rotation (AHRS_ORIENTATION) in lower
                         '(docs/hardware.md lists the 40)')
 
 
+def thrust_expo(where: str, value: Any) -> float:
+    """MOT_THST_EXPO: 0 is a linear ESC and motor, 1 thrust growing with the throttle squared."""
+    value = _number(where, value)
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{where}: must be within [0, 1] (0: thrust linear in the throttle, 1: its square; "
+                          f"ArduPilot's MOT_THST_EXPO, 0.65 a common value), got {value:g}")
+    return value
+
+
+thrust_expo.accepts = "within [0, 1]"   # type: ignore[attr-defined]
+
+
 def firmware_mode(where: str, value: Any) -> str:
     if value not in ("bench", "flight"):
         raise ConfigError(f"{where}: must be \"bench\" (attitude loops, the chapter's rig) or \"flight\" "
@@ -245,6 +257,8 @@ SCHEMA: dict[str, dict[str, Validator]] = {
     "firmware": {
         "outer_rate_hz": whole_between(1, 1000, "Hz"),
         "esc_us": pulse_range,
+        "thrust_expo": thrust_expo,
+        "spin_min_us": whole_between(500, 2400, "us"),
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
@@ -360,6 +374,11 @@ def _check_estimator(cfg: dict[str, dict[str, Any]], origin: str) -> None:
 def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # the failsafe sits above the commanded clamp (the flown tilt overshoots it: the seed's 2 m
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
+    fw = cfg["firmware"]
+    lo, hi = fw["esc_us"]
+    if not lo <= fw["spin_min_us"] < hi:
+        raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
+                          f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")
     lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
     if not tilt <= lim <= 1.5 * tilt:
         raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "

@@ -373,11 +373,6 @@ def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_
     return (0.0, 0.0, thrust_over_m)
 
 
-def w2_from_us(us: float, omega_max: float, us_min: float = 1000.0, us_max: float = 2000.0) -> float:
-    """The ESC map the firmware uses (qg_esc_us_from_w2), inverted: pulse width -> w^2."""
-    return max(0.0, (us - us_min) / (us_max - us_min)) * omega_max ** 2
-
-
 @dataclass
 class PilRun:
     law: str
@@ -426,13 +421,17 @@ class Board:
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
                  tau_rotor: float = 0.0, eeprom: Path | None = None, imu_mount: str = "none",
-                 chip: int = 0x68):
+                 chip: int = 0x68, esc=None):
         from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
         self.fw, self.law, self.bench = fw, fw.law, bench
         # the simulated chip as it sits on the frame: body-frame motion in the chip's axes
         self.imu_mount = imu_mount
+        # the ESCs and motors (quadgen.codegen.esc.EscModel): by default linear from the lowest
+        # pulse, the firmware's default map; give one of their own to see a map that does not match
+        from quadgen.codegen.esc import EscModel
+        self.esc = esc or EscModel(fw.law.config.firmware["esc_us"])
         self.to_chip = imu.matrix(imu_mount).T
         self.quad = self.law.config.quad
         out = Path(out) if out else None
@@ -482,8 +481,8 @@ class Board:
         pwm = self.harness.step(STEP_US, self.to_chip @ np.asarray(acc), self.to_chip @ np.asarray(gyro))
         self.pwm = pwm
         self.link.poll(self.t)
-        omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
-        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in self.motor_us()])
+        omega_max = self.quad["omega_max"]
+        w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 else 0.0 for us in self.motor_us()])
         if self.command_disturbance.any():
             w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2
@@ -661,7 +660,7 @@ class FlightBoard(Board):
         return t_arm
 
 
-def flight_board(fw: BuiltFirmware, out: Path | None = None, imu_mount: str = "none") -> Board:
+def flight_board(fw: BuiltFirmware, out: Path | None = None, imu_mount: str = "none", esc=None) -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
     boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
@@ -671,14 +670,15 @@ def flight_board(fw: BuiltFirmware, out: Path | None = None, imu_mount: str = "n
     # acc_offset is in the body's axes (the firmware subtracts it after turning the counts); the
     # chip's own bias is in the chip's
     bias = imu.matrix(imu_mount).T @ np.asarray(fw.law.config.estimator["acc_offset"])
-    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(bias), imu_mount=imu_mount)
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(bias), imu_mount=imu_mount, esc=esc)
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
 
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float | None = None,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
-            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, imu_mount: str = "none") -> PilRun:
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, imu_mount: str = "none",
+            esc=None) -> PilRun:
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
@@ -691,8 +691,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         raise PilError(f"scenario {scenario} needs a firmware built in {spec.mode} mode, "
                        f"this one is in {fw.mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = flight_board(fw, out, imu_mount) if flight_mode else \
-        Board(fw, bench=spec.rig, out=out, imu_mount=imu_mount)
+    board = flight_board(fw, out, imu_mount, esc) if flight_mode else \
+        Board(fw, bench=spec.rig, out=out, imu_mount=imu_mount, esc=esc)
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None

@@ -52,3 +52,21 @@ def test_unknown_frame_is_refused_in_one_line(tmp_path):
     result = run_cli("sim", "--law", "smc", "--params", str(path), "--out", str(tmp_path / "o"))
     assert result.returncode == 2 and "unknown frame 'hexa'" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
+def test_frame_command_draws_the_table(tmp_path):
+    out = tmp_path / "x.png"
+    result = run_cli("frame", "--params", frame_config(tmp_path, "x"), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert out.stat().st_size > 20000
+    lines = result.stdout.splitlines()
+    assert lines[1:] == ["  motor 1: front-right  pin D5  clockwise", "  motor 2: back-right   pin D2  counter-clockwise",
+                         "  motor 3: back-left    pin D3  clockwise", "  motor 4: front-left   pin D6  counter-clockwise"]
+
+
+def test_frame_command_refuses_a_bad_config_and_writes_nothing(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(re.sub(r'^frame = "plus"', 'frame = "X"', default_config_path().read_text(), count=1, flags=re.M))
+    result = run_cli("frame", "--params", str(path), "--out", str(tmp_path / "f.png"))
+    assert result.returncode == 2 and "unknown frame 'X'" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "f.png").exists()

@@ -54,7 +54,7 @@ def params_header(law, numeric: str) -> str:
     return render("qg_params.h.j2", banner=banner(law.name, numeric, config), ctrl_rate_hz=rate_hz,
                   ctrl_dt=float_literal(1.0 / rate, "1/ctrl_rate"), quad=quad, controller=ctrl, gains=gains,
                   estimator=estimator_macros(config),
-                  firmware=firmware_macros(config) + frame_macros(config) + imu_macros(config))
+                  firmware=firmware_macros(config) + frame_macros(config) + imu_macros(config) + esc_macros(config))
 
 
 def firmware_macros(config: Config) -> list[tuple[str, str]]:
@@ -68,6 +68,12 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_TILT_LIMIT_DEG", float_literal(fw["tilt_limit_deg"], "[firmware] tilt_limit_deg")),
             ("QG_BENCH_MODE", "1" if fw["mode"] == "bench" else "0"),
             ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"]))]
+
+
+def esc_macros(config: Config) -> list[tuple[str, str]]:
+    """[firmware] thrust_expo, spin_min_us: the ESC curve's table (none for the linear map)."""
+    from quadgen.codegen.esc import c_macros
+    return c_macros(config.firmware)
 
 
 def imu_macros(config: Config) -> list[tuple[str, str]]:
