@@ -75,9 +75,9 @@ def test_a_gain_below_the_noise_keeps_the_greedy_allocation():
 @pytest.fixture
 def fake(monkeypatch, tmp_path):
     sys.path.insert(0, str(Path(__file__).parent))
-    from fakelaw import fake_law
+    from synthetic_law import synthetic_law
     monkeypatch.setenv("QUADGEN_CACHE", str(tmp_path))
-    return fake_law(load_config())
+    return synthetic_law(load_config())
 
 
 def _counting(monkeypatch):

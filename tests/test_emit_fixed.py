@@ -352,11 +352,11 @@ def test_tables_beyond_the_flash_budget_are_refused_in_one_line(monkeypatch):
     from quadgen.codegen.emit import cfixed, law_sources
     from quadgen.errors import EmitError
     sys.path.insert(0, str(Path(__file__).parent))
-    from fakelaw import fake_law
+    from synthetic_law import synthetic_law
 
     monkeypatch.setattr(cfixed, "TABLE_FLASH", 1024)
     with pytest.raises(EmitError, match=r"^fixed point: the tables take \d+ bytes of flash, more than the 1024") as exc:
-        law_sources(fake_law(load_config()), "fixed")
+        law_sources(synthetic_law(load_config()), "fixed")
     assert "\n" not in str(exc.value)
 
 

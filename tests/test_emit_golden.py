@@ -1,4 +1,4 @@
-"""Golden files of the rendered templates (a small stand-in law, so the goldens change only with the
+"""Golden files of the rendered templates (a small synthetic law, so the goldens change only with the
 templates/back ends). Regenerate with QG_REGEN_GOLDEN=1 after an intended change, and review the diff."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fakelaw import fake_law  # noqa: E402
+from synthetic_law import synthetic_law  # noqa: E402
 
 from quadgen.codegen.emit import law_sources  # noqa: E402
 from quadgen.codegen.emit.sketch import sketch_ino, write_sketch  # noqa: E402
@@ -19,10 +19,9 @@ GOLDEN = Path(__file__).parent / "golden"
 
 
 def rendered(numeric: str) -> dict[str, str]:
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     files = law_sources(law, numeric)
-    files["sketch_test_input.ino"] = sketch_ino(law, numeric, platform=False)
-    files["sketch_platform.ino"] = sketch_ino(law, numeric, platform=True)
+    files["sketch.ino"] = sketch_ino(law, numeric)
     return {f"{numeric}/{name}": text for name, text in files.items()}
 
 
@@ -41,8 +40,8 @@ def test_rendered_files_match_golden(numeric):
 
 @pytest.mark.parametrize("numeric", ["float", "fixed"])
 def test_rendering_is_byte_identical_and_marked_generated(numeric):
-    law = fake_law(load_config())
-    a, b = law_sources(law, numeric), law_sources(fake_law(load_config()), numeric)
+    law = synthetic_law(load_config())
+    a, b = law_sources(law, numeric), law_sources(synthetic_law(load_config()), numeric)
     assert a == b
     for name, text in a.items():
         first = text.splitlines()[0]
@@ -50,7 +49,7 @@ def test_rendering_is_byte_identical_and_marked_generated(numeric):
 
 
 def test_sketch_folder_is_an_arduino_cli_sketch(tmp_path):
-    folder = write_sketch(fake_law(load_config()), "float", tmp_path)
+    folder = write_sketch(synthetic_law(load_config()), "float", tmp_path)
     assert (folder / f"{folder.name}.ino").exists()
     assert "default_fqbn: arduino:avr:mega:cpu=atmega2560" in (folder / "sketch.yaml").read_text()
     for name in ("qg_law.h", "qg_law.c", "qg_params.h"):

@@ -9,7 +9,7 @@ import casadi as ca
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fakelaw import fake_law  # noqa: E402
+from synthetic_law import synthetic_law  # noqa: E402
 
 from quadgen.codegen.emit import law_sources  # noqa: E402
 from quadgen.codegen.emit.cnames import c_identifier, float_literal  # noqa: E402
@@ -43,7 +43,7 @@ def test_literals_round_trip_to_the_same_float32(value):
 
 
 def _law_with_constant(value: float):
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", NM)
     u, mn = law.step(x, r, m)
     law.step = ca.Function("bad_step", [x, r, m], [u + ca.vertcat(value, ca.SX.zeros(9)), mn])
@@ -58,21 +58,21 @@ def test_a_law_with_a_non_finite_constant_is_refused(value, numeric):
 
 
 def test_a_gain_with_a_bad_name_is_refused():
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     law.channel_gains = {"z-axis": (1.0,)}
     with pytest.raises(EmitError, match="'QG_GAIN_Z-AXIS_0' is not a valid C identifier"):
         law_sources(law)
 
 
 def test_a_non_finite_gain_is_refused():
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     law.channel_gains = {"z": (1.0, math.nan)}
     with pytest.raises(EmitError, match="Z_1 is nan"):
         law_sources(law)
 
 
 def test_unknown_back_end_and_wrong_signature_are_refused():
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     with pytest.raises(EmitError, match="unknown numeric"):
         law_sources(law, "double")
     x = ca.SX.sym("x", 3)
@@ -83,7 +83,7 @@ def test_unknown_back_end_and_wrong_signature_are_refused():
 
 
 def test_mx_functions_are_refused():
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     x, r, m = ca.MX.sym("x", 12), ca.MX.sym("r", 12), ca.MX.sym("m", NM)
     law.step = ca.Function("mx_step", [x, r, m], [ca.MX.zeros(10), m])
     with pytest.raises(EmitError, match="only CasADi SX Functions"):
@@ -91,7 +91,7 @@ def test_mx_functions_are_refused():
 
 
 def test_fixed_point_refuses_a_division_the_ranges_cannot_bound():
-    law = fake_law(load_config())
+    law = synthetic_law(load_config())
     x, r, m = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", NM)
     u, mn = law.step(x, r, m)
     law.step = ca.Function("div_step", [x, r, m], [u + ca.vertcat(x[3] / x[4], ca.SX.zeros(9)), mn])

@@ -1,6 +1,7 @@
 """`quadgen experiment` against a pty peer that keeps the firmware's telemetry contract
 (arms on COMMAND_LONG, follows SET_ATTITUDE_TARGET with a first-order lag, HEARTBEAT at 1 Hz).
-The peer stands in for the board because the PIL firmware is another helper's part."""
+The peer stands in for the board so that these tests run in seconds; test_host_e2e.py runs
+the experiment against the PIL firmware itself."""
 from __future__ import annotations
 
 import csv
@@ -16,7 +17,7 @@ import pytest
 
 from quadgen.cli import main
 from quadgen.host.experiment import Profile
-from test_host_peer import PtyPeer, bench_script
+from host_peer import PtyPeer, bench_script
 
 
 @pytest.fixture

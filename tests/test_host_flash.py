@@ -147,7 +147,7 @@ def test_tool_missing(tmp_path):
 
 def test_port_missing_and_busy(tmp_path):
     import serial
-    from test_host_peer import PtyPeer
+    from host_peer import PtyPeer
     h = write_hex(tmp_path / "fw.hex", {0: b"\x0c\x94" * 8})
     rc, _, se = _cli(["flash", "--hex", str(h), "--port", str(tmp_path / "ttyX"), "--tool", "avrdude"])
     assert rc == 2 and "does not exist" in se
@@ -164,7 +164,7 @@ def test_port_missing_and_busy(tmp_path):
 @pytest.mark.slow
 def test_upload_failed_reports_the_tools_last_lines(tmp_path):
     """The real avrdude against a pty where no bootloader answers (~30 s of avrdude retries)."""
-    from test_host_peer import PtyPeer
+    from host_peer import PtyPeer
     h = write_hex(tmp_path / "fw.hex", {0: b"\x0c\x94" * 8})
     peer = PtyPeer()
     try:
@@ -279,7 +279,7 @@ def test_flash_law_dry_run_names_the_build_and_the_upload():
 
 @pytest.mark.slow
 def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
-    """`quadgen build` output (another helper's firmware) through the real bootloader: the flash
+    """`quadgen build` output (the firmware it builds) through the real bootloader: the flash
     equals the HEX, and the bootloader starts it: the PC reaches the firmware's main() (from the
     ELF's symbol table) and stays in the application."""
     from quadgen.host.flash import FlashError, build_hex

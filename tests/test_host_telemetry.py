@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.cli import main
 from quadgen.host.runlog import COLUMNS
-from test_host_peer import PtyPeer, pack, quat
+from host_peer import PtyPeer, pack, quat
 
 N_ATT = 150  # ATTITUDE frames the scripted board sends (50 Hz -> 3 s)
 

@@ -9,7 +9,6 @@ from quadgen.codegen.params import law_key
 
 from quadgen.errors import EmitError
 
-from .cnames import float_literal
 from .render import render
 from .sources import banner, law_sources
 
@@ -26,26 +25,16 @@ def platform_dir() -> Path:
 
 
 def platform_sources() -> list[Path]:
-    """The firmware platform's sources, or [] while it has no qg_platform.h."""
+    """The firmware platform's sources (copied into every sketch beside the generated files)."""
     root = platform_dir()
     if not (root / "qg_platform.h").exists():
-        return []
+        raise EmitError(f"the firmware platform is missing ({root / 'qg_platform.h'}): reinstall quadgen")
     return sorted(p for p in root.iterdir() if p.suffix in PLATFORM_SUFFIXES)
 
 
-def test_input(law) -> tuple[list[str], list[str]]:
-    """The pre-platform sketch's fixed input: at rest at the origin, reference 10 cm higher."""
-    state = [0.0] * len(law.state_names)
-    ref = [0.0] * len(law.reference_names)
-    ref[law.reference_names.index("z_d")] = 0.1
-    return [float_literal(v) for v in state], [float_literal(v) for v in ref]
-
-
-def sketch_ino(law, numeric: str, platform: bool) -> str:
-    """The .ino: the firmware platform's setup/loop, or (no platform yet) the law on a fixed test input."""
-    state, ref = test_input(law)
-    return render("sketch.ino.j2", banner=banner(law.name, numeric, law.config), law=law.name,
-                  platform=platform, test_state=state, test_reference=ref)
+def sketch_ino(law, numeric: str) -> str:
+    """The .ino: the firmware platform's setup and loop."""
+    return render("sketch.ino.j2", banner=banner(law.name, numeric, law.config))
 
 
 def write_sketch(law, numeric: str, out: Path) -> Path:
@@ -55,10 +44,10 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     files = law_sources(law, numeric)
     platform = platform_sources()
-    if platform:  # the platform's estimator, in the law's numeric back end
-        from .estimator_c import estimator_sources
-        files.update(estimator_sources(law, numeric, banner(law.name, numeric, law.config, ".estimator_c")))
-    files[f"{name}.ino"] = sketch_ino(law, numeric, bool(platform))
+    # the platform's estimator, in the law's numeric back end
+    from .estimator_c import estimator_sources
+    files.update(estimator_sources(law, numeric, banner(law.name, numeric, law.config, ".estimator_c")))
+    files[f"{name}.ino"] = sketch_ino(law, numeric)
     files["sketch.yaml"] = render("sketch.yaml.j2", banner=banner(law.name, numeric, law.config), fqbn=FQBN)
     for src in platform:
         if src.name in files:
@@ -67,7 +56,7 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
         (folder / fname).write_text(text, encoding="utf-8")
     for src in platform:
         shutil.copyfile(src, folder / src.name)
-    if platform:  # the platform's telemetry (and so arming) needs the mavgen headers beside it
-        from quadgen.firmware import prepare_sketch
-        prepare_sketch(folder)
+    # the platform's telemetry (and so arming) needs the mavgen headers beside it
+    from quadgen.firmware import prepare_sketch
+    prepare_sketch(folder)
     return folder

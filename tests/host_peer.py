@@ -1,8 +1,8 @@
-"""Shared helpers for the host tests (no tests here): frames made with the real pymavlink,
-and a pty peer that speaks the firmware's telemetry contract (docs/telemetry.md).
+"""Shared helpers of the host tests: frames made with the real pymavlink, and a pty peer that
+speaks the firmware's telemetry contract (docs/telemetry.md).
 
-The peer stands in for the board only where the real firmware cannot run in these tests; the
-PIL end-to-end test (tests/test_host_e2e.py, when the PIL harness exists) uses the real .elf.
+The peer stands in for the board where a test needs seconds, not a simavr boot; the PIL
+end-to-end tests (tests/test_host_e2e.py) use the real .elf.
 """
 from __future__ import annotations
 

@@ -1,5 +1,7 @@
-"""A stand-in law with the C interface's signature (until quadgen.codegen.laws lands):
-built from the model's mixer plus sin, cos, asin, sqrt, fmin/fmax, if_else and division."""
+"""A small synthetic law with the C interface's signature, built from the model's mixer plus sin,
+cos, asin, sqrt, fmin/fmax, if_else and division: the emitter tests' input where a real law would
+tie them to its tuning (the golden files change only with the templates and the back ends, not
+when a law's gains or equations change)."""
 from __future__ import annotations
 
 import casadi as ca
@@ -8,7 +10,7 @@ from quadgen.codegen import model
 from quadgen.codegen.laws.cascade import NM
 
 
-def fake_functions(config):
+def synthetic_functions(config):
     p = config.quad
     x, r, m, a = ca.SX.sym("x", 12), ca.SX.sym("r", 12), ca.SX.sym("m", NM), ca.SX.sym("a", 4)
     dt = 1.0 / config.controller["ctrl_rate"]
@@ -39,10 +41,10 @@ def fake_functions(config):
     return step, att
 
 
-def fake_law(config, name="smc"):
-    """A quadgen.codegen.laws.Law around fake_functions (stable input for golden files)."""
+def synthetic_law(config, name="smc"):
+    """A quadgen.codegen.laws.Law around synthetic_functions."""
     from quadgen.codegen.laws import Law
 
-    step, att = fake_functions(config)
+    step, att = synthetic_functions(config)
     return Law(name=name, config=config, ctrl_rate=config.controller["ctrl_rate"], step=step, attitude_step=att,
                channel_gains={"z": (1.0, 2.0, 0.5), "xy": (0.5, 0.8, 0.1)})
