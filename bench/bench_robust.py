@@ -4,7 +4,7 @@
 
 RUNS draws (default 1000) of each of the three laws on the 60 s seed scenario, on a fresh output
 folder (nothing resumed), through the same code as `quadgen robust`. Prints the wall time, runs/s
-and the ratio to the issue's target: 1,000 runs of all three laws in under 5 minutes on 2 cores.
+and the ratio to the target: 1,000 runs of all three laws in under 5 minutes on 2 cores.
 """
 import argparse
 import os

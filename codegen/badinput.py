@@ -1,4 +1,4 @@
-"""Bad input, generated: every way a configuration file can be wrong (issue 6).
+"""Bad input, generated: every way a configuration file can be wrong.
 
 The bundled config is taken apart place by place (every key, every list element, every inline
 table entry) and each place is mutated: missing, negative, zero, NaN, +-inf, huge, tiny, wrong

@@ -1,4 +1,4 @@
-"""The MEGA firmware's attitude estimator, written once in CasADi (issue 4).
+"""The MEGA firmware's attitude estimator, written once in CasADi.
 
 A complementary filter on the MPU-6050's raw counts: the gyro propagates roll, pitch and yaw
 through the Z-Y-X kinematics (body rates -> Euler rates), the accelerometer's gravity direction

@@ -59,7 +59,7 @@ def compute_metrics(flight: Flight) -> dict[str, float]:
     return out
 
 
-GOAL_RMS = 0.05  # m per axis after the transient (issue: the seed scenario goal)
+GOAL_RMS = 0.05  # m per axis after the transient: the seed scenario's goal
 
 
 def goal_failures(metrics: dict[str, float], goal_rms: float = GOAL_RMS) -> list[str]:

@@ -1,4 +1,4 @@
-"""The firmware's fault table (issue 6): every fault injected into the real .elf in simavr while
+"""The firmware's fault table: every fault injected into the real .elf in simavr while
 it holds the bench armed, and what it did about it.
 
 Per fault: how long until the firmware said so (its STATUSTEXT, the first thing it sends), how

@@ -1,4 +1,4 @@
-"""The firmware's loop budget (issue 4): for each law and numeric back end, the highest inner-loop
+"""The firmware's loop budget: for each law and numeric back end, the highest inner-loop
 rate the firmware holds with zero overruns over S simulated seconds armed on the bench (a rate
 its start-up check refuses counts as not held), and the cycles per part at that rate: the longest
 time per part (firmware counters) and the mean cycles per tick (harness profiler).

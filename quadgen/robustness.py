@@ -1,4 +1,4 @@
-"""`quadgen bench --robust`: the project's robustness in one report (issue 6).
+"""`quadgen bench --robust`: the project's robustness in one report.
 
 Three counts, each measured here, not remembered:
 - runs held: a Monte Carlo sweep (plant mismatch, wind, IMU noise and bias, rotor lag) per law;

@@ -1,4 +1,4 @@
-"""The bench pitch offset and its cause (issue 4): the Board's simulated accelerometer bias tilts
+"""The bench pitch offset and its cause: the Board's simulated accelerometer bias tilts
 the measured gravity, so the pitch settles (b_x cos theta + b_z sin theta) / g above the setpoint;
 the board's calibration ([estimator] acc_offset) removes it."""
 from __future__ import annotations

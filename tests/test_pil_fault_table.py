@@ -1,4 +1,4 @@
-"""The fault table of `quadgen bench --robust` (issue 6), on three representative faults: one
+"""The fault table of `quadgen bench --robust`, on three representative faults: one
 that must disarm within 20 ms, one the firmware must ride through, one from the law's side."""
 import pytest
 

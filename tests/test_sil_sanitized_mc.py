@@ -1,4 +1,4 @@
-"""The generated C under ASan/UBSan over Monte Carlo inputs (issue 6): mismatched plants, wind,
+"""The generated C under ASan/UBSan over Monte Carlo inputs: mismatched plants, wind,
 IMU noise and bias, rotor lag. The sanitized host build flies each draw in closed loop; any
 sanitizer finding aborts the harness (-fno-sanitize-recover=all) and fails the test, and the C
 flight must match the CasADi law's flight of the same draw as closely as SIL does on the seed."""
