@@ -26,8 +26,6 @@ def test_fixed_c_within_stated_bound(analysed, name, attitude, tmp_path):
     c, ref, valid = compare(law, "fixed", tmp_path, attitude)
     bound = fx.bounds["attitude" if attitude else "step"]
     err = np.abs(c - ref).max(axis=0)
-    print(f"{name} {'attitude' if attitude else 'step'}: worst |C - CasADi| / bound per output "
-          f"{np.array2string(err / bound, precision=3)}")
     assert np.all(valid == 1.0)
     assert np.all(err <= bound), f"outputs {np.flatnonzero(err > bound)} exceed the stated bound"
 
@@ -47,7 +45,6 @@ def test_fixed_bound_under_1_percent_of_full_scale(analysed, name, attitude, req
         request.applymarker(pytest.mark.xfail(reason=reason, strict=True))
     _, fx = analysed[name]
     share = fx.bounds["attitude" if attitude else "step"] / fx.full_scale
-    print(f"{name}: bound / full scale {np.array2string(100 * share, precision=3)} %")
     assert np.all(share < 0.01), f"outputs {np.flatnonzero(share >= 0.01)} have bounds >= 1% of full scale"
 
 
@@ -338,7 +335,6 @@ def test_integer_converters_bit_identical_to_float_ones(analysed, name, tmp_path
                     "-fsanitize=undefined", "-fno-sanitize-recover", str(tmp_path / "conv_main.c"),
                     "-I", str(tmp_path), "-o", str(exe), "-lm"], check=True)
     out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
-    print(out.stdout[-2000:])
     assert out.returncode == 0, out.stdout[-2000:]
     n, bad = map(int, out.stdout.split()[-2:])
     assert bad == 0 and n > 1_000_000

@@ -23,5 +23,4 @@ def test_float_c_matches_casadi(name, attitude, tmp_path):
     scale = np.maximum(np.abs(ref), np.abs(ref).max(axis=0))
     rel = np.abs(c - ref) / np.where(scale > 0, scale, 1.0)
     worst = rel.max(axis=0)
-    print(f"{name} {'attitude' if attitude else 'step'} worst relative error per output: {np.array2string(worst, precision=2)}")
     assert worst.max() < 1e-4, f"outputs {np.flatnonzero(worst >= 1e-4)} exceed 1e-4"

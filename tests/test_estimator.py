@@ -120,7 +120,6 @@ def test_fixed_estimator_within_stated_bound(law, tmp_path, key):
     want = _reference(getattr(est, key), raw * 2.0 ** -np.array(fin))
     bound = np.concatenate(fx.bounds[key])
     err = np.abs(got - want).max(axis=0)
-    print(f"{key}: max |error| {err} <= bound {bound} (level {fx.level})")
     assert np.all(err <= bound)
     # the bounds are the budgets of the generator, which the firmware relies on
     assert np.all(bound <= np.concatenate([np.full(len(b), x) for b, x in zip(fx.bounds[key], estimator_c.budgets(est)[key])]))

@@ -52,7 +52,5 @@ def test_accelerometer_bias_explains_the_offset_and_acc_offset_removes_it(tmp_pa
     text = default_config_path().read_text()
     cfg.write_text(text.replace("acc_offset = [0.0, 0.0, 0.0]", f"acc_offset = {list(BIAS)}"))
     calibrated = _settled_pitch(build_firmware("smc", "fixed", str(cfg), RATE_HZ, tmp_path / "cal", gate=False))
-    print(f"settled pitch: {math.degrees(plain):.3f} deg uncalibrated (predicted "
-          f"{math.degrees(STEP + predicted):.3f}), {math.degrees(calibrated):.3f} deg with acc_offset")
     assert plain - STEP == pytest.approx(predicted, abs=math.radians(0.05))
     assert abs(calibrated - STEP) < math.radians(0.05)

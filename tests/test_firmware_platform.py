@@ -30,7 +30,6 @@ def test_firmware_fits_and_mavlink_is_generated_not_committed(fw):
     # the platform does not use Wire or Serial (own TWI and UART drivers)
     names = " ".join(symbols(fw.elf, demangle=True))
     assert "TwoWire" not in names and "HardwareSerial" not in names
-    print(f"firmware: flash {fw.flash} B, static RAM {fw.ram} B")
 
 
 def test_platform_builds_without_mavlink_headers_but_cannot_arm(tmp_path):
@@ -66,7 +65,6 @@ def test_impossible_rate_is_refused_in_the_first_ticks(tmp_path_factory, rate, w
         assert "gyro calibrated" not in first
         board.run_for(1.2)
         assert board.faults() & 128 and not board.armed() and outputs_off(board)
-        print(f"{rate:g} Hz refused {1000 * (first[RATE_REFUSED_TEXT] - t_boot):.0f} ms after the first tick")
     finally:
         board.close()
 
@@ -135,7 +133,6 @@ def test_highest_rate_held_and_loop_budget(tmp_path):
     assert b.mean_cycles["law"] > 1000
     assert 200 < b.mean_cycles["imu"] < 2000        # takes the sample, does not wait on the bus (polled: ~5000)
     assert sum(b.mean_cycles.values()) == pytest.approx(period, rel=0.01)
-    print({k: round(v) for k, v in b.max_cycles.items()}, {k: round(v) for k, v in b.mean_cycles.items()})
 
 
 def test_fixed_law_holds_1000_hz(tmp_path):
@@ -152,7 +149,6 @@ def test_fixed_law_holds_1000_hz(tmp_path):
     period = 16e6 / rate
     assert held.max_cycles["c_loop"] < 0.9 * period
     assert held.max_cycles["c_imu"] < 2000        # the CPU no longer waits on the bus (polled: ~5200)
-    print(f"smc fixed holds {rate:g} Hz;", {k: round(v) for k, v in held.max_cycles.items()})
 
 
 def test_fixed_esc_map_gives_the_hover_pulse(tmp_path_factory):

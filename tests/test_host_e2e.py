@@ -114,8 +114,6 @@ def test_pil_firmware_to_telemetry_to_plot(tmp_path):
     assert np.nanmax(theta_d) == pytest.approx(math.radians(STEP_DEG), abs=1e-3)
     late = (tc > t_step + 1.5) & (tc < t_step + 2.5)
     assert np.degrees(np.mean(np.array([float(r["theta"]) for r in rows])[late])) > 5.0
-    print(f"\nPIL e2e: {len(rows)} rows, largest gap {gaps.max():.0f} ms, time base offset {offset_s * 1000:.0f} ms, "
-          f"angle error rms {np.sqrt(np.mean(err**2)):.2f} deg, max {np.abs(err).max():.2f} deg")
 
     # the harness's raw UART capture, replayed through the same scanner/decoder, gives the same rows
     cap = next((tmp_path / "pil").glob("*.uart.bin"))
@@ -180,6 +178,5 @@ def test_experiment_against_the_pil_firmware(tmp_path):
     # all four ESC pulses back at 1000 us (the harness's own measurement of the PWM pins)
     assert np.degrees(truth[:, 8].max()) > 6.0
     assert all(abs(us - 1000.0) < 5.0 for us in final_pwm), final_pwm
-    line = [ln for ln in so.splitlines() if ln.startswith("pitch:")][0]
-    print(f"\nPIL experiment: {line}")
+    assert any(ln.startswith("pitch:") for ln in so.splitlines()), so      # the step's metrics printed
     assert out.with_suffix(".png").stat().st_size > 30_000

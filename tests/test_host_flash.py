@@ -247,7 +247,6 @@ def _flash_and_check(harness, tmp_path, hex_path: Path):
     # ... and the bootloader is still there, untouched
     boot = read_hex(BOOTLOADER)
     assert flash[0x3E000:] == boot.to_bytes(256 * 1024)[0x3E000:]
-    print(f"\nflashed {img.size} bytes through the simulated bootloader in {dt:.2f} s; harness: {err.strip()[-200:]}")
     return booted, err, dt
 
 
@@ -305,4 +304,3 @@ def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
     assert exit_pc < 0x3E000  # still running the firmware, not back in the bootloader
     img = read_hex(hex_path)
     assert dump.read_bytes()[:APP_BYTES] == img.to_bytes(APP_BYTES)
-    print(f"\nbuilt firmware {hex_path.name}: {img.size} bytes flashed, main() at 0x{main_addr:x} reached")

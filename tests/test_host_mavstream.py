@@ -28,8 +28,6 @@ def test_corrupted_stream_keeps_every_intact_frame_where_pymavlink_robust_loses_
     ref_ours = [r for r in ref if r in set(intact)]
     lost_ref = len(intact) - len(ref_ours)
     # the reference figure for the report: pymavlink's robust_parsing really loses frames here
-    print(f"\np_corrupt={p_corrupt} intact ours={len(intact)} scanner kept={len(frames)} "
-          f"pymavlink robust kept={len(ref_ours)} lost={lost_ref} ({100 * lost_ref / len(intact):.1f}%)")
     assert lost_ref > 0.02 * len(intact)
 
 

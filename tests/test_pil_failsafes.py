@@ -57,7 +57,6 @@ def _fault_disarms_within_20ms(fw, name, label):
         assert hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
         assert text in [s for _, s in board.texts()]
         assert outputs_off(board)                       # and they stay off
-        print(f"{name}{label}: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
     finally:
         board.close()
 
@@ -97,7 +96,6 @@ def test_tilt_limit_disarms(fw):
         board.disturbance[4] = 2.0                      # a hard push on the rig in pitch (N m)
         limit = math.radians(fw.law.config.firmware["tilt_limit_deg"])   # 40 deg, above the 35 deg command clamp
         assert board.run_for(1.0, until=lambda b: abs(b.xp[7]) > limit)
-        t_cross = board.t
         dt = _time_to_off(board)
         # the estimate lags the truth by the gyro's DLPF and one loop tick
         assert dt <= DEADLINE_S, f"off {dt * 1000:.1f} ms after the true pitch crossed the limit"
@@ -105,7 +103,6 @@ def test_tilt_limit_disarms(fw):
         hbs = _after(board)
         assert hbs[-1].custom_mode & 16
         assert "FAULT tilt limit" in [s for _, s in board.texts()]
-        print(f"tilt: off {dt * 1000:.0f} ms after crossing at t = {t_cross:.3f} s")
     finally:
         board.close()
 
@@ -115,12 +112,11 @@ def test_host_heartbeat_loss_disarms(fw):
     try:
         board.send_heartbeats = False
         last_hb = board._next_hb - board.heartbeat_period
-        dt = _time_to_off(board, window=2.5)
+        _time_to_off(board, window=2.5)
         since_last = board.t - last_hb
         assert 1.5 <= since_last <= 1.5 + board.heartbeat_period + DEADLINE_S
         hbs = _after(board)
         assert hbs[-1].custom_mode & 64
-        print(f"heartbeat loss: off {since_last:.3f} s after the last host heartbeat ({dt:.3f} s after stop)")
     finally:
         board.close()
 
@@ -211,6 +207,5 @@ def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
         hbs = _after(board)
         assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
         assert board.harness.peek(TIMSK1, 1) == b"\x06"     # the reset re-initialised the timer
-        print(f"lost tick: watchdog reset, outputs off {dt * 1000:.0f} ms after")
     finally:
         board.close()

@@ -46,7 +46,6 @@ def test_level_calibration_measures_the_simulated_bias_and_removes_the_pitch_off
         acks = [m for _, m in board.link.messages if m.get_type() == "COMMAND_ACK" and m.command == 241]
         assert [a.result for a in acks] == [0]
         measured = [named_values(board, f"acc_off_{a}")[-1][1] for a in "xyz"]
-        print("measured acc_offset", measured)
         # the bias the harness adds, within the average of ~250 noisy samples (sigma 0.002) and one count (0.0024)
         assert measured == pytest.approx([0.05, -0.04, 0.08], abs=0.008)
         board.run_for(1.0)                 # the estimator levels on the corrected accelerometer
@@ -60,7 +59,6 @@ def test_level_calibration_measures_the_simulated_bias_and_removes_the_pitch_off
             board.run_for(0.1)
         f = board.flight("bench-pitch-step")
         settled = np.degrees(np.mean(f.state[(f.t > t0 + 2.0), 7]))
-        print(f"pitch settles at {settled:.3f} deg")
         assert settled == pytest.approx(10.0, abs=0.1)       # 10.37 deg without the calibration
         assert step_metrics(f.t, f.state[:, 7], amp, t_step=t0).rise_time < 0.5
     finally:
@@ -253,7 +251,6 @@ def stored(fw, tmp_path_factory):
 
 def test_the_calibration_is_stored_while_the_loop_flies_on(stored):
     rec = stored["image"][:RECORD]
-    print("record", rec.hex(), f"written in {stored['write_s'] * 1e3:.1f} ms")
     assert stored["record_before"] == b"\xff" * RECORD                     # a new chip
     assert rec[:3] == bytes([0x51, 1, 2]) and rec[9] == crc8(rec[:9])    # magic, version, 8 g, CRC
     counts = np.frombuffer(rec[3:9], "<i2")
@@ -277,7 +274,6 @@ def test_the_stored_offset_is_applied_at_the_next_boot_without_a_command(fw, sto
         texts = [s for _, s in board.texts()]
         offsets = [v[-1] for v in _offsets(board)] if all(_offsets(board)) else None
         tilt = _rest_attitude(board)
-        print("offsets at boot", offsets, "tilt (deg)", tilt)
         assert LOADED in texts and _acks(board, 241) == []
         assert offsets == pytest.approx(stored["offsets"], abs=1e-6)          # the stored counts
         assert offsets == pytest.approx(BIAS, abs=0.008)
@@ -304,7 +300,6 @@ def test_a_bad_record_is_ignored_and_the_config_offset_applies(fw, stored, tmp_p
     board = _boot_at_rest(fw, image)
     try:
         tilt = _rest_attitude(board)
-        print(damage, "tilt (deg)", tilt, "uncorrected", stored["tilt_uncorrected"])
         assert LOADED not in [s for _, s in board.texts()] and not any(_offsets(board))
         # the config's acc_offset (zero): the same tilt as the new chip's
         assert tilt == pytest.approx(stored["tilt_uncorrected"], abs=0.08)
@@ -350,7 +345,6 @@ def test_quadgen_level_erase_is_refused_armed_then_erases(fw, stored, tmp_path):
         board.link.arm(True)
         board.run_for(0.3)
         code, stdout, stderr = _level_cli(board, "--erase")
-        print(stderr)
         assert code == 2 and len(stderr.strip().splitlines()) == 1 and "refused" in stderr
         assert "Traceback" not in stderr and stdout == ""
         assert board.harness.eeprom(0, RECORD) == stored["image"][:RECORD]

@@ -47,7 +47,6 @@ def test_seed_in_pil_tracks_like_sil(tmp_path, law, numeric, duration):
     stem = tmp_path / f"{law}_{numeric}_seed"
     summary = json.loads(open(f"{stem}.json").read())
     m = summary["metrics"]
-    print({k: round(v, 5) for k, v in m.items()})
     assert summary["firmware_rate_hz"] == FLIGHT_RATE_HZ[numeric]
     assert summary["overruns"] == 0 and summary["faults"] == []
     assert m["pil_rms_3d_whole"] == pytest.approx(m["sil_rms_3d_whole"], rel=0.15)
@@ -96,7 +95,6 @@ def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):
         dt = board.t - t_stop
         board.run_for(1.2)
         texts = [s for _, s in board.texts()]
-        print(f"outputs off {dt * 1e3:.0f} ms after the last fix")
         # the last fix was sent before t_stop; the timeout counts from its parsing on the chip
         assert 0.090 <= dt <= 0.100 + 0.020
         assert board.faults() & 512 and texts.count("FAULT host position lost") == 1

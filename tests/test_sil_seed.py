@@ -23,5 +23,4 @@ def test_sil_seed_rms_matches_sim(name, numeric, tmp_path):
     sil = compute_metrics(sil_flight(law, numeric, scenario, tmp_path, sanitize=True))
     for axis in "xyz":
         a, b = sim[f"rms_{axis}"], sil[f"rms_{axis}"]
-        print(f"{name} {numeric} rms_{axis}: sim {a * 100:.4f} cm, sil {b * 100:.4f} cm, ratio {b / a:.6f}")
         assert abs(b - a) < TOLERANCE[numeric] * a
