@@ -2,7 +2,6 @@
 written as summary.json, robust_table.md and robust_boxplot.png (all atomically)."""
 from __future__ import annotations
 
-import io
 import json
 import math
 from dataclasses import asdict
@@ -144,30 +143,6 @@ def _failure_lines(summary: dict, limit: int = 10) -> list[str]:
     return lines
 
 
-def write_boxplot(records: list[dict], laws, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(12, 4), sharey=True)
-    for ax, axis in zip(axes, AXES):
-        data = [[r["metrics"][f"rms_{axis}"] * 100 for r in records
-                 if r["law"] == law and r["metrics"].get(f"rms_{axis}") is not None] for law in laws]
-        data = [d if d else [math.nan] for d in data]
-        ax.boxplot(data, whis=(1, 99))
-        ax.set_xticks(range(1, len(laws) + 1), laws)
-        ax.set_yscale("log")
-        ax.set_title(f"RMS error {axis} after settling")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0].set_ylabel("cm (whiskers p1-p99)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    with atomic_write(path, "wb") as handle:
-        handle.write(buf.getvalue())
-
-
 def write_reports(summary: dict, records: list[dict], out: Path) -> None:
     from quadgen.codegen.robust import BOXPLOT_FILE, SUMMARY_FILE, TABLE_FILE
     out = Path(out)
@@ -176,4 +151,5 @@ def write_reports(summary: dict, records: list[dict], out: Path) -> None:
         handle.write("\n")
     with atomic_write(out / TABLE_FILE) as handle:
         handle.write("\n".join([format_table(summary), *_failure_lines(summary), ""]))
-    write_boxplot(records, list(summary["laws"]), out / BOXPLOT_FILE)
+    from quadgen.codegen.figures import robust_boxplot
+    robust_boxplot(records, list(summary["laws"]), out / BOXPLOT_FILE)

@@ -108,7 +108,7 @@ def read_run(path: str | os.PathLike) -> dict:
 
 
 # --------------------------------------------------------------------------- plotting
-AXES = (("theta", "pitch", "U3"), ("phi", "roll", "U2"))
+AXES = ("theta", "phi")
 
 
 def _fmt_metrics(m: StepMetrics | None) -> str:
@@ -121,61 +121,15 @@ def _fmt_metrics(m: StepMetrics | None) -> str:
 
 
 def plot_runs(paths, out: str | os.PathLike, labels=None, title: str | None = None) -> dict:
-    """Write the figure to ``out`` (PNG via a temporary name). Returns {label: {axis: metrics}}."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Write the figure to ``out`` (PNG, quadgen.codegen.figures.step_figure). Returns
+    {label: {axis: metrics}}."""
+    from quadgen.codegen.figures import step_figure
 
     runs = [read_run(p) for p in paths]
     labels = list(labels) if labels else [r["_name"] for r in runs]
-    fig, axs = plt.subplots(2, 2, figsize=(12, 7), sharex="col", gridspec_kw={"height_ratios": [2, 1]},
-                            layout="constrained")
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    result: dict = {}
-    for k, (run, label) in enumerate(zip(runs, labels)):
-        c = colors[k % len(colors)]
-        result[label] = {}
-        for col, (axis, name, torque) in enumerate(AXES):
-            ax, axu = axs[0, col], axs[1, col]
-            t = run["t"]
-            ax.plot(t, np.degrees(run[axis]), color=c, lw=1.3, label=label)
-            ref = run.get(f"{axis}_d")
-            if ref is not None and np.isfinite(ref).any():
-                ax.plot(t, np.degrees(ref), color=c, lw=1.0, ls="--", label=f"{label} setpoint")
-            m = axis_metrics(run, axis)
-            result[label][axis] = m
-            ax.text(0.01, 0.97 - 0.07 * k, f"{label}: {_fmt_metrics(m)}", transform=ax.transAxes,
-                    va="top", fontsize=8, color=c,
-                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=c, alpha=0.8))
-            if m is not None and not math.isnan(m.overshoot_pct) and m.overshoot_pct > 0.5:
-                ax.plot([m.t_peak], [math.degrees(m.peak)], marker="v", color=c, ms=6)
-            u = run.get(torque)
-            if u is not None and np.isfinite(u).any():
-                axu.plot(t, u, color=c, lw=1.0, label=label)
-            ax.set_ylabel(f"{name} {'θ' if axis == 'theta' else 'φ'} (deg)")
-            ax.grid(True, alpha=0.3)
-            axu.set_ylabel(f"{torque} (N·m)")
-            axu.set_xlabel("t (s)")
-            axu.grid(True, alpha=0.3)
-            ax.set_title(f"{name} response")
-    for ax in axs[0]:  # headroom for the metric boxes, one line per run
-        lo, hi = ax.get_ylim()
-        ax.set_ylim(lo, hi + (hi - lo) * 0.09 * (len(runs) + 0.5))
-    for ax in axs.flat:
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="lower right", fontsize=7)
-    if title:
-        fig.suptitle(title)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".part.png")
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, out)
-    finally:
-        plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return result
+    metrics = [{axis: axis_metrics(run, axis) for axis in AXES} for run in runs]
+    step_figure(runs, labels, metrics, [{a: _fmt_metrics(m[a]) for a in m} for m in metrics], Path(out), title)
+    return dict(zip(labels, metrics))
 
 
 def live(paths, out, every_s: float = 1.0, timeout_s: float | None = None, log=None) -> int:

@@ -70,7 +70,8 @@ def run(args) -> int:
                              telemetry_log=str(out / f"{flight.law}_{fw.elf.stem}.tlog"))
     write_json(summary, out / f"{stem}.json")
     try:
-        _plot(flight, run_, out / f"{stem}.png")
+        from quadgen.codegen.figures import pil_figure
+        pil_figure(flight, run_.messages("ATTITUDE"), out / f"{stem}.png")
     except Exception as exc:  # a plot is a convenience; the CSV/JSON are the record
         print(f"note: no PNG ({exc})")
     if args.json:
@@ -104,53 +105,3 @@ def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
         out[f"{name}_rms_3d"] = float(np.sqrt(np.mean(e2[f.t > f.settle_time])))
         out[f"{name}_rms_3d_whole"] = float(np.sqrt(np.mean(e2)))
     return out
-
-
-def _plot(flight, run_, path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    if flight.scenario == "seed":
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-        ax[0].plot(flight.reference[:, 0], flight.reference[:, 1], "--", label="reference")
-        ax[0].plot(flight.state[:, 0], flight.state[:, 1], label="flown (PIL)")
-        ax[0].set_xlabel("x (m)")
-        ax[0].set_ylabel("y (m)")
-        ax[0].set_aspect("equal")
-        ax[0].legend(loc="best", fontsize=8)
-        err = flight.reference[:, :3] - flight.state[:, :3]
-        for i, axis in enumerate("xyz"):
-            ax[1].plot(flight.t, err[:, i] * 100, label=f"e_{axis}")
-        ax[1].set_ylim(-5, 5)
-        ax[1].set_xlabel("t (s, from the arming)")
-        ax[1].set_ylabel("position error (cm)")
-        ax[1].legend(loc="best", fontsize=8)
-        _save(fig, f"PIL {flight.law}: seed spiral, full cascade on the simulated MEGA", path)
-        return
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for col, name in ((6, "phi"), (7, "theta")):
-        ax[0].plot(flight.t, np.degrees(flight.state[:, col]), label=f"{name} (true)")
-    ax[0].plot(flight.t, np.degrees(flight.command[:, 4]), "--", label="phi_d")
-    ax[0].plot(flight.t, np.degrees(flight.command[:, 5]), "--", label="theta_d")
-    att = run_.messages("ATTITUDE")
-    if att:
-        ax[0].plot([t for t, _ in att], [np.degrees(m.roll) for _, m in att], ":", label="phi (firmware)")
-        ax[0].plot([t for t, _ in att], [np.degrees(m.pitch) for _, m in att], ":", label="theta (firmware)")
-    ax[0].set_ylabel("deg")
-    ax[0].legend(loc="best", fontsize=8)
-    ax[1].plot(flight.t, flight.command[:, 1], label="U2 (flown)")
-    ax[1].plot(flight.t, flight.command[:, 2], label="U3 (flown)")
-    ax[1].set_ylabel("N m")
-    ax[1].set_xlabel("t (s)")
-    ax[1].legend(loc="best", fontsize=8)
-    _save(fig, f"PIL {flight.law}: {flight.scenario}", path)
-
-
-def _save(fig, title, path) -> None:
-    import matplotlib.pyplot as plt
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
