@@ -5,7 +5,7 @@ import argparse
 
 from quadgen.codegen.params import LAWS
 from quadgen.codegen.scenarios import SCENARIOS
-from quadgen.commands._numbers import CTRL_RATE_HZ, FLIGHT_SECONDS
+from quadgen.commands._numbers import BAUD, CTRL_RATE_HZ, FLIGHT_SECONDS, WAIT_SECONDS
 
 
 def add_law_argument(parser: argparse.ArgumentParser, allow_all: bool = True, default: str | None = None) -> None:
@@ -43,6 +43,19 @@ def add_out_argument(parser: argparse.ArgumentParser, default: str, what: str = 
     parser.add_argument("--out", metavar="DIR", default=default, help=f"{what} (default: {default})")
 
 
+def add_link_arguments(parser: argparse.ArgumentParser, port_help: str = "serial port of the board, or 'auto' "
+                       "(default) to find it") -> None:
+    """The board's MAVLink link: --port, --baud and --wait (for the first HEARTBEAT)."""
+    parser.add_argument("--port", default="auto", help=port_help)
+    parser.add_argument("--baud", type=BAUD, default=115200, help="link baud rate (default: 115200)")
+    parser.add_argument("--wait", type=WAIT_SECONDS, default=10.0, metavar="S",
+                        help="seconds to wait for the first HEARTBEAT (default: 10)")
+
+
+def add_json_argument(parser: argparse.ArgumentParser, what: str = "the summary") -> None:
+    parser.add_argument("--json", action="store_true", help=f"print {what} as JSON on stdout")
+
+
 def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> None:
     parser.add_argument("--scenario", choices=SCENARIOS, default="seed", help="flight scenario (default: seed)")
     add_params_argument(parser)
@@ -50,7 +63,7 @@ def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> N
                         help="flight length in seconds (default: the scenario's)")
     parser.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ", help="controller rate (default: config, 1000 Hz)")
     add_out_argument(parser, out_default)
-    parser.add_argument("--json", action="store_true", help="print the metrics as JSON on stdout")
+    add_json_argument(parser, "the metrics")
 
 
 def selected_laws(law: str) -> tuple[str, ...]:

@@ -5,8 +5,8 @@ Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's
 against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
 
-from quadgen.commands._common import (add_law_argument, add_mode_argument, add_numeric_argument, add_out_argument,
-                                      add_params_argument)
+from quadgen.commands._common import (add_json_argument, add_law_argument, add_mode_argument, add_numeric_argument,
+                                      add_out_argument, add_params_argument)
 from quadgen.commands._numbers import count, number
 
 
@@ -18,7 +18,7 @@ def register(sub) -> None:
     add_numeric_argument(p, allow_all=True)
     add_params_argument(p)
     add_out_argument(p, "runs/bench", what="work folder")
-    p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
+    add_json_argument(p, "the rows")
     p.add_argument("--attitude", action="store_true",
                    help="the attitude step (qg_attitude_step, what bench mode flies) instead of the full cascade")
     p.add_argument("--profile", action="store_true",

@@ -4,7 +4,8 @@ from __future__ import annotations
 import signal
 import sys
 
-from quadgen.commands._numbers import BAUD, PHASE_SECONDS, PHASE_SECONDS_OR_0, STEP_DEGREES, WAIT_SECONDS, \
+from quadgen.commands._common import add_link_arguments
+from quadgen.commands._numbers import PHASE_SECONDS, PHASE_SECONDS_OR_0, STEP_DEGREES, WAIT_SECONDS, \
     count, number
 from quadgen.firmware import BENCH_TRAVEL_DEG
 
@@ -20,9 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--hold", type=PHASE_SECONDS, required=True, metavar="S", help="seconds at the step (and back at 0)")
     p.add_argument("--settle", type=PHASE_SECONDS_OR_0, default=1.0, metavar="S", help="seconds at 0 before the step")
     p.add_argument("--repeat", type=count(1000, "a number of cycles"), default=1, help="number of step/return cycles")
-    p.add_argument("--port", default="auto")
-    p.add_argument("--baud", type=BAUD, default=115200)
-    p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, help="seconds to wait for the first HEARTBEAT")
+    add_link_arguments(p)
     p.add_argument("--rate", type=number(0, 200, what="a message rate in Hz"), default=25.0,
                    help="setpoint message rate (Hz)")
     p.add_argument("--thrust", type=number(0, 1, low_open=False, what="a thrust fraction"), default=0.0,

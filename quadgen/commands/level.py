@@ -1,8 +1,8 @@
 """`quadgen level`: measure the board's accelerometer offset on the level rig and write it to a config."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_params_argument
-from quadgen.commands._numbers import BAUD, WAIT_SECONDS
+from quadgen.commands._common import add_link_arguments, add_params_argument
+from quadgen.commands._numbers import WAIT_SECONDS
 
 
 def register(sub) -> None:
@@ -16,9 +16,7 @@ def register(sub) -> None:
                                    "`quadgen build --params FILE`. --erase instead erases the stored offset "
                                    "(MAV_CMD_PREFLIGHT_STORAGE, reset to defaults): the config's applies "
                                    "again from the board's next reset.")
-    p.add_argument("--port", default="auto", help="serial port of the board (default: auto)")
-    p.add_argument("--baud", type=BAUD, default=115200)
-    p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
+    add_link_arguments(p)
     p.add_argument("--timeout", type=WAIT_SECONDS, metavar="S",
                    help="seconds to wait for each of the board's answers (default: 5 for the measurement, "
                         "2 for the EEPROM write, 3 for the erase); raise it for a board slower than real "

@@ -1,8 +1,8 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
 
-from quadgen.commands._common import (add_firmware_rate_argument, add_law_argument, add_numeric_argument,
-                                      add_out_argument, add_params_argument)
+from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
+                                      add_numeric_argument, add_out_argument, add_params_argument)
 from quadgen.commands._numbers import STEP_DEGREES, number
 
 
@@ -24,7 +24,7 @@ def register(sub) -> None:
     add_params_argument(p)
     add_firmware_rate_argument(p, what="loop rate built into the firmware")
     add_out_argument(p, "runs/pil")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_json_argument(p)
     p.set_defaults(func=run)
 
 

@@ -5,7 +5,7 @@ import json
 from pathlib import Path
 
 from quadgen.codegen.params import LAWS
-from quadgen.commands._common import add_out_argument, add_params_argument
+from quadgen.commands._common import add_json_argument, add_out_argument, add_params_argument
 
 
 def register(sub) -> None:
@@ -28,7 +28,7 @@ def register(sub) -> None:
     p.add_argument("--executor", default="local", metavar="local|dask://HOST:PORT",
                    help="where the runs fly (default: local multiprocessing pool)")
     add_out_argument(p, "runs/robust")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_json_argument(p)
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     p.set_defaults(func=run)
 

@@ -5,7 +5,8 @@ import signal
 import sys
 from pathlib import Path
 
-from quadgen.commands._numbers import BAUD, FLIGHT_SECONDS, WAIT_SECONDS
+from quadgen.commands._common import add_link_arguments
+from quadgen.commands._numbers import FLIGHT_SECONDS
 
 
 def register(subparsers) -> None:
@@ -13,13 +14,11 @@ def register(subparsers) -> None:
         "telemetry", help="record board/PIL telemetry to CSV + .tlog, or --replay a capture",
         description="Record MAVLink telemetry from the board (or the PIL pty): one CSV row per ATTITUDE "
                     "frame and the raw frames as a .tlog. --replay decodes a .tlog or a raw byte capture.")
-    p.add_argument("--port", default="auto", help="serial port, or 'auto' (default) to find the MEGA 2560")
-    p.add_argument("--baud", type=BAUD, default=115200)
+    add_link_arguments(p)
     p.add_argument("--duration", type=FLIGHT_SECONDS, default=None, help="seconds to record after the first HEARTBEAT "
                    "(default: until Ctrl-C)")
     p.add_argument("--out", default="run.csv", help="CSV output (the .tlog goes next to it)")
     p.add_argument("--tlog", default=None, help="the .tlog output (default: OUT with .tlog)")
-    p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, help="seconds to wait for the first HEARTBEAT")
     p.add_argument("--replay", metavar="FILE", default=None,
                    help="decode a recorded .tlog or raw byte capture instead of a port")
     p.set_defaults(func=run)
