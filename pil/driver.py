@@ -432,6 +432,7 @@ class Board:
         # pulse, the firmware's default map; give one of their own to see a map that does not match
         from quadgen.codegen.esc import EscModel
         self.esc = esc or EscModel(fw.law.config.firmware["esc_us"])
+        self.props = True                      # False: the bring-up's props off (motors turn, no thrust)
         self.to_chip = imu.matrix(imu_mount).T
         self.quad = self.law.config.quad
         out = Path(out) if out else None
@@ -482,7 +483,8 @@ class Board:
         self.pwm = pwm
         self.link.poll(self.t)
         omega_max = self.quad["omega_max"]
-        w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 else 0.0 for us in self.motor_us()])
+        w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 and self.props else 0.0
+                       for us in self.motor_us()])
         if self.command_disturbance.any():
             w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2

@@ -15,7 +15,7 @@ from quadgen.errors import QuadgenError
 
 # Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
 COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "plot", "robust", "bench",
-            "frame")
+            "frame", "motor-test")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -34,9 +34,9 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"quadgen.commands.{name}")
+            module = importlib.import_module(f"quadgen.commands.{name.replace('-', '_')}")
         except ModuleNotFoundError as exc:
-            if exc.name == f"quadgen.commands.{name}":
+            if exc.name == f"quadgen.commands.{name.replace('-', '_')}":
                 continue
             raise
         module.register(sub)

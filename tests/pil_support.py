@@ -48,3 +48,25 @@ def arm_after_boot(board, boot_s: float = 2.5) -> list[str]:
     board.link.arm(True)
     board.run_for(0.3)
     return [s for _, s in board.texts()]
+
+
+def cli_on_board(board, *args, seconds: float = 60.0):
+    """`quadgen ARGS --port <the PIL board's pty>` as a user runs it, the board stepped (50 ms of
+    board time at a go, at most `seconds`) until it exits: (exit code, stdout, stderr). The
+    driver stops reading the pty (the command does)."""
+    import os
+    import subprocess
+    import sys
+    board.link.poll = lambda t: []
+    cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", *args, "--port", board.harness.pty],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    t_end = board.t + seconds
+    try:
+        while cli.poll() is None and board.t < t_end:
+            board.run_for(0.05)
+        stdout, stderr = cli.communicate(timeout=30)
+    finally:
+        if cli.poll() is None:
+            cli.kill()
+    return cli.returncode, stdout, stderr

@@ -99,21 +99,8 @@ def _level_cli(board, *args):
     """`quadgen level --port <the PIL board's pty> ARGS`, the board stepped while it runs. The
     board's answers take ~1 s of board time, which simavr on a loaded machine stretches past the
     real-time defaults: the waits get --timeout 30 (wall-clock seconds)."""
-    import os
-    import subprocess
-    import sys
-    cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "level", "--port", board.harness.pty,
-                            "--wait", "30", "--timeout", "30", *args], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    t_end = board.t + 60.0
-    try:
-        while cli.poll() is None and board.t < t_end:
-            board.run_for(0.05)
-        stdout, stderr = cli.communicate(timeout=30)
-    finally:
-        if cli.poll() is None:
-            cli.kill()
-    return cli.returncode, stdout, stderr
+    from pil_support import cli_on_board
+    return cli_on_board(board, "level", "--wait", "30", "--timeout", "30", *args)
 
 
 def test_quadgen_level_writes_the_measured_offset_into_a_config(fw, tmp_path):

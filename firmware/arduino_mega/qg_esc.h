@@ -18,7 +18,7 @@ uint16_t qg_esc_us_from_w2(float w2);
 typedef struct {
     uint16_t full;   /* QG_ESC_W2_FULL >> shift, in 8192..16383 */
     uint16_t mul;    /* (QG_ESC_US_MAX - QG_ESC_US_MIN) / full in Q18 */
-    uint32_t tmul;   /* 2^30 / full: the thrust fraction in Q30 (the curved map, QG_ESC_CURVE) */
+    uint16_t tmul;   /* 2^28 / full: the thrust fraction in Q28 (the curved map, QG_ESC_CURVE) */
     uint8_t shift;
 } qg_esc_q_t;
 void qg_esc_q_init(qg_esc_q_t *q, uint8_t frac);

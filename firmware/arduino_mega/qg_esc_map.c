@@ -9,7 +9,8 @@
  * breakpoints of quadgen.codegen.esc), interpolated linearly */
 #define OCT QG_ESC_CURVE_OCTAVES
 #define STEPS_LOG2 QG_ESC_CURVE_STEPS_LOG2
-#define LOW_BITS (30 - OCT)                     /* t < 2^LOW_BITS: below the lowest octave */
+#define T_BITS 28                               /* the thrust fraction T as t / 2^28 */
+#define LOW_BITS (T_BITS - OCT)                 /* t < 2^LOW_BITS: below the lowest octave */
 #ifdef __AVR__
 #include <avr/pgmspace.h>
 static const uint16_t curve[] PROGMEM = QG_ESC_CURVE;
@@ -19,19 +20,27 @@ static const uint16_t curve[] = QG_ESC_CURVE;
 #define CURVE(i) (curve[i])
 #endif
 
-/* the pulse at thrust fraction t / 2^30 (t < 2^30) */
+/* the pulse at thrust fraction t / 2^T_BITS (t < 2^T_BITS); the octave found on t's high word
+   (16-bit compares), the multiplies 16 x 16 */
 static uint16_t curve_us(uint32_t t)
 {
     uint8_t j = 0, e;
-    uint16_t frac, a, b;
-    if (t < (1UL << LOW_BITS)) {
+    uint16_t frac, a, b, hi = (uint16_t)(t >> 16);
+    if (hi < (1U << (LOW_BITS - 16))) {
         e = 0;
         frac = (uint16_t)(t >> (LOW_BITS - 16));
     } else {
-        uint32_t x;
-        while (j < OCT - 1 && t >= (1UL << (LOW_BITS + 1 + j)))
+        /* constant shifts only, doubled as j climbs: a variable shift is a bit loop on the AVR */
+        uint16_t next = 1U << (LOW_BITS - 15);  /* high word of the next octave's start */
+        uint32_t base = 1UL << LOW_BITS, x;
+        while (j < OCT - 1 && hi >= next) {
             j++;
-        x = (t - (1UL << (LOW_BITS + j))) >> (LOW_BITS + j - 16 - STEPS_LOG2);   /* Q16 steps */
+            next <<= 1;
+            base <<= 1;
+        }
+        x = t - base;
+        for (e = 0; e < LOW_BITS - 16 - STEPS_LOG2 + j; e++)   /* to Q16 steps: 1 + j bits */
+            x >>= 1;
         e = (uint8_t)(1 + (j << STEPS_LOG2) + (uint8_t)(x >> 16));
         frac = (uint16_t)x;
     }
@@ -51,7 +60,7 @@ uint16_t qg_esc_us_from_w2(float w2)
     us = w2 * (1.0f / (float)(QG_ESC_W2_FULL));      /* the thrust fraction T */
     if (us >= 1.0f)
         return QG_ESC_US_MAX;
-    return curve_us((uint32_t)(us * 1073741824.0f));
+    return curve_us((uint32_t)(us * (float)(1UL << T_BITS)));
 #endif
     us = (float)QG_ESC_US_MIN + w2 * ((float)(QG_ESC_US_MAX - QG_ESC_US_MIN) / (float)(QG_ESC_W2_FULL));
     if (us >= (float)QG_ESC_US_MAX)
@@ -70,7 +79,7 @@ void qg_esc_q_init(qg_esc_q_t *q, uint8_t frac)
     q->shift = shift;
     q->full = (uint16_t)full;
     q->mul = (uint16_t)((float)(QG_ESC_US_MAX - QG_ESC_US_MIN) * 262144.0f / full + 0.5f);
-    q->tmul = (uint32_t)(1073741824.0f / full + 0.5f);
+    q->tmul = (uint16_t)(268435456.0f / full + 0.5f);   /* 2^28 / full: 16385..32768 */
 }
 
 uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2)
@@ -85,7 +94,7 @@ uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2)
     if (v >= q->full)
         return QG_ESC_US_MAX;
 #ifdef QG_ESC_CURVE
-    return curve_us((uint32_t)(uint16_t)v * q->tmul);
+    return curve_us((uint32_t)(uint16_t)v * q->tmul);   /* 16 x 16 */
 #endif
     v = (uint32_t)(uint16_t)v * q->mul + (1UL << 17);
     return (uint16_t)(QG_ESC_US_MIN + ((uint16_t)(v >> 16) >> 2));   /* >> 18 as a word move + 2 */

@@ -15,6 +15,7 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_motortest.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
 #include "qg_twi.h"
@@ -69,6 +70,7 @@
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define CMD_PREFLIGHT_CALIBRATION 241   /* param5 = 2: board level (the accelerometer's offset) */
 #define CMD_PREFLIGHT_STORAGE 245       /* param1 = 2: erase the stored level calibration */
+#define CMD_DO_MOTOR_TEST 209           /* one motor, disarmed, bounded (qg_motortest.c) */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
@@ -464,6 +466,7 @@ static void handle_arm_request(void)
             qg_attitude_reference_elem_from_float(&aref, 1, ref_theta);
             qg_attitude_reference_elem_from_float(&aref, 2, ref_psi);
             sp_wanted = 1;                /* the host's setpoint again at the next latch */
+            qg_motortest_stop();          /* arming ends a motor test */
             armed = 1;
             say(TX_ARMED);
             queue_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
@@ -836,6 +839,11 @@ static void mix(void)
     if (!armed || !law_valid) {
         if (armed)
             disarm();
+        if (!armed && !(faults_active & DISARM_MASK) && qg_motortest_outputs(us, now_ms)) {
+            qg_esc_write_us(us);          /* a bring-up motor test: one motor, bounded */
+            return;
+        }
+        qg_motortest_stop();              /* a fault ends it */
         qg_esc_off();
         return;
     }
@@ -1299,6 +1307,12 @@ static void tick(uint32_t tk)
         handle_level_request();
     if (qg_tlm.storage_request)
         handle_storage_request();
+    if (qg_tlm.motor_test_request) {
+        qg_tlm.motor_test_request = 0;
+        queue_ack(CMD_DO_MOTOR_TEST, qg_motortest_start(qg_tlm.motor_test[0], qg_tlm.motor_test[1],
+                                                        qg_tlm.motor_test[2], qg_tlm.motor_test[3],
+                                                        armed || !running, now_ms));
+    }
     update_faults();
     mix();
     t4 = t1_now();

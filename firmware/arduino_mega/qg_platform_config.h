@@ -85,6 +85,13 @@
 #ifndef QG_ESC_HZ
 #define QG_ESC_HZ 400
 #endif
+/* Bring-up motor test (qg_motortest.c; quadgen motor-test reads these too) */
+#ifndef QG_MOTOR_TEST_MAX_PCT
+#define QG_MOTOR_TEST_MAX_PCT 30.0f   /* highest throttle a test may ask, % of the ESC range */
+#endif
+#ifndef QG_MOTOR_TEST_MAX_MS
+#define QG_MOTOR_TEST_MAX_MS 5000UL   /* longest test */
+#endif
 
 /* Safety ([firmware] tilt_limit_deg in qg_params.h) */
 #ifndef QG_TILT_LIMIT_DEG

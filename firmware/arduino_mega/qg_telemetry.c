@@ -308,6 +308,12 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
             qg_tlm.level_request = 1;                 /* board level: answered by the platform */
         } else if (c.command == MAV_CMD_PREFLIGHT_STORAGE && c.param1 == 2.0f) {
             qg_tlm.storage_request = 1;               /* reset to defaults: the EEPROM record goes */
+        } else if (c.command == MAV_CMD_DO_MOTOR_TEST) {
+            qg_tlm.motor_test[0] = c.param1;           /* checked and answered by the platform */
+            qg_tlm.motor_test[1] = c.param2;
+            qg_tlm.motor_test[2] = c.param3;
+            qg_tlm.motor_test[3] = c.param4;
+            qg_tlm.motor_test_request = 1;
         } else if (c.command == MAV_CMD_COMPONENT_ARM_DISARM) {
             if (c.param1 == 1.0f) qg_tlm.arm_request = 1;
             else if (c.param1 == 0.0f) qg_tlm.arm_request = 2;
