@@ -222,6 +222,12 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "mode": firmware_mode,
         "tilt_limit_deg": between(1.0, 80.0, "deg"),
         "position_timeout_ms": whole_between(10, 5000, "ms"),
+        # the spool (ArduPilot's AP_Motors spool states): the ground idle pulse (MOT_SPIN_ARM),
+        # the host thrust setpoint that asks for take-off, and the authority's ramp (MOT_SPOOL_TIME,
+        # whose range 0..2 s and 0.05 s floor are ArduPilot's)
+        "idle_us": whole_between(500, 2400, "us"),
+        "takeoff_thrust": unit_interval,
+        "spool_time_s": between(0.05, 2.0, "s"),
     },
     "envelope": {
         "max_rate": positive,
@@ -336,6 +342,39 @@ def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
                           f"({tilt:g}) and 1.5 x it ({1.5 * tilt:g}), the estimator's range")
 
 
+# ArduPilot's MOT_SPIN_ARM: at most 0.2 of the ESC range ("0.2: High")
+IDLE_SPAN_MAX = 0.2
+# and the four motors at idle lift at most this share of the weight (idle never lifts, tips or
+# slides the vehicle, with margin for a light gust)
+IDLE_WEIGHT_MAX = 0.5
+
+
+def hover_thrust_ratio(quad: dict[str, float]) -> float:
+    """The hover thrust as a share of the full thrust 4 b omega_max^2 (the host's thrust setpoint)."""
+    return quad["m"] * quad["g"] / (4.0 * quad["b"] * quad["omega_max"] ** 2)
+
+
+def idle_us_max(cfg: dict[str, dict[str, Any]]) -> int:
+    """The highest safe [firmware] idle_us: IDLE_SPAN_MAX of the ESC range, and no more than
+    IDLE_WEIGHT_MAX of the weight on the ESC map (pulse linear in omega^2)."""
+    lo, hi = cfg["firmware"]["esc_us"]
+    share = min(IDLE_SPAN_MAX, IDLE_WEIGHT_MAX * hover_thrust_ratio(cfg["quad"]))
+    return int(math.floor(lo + share * (hi - lo)))
+
+
+def _check_spool(cfg: dict[str, dict[str, Any]], origin: str) -> None:
+    fw = cfg["firmware"]
+    lo, top = fw["esc_us"][0], idle_us_max(cfg)
+    if not lo <= fw["idle_us"] <= top:
+        raise ConfigError(f"{origin}: [firmware] idle_us ({fw['idle_us']}) must be between esc_us min ({lo}) and "
+                          f"{top} us (ground idle lifts at most {IDLE_WEIGHT_MAX:g} of the weight, at most "
+                          f"{IDLE_SPAN_MAX:g} of the ESC range); set idle_us in that range")
+    hover = hover_thrust_ratio(cfg["quad"])
+    if fw["takeoff_thrust"] >= hover:
+        raise ConfigError(f"{origin}: [firmware] takeoff_thrust ({fw['takeoff_thrust']:g}) must be below the hover "
+                          f"thrust ({hover:.4g} of full thrust), or the motors never spool up to lift off")
+
+
 def load_config(path: str | Path | None = None) -> Config:
     """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
     default_path = default_config_path()
@@ -356,6 +395,7 @@ def load_config(path: str | Path | None = None) -> Config:
     _check_consistency(merged, origin)
     _check_estimator(merged, origin)
     _check_firmware(merged, origin)
+    _check_spool(merged, origin)
     gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
     return Config(
         quad=merged["quad"],

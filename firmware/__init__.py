@@ -18,6 +18,8 @@ FLIGHT_RATE_HZ = {"fixed": 640.0, "float": 160.0}
 # The pitch/roll test rig's hard stops (degrees either way): the PIL bench's, and the largest step
 # `quadgen experiment` and `quadgen pil` command.
 BENCH_TRAVEL_DEG = 45.0
+# The steepest ground a PIL vehicle stands on before take-off (`quadgen pil --ground-slope`).
+GROUND_SLOPE_MAX_DEG = 30.0
 # The firmware's STATUSTEXTs of its start-up rate check (qg_platform.c's t_rate, t_rate_busy): the
 # refusal (fault 128), and its second window repeating for a busy background; host tools name the
 # cause when the board will not arm.

@@ -43,11 +43,15 @@ GCS_SYSID, GCS_COMPID = 255, 190
 # Firmware inner-loop rate when none is given: the highest the float laws' measured loop holds on
 # the 16 MHz chip with telemetry (400 and 500 Hz are refused at start-up by the rate check).
 from quadgen.firmware import FIRMWARE_RATE_HZ as DEFAULT_RATE_HZ  # noqa: E402
+from quadgen.firmware import GROUND_SLOPE_MAX_DEG  # noqa: E402
 from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT, platform_default  # noqa: E402
 # the start-up check's window and its repeats for a busy background, as the firmware defines them
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
 IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
 RATE_BUSY_S = IDLE_RETRIES * RATE_CHECK_S + 0.2     # every repeat, and a margin
+# qg_spool.h's states (ArduPilot's AP_Motors SpoolState order)
+SPOOL_STATES = ("shut_down", "ground_idle", "spooling_up", "unlimited", "spooling_down")
+SPOOL_UNLIMITED = SPOOL_STATES.index("unlimited")
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
@@ -369,8 +373,8 @@ def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float
 def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_m: float) -> tuple[float, float, float]:
     """What an accelerometer at the centre of mass measures, body frame, z up.
 
-    On the bench (translation locked) only gravity is seen: R^T (0, 0, g). In free flight
-    without drag the accelerometer sees the thrust alone: (0, 0, U1/m)."""
+    On the bench (translation locked) or held still by the ground only gravity is seen:
+    R^T (0, 0, g). In free flight without drag the accelerometer sees the thrust alone: (0, 0, U1/m)."""
     if bench:
         return (-math.sin(theta) * g, math.sin(phi) * math.cos(theta) * g, math.cos(phi) * math.cos(theta) * g)
     return (0.0, 0.0, thrust_over_m)
@@ -413,7 +417,7 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None):
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0):
         from quadgen.codegen import model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
@@ -433,6 +437,10 @@ class Board:
             self.harness.set(f"acc_bias_{axis}", ab)
         self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench)
         self.xp = np.zeros(model.NX + 4)
+        self.contact = GroundContact(self.quad, ground_slope_deg)
+        self.xp[6:9] = self.contact.attitude(0.0)   # standing on the ground (the rig at rest)
+        self.grounded = not bench
+        self.t_takeoff: float | None = None         # the spool reached unlimited (boot_and_arm)
         self.t = 0.0
         self.w2 = np.zeros(4)
         self.pwm: Pwm | None = None
@@ -454,8 +462,7 @@ class Board:
         phi, theta = x[6], x[7]
         gyro = body_rates(phi, theta, x[9], x[10], x[11])
         U = self.alloc @ self.w2
-        grounded = not self.bench and x[2] <= 0.0 and U[0] < self.quad["m"] * self.quad["g"]
-        acc = specific_force(phi, theta, self.quad["g"], self.bench or grounded, U[0] / self.quad["m"])
+        acc = specific_force(phi, theta, self.quad["g"], self.bench or self.grounded, U[0] / self.quad["m"])
         if self.send_heartbeats and self.t >= self._next_hb:
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
@@ -474,16 +481,19 @@ class Board:
         self.xp = self.stepper.advance(self.xp, w2, self.disturbance)
         if self.bench:
             self._hard_stops()
-        elif self.xp[2] < 0.0:                 # the ground: the vehicle sits until it lifts off
-            self.xp[2] = 0.0
-            self.xp[0:2] = x[0:2]
-            self.xp[3:6] = 0.0
+        else:
+            was = self.grounded
+            self.grounded = self.contact.apply(x, self.xp, self.alloc, self.disturbance, self.grounded)
+            if was != self.grounded:
+                self.events.append((self.t, "on the ground" if self.grounded else "lift-off"))
         self.t += STEP_US * 1e-6
         if self.on_step:
             self.on_step(self)
         return pwm
 
     def _hard_stops(self) -> None:
+        """The rig's stops are contact: at a stop the rig cannot rotate further (no tunnelling,
+        the rate into the stop zeroed); a moment away from it moves it off again."""
         lim = math.radians(BENCH_TRAVEL_DEG)
         for i in (6, 7):
             if abs(self.xp[i]) > lim:
@@ -527,11 +537,27 @@ class Board:
         self.link.attitude_target(phi, theta, psi, thrust)
 
     def hover_thrust(self) -> float:
-        q = self.quad
-        return q["m"] * q["g"] / (4 * q["b"] * q["omega_max"] ** 2)
+        from quadgen.codegen.params import hover_thrust_ratio
+        return hover_thrust_ratio(self.quad)
 
-    def boot_and_arm(self, timeout: float = 4.0) -> float:
-        """Wait for the calibration, then arm (thrust 0, level) and raise thrust to hover."""
+    def spool_state(self) -> int:
+        """The firmware's spool state now (qg_spool.state, read from the chip's RAM)."""
+        if not hasattr(self, "_spool_addr"):
+            self._spool_addr = symbol_address(self.fw.elf, "qg_spool")
+        return self.harness.peek(self._spool_addr, 1)[0]
+
+    def wait_spooled(self, timeout: float) -> float:
+        """Step until the motors are unlimited (the take-off); its time."""
+        if not self.run_for(timeout, until=lambda b: b.spool_state() == SPOOL_UNLIMITED):
+            raise PilError(f"the motors did not spool up within {timeout:g} s of the take-off thrust "
+                           f"(spool state {SPOOL_STATES[min(self.spool_state(), len(SPOOL_STATES) - 1)]})")
+        self.t_takeoff = self.t
+        self.events.append((self.t, "motors unlimited"))
+        return self.t
+
+    def boot_and_arm(self, timeout: float = 4.0, take_off: bool = True) -> float:
+        """Wait for the calibration, then arm (thrust 0, level); the arming's time. take_off: then
+        raise the thrust to hover and wait for the spool (take_off()); else it stays at ground idle."""
         self.send_setpoint(0.0, 0.0, 0.0, 0.0)
 
         def refused(b) -> bool:
@@ -559,9 +585,16 @@ class Board:
         else:
             raise PilError(f"firmware did not arm (faults {self.faults()}, texts {[s for _, s in self.texts()]})")
         t_arm = self.t
+        if take_off:
+            self.take_off()
+        return t_arm
+
+    def take_off(self) -> float:
+        """Thrust to hover and wait for the motors to be unlimited (ground idle spins up, then the
+        law's authority ramps in: one spool time each, plus the setpoint's latch and a margin)."""
         self.send_setpoint(0.0, 0.0, 0.0, self.hover_thrust())
         self.events.append((self.t, "thrust to hover"))
-        return t_arm
+        return self.wait_spooled(2.0 * self.law.config.firmware["spool_time_s"] + 0.5)
 
     def flight(self, scenario: str, t0: float = 0.0, t1: float = math.inf, settle_time: float = 0.0):
         """The rows as a Flight; sim time t0..t1, with t0 as time 0 (flight mode: from the arming)."""
@@ -592,6 +625,48 @@ FIX_PERIOD = 0.010      # s: LOCAL_POSITION_NED, as a 100 Hz motion-capture syst
 MOCAP_PERIOD = 0.040    # s: ATT_POS_MOCAP (the attitude for the estimator's correction) at 25 Hz (48 B)
 TARGET_PERIOD = 0.100   # s: SET_POSITION_TARGET_LOCAL_NED at 10 Hz (65 B; the chip carries it forward to
                         # second order: a spiral point 0.1 s old is off by jerk dt^3 / 6 ~ 5 um)
+
+
+class GroundContact:
+    """The ground as contact: a plane through the start point rising `slope_deg` toward +x (nose
+    up positive), on which the vehicle stands with its body z along the plane's normal (roll 0,
+    pitch -slope in the model's frame, where positive pitch is nose down; yaw as it was).
+
+    Standing, it cannot move or rotate: position held, velocity and Euler rates zero, attitude the
+    ground's. It lifts off when the thrust plus any external force along the normal exceeds the
+    weight's normal component m g cos(slope); the contact takes any moment meanwhile (its feet
+    spread wide enough; tipping over a foot is not modelled) and friction holds it on the slope.
+    In the air, a step that ends below the plane is a touchdown: the vehicle is put back on the
+    plane (no tunnelling) and stands again, velocities and rates zeroed."""
+
+    def __init__(self, quad: dict[str, float], slope_deg: float):
+        if not (math.isfinite(slope_deg) and abs(slope_deg) <= GROUND_SLOPE_MAX_DEG):
+            raise PilError(f"ground slope {slope_deg!r} deg is outside +-{GROUND_SLOPE_MAX_DEG:g} deg "
+                           "(the tilt a vehicle on its feet stands on); give a smaller --ground-slope")
+        self.slope = math.radians(slope_deg)
+        self.normal = np.array([-math.sin(self.slope), 0.0, math.cos(self.slope)])
+        self.weight_n = quad["m"] * quad["g"] * math.cos(self.slope)
+
+    def attitude(self, psi: float) -> tuple[float, float, float]:
+        return 0.0, -self.slope, psi
+
+    def apply(self, before: np.ndarray, xp: np.ndarray, alloc: np.ndarray, disturbance: np.ndarray,
+              grounded: bool) -> bool:
+        """xp: the state after a free step from `before`; corrected in place. Returns grounded."""
+        if grounded:
+            thrust = float((alloc @ xp[12:16] ** 2)[0])       # the rotors' thrust, along the normal
+            if thrust + float(disturbance[:3] @ self.normal) > self.weight_n:
+                return False                                  # lift-off: this step flew
+            xp[0:3] = before[0:3]
+        else:
+            height = float(xp[0:3] @ self.normal)
+            if height >= 0.0:
+                return False
+            xp[0:3] -= height * self.normal                   # touchdown: back onto the plane
+        xp[3:6] = 0.0
+        xp[6:9] = self.attitude(float(before[8]))
+        xp[9:12] = 0.0
+        return True
 
 
 class HostFeed:
@@ -631,27 +706,29 @@ class HostFeed:
 class FlightBoard(Board):
     """A Board whose on_step is a HostFeed: the scenario's clock starts at the arming."""
 
-    def boot_and_arm(self, timeout: float = 4.0) -> float:
-        t_arm = super().boot_and_arm(timeout)
-        self.on_step.start = t_arm
-        return t_arm
+    def take_off(self) -> float:
+        self.on_step.start = super().take_off()   # the trajectory starts when the motors are unlimited
+        return self.on_step.start
 
 
-def flight_board(fw: BuiltFirmware, out: Path | None = None) -> Board:
+def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0) -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
     boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
     from quadgen.codegen.scenarios import make_scenario
-    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]),
+                        ground_slope_deg=ground_slope_deg)
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
 
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float = 4.0,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
-            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
-    """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, ground_slope_deg: float = 0.0) -> PilRun:
+    """Fly one scenario with the real firmware in simavr; returns the run (nothing written).
+    ground_slope_deg: the ground the vehicle stands on (nose up positive; on the bench, the pitch
+    the rig rests at), see GroundContact."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
     flight_mode = scenario == "seed"
@@ -662,7 +739,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         raise PilError(f"scenario {scenario} needs a firmware built in "
                        f"{'flight' if flight_mode else 'bench'} mode, this one is in {built_mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = flight_board(fw, out) if flight_mode else Board(fw, bench=scenario.startswith("bench"), out=out)
+    board = (flight_board(fw, out, ground_slope_deg) if flight_mode else
+             Board(fw, bench=scenario.startswith("bench"), out=out, ground_slope_deg=ground_slope_deg))
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None
@@ -698,7 +776,7 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         board.link.arm(False)
         board.run_for(0.05)
         stats = board.harness.stats()
-        flight = (board.flight(scenario, t0=t_arm, t1=t_end, settle_time=board.on_step.scenario.settle_time)
+        flight = (board.flight(scenario, t0=board.on_step.start, t1=t_end, settle_time=board.on_step.scenario.settle_time)
                   if flight_mode else board.flight(scenario))
         return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=flight,
                       telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,

@@ -66,7 +66,10 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_ARM_LEVEL_DEG", float_literal(fw["arm_level_deg"], "[firmware] arm_level_deg")),
             ("QG_TILT_LIMIT_DEG", float_literal(fw["tilt_limit_deg"], "[firmware] tilt_limit_deg")),
             ("QG_BENCH_MODE", "1" if fw["mode"] == "bench" else "0"),
-            ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"]))]
+            ("QG_POSITION_TIMEOUT_MS", str(fw["position_timeout_ms"])),
+            ("QG_IDLE_US", str(fw["idle_us"])),
+            ("QG_TAKEOFF_THRUST", float_literal(fw["takeoff_thrust"], "[firmware] takeoff_thrust")),
+            ("QG_SPOOL_TIME_S", float_literal(fw["spool_time_s"], "[firmware] spool_time_s"))]
 
 
 def estimator_macros(config: Config) -> list[tuple[str, str]]:

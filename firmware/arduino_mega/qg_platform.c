@@ -15,6 +15,7 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_spool.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
 #include "qg_twi.h"
@@ -66,6 +67,8 @@
 #endif
 /* accelerometer correction period in ticks (background job): [estimator] acc_rate_hz at the law's rate */
 #define ACC_DIV QG_EST_ACC_DIV
+/* the spool's ramps, one step a tick: 0 to 1 in at most QG_SPOOL_TIME_S (a constant, folded) */
+#define SPOOL_STEP ((uint16_t)((float)QG_SPOOL_ONE / ((QG_SPOOL_TIME_S) * (float)(QG_INNER_RATE_HZ)) + 1.0f))
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define CMD_PREFLIGHT_CALIBRATION 241   /* param5 = 2: board level (the accelerometer's offset) */
 #define CMD_PREFLIGHT_STORAGE 245       /* param1 = 2: erase the stored level calibration */
@@ -118,6 +121,8 @@ void qg_platform_early(void)
 
 /* ---- state ---- */
 qg_memory_t qg_platform_memory;              /* the law's memory (named for fault injection) */
+qg_spool_t qg_spool;                         /* the motors' spool state (named: PIL reads it) */
+static uint8_t sp_takeoff;                   /* the latched setpoint asks for take-off (tick) */
 static qg_command_t cmd;
 static qg_estimator_t est;
 static qg_imu_sample_t imu;
@@ -153,6 +158,7 @@ static uint32_t overruns;
 typedef struct {
     float f[4];                           /* phi_d, theta_d, psi_d, U1 */
     qg_attitude_reference_t a;
+    uint8_t takeoff;                      /* thrust >= [firmware] takeoff_thrust: spool up */
 } setpoint_t;
 static setpoint_t sp_next;                /* background-written, published with sp_ready */
 static volatile uint8_t sp_ready, sp_wanted;
@@ -219,7 +225,7 @@ static uint32_t check_max, check_ovr, check_c0, check_idle0;
 static uint8_t check_retries;           /* second windows repeated for a busy background */
 
 /* telemetry schedule (background only) */
-enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_POS, M_TGT, M_N };
+enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_POS, M_TGT, M_SPOOL, M_N };
 #if QG_BENCH_MODE
 #define FLIGHT_MS 60000U                 /* M_POS, M_TGT: flight mode only (a no-op here) */
 #define ATT_T_MS 40U
@@ -227,7 +233,7 @@ enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC,
 #define FLIGHT_MS 100U
 #define ATT_T_MS 100U                    /* a new attitude target every frame: its trig costs ~25k cycles */
 #endif
-static const uint16_t m_period_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS};
+static const uint16_t m_period_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS, 100};
 static uint32_t m_due[M_N];
 static volatile uint32_t oldest_due;     /* earliest m_due[], published for the tick's starvation count */
 uint32_t qg_tlm_cycles[M_N];             /* max cycles per message type (read by the PIL harness) */
@@ -613,9 +619,11 @@ static void run_law(void)
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
     /* cmd: w2_1..w2_4 (6..9) go to the ESCs (mix()), U1..U4 to telemetry (converted by the
        background); phi_d, theta_d (4, 5) are not used */
-    /* no integrator wind-up on the ground; during the rate check they run as in flight (the
-       outputs stay off) so that the check times flight-like arithmetic */
-    if (!armed && !CHECK_WINDOW())
+    /* no integrator wind-up on the ground (disarmed, ground idle, spooling up: qg_spool.h);
+       during the rate check they run as in flight (the outputs stay off) so that the check
+       times flight-like arithmetic */
+    qg_spool_update(&qg_spool, armed, sp_takeoff, SPOOL_STEP);
+    if (qg_spool_holds_law(&qg_spool) && !CHECK_WINDOW())
         qg_law_init(&qg_platform_memory);
 }
 
@@ -636,6 +644,7 @@ static void prepare_setpoint(void)
     n.f[3] = qg_tlm.thrust * 4.0f * QG_PARAM_b * QG_PARAM_omega_max * QG_PARAM_omega_max;
     if (n.f[3] < U1_MIN)
         n.f[3] = U1_MIN;     /* the law's declared envelope (the fixed back end clamps below it) */
+    n.takeoff = qg_tlm.thrust >= QG_TAKEOFF_THRUST;
     for (i = 0; i < 4; i++)
         qg_attitude_reference_elem_from_float(&n.a, i, n.f[i]);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
@@ -797,6 +806,7 @@ static void latch_setpoints(void)
     ref_psi = sp_next.f[2];
     ref_u1 = sp_next.f[3];
     aref = sp_next.a;
+    sp_takeoff = sp_next.takeoff;
     sp_ready = 0;
 }
 
@@ -827,6 +837,7 @@ static void mix(void)
         qg_esc_off();
         return;
     }
+    qg_spool_pulses(&qg_spool, us, QG_ESC_US_MIN, QG_IDLE_US);   /* ground idle, or the ramp */
     qg_esc_write_us(us);
 }
 
@@ -845,7 +856,7 @@ static struct {
 #endif
     uint32_t faults, loop_cyc, ovr, part[P_N], now;
     uint16_t starved;
-    uint8_t armed;
+    uint8_t armed, spool;
 } snap;
 
 /* only what message m reads: the interrupts-off time delays the next tick (and counts in it) */
@@ -870,6 +881,7 @@ static void snapshot(uint8_t m)
         case M_OVR: snap.ovr = overruns; break;
         case M_SYS: snap.part[P_LOOP] = part_report[P_LOOP]; snap.starved = bg_starved_ticks; break;
         case M_CYC: memcpy(snap.part, part_report, sizeof snap.part); break;
+        case M_SPOOL: snap.spool = qg_spool.state; break;
         }
     }
 }
@@ -902,6 +914,7 @@ static uint8_t send_one(uint8_t m)
     case M_U1: return qg_tlm_named_float(ms, "U1", qg_command_elem_to_float(&snap.cmd, 0));
     case M_LOOP: return qg_tlm_named_float(ms, "loop_us", (float)snap.loop_cyc * (1e6f / (float)F_CPU));
     case M_OVR: return qg_tlm_named_float(ms, "ovr", (float)snap.ovr);
+    case M_SPOOL: return qg_tlm_named_float(ms, "spool", (float)snap.spool);
     case M_SYS: {
         uint32_t load = snap.part[P_LOOP] * 1000UL / PERIOD_CYC;
         return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), qg_tlm.frames_dropped,

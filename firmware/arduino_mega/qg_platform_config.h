@@ -1,7 +1,7 @@
 /* Platform configuration: defaults for every tunable of the firmware platform.
  * Override with -DNAME=value or by defining NAME in qg_params.h. The generated qg_params.h defines
  * the config file's [firmware] keys (QG_OUTER_RATE_HZ, QG_ESC_US_MIN/MAX, QG_HEARTBEAT_TIMEOUT_MS,
- * QG_ARM_LEVEL_DEG) and [estimator] keys, so for a quadgen build these defaults are fallbacks. */
+ * QG_ARM_LEVEL_DEG, QG_IDLE_US, QG_TAKEOFF_THRUST, QG_SPOOL_TIME_S) and [estimator] keys, so for a quadgen build these defaults are fallbacks. */
 #ifndef QG_PLATFORM_CONFIG_H
 #define QG_PLATFORM_CONFIG_H
 
@@ -111,6 +111,20 @@
 #endif
 #ifndef QG_POSITION_TIMEOUT_MS
 #define QG_POSITION_TIMEOUT_MS 100   /* flight mode: no position fix for this long -> disarm */
+#endif
+
+/* Spool (qg_spool.h; [firmware] idle_us, takeoff_thrust, spool_time_s): armed with the host's
+ * thrust setpoint below QG_TAKEOFF_THRUST the motors sit at QG_IDLE_US (after a spin-up from the
+ * minimum over QG_SPOOL_TIME_S) and the law's integrators are held at zero; from the threshold on
+ * the law's authority is ramped in over QG_SPOOL_TIME_S (and out again below it). */
+#ifndef QG_IDLE_US
+#define QG_IDLE_US 1100
+#endif
+#ifndef QG_TAKEOFF_THRUST
+#define QG_TAKEOFF_THRUST 0.05f
+#endif
+#ifndef QG_SPOOL_TIME_S
+#define QG_SPOOL_TIME_S 0.5f
 #endif
 
 /* MAVLink identity */

@@ -2,6 +2,9 @@
 from __future__ import annotations
 
 from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
+from quadgen.firmware import GROUND_SLOPE_MAX_DEG
+
+GROUND_SLOPE_DEG = number(-GROUND_SLOPE_MAX_DEG, GROUND_SLOPE_MAX_DEG, low_open=False, what="a slope in degrees")
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
 
@@ -23,6 +26,9 @@ def register(sub) -> None:
     p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
                    help="simulated seconds (default: 4; seed: 60, from the arming)")
     p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
+    p.add_argument("--ground-slope", type=GROUND_SLOPE_DEG, default=0.0, metavar="DEG",
+                   help="the ground the vehicle stands on before take-off, nose up positive; on the bench the "
+                        "pitch the rig rests at (default: 0)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
                    help=f"loop rate built into the firmware (default: {DEFAULT_RATE:g} Hz; seed: "
@@ -53,7 +59,7 @@ def run(args) -> int:
     fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware",
                         mode="flight" if seed else "bench")
     run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, ctrl_rate=args.ctrl_rate, out=out,
-                   amplitude_deg=args.amplitude, fw=fw)
+                   amplitude_deg=args.amplitude, fw=fw, ground_slope_deg=args.ground_slope)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
