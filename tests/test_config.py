@@ -124,6 +124,16 @@ FIRMWARE_CASES = [
     ("tilt_limit_deg = 30.0", r"\[firmware\] tilt_limit_deg \(30\) must be between \[controller\] max_tilt_deg \(35\) and 1.5 x it \(52.5\)"),
     ("tilt_limit_deg = 60.0", r"\[firmware\] tilt_limit_deg \(60\) must be between"),
     ("position_timeout_ms = 5", r"\[firmware\] position_timeout_ms: must be a whole number of ms within 10..5000, got 5"),
+    # ground idle: at least the ESC minimum, at most the pulse at which four motors lift half the
+    # weight (OS4: hover at 0.3326 of full thrust, half of it 0.1663 of the range: 1166 us)
+    ("idle_us = 999", r"\[firmware\] idle_us \(999\) must be between esc_us min \(1000\) and 1166 us"),
+    ("idle_us = 1167", r"\[firmware\] idle_us \(1167\) must be between esc_us min \(1000\) and 1166 us"),
+    ("esc_us = [1150, 1900]", r"\[firmware\] idle_us \(1100\) must be between esc_us min \(1150\) and 1274 us"),
+    ("idle_us = 1100.5", r"\[firmware\] idle_us: must be a whole number of us within 500..2400, got 1100.5"),
+    ("takeoff_thrust = 0.34", r"\[firmware\] takeoff_thrust \(0.34\) must be below the hover thrust \(0.3326 of full"),
+    ("takeoff_thrust = 0", r"\[firmware\] takeoff_thrust: must be between 0 and 1 \(exclusive\), got 0"),
+    ("spool_time_s = 0.01", r"\[firmware\] spool_time_s: must be between 0.05 and 2 s, got 0.01"),
+    ("spool_time_s = inf", r"\[firmware\] spool_time_s: must be finite"),
 ]
 
 
@@ -132,6 +142,15 @@ FIRMWARE_CASES = [
 def test_bad_estimator_and_firmware_keys_are_named(tmp_path, section, line, message):
     with pytest.raises(ConfigError, match=message):
         load_config(write(tmp_path, GOOD_QUAD + f"[{section}]\n" + line + "\n"))
+
+
+def test_idle_is_capped_at_a_fifth_of_the_esc_range_for_a_heavy_vehicle(tmp_path):
+    """ArduPilot's MOT_SPIN_ARM goes up to 0.2 of the range: for a vehicle hovering at 0.448 of
+    full thrust (m = 0.7 kg) half the weight would be 0.224 of it, so 0.2 (1200 us) is the cap."""
+    heavy = GOOD_QUAD.replace("m = 0.52", "m = 0.7")
+    assert load_config(write(tmp_path, heavy + "[firmware]\nidle_us = 1200\n")).firmware["idle_us"] == 1200
+    with pytest.raises(ConfigError, match=r"idle_us \(1201\) must be between esc_us min \(1000\) and 1200 us"):
+        load_config(write(tmp_path, heavy + "[firmware]\nidle_us = 1201\n"))
 
 
 def test_estimator_defaults_reach_the_generated_params_header():
@@ -149,7 +168,7 @@ def test_firmware_keys_reach_the_generated_params_header(tmp_path):
     assert dict(firmware_macros(load_config())) == {
         "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
         "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_TILT_LIMIT_DEG": "40.0f", "QG_BENCH_MODE": "1",
-        "QG_POSITION_TIMEOUT_MS": "100"}
+        "QG_POSITION_TIMEOUT_MS": "100", "QG_IDLE_US": "1100", "QG_TAKEOFF_THRUST": "0.05f", "QG_SPOOL_TIME_S": "0.5f"}
     cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"
                             'mode = "flight"\nposition_timeout_ms = 250\n'))
     macros = dict(firmware_macros(cfg))

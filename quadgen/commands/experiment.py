@@ -26,7 +26,8 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=number(0, 200, what="a message rate in Hz"), default=25.0,
                    help="setpoint message rate (Hz)")
     p.add_argument("--thrust", type=number(0, 1, low_open=False, what="a thrust fraction"), default=0.0,
-                   help="thrust field of SET_ATTITUDE_TARGET (0..1)")
+                   help="thrust field of SET_ATTITUDE_TARGET (0..1; below the board's [firmware] takeoff_thrust, "
+                        "0.05 by default, its motors stay at ground idle and the law does not act)")
     p.add_argument("--arm-timeout", type=WAIT_SECONDS, default=5.0, help="seconds to wait for the board to arm")
     p.add_argument("--out", default=None, help="CSV (default: KIND.csv; .tlog and .png next to it)")
     p.add_argument("--no-plot", action="store_true")
