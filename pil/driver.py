@@ -398,6 +398,8 @@ class PilRun:
     step_axis: str | None
     amplitude: float
     harness_stats: dict = field(default_factory=dict)
+    takeoff_time: float | None = None   # the motors unlimited (after the spool)
+    ground_slope_deg: float = 0.0
 
     def messages(self, kind: str) -> list:
         return [(t, m) for t, m in self.telemetry if m.get_type() == kind]
@@ -780,7 +782,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
                   if flight_mode else board.flight(scenario))
         return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=flight,
                       telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,
-                      step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats)
+                      step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats,
+                      takeoff_time=board.t_takeoff, ground_slope_deg=ground_slope_deg)
     finally:
         board.close()
 

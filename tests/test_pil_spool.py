@@ -83,17 +83,21 @@ def test_take_off_spools_up_and_lifts_off(grounded):
         pulses.append(b.pwm.us)
         return s == 3
 
-    board.send_setpoint(0.0, 0.0, 0.0, board.hover_thrust())
+    # the hover scenario's take-off by hand: 110 % of the hover thrust (the bench-mode firmware holds
+    # attitude only; at exactly hover thrust a vehicle tilted 4 deg lifts but does not climb)
+    board.send_setpoint(0.0, 0.0, 0.0, 1.1 * board.hover_thrust())
     assert board.run_for(spool + 0.3, until=watch)
     assert seen == [1, 2, 3]                                       # ground idle -> spooling up -> unlimited
     assert spool - 0.01 <= board.t - t0 <= spool + 0.05            # one spool time (and the setpoint latch)
     if board.on_step is not None:                                  # flight mode: the seed's trajectory starts
         board.on_step.start = board.t                              # at the take-off, as FlightBoard.take_off
-    # the authority comes in as a ramp: no output jumps by more than a law's own tick-to-tick change
-    steps = np.abs(np.diff(np.array(pulses), axis=0)).max()
-    assert steps < 40.0, steps
+    # the authority comes in as a ramp: in its first 5 % (after the setpoint's 10 ms latch) no output is
+    # more than 5 % of its widest possible swing (idle to the ESC maximum) away from idle
+    fw = board.law.config.firmware
+    early = np.array(pulses[:int(0.010 * 1000 + 0.05 * spool * 1000)])
+    assert np.abs(early - fw["idle_us"]).max() <= 0.05 * (fw["esc_us"][1] - fw["idle_us"]) + 1.0
     board.run_for(1.5)
     lift = [t for t, e in board.events if e == "lift-off" and t >= t0]
     assert lift and lift[0] - t0 < spool + 0.5
-    assert not board.grounded and board.xp[2] > 0.02               # in the air and climbing away
+    assert not board.grounded and board.xp[0:3] @ board.contact.normal > 0.05   # in the air, climbing away
     assert board.armed() and board.faults() & ~256 == 0

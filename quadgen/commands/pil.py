@@ -80,7 +80,8 @@ def run(args) -> int:
     faults = int(hb[-1][1].custom_mode) if hb else 0
     summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
                              flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
-                             arm_time_s=run_.arm_time, step_time_s=run_.step_time,
+                             arm_time_s=run_.arm_time, takeoff_time_s=run_.takeoff_time,
+                             ground_slope_deg=run_.ground_slope_deg, step_time_s=run_.step_time,
                              loop_cycles_max=timing, overruns=(run_.named("ovr") or [(0, float("nan"))])[-1][1],
                              faults=[name for bit, name in FAULT_BITS.items() if faults & bit],
                              telemetry_frames=len(run_.telemetry), events=run_.events,
