@@ -1,4 +1,4 @@
-"""The firmware's fault table (issue 6): every fault injected into the real .elf in simavr while
+"""The firmware's fault table: every fault injected into the real .elf in simavr while
 it holds the bench armed, and what it did about it.
 
 Per fault: how long until the firmware said so (its STATUSTEXT, the first thing it sends), how
@@ -145,7 +145,7 @@ def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_h
     """Build the firmware once, then a fresh armed board per fault."""
     from quadgen.pil.driver import Board, build_firmware
 
-    fw = build_firmware(law, numeric, None, rate_hz, Path(work))
+    fw = build_firmware(law, numeric, None, rate_hz, Path(work), gate=False)  # the firmware's reactions, not the law's flight
     rows = []
     for name in faults or FAULTS:
         board = Board(fw, bench=True)
