@@ -36,6 +36,9 @@
 #define QG_TILT_LIMIT_DEG 40.0f
 #define QG_BENCH_MODE 1
 #define QG_POSITION_TIMEOUT_MS 100
+#define QG_IDLE_US 1100
+#define QG_TAKEOFF_THRUST 0.05f
+#define QG_SPOOL_TIME_S 0.5f
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f
