@@ -51,6 +51,8 @@ BAD = [
     (["pil", "--law", "smc"], "--amplitude", "nan"),
     (["pil", "--law", "smc", "--scenario", "seed"], "--duration", "200"),
     (["pil", "--law", "smc"], "--ctrl-rate", "0"),
+    (["pil", "--law", "smc"], "--ground-slope", "31"),
+    (["pil", "--law", "smc", "--scenario", "hover"], "--ground-slope", "nan"),
     (["sil", "--law", "smc"], "--ctrl-rate", "99"),
     (["build", "--law", "smc"], "--ctrl-rate", "-100"),
     (["sim", "--law", "smc"], "--duration", "abc"),
