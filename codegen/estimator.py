@@ -39,7 +39,7 @@ def accel_g_per_count(fs_g: float) -> float:
 
 
 def euler_rates(phi, theta, p, q, r):
-    """Body rates (p, q, r) -> Euler angle rates, Z-Y-X (the inverse of pil.driver.body_rates)."""
+    """Body rates (p, q, r) -> Euler angle rates, Z-Y-X (the inverse of model.body_rates)."""
     sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
     qr = sf * q + cf * r
     # one reciprocal (a division costs ~500 cycles on the AVR) with one use: the yaw rate qr sec

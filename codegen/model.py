@@ -105,3 +105,37 @@ def dynamics(X, U, omega_r: Scalar, p: Mapping[str, Scalar], force=None, torque=
 
 def hover_rotor_speed(p: Mapping[str, float]) -> float:
     return float((p["m"] * p["g"] / (4 * p["b"])) ** 0.5)
+
+
+# ---- the model's frames and MAVLink's
+# The model: world x north, y west, z up; body x toward motor 1, y left, z up; Z-Y-X Euler angles
+# (rotation_body_to_inertial). MAVLink (common.xml: MAV_FRAME_LOCAL_NED, ATTITUDE): world NED, body
+# FRD (x forward, y right, z down), the same Z-Y-X angle sequence. The two are a half turn about x
+# apart, D = diag(MAVLINK_AXIS_SIGNS), so R_mavlink = D R D: a vector or a body rate keeps x and
+# negates y and z; roll, pitch, yaw (about x, y, z) take the same signs; a quaternion (w, x, y, z)
+# keeps w and negates y and z. The map is its own inverse (D D = I). The firmware's generated
+# qg_mav_gen.h and the host tools both use these signs.
+MAVLINK_AXIS_SIGNS = (1, -1, -1)
+
+
+def to_mavlink_vector(v):
+    """A model-frame vector (position, velocity, acceleration, body rates) in MAVLink's NED/FRD;
+    also the way back."""
+    return tuple(s * x for s, x in zip(MAVLINK_AXIS_SIGNS, v))
+
+
+def to_mavlink_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float]:
+    """The model's Z-Y-X angles as MAVLink's roll, pitch, yaw; also the way back."""
+    sx, sy, sz = MAVLINK_AXIS_SIGNS
+    return (sx * phi, sy * theta, sz * psi)
+
+
+def to_mavlink_quat(q):
+    """A model-frame attitude quaternion (w, x, y, z) as MAVLink's; also the way back."""
+    return (q[0], *to_mavlink_vector(q[1:4]))
+
+
+def body_rates(phi, theta, dphi, dtheta, dpsi):
+    """Z-Y-X Euler angle rates -> body angular rates p, q, r (what a gyro measures), model frame."""
+    sf, cf, st, ct = ca.sin(phi), ca.cos(phi), ca.sin(theta), ca.cos(theta)
+    return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)

@@ -77,6 +77,7 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
         if not lo <= value <= hi:
             raise ConfigError(f"{where}: must be between {lo:g} and {hi:g} {unit}, got {value:g}")
         return value
+    check.lo, check.hi, check.off = lo, hi, False   # the range, for the firmware's parameter service
     return check
 
 
@@ -179,6 +180,7 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
             zero = "0 (off) or " if off else ""
             raise ConfigError(f"{where}: must be {zero}a whole number of {unit} within {lo}..{hi}, got {value:g}")
         return int(value)
+    check.lo, check.hi, check.off = lo, hi, off
     return check
 
 

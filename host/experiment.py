@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
 from quadgen.firmware import RATE_BUSY_TEXT
+from quadgen.host.mavframe import setpoint_quat
 from quadgen.host.mavstream import OUR_SYSID
 from quadgen.host.runlog import FAULT_BITS, Link, Progress, record, summary
 
@@ -27,14 +28,6 @@ TYPE_MASK_ATTITUDE_ONLY = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNOR
 
 class ExperimentError(QuadgenError):
     pass
-
-
-def quat(phi: float, theta: float, psi: float = 0.0) -> list[float]:
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
 
 
 def fault_names(mask: int) -> str:
@@ -87,7 +80,7 @@ class Runner:
 
     def send_setpoint(self, link: Link, phi: float, theta: float, thrust: float | None = None) -> None:
         link.send(mavlink.MAVLink_set_attitude_target_message(0, OUR_SYSID, 1, TYPE_MASK_ATTITUDE_ONLY,
-                                                              quat(phi, theta), 0, 0, 0,
+                                                              setpoint_quat(phi, theta, 0.0), 0, 0, 0,
                                                               self.thrust if thrust is None else thrust))
         self.sent += 1
 

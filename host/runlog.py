@@ -2,9 +2,11 @@
 one CSV row per ATTITUDE frame + a .tlog of the raw frames.
 
 Contract with the firmware (docs/telemetry.md): system 1 / component 1; HEARTBEAT (base_mode
-SAFETY_ARMED flag, custom_mode = fault bitmask), ATTITUDE, ATTITUDE_TARGET (setpoint quaternion),
-SERVO_OUTPUT_RAW (servo1..4 us), DEBUG_VECT "U234" (U2, U3, U4), NAMED_VALUE_FLOAT "U1",
-"loop_us", "ovr", SYS_STATUS, STATUSTEXT. Values other than ATTITUDE are held at their latest.
+SAFETY_ARMED flag, custom_mode = the board's mode), NAMED_VALUE_INT "faults" (the fault bitmask),
+ATTITUDE and ATTITUDE_TARGET (MAVLink's NED/FRD frame: the CSV has them in the model's, see
+host/mavframe.py), SERVO_OUTPUT_RAW (servo1..4 us), DEBUG_VECT "U234" (U2, U3, U4),
+NAMED_VALUE_FLOAT "U1", "loop_us", "ovr", SYS_STATUS, STATUSTEXT. Values other than ATTITUDE are
+held at their latest.
 
 Files: while recording, the CSV and .tlog are written as ``NAME.part`` and flushed at least once
 a second; when the run ends (duration, Ctrl-C, port lost) they are renamed into place, so a file
@@ -24,6 +26,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
+from quadgen.host.mavframe import attitude_model, attitude_target_model
 from quadgen.host.mavstream import HOST_SYSID, OUR_SYSID, MavScanner
 
 FAULT_BITS = {
@@ -38,14 +41,6 @@ COLUMNS = (["t", "phi", "theta", "psi", "dphi", "dtheta", "dpsi", "U1", "U2", "U
 
 class TelemetryError(QuadgenError):
     """No heartbeat, unreadable replay file, or similar telemetry problem."""
-
-
-def quat_to_euler(q) -> tuple[float, float, float]:
-    w, x, y, z = q
-    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return phi, theta, psi
 
 
 def _name(msg) -> str:
@@ -64,6 +59,7 @@ class Decoder:
     heartbeats: int = 0
     armed: bool = False
     faults: int = 0
+    mode: int | None = None       # HEARTBEAT.custom_mode (quadgen.firmware.services.CUSTOM_MODES)
     statustext: list = field(default_factory=list)
     last_boot_ms: int | None = None
     acks: list = field(default_factory=list)  # (command, result) of every COMMAND_ACK
@@ -77,21 +73,23 @@ class Decoder:
                 self.t0_ms = m.time_boot_ms  # first frame, or the board rebooted: restart t
             self.last_boot_ms = m.time_boot_ms
             row = dict(h)
-            row.update(t=(m.time_boot_ms - self.t0_ms) * 1e-3, phi=m.roll, theta=m.pitch, psi=m.yaw,
-                       dphi=m.rollspeed, dtheta=m.pitchspeed, dpsi=m.yawspeed,
-                       time_boot_ms=m.time_boot_ms, t_host=frame.stamp if frame.stamp is not None else math.nan,
+            phi, theta, psi, dphi, dtheta, dpsi = attitude_model(m)
+            row.update(t=(m.time_boot_ms - self.t0_ms) * 1e-3, phi=phi, theta=theta, psi=psi,
+                       dphi=dphi, dtheta=dtheta, dpsi=dpsi, time_boot_ms=m.time_boot_ms, t_host=frame.stamp if frame.stamp is not None else math.nan,
                        seq=frame.seq)
             return row
         if t == "HEARTBEAT":
             self.heartbeats += 1
             self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.faults = int(m.custom_mode)
+            self.mode = int(m.custom_mode)
             h["armed"] = int(self.armed)
+        elif t == "NAMED_VALUE_INT" and _name(m) == "faults":
+            self.faults = int(m.value)
             h["faults"] = self.faults
             for bit, name in FAULT_BITS.items():
                 h[f"fault_{name}"] = int(bool(self.faults & bit))
         elif t == "ATTITUDE_TARGET":
-            h["phi_d"], h["theta_d"], h["psi_d"] = quat_to_euler(m.q)
+            h["phi_d"], h["theta_d"], h["psi_d"] = attitude_target_model(m)
         elif t == "SERVO_OUTPUT_RAW":
             h["pwm1"], h["pwm2"], h["pwm3"], h["pwm4"] = m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw
         elif t == "DEBUG_VECT" and _name(m) == "U234":
@@ -289,14 +287,16 @@ class Link:
 
     def wait_heartbeat(self, timeout_s: float) -> list:
         """Wait out the board's reset (opening the port pulses DTR on a MEGA) until the first
-        HEARTBEAT of system 1. Returns the frames from that heartbeat on."""
+        HEARTBEAT of system 1. Returns every frame read since the port opened (the boot's texts
+        come before the first heartbeat)."""
         deadline = time.monotonic() + timeout_s
+        seen: list = []
         while time.monotonic() < deadline:
             self.heartbeat()
             frames = self.read()
-            for k, f in enumerate(frames):
-                if f.msg.get_type() == "HEARTBEAT":
-                    return frames[k:]
+            seen += frames
+            if any(f.msg.get_type() == "HEARTBEAT" for f in frames):
+                return seen
         st = self.scanner.stats
         raise TelemetryError(
             f"no HEARTBEAT from system {OUR_SYSID} on {self.port} within {timeout_s:g} s "

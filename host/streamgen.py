@@ -12,18 +12,11 @@ import random
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from quadgen.host.mavframe import quat_from_euler as quat  # noqa: F401 (Z-Y-X angles -> [w, x, y, z])
+
 
 def encoder(sysid: int = 1, compid: int = 1) -> mavlink.MAVLink:
     return mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-
-
-def quat(phi: float, theta: float, psi: float) -> list[float]:
-    """Z-Y-X Euler angles -> unit quaternion [w, x, y, z]."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
 
 
 def random_message(mav: mavlink.MAVLink, rng: random.Random):

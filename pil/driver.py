@@ -52,6 +52,14 @@ FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16:
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
 
+def latest_faults(messages) -> int:
+    """The last fault bitmask of [(t, message)] (NAMED_VALUE_INT "faults"), 0 before the first."""
+    for _, m in reversed(messages):
+        if m.get_type() == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "faults":
+            return int(m.value)
+    return 0
+
+
 class PilError(QuadgenError):
     """The PIL harness or the simulated board did not behave (no answer, crash, refused rate)."""
 
@@ -282,6 +290,10 @@ class MavLink:
         self.raw = open(raw_log, "wb") if raw_log else None
         self.tlog = open(tlog, "wb") if tlog else None
         self.messages: list[tuple[float, object]] = []   # (sim time s, message) of our board
+        # the .tlog's stamps: wall-clock microseconds (pymavlink's tools read dates from them), the
+        # link's opening plus the board's sim time, so frames keep the chip's own spacing
+        import time
+        self.t0_wall = time.time()
         self.bytes_in = 0
 
     def send(self, msg) -> None:
@@ -296,8 +308,9 @@ class MavLink:
                                                       1.0 if on else 0.0, 0, 0, 0, 0, 0, 0))
 
     def attitude_target(self, phi: float, theta: float, psi: float, thrust: float) -> None:
-        from quadgen.host.streamgen import quat
-        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, quat(phi, theta, psi),
+        """The model's attitude setpoint, sent as MAVLink's NED/FRD quaternion."""
+        from quadgen.host.mavframe import setpoint_quat
+        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, setpoint_quat(phi, theta, psi),
                                                              0, 0, 0, thrust))
 
     def level_calibration(self) -> None:
@@ -310,21 +323,24 @@ class MavLink:
         from quadgen.host.level import erase_command
         self.send(erase_command())
 
-    # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
+    # flight mode: the model's frame (x north, y west, z up) sent as NED (model.to_mavlink_*)
     def local_position(self, t_ms: int, p, v) -> None:
-        self.send(self.m.MAVLink_local_position_ned_message(t_ms, p[0], -p[1], -p[2], v[0], -v[1], -v[2]))
+        from quadgen.codegen.model import to_mavlink_vector as ned
+        self.send(self.m.MAVLink_local_position_ned_message(t_ms, *ned(p), *ned(v)))
 
     def att_pos_mocap(self, t_us: int, phi: float, theta: float, psi: float, p) -> None:
-        """A motion-capture pose: the model's Z-Y-X angles as the NED/FRD quaternion (roll, -pitch, -yaw)."""
-        from quadgen.host.streamgen import quat
-        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, quat(phi, -theta, -psi), p[0], -p[1], -p[2]))
+        """A motion-capture pose: the model's Z-Y-X angles and position as NED/FRD."""
+        from quadgen.codegen.model import to_mavlink_vector as ned
+        from quadgen.host.mavframe import setpoint_quat
+        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, setpoint_quat(phi, theta, psi), *ned(p)))
 
     def position_target(self, t_ms: int, ref) -> None:
         """ref: one row of the law's reference (x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi)."""
+        from quadgen.codegen.model import to_mavlink_euler, to_mavlink_vector as ned
         r = [float(v) for v in ref]
+        yaw, yaw_rate = to_mavlink_euler(0.0, 0.0, r[3])[2], to_mavlink_euler(0.0, 0.0, r[7])[2]
         self.send(self.m.MAVLink_set_position_target_local_ned_message(
-            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, r[0], -r[1], -r[2], r[4], -r[5], -r[6],
-            r[8], -r[9], -r[10], -r[3], -r[7]))
+            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, *ned(r[0:3]), *ned(r[4:7]), *ned(r[8:11]), yaw, yaw_rate))
 
     def poll(self, t: float) -> list:
         """Read what the board sent; returns the new messages (stamped with sim time t)."""
@@ -346,7 +362,7 @@ class MavLink:
                     continue
                 new.append((t, msg))
                 if self.tlog:
-                    self.tlog.write(int(t * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
+                    self.tlog.write(int((self.t0_wall + t) * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
         self.messages.extend(new)
         return new
 
@@ -360,10 +376,7 @@ class MavLink:
 # ---------------------------------------------------------------- plant and sensors
 
 
-def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> tuple[float, float, float]:
-    """Euler angle rates (Z-Y-X) -> body angular rates p, q, r (what a gyro measures)."""
-    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
+from quadgen.codegen.model import body_rates  # noqa: E402  (what the simulated gyro measures)
 
 
 def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_m: float) -> tuple[float, float, float]:
@@ -423,7 +436,7 @@ class Board:
         if out:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
-        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.raw" if out else None,
                                log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
         self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
@@ -516,8 +529,8 @@ class Board:
         return False
 
     def faults(self) -> int:
-        hb = self.last("HEARTBEAT")
-        return hb.custom_mode if hb else 0
+        """The fault bitmask: NAMED_VALUE_INT "faults", sent after each HEARTBEAT."""
+        return latest_faults(self.link.messages)
 
     def texts(self) -> list[tuple[float, str]]:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]

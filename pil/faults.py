@@ -104,7 +104,8 @@ def _overruns(board) -> list[float]:
 
 
 def _drops(board) -> list[int]:
-    return [m.drop_rate_comm for _, m in board.link.messages if m.get_type() == "SYS_STATUS"]
+    """The firmware's count of TX frames dropped (ring full): SYS_STATUS.errors_count1."""
+    return [m.errors_count1 for _, m in board.link.messages if m.get_type() == "SYS_STATUS"]
 
 
 def measure(board, name: str) -> FaultRow:

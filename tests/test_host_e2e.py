@@ -118,7 +118,7 @@ def test_pil_firmware_to_telemetry_to_plot(tmp_path):
           f"angle error rms {np.sqrt(np.mean(err**2)):.2f} deg, max {np.abs(err).max():.2f} deg")
 
     # the harness's raw UART capture, replayed through the same scanner/decoder, gives the same rows
-    cap = next((tmp_path / "pil").glob("*.uart.bin"))
+    cap = next((tmp_path / "pil").glob("*.uart.raw"))
     rp = subprocess.run([sys.executable, "-m", "quadgen.cli", "telemetry", "--replay", str(cap),
                          "--out", str(tmp_path / "replay.csv")], capture_output=True, text=True, timeout=120)
     assert rp.returncode == 0, rp.stderr

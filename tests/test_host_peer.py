@@ -117,7 +117,9 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
         try:
             if now >= next_hb:
                 base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if peer.armed else 0
-                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base, faults, 4 if peer.armed else 3, 3))
+                mode = 103 if faults else 100   # the firmware's custom modes: failsafe, bench
+                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base | 1, mode, 4 if peer.armed else 3, 3))
+                peer.send(mavlink.MAVLink_named_value_int_message(tb, b"faults", faults))
                 if next_hb == 1.0:     # with the second heartbeat (the firmware's check says it ~1.3 s in)
                     for text in boot_texts:
                         peer.send(mavlink.MAVLink_statustext_message(6, text.encode(), 0, 0))

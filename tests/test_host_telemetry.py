@@ -40,7 +40,9 @@ def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbag
                 return
             out = bytearray()
             if i % int(rate) == 0:
-                out += pack(mav, mavlink.MAVLink_heartbeat_message(2, 12, 128 if i >= 50 else 0, 16 if i >= 100 else 0, 4, 3))
+                out += pack(mav, mavlink.MAVLink_heartbeat_message(2, 12, (128 if i >= 50 else 0) | 1,
+                                                                   103 if i >= 100 else 100, 4, 3))
+                out += pack(mav, mavlink.MAVLink_named_value_int_message(i * 20, b"faults", 16 if i >= 100 else 0))
             if i % 2 == 0:
                 out += pack(mav, mavlink.MAVLink_attitude_target_message(i * 20, 7, quat(0.0, 0.1, 0.0), 0, 0, 0, 0.5))
                 out += pack(mav, mavlink.MAVLink_servo_output_raw_message(i, 0, 1000 + i, 1100 + i, 1200 + i, 1300 + i,
@@ -113,7 +115,8 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
     assert float(last["pwm1"]) == 1000 + i - 1 and float(last["pwm4"]) == 1300 + i - 1
     assert float(last["U2"]) == pytest.approx(0.5 * (i - 1)) and float(last["U4"]) == 0.25
     assert float(last["U1"]) == pytest.approx(9.0 + i - 1)
-    assert float(last["theta_d"]) == pytest.approx(0.1, abs=1e-6)
+    # ATTITUDE_TARGET's MAVLink pitch 0.1 (nose up, FRD) is the model's theta -0.1 (y left, z up)
+    assert float(last["theta_d"]) == pytest.approx(-0.1, abs=1e-6)
     assert float(last["loop_us"]) == 800.0 + 140
     assert last["armed"] == "1" and last["faults"] == "16" and last["fault_tilt"] == "1"
     assert rows[20]["armed"] == "0"

@@ -106,7 +106,8 @@ def test_bench_step_converges(runs, scenario, col):
     other = 6 if col == 7 else 7
     assert np.degrees(np.abs(f.state[f.t > run.step_time, other])).max() < 2.0   # little cross-coupling
     # the firmware's estimate (ATTITUDE) against the plant's truth, after the step
-    att = [(t, m.roll, m.pitch) for t, m in run.messages("ATTITUDE") if t > run.step_time]
+    from quadgen.host.mavframe import attitude_model   # MAVLink's frame -> the model's
+    att = [(t, *attitude_model(m)[:2]) for t, m in run.messages("ATTITUDE") if t > run.step_time]
     t_att = np.array([a[0] for a in att])
     est = np.array([a[1 if col == 6 else 2] for a in att])
     truth = np.interp(t_att, f.t, f.state[:, col])
@@ -133,11 +134,13 @@ def test_telemetry_rates_and_budget(runs):
     assert rate("SYS_STATUS") == pytest.approx(2, abs=0.6)
     total = sum(len(m.get_msgbuf()) for t, m in run.telemetry if t0 <= t < t1) / span
     assert total < 11520 * 0.8, total                    # inside the 115200-baud budget
-    assert all(m.drop_rate_comm == 0 for _, m in run.messages("SYS_STATUS"))
-    # ATTITUDE_TARGET carries the setpoint as a quaternion
+    # no frame dropped (errors_count1), none received corrupted (drop_rate_comm)
+    assert all(m.errors_count1 == 0 and m.drop_rate_comm == 0 for _, m in run.messages("SYS_STATUS"))
+    # ATTITUDE_TARGET carries the setpoint as a quaternion in MAVLink's FRD frame: the model's
+    # theta_d = +10 deg (about y left: nose down) is a pitch of -10 deg
     late = [m for t, m in run.messages("ATTITUDE_TARGET") if t > run.step_time + 0.1]
     w, x, y, z = late[-1].q
-    assert 2 * math.asin(y) == pytest.approx(math.radians(10.0), abs=1e-3)
+    assert 2 * math.asin(y) == pytest.approx(math.radians(-10.0), abs=1e-3)
     # DEBUG_VECT U234 / U1 are the law's command: U1 = the hover thrust the host asked for
     q = run.flight.params
     assert run.named("U1")[-1][1] == pytest.approx(q["m"] * q["g"], rel=1e-3)

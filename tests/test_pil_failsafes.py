@@ -1,6 +1,6 @@
 """Every failsafe of the firmware, injected in simavr while armed on the bench: the outputs go
 to 1000 us within 20 ms (measured on the ESC pins' timer registers every 1 ms of chip time),
-the fault bit shows in HEARTBEAT.custom_mode and a STATUSTEXT names it; the loop keeps running
+the fault bit shows in NAMED_VALUE_INT "faults" (after each HEARTBEAT) and a STATUSTEXT names it; the loop keeps running
 (heartbeats continue). Transients the firmware must ride through are checked too."""
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def _fault_disarms_within_20ms(fw, name, label):
         assert dt <= DEADLINE_S, f"{name}: outputs off after {dt * 1000:.1f} ms"
         hbs = _after(board)
         assert hbs, "the loop stopped sending heartbeats"
-        assert hbs[-1].custom_mode & bit and not hbs[-1].base_mode & 128
+        assert board.faults() & bit and not hbs[-1].base_mode & 128
         assert text in [s for _, s in board.texts()]
         assert outputs_off(board)                       # and they stay off
         print(f"{name}{label}: outputs at 1000 us {dt * 1000:.0f} ms after the injection")
@@ -85,7 +85,7 @@ def test_single_nack_glitch_is_ridden_through(fw):
         board.harness.fault("glitch")
         hbs = _after(board)
         assert board.armed() and not outputs_off(board)
-        assert hbs and hbs[-1].custom_mode == 0
+        assert hbs and board.faults() == 0
         assert int(board.harness.stats()["mpu_nacks"]) == 1
     finally:
         board.close()
@@ -103,7 +103,7 @@ def test_tilt_limit_disarms(fw):
         assert dt <= DEADLINE_S, f"off {dt * 1000:.1f} ms after the true pitch crossed the limit"
         board.disturbance[4] = 0.0
         hbs = _after(board)
-        assert hbs[-1].custom_mode & 16
+        assert board.faults() & 16
         assert "FAULT tilt limit" in [s for _, s in board.texts()]
         print(f"tilt: off {dt * 1000:.0f} ms after crossing at t = {t_cross:.3f} s")
     finally:
@@ -119,7 +119,7 @@ def test_host_heartbeat_loss_disarms(fw):
         since_last = board.t - last_hb
         assert 1.5 <= since_last <= 1.5 + board.heartbeat_period + DEADLINE_S
         hbs = _after(board)
-        assert hbs[-1].custom_mode & 64
+        assert board.faults() & 64
         print(f"heartbeat loss: off {since_last:.3f} s after the last host heartbeat ({dt:.3f} s after stop)")
     finally:
         board.close()
@@ -138,7 +138,7 @@ def test_garbage_flood_on_rx_is_ignored(fw):
         assert int(board.harness.stats()["uart_rx_chip"]) - rx0 >= 20000   # all of it reached the chip
         assert board.armed() and not outputs_off(board)
         hbs = _after(board)
-        assert hbs and hbs[-1].custom_mode == 0
+        assert hbs and board.faults() == 0
         ovr = [m.value for _, m in board.link.messages if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == "ovr"]
         assert ovr[-1] == ovr0                          # the parser stayed inside its budget
         assert board.last("SYS_STATUS").errors_comm >= sys0.errors_comm
@@ -162,7 +162,7 @@ def test_watchdog_reset_comes_back_disarmed(fw):
         assert "reset by watchdog" in texts
         assert board.run_for(3.0, until=lambda b: [s for _, s in b.texts()].count("gyro calibrated") == 2)
         hbs = _after(board)
-        assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
+        assert board.faults() == 256 and not hbs[-1].base_mode & 128
         assert outputs_off(board)
         # it can be armed again on command
         board.send_setpoint(0.0, 0.0, 0.0, 0.0)
@@ -190,7 +190,7 @@ def test_loop_never_hangs_under_every_fault_at_once(fw):
         assert len(hbs) >= 2
         gaps = np.diff([t for t, m in board.link.messages if m.get_type() == "HEARTBEAT"][-len(hbs):])
         assert np.all(np.abs(gaps - 1.0) < 0.05), gaps
-        assert outputs_off(board) and hbs[-1].custom_mode & 8
+        assert outputs_off(board) and board.faults() & 8
     finally:
         board.close()
 
@@ -209,7 +209,7 @@ def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
         assert board.run_for(3.0, until=lambda b: [s for _, s in b.texts()].count("gyro calibrated") == 2)
         assert "reset by watchdog" in [s for _, s in board.texts()]
         hbs = _after(board)
-        assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
+        assert board.faults() == 256 and not hbs[-1].base_mode & 128
         assert board.harness.peek(TIMSK1, 1) == b"\x06"     # the reset re-initialised the timer
         print(f"lost tick: watchdog reset, outputs off {dt * 1000:.0f} ms after")
     finally:

@@ -195,9 +195,11 @@ def _offsets(board):
 
 
 def _rest_attitude(board, seconds=0.5):
-    """Mean roll, pitch (deg) of the ATTITUDE frames of the last `seconds`, the board still and level."""
-    a = [m for t, m in board.link.messages if m.get_type() == "ATTITUDE" and t >= board.t - seconds]
-    return np.degrees([np.mean([m.roll for m in a]), np.mean([m.pitch for m in a])])
+    """Mean phi, theta (deg, the model's frame) of the ATTITUDE frames of the last `seconds`, the
+    board still and level."""
+    from quadgen.host.mavframe import attitude_model
+    a = [attitude_model(m) for t, m in board.link.messages if m.get_type() == "ATTITUDE" and t >= board.t - seconds]
+    return np.degrees([np.mean([m[0] for m in a]), np.mean([m[1] for m in a])])
 
 
 def _boot_at_rest(fw, eeprom, seconds=3.0):

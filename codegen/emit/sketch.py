@@ -58,6 +58,8 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
     if platform:  # the platform's estimator, in the law's numeric back end
         from .estimator_c import estimator_sources
         files.update(estimator_sources(law, numeric, banner(law.name, numeric, law.config, ".estimator_c")))
+        from quadgen.firmware.services import services_header
+        files["qg_mav_gen.h"] = services_header(law, banner(law.name, numeric, law.config))
     files[f"{name}.ino"] = sketch_ino(law, numeric, bool(platform))
     files["sketch.yaml"] = render("sketch.yaml.j2", banner=banner(law.name, numeric, law.config), fqbn=FQBN)
     for src in platform:

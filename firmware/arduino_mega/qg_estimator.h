@@ -61,6 +61,27 @@ static inline uint8_t qg_estimator_beyond(const qg_estimator_t *e, float lim)
 #endif
 }
 
+/* the same test against a limit set at run time (a parameter): converted once by
+   qg_estimator_limit, so the tick's compare stays raw */
+typedef struct { qg_est_real_t l0, l1; } qg_est_limit_t;
+static inline void qg_estimator_limit(float lim, qg_est_limit_t *out)
+{
+#if QG_EST_FIXED
+    out->l0 = (int32_t)(lim * (float)(1UL << QG_EST_PROPAGATE_IN1_FRAC_0));
+    out->l1 = (int32_t)(lim * (float)(1UL << QG_EST_PROPAGATE_IN1_FRAC_1));
+#else
+    out->l0 = out->l1 = lim;
+#endif
+}
+static inline uint8_t qg_estimator_beyond_limit(const qg_estimator_t *e, const qg_est_limit_t *l)
+{
+#if QG_EST_FIXED
+    return e->att[0] > l->l0 || e->att[0] < -l->l0 || e->att[1] > l->l1 || e->att[1] < -l->l1;
+#else
+    return !(e->att[0] <= l->l0 && e->att[0] >= -l->l0 && e->att[1] <= l->l1 && e->att[1] >= -l->l1);
+#endif
+}
+
 float qg_fast_sin(float x);
 float qg_fast_cos(float x);
 float qg_fast_atan2(float y, float x);

@@ -15,6 +15,8 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_mav_gen.h"
+#include "qg_mavparam.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
 #include "qg_twi.h"
@@ -227,7 +229,12 @@ enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC,
 #define FLIGHT_MS 100U
 #define ATT_T_MS 100U                    /* a new attitude target every frame: its trig costs ~25k cycles */
 #endif
-static const uint16_t m_period_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS};
+static const uint16_t m_default_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS};
+static uint16_t m_period_ms[M_N];        /* SET_MESSAGE_INTERVAL: 0 is off */
+/* each stream's MAVLink message (the ids of common.xml) */
+static const uint16_t m_msgid[M_N] = {0 /* HEARTBEAT */, 30 /* ATTITUDE */, 83 /* ATTITUDE_TARGET */,
+                                      36 /* SERVO_OUTPUT_RAW */, 250 /* DEBUG_VECT */, 251, 251, 251 /* NAMED_VALUE_FLOAT */,
+                                      1 /* SYS_STATUS */, 251, 32 /* LOCAL_POSITION_NED */, 85 /* POSITION_TARGET_LOCAL_NED */};
 static uint32_t m_due[M_N];
 static volatile uint32_t oldest_due;     /* earliest m_due[], published for the tick's starvation count */
 uint32_t qg_tlm_cycles[M_N];             /* max cycles per message type (read by the PIL harness) */
@@ -322,13 +329,11 @@ static void update_faults(void)
         a |= imu_last_err == QG_TWI_NACK ? QG_FAULT_IMU_NACK : QG_FAULT_IMU_TIMEOUT;
     if (frozen_n >= IMU_FROZEN_N) a |= QG_FAULT_IMU_FROZEN;
     if (whoami_bad_n >= 2) a |= QG_FAULT_WHOAMI;
-    if (running && qg_estimator_beyond(&est, QG_TILT_LIMIT_DEG * DEG2RAD))
+    if (running && qg_estimator_beyond_limit(&est, &qg_settings.tilt))
         a |= QG_FAULT_TILT;
     if (!law_valid) a |= QG_FAULT_LAW_INVALID;
-#if QG_HEARTBEAT_TIMEOUT_MS > 0
-    if (qg_tlm.hb_seen && (now_ms - qg_tlm.hb_last_ms) > QG_HEARTBEAT_TIMEOUT_MS)
+    if (qg_settings.hb_timeout_ms && qg_tlm.hb_seen && (now_ms - qg_tlm.hb_last_ms) > qg_settings.hb_timeout_ms)
         a |= QG_FAULT_HEARTBEAT;
-#endif
 #if !QG_BENCH_MODE
     if (!have_fix || (now_ms - fix_ms) > QG_POSITION_TIMEOUT_MS)
         a |= QG_FAULT_POSITION_LOST;
@@ -425,6 +430,22 @@ static void handle_storage_request(void)
     queue_ack(CMD_PREFLIGHT_STORAGE, RESULT_ACCEPTED);
 }
 
+/* arming would be accepted now (tick, or the background with interrupts off): calibrated, the
+   rate check passed, level, thrust 0, no level calibration under way, no fault that disarms, a
+   ground station's heartbeat (unless its timeout is off), flight mode: a trajectory point */
+static uint8_t armable(void)
+{
+    uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && qg_tlm.thrust == 0.0f &&
+                 !qg_estimator_beyond_limit(&est, &qg_settings.arm_level) && level_state != LV_MEASURING &&
+                 !(faults_active & DISARM_MASK);
+    if (qg_settings.hb_timeout_ms)
+        ok = ok && qg_tlm.hb_seen;
+#if !QG_BENCH_MODE
+    ok = ok && have_target;               /* a fix too: no fix is fault 512 */
+#endif
+    return ok;
+}
+
 static void handle_arm_request(void)
 {
     uint8_t req = qg_tlm.arm_request;
@@ -441,17 +462,7 @@ static void handle_arm_request(void)
         return;
     }
     {
-        uint8_t level = !qg_estimator_beyond(&est, QG_ARM_LEVEL_DEG * DEG2RAD);
-        uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
-                     level_state != LV_MEASURING &&
-                     !(faults_active & DISARM_MASK);
-#if QG_HEARTBEAT_TIMEOUT_MS > 0
-        ok = ok && qg_tlm.hb_seen;
-#endif
-#if !QG_BENCH_MODE
-        ok = ok && have_target;           /* a fix too: no fix is fault 512 */
-#endif
-        if (ok) {
+        if (armable()) {
             faults_latched = faults_active;
             qg_law_init(&qg_platform_memory);
             law_valid = 1;
@@ -622,7 +633,7 @@ static void run_law(void)
 /* background (and set-up): the host's setpoint as the law's reference */
 static void prepare_setpoint(void)
 {
-    const float lim = 0.8f * QG_TILT_LIMIT_DEG * DEG2RAD;
+    const float lim = 0.8f * qg_settings.tilt_limit_rad;
     setpoint_t n;
     uint8_t i;
     float p = qg_tlm.phi_d, t = qg_tlm.theta_d;
@@ -843,20 +854,32 @@ static struct {
 #if !QG_BENCH_MODE
     float f[6], rf[12];
 #endif
-    uint32_t faults, loop_cyc, ovr, part[P_N], now;
+    uint32_t faults, loop_cyc, ovr, part[P_N], now, mode;
+    float rates[3];
     uint16_t starved;
-    uint8_t armed;
+    uint8_t armed, armable;
 } snap;
 
 /* only what message m reads: the interrupts-off time delays the next tick (and counts in it) */
 static void snapshot(uint8_t m)
 {
+    uint8_t i;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         snap.now = now_ms;
         snap.faults = faults_latched | faults_active;
         snap.armed = armed;
+        if (m == M_HB)
+            snap.mode = (faults_active & DISARM_MASK) ? QG_MODE_FAILSAFE :
+                        (!running || level_state == LV_MEASURING) ? QG_MODE_CALIBRATING :
+                        QG_BENCH_MODE ? QG_MODE_BENCH : QG_MODE_FLIGHT;
+        if (m == M_SYS)
+            snap.armable = armable();
         switch (m) {
-        case M_ATT: snap.est = est; break;
+        case M_ATT:
+            snap.est = est;
+            for (i = 0; i < 3; i++)       /* the gyro's body rates, bias taken out */
+                snap.rates[i] = (float)qg_imu_raw(&imu, (uint8_t)(4 + i)) * qg_imu_gyro_scale() - est.gyro_bias[i];
+            break;
 #if QG_BENCH_MODE
         case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
 #else
@@ -880,10 +903,10 @@ static uint8_t send_one(uint8_t m)
     float att[6];
     const uint32_t ms = snap.now;
     switch (m) {
-    case M_HB: return qg_tlm_heartbeat(snap.armed, snap.faults);
+    case M_HB: return qg_tlm_heartbeat(snap.armed, snap.mode, snap.faults, ms);
     case M_ATT:
         qg_estimator_floats(&snap.est, att);
-        return qg_tlm_attitude(ms, att);
+        return qg_tlm_attitude(ms, att, snap.rates);
 #if QG_BENCH_MODE
     case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
     case M_POS: case M_TGT: return 0;
@@ -904,8 +927,8 @@ static uint8_t send_one(uint8_t m)
     case M_OVR: return qg_tlm_named_float(ms, "ovr", (float)snap.ovr);
     case M_SYS: {
         uint32_t load = snap.part[P_LOOP] * 1000UL / PERIOD_CYC;
-        return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), qg_tlm.frames_dropped,
-                                 (uint16_t)(qg_tlm.rx_frames_bad + qg_tlm.rx_overflow), snap.starved, snap.faults);
+        return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), snap.starved, snap.faults,
+                                 (uint8_t)((snap.armed ? QG_SYS_ARMED : 0) | (snap.armable ? QG_SYS_ARMABLE : 0)));
     }
     case M_CYC: {
         uint8_t i = cyc_index;
@@ -924,6 +947,8 @@ static uint8_t frame_due(uint32_t now)   /* 1 + the most overdue message, or 0 *
     int32_t late = -1;
     for (m = 0; m < M_N; m++) {
         int32_t d = (int32_t)(now - m_due[m]);
+        if (!m_period_ms[m])
+            continue;                     /* off */
         if (d >= 0 && d > late) {
             late = d;
             best = (uint8_t)(m + 1);
@@ -934,10 +959,10 @@ static uint8_t frame_due(uint32_t now)   /* 1 + the most overdue message, or 0 *
 
 static void publish_oldest_due(void)
 {
-    uint32_t o = m_due[0];
+    uint32_t o = m_due[0];                /* the heartbeat, never off */
     uint8_t m;
     for (m = 1; m < M_N; m++)
-        if ((int32_t)(m_due[m] - o) < 0)
+        if (m_period_ms[m] && (int32_t)(m_due[m] - o) < 0)
             o = m_due[m];
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { oldest_due = o; }
 }
@@ -1088,6 +1113,13 @@ static uint8_t background(void)
     }
     if (store_job())
         return 1;
+    if (qg_tlm_service()) {
+        c = own_cycles(c0, b0);
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+            if (c > part_max[P_TLM]) part_max[P_TLM] = c;
+        }
+        return 1;
+    }
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         m = (uint8_t)(sp_wanted | qg_tlm.setpoint_new);
         sp_wanted = 0;
@@ -1159,12 +1191,15 @@ void qg_platform_setup(void)
         if (ee_loaded)
             qg_estimator_set_acc_offset(off);
     }
+    qg_param_init();                   /* the settings: compiled, or the stored parameters */
     qg_law_init(&qg_platform_memory);
     mix_init();
     prepare_setpoint();                /* the first reference: level, U1 at the envelope's floor */
     latch_setpoints();
-    for (i = 0; i < M_N; i++)
+    for (i = 0; i < M_N; i++) {
+        m_period_ms[i] = m_default_ms[i];
         m_due[i] = 5UL * i;            /* staggered */
+    }
     publish_oldest_due();
     ms_to_200 = 200;
     ms_to_1000 = 1000;
@@ -1314,3 +1349,62 @@ static void tick(uint32_t tk)
     }
 }
 
+
+/* ---- for the MAVLink services (qg_platform.h): background context ---- */
+uint8_t qg_platform_armed(void) { return armed; }
+
+/* the streams' periods: the defaults are what the loop's budget is measured with (the start-up
+   rate check, `quadgen bench --loop`) and fit the 115200-baud link, so a stream may go slower
+   (up to 60 s) or off, not faster; the heartbeat is never off (ground stations time the link by it) */
+uint8_t qg_platform_set_interval(uint32_t msgid, float interval_us)
+{
+    uint8_t m, found = 0;
+    uint32_t ms;
+    if (!(interval_us == -1.0f || interval_us == 0.0f || (interval_us >= 1000.0f && interval_us <= 60e6f)))
+        return 2;                         /* MAV_RESULT_DENIED: not an interval */
+    for (m = 0; m < M_N; m++) {
+        if (m_msgid[m] != msgid)
+            continue;
+        found = 1;
+        if (interval_us == -1.0f && m == M_HB)
+            return 2;
+        ms = interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 : (uint32_t)(interval_us / 1000.0f + 0.5f);
+        if (ms && ms < m_default_ms[m]) {
+            qg_tlm_say_interval_refused();
+            return 2;
+        }
+    }
+    if (!found)
+        return 3;                         /* MAV_RESULT_UNSUPPORTED: not a stream of this board */
+    for (m = 0; m < M_N; m++) {
+        if (m_msgid[m] != msgid)
+            continue;
+        m_period_ms[m] = (uint16_t)(interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 :
+                                    (uint32_t)(interval_us / 1000.0f + 0.5f));
+        m_due[m] = rd32(&now_ms) + 1;
+    }
+    publish_oldest_due();
+    return 0;                             /* MAV_RESULT_ACCEPTED */
+}
+
+int32_t qg_platform_get_interval(uint32_t msgid)
+{
+    uint8_t m;
+    for (m = 0; m < M_N; m++)
+        if (m_msgid[m] == msgid)
+            return m_period_ms[m] ? (int32_t)m_period_ms[m] * 1000L : -1;
+    return 0;
+}
+
+uint8_t qg_platform_request_message(uint32_t msgid)
+{
+    uint8_t m, found = 0;
+    uint32_t now = rd32(&now_ms);
+    for (m = 0; m < M_N; m++)
+        if (m_msgid[m] == msgid) {
+            m_due[m] = now;               /* the scheduler sends it next */
+            found = 1;
+        }
+    publish_oldest_due();
+    return found ? 0 : 3;
+}

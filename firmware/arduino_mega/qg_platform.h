@@ -47,6 +47,14 @@ extern "C" {
 void qg_platform_setup(void);
 void qg_platform_loop(void);
 
+/* for the MAVLink services (qg_telemetry.c, background context) */
+#include <stdint.h>
+uint8_t qg_platform_armed(void);
+/* MAV_CMD_SET_MESSAGE_INTERVAL: a stream's period (interval_us: 0 the default, -1 off); MAV_RESULT */
+uint8_t qg_platform_set_interval(uint32_t msgid, float interval_us);
+int32_t qg_platform_get_interval(uint32_t msgid);   /* us; -1 off; 0 not a stream of this board */
+uint8_t qg_platform_request_message(uint32_t msgid); /* MAV_CMD_REQUEST_MESSAGE of a stream; MAV_RESULT */
+
 #ifdef __cplusplus
 }
 #endif

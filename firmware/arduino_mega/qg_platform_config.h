@@ -98,7 +98,8 @@
 #define QG_ARM_LEVEL_DEG 5.0f   /* arming only while |roll|, |pitch| below this */
 #endif
 #ifndef QG_HEARTBEAT_TIMEOUT_MS
-#define QG_HEARTBEAT_TIMEOUT_MS 1500   /* host (sysid 255) heartbeat loss -> disarm; 0 = off */
+#define QG_HEARTBEAT_TIMEOUT_MS 1500   /* ground-station heartbeat loss -> disarm; 0 = off (the default of
+                                          the FW_HB_TIMEOUT parameter, qg_mav_gen.h) */
 #endif
 
 /* [firmware] mode. Bench mode (1): attitude loops only (qg_attitude_step); thrust from
@@ -120,9 +121,6 @@
 #ifndef QG_MAV_COMPID
 #define QG_MAV_COMPID 1
 #endif
-#ifndef QG_MAV_GCS_SYSID
-#define QG_MAV_GCS_SYSID 255
-#endif
 #ifndef QG_UART_BAUD
 #define QG_UART_BAUD 115200UL
 #endif
@@ -136,7 +134,7 @@
 #define QG_RX_RING 256          /* power of two, at most 256 (uint8_t indices); holds the longest frame accepted (145 bytes) to rescan it */
 #endif
 
-/* fault bits (HEARTBEAT.custom_mode) */
+/* fault bits (NAMED_VALUE_INT "faults", sent after each HEARTBEAT) */
 #define QG_FAULT_IMU_TIMEOUT 1u
 #define QG_FAULT_IMU_NACK 2u
 #define QG_FAULT_WHOAMI 4u

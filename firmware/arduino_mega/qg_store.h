@@ -1,5 +1,6 @@
-/* The board's level calibration (the accelerometer offset, in counts) kept in the chip's EEPROM,
- * so it survives resets and power cycles. Record layout: docs/telemetry.md ("The stored level calibration").
+/* The board's level calibration (the accelerometer offset, in counts) and its writable parameters
+ * (PARAM_SET) kept in the chip's EEPROM, so they survive resets and power cycles. Record layouts:
+ * docs/telemetry.md ("The stored level calibration", "Parameters").
  * Reading is fast (done once at boot); writing costs ~3.4 ms a byte on the chip, so a write is
  * started here and carried out one byte per background pass, only when the EEPROM is ready:
  * nothing here ever waits. Background (or set-up) context only. */
@@ -9,21 +10,29 @@
 #include <stdint.h>
 
 #include "qg_platform_config.h"
+#include "qg_mav_gen.h"
 
 #define QG_STORE_ADDR 0            /* EEPROM byte address of the record */
 #define QG_STORE_SIZE 10           /* magic, version, full scale, x y z (int16 LE), CRC-8 */
+#define QG_STORE_PARAM_ADDR (QG_STORE_ADDR + QG_STORE_SIZE)   /* the parameter record, next to it */
+#define QG_STORE_PARAM_SIZE (3 + 4 * QG_PW_STORED + 1)   /* magic, version, layout, floats (LE), CRC-8 */
 /* the level calibration's limit: an offset beyond 1/8 g is a tilted rig, not a bias */
 #define QG_LEVEL_MAX_COUNTS (2048L >> QG_MPU_ACCEL_FS)
 
-enum { QG_STORE_IDLE, QG_STORE_WROTE, QG_STORE_DONE };
+enum { QG_STORE_IDLE, QG_STORE_WROTE, QG_STORE_DONE, QG_STORE_PARAM_DONE };
 
 /* 1 and *off set if the record is valid: magic, version, this firmware's accelerometer full
    scale (QG_MPU_ACCEL_FS), CRC, each count within QG_LEVEL_MAX_COUNTS; else 0, *off untouched */
 uint8_t qg_store_load(int16_t off[3]);
 void qg_store_save(const int16_t off[3]);   /* start writing the record (replaces a write under way) */
-void qg_store_erase(void);                  /* start erasing it (all 0xFF, as a new chip) */
-/* one step if the EEPROM is ready: QG_STORE_WROTE (a byte), QG_STORE_DONE (once, when the last
-   byte's write has ended), else QG_STORE_IDLE (nothing to do, or the EEPROM busy) */
+void qg_store_erase(void);                  /* start erasing both records (all 0xFF, as a new chip) */
+/* the parameter record: 1 and v[] set if valid (magic, version, this firmware's table layout
+   QG_PARAM_LAYOUT, CRC; the values are range-checked by the caller), else 0 */
+uint8_t qg_store_load_params(float v[QG_PW_STORED]);
+void qg_store_save_params(const float v[QG_PW_STORED]);   /* written after a level record under way */
+/* one step if the EEPROM is ready: QG_STORE_WROTE (a byte), QG_STORE_DONE / QG_STORE_PARAM_DONE
+   (once, when the level / parameter record's last byte's write has ended), else QG_STORE_IDLE
+   (nothing to do, or the EEPROM busy) */
 uint8_t qg_store_step(void);
 
 #endif

@@ -2,9 +2,13 @@
 #include "qg_telemetry.h"
 #include "qg_platform_config.h"
 #include "qg_estimator.h"
+#include "qg_mav_gen.h"
+#include "qg_mavparam.h"
+#include "qg_platform.h"
 
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/pgmspace.h>
 #include <math.h>
 #include <string.h>
 #include <util/atomic.h>
@@ -136,13 +140,15 @@ static void uart_init(void)
 const uint8_t qg_tlm_available = 0;
 void qg_tlm_init(void) { memset(&qg_tlm, 0, sizeof qg_tlm); uart_init(); }
 void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; rx_tail = rx_scan = rx_head; }
-uint8_t qg_tlm_heartbeat(uint8_t a, uint32_t f) { (void)a; (void)f; return 0; }
-uint8_t qg_tlm_attitude(uint32_t ms, const float att[6]) { (void)ms; (void)att; return 0; }
+uint8_t qg_tlm_heartbeat(uint8_t a, uint32_t m, uint32_t f, uint32_t ms) { (void)a; (void)m; (void)f; (void)ms; return 0; }
+uint8_t qg_tlm_attitude(uint32_t ms, const float att[3], const float r[3]) { (void)ms; (void)att; (void)r; return 0; }
+void qg_tlm_say_interval_refused(void) {}
 uint8_t qg_tlm_attitude_target(uint32_t ms, float a, float b, float c, float d) { (void)ms; (void)a; (void)b; (void)c; (void)d; return 0; }
 uint8_t qg_tlm_servo(uint32_t ms, const uint16_t us[4]) { (void)ms; (void)us; return 0; }
 uint8_t qg_tlm_debug_vect(uint32_t ms, const char *n, float x, float y, float z) { (void)ms; (void)n; (void)x; (void)y; (void)z; return 0; }
 uint8_t qg_tlm_named_float(uint32_t ms, const char *n, float v) { (void)ms; (void)n; (void)v; return 0; }
-uint8_t qg_tlm_sys_status(uint16_t l, uint16_t d, uint16_t e, uint16_t s, uint32_t f) { (void)l; (void)d; (void)e; (void)s; (void)f; return 0; }
+uint8_t qg_tlm_sys_status(uint16_t l, uint16_t s, uint32_t f, uint8_t a) { (void)l; (void)s; (void)f; (void)a; return 0; }
+uint8_t qg_tlm_service(void) { return 0; }
 uint8_t qg_tlm_statustext(uint8_t s, const char *t) { (void)s; (void)t; return 0; }
 uint8_t qg_tlm_command_ack(uint16_t c, uint8_t r) { (void)c; (void)r; return 0; }
 uint8_t qg_tlm_local_position(uint32_t ms, const float p[6]) { (void)ms; (void)p; return 0; }
@@ -160,7 +166,8 @@ static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid);
 const uint8_t qg_tlm_available = 1;
 
 /* Only the messages this firmware sends or accepts (the full common.xml table would cost
- * about 2 kB of RAM on the AVR). Unknown ids fail their CRC check and are ignored. */
+ * about 2 kB of RAM on the AVR). A frame of another id cannot be checked (its CRC_EXTRA is not
+ * here): it is counted apart (rx_frames_unknown), not as a corrupt frame, and ignored. */
 #define QG_ENTRY(NAME, TS, TC) {MAVLINK_MSG_ID_##NAME, MAVLINK_MSG_ID_##NAME##_CRC, \
     MAVLINK_MSG_ID_##NAME##_MIN_LEN, MAVLINK_MSG_ID_##NAME##_LEN, 0, TS, TC}
 static const mavlink_msg_entry_t entries[] = {
@@ -179,6 +186,17 @@ static const mavlink_msg_entry_t entries[] = {
     QG_ENTRY(SET_POSITION_TARGET_LOCAL_NED, 0, 0),
     QG_ENTRY(POSITION_TARGET_LOCAL_NED, 0, 0),
     QG_ENTRY(ATT_POS_MOCAP, 0, 0),
+    QG_ENTRY(NAMED_VALUE_INT, 0, 0),
+    QG_ENTRY(PARAM_REQUEST_READ, 0, 0),
+    QG_ENTRY(PARAM_REQUEST_LIST, 0, 0),
+    QG_ENTRY(PARAM_VALUE, 0, 0),
+    QG_ENTRY(PARAM_SET, 0, 0),
+    QG_ENTRY(COMMAND_INT, 0, 0),
+    QG_ENTRY(AUTOPILOT_VERSION, 0, 0),
+    QG_ENTRY(MISSION_REQUEST_LIST, 0, 0),
+    QG_ENTRY(MISSION_COUNT, 0, 0),
+    QG_ENTRY(MISSION_ACK, 0, 0),
+    QG_ENTRY(MESSAGE_INTERVAL, 0, 0),
 };
 
 static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
@@ -204,16 +222,18 @@ static mavlink_message_t rx_msg;       /* incoming, filled by frame_byte() */
  * so one corrupted frame costs only itself. Unknown incompatibility flags drop a frame quietly. */
 enum { RX_IDLE, RX_LEN, RX_INCOMPAT, RX_COMPAT, RX_SEQ, RX_SYSID, RX_COMPID, RX_MSGID0, RX_MSGID1,
        RX_MSGID2, RX_PAYLOAD, RX_CRC0, RX_CRC1, RX_SIGNATURE };
-enum { FRAME_NONE, FRAME_OK, FRAME_BAD, FRAME_DROP };
+enum { FRAME_NONE, FRAME_OK, FRAME_BAD, FRAME_DROP, FRAME_UNKNOWN };
 static struct {
     uint8_t state, v1, idx, good, signature_left;
     uint8_t start;                     /* ring index of the frame's start byte (its arrival stamp) */
+    uint8_t shadow_start, shadow_len;  /* the span an unknown-id frame claims: a "frame" found
+                                          failing inside it is that frame's payload, not corruption */
     uint8_t hdr[3];                    /* seq, sysid, compid */
     uint16_t crc;
     uint32_t msgid;
     const mavlink_msg_entry_t *entry;
 } rx;
-static uint8_t frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + 64];
+static uint8_t frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_MSG_ID_AUTOPILOT_VERSION_LEN];   /* the longest sent */
 
 static uint8_t send_msg(void)
 {
@@ -283,14 +303,182 @@ static uint32_t sample_clock(void)
 }
 #endif
 
+/* ---- commands: COMMAND_LONG and COMMAND_INT alike, one case per command ---- */
+typedef struct {
+    uint16_t command;
+    float p[7];                        /* param1..7 (COMMAND_INT's x, y as their integers) */
+} cmd_t;
+
+/* after the COMMAND_ACK, a reply a command asked for (REQUEST_MESSAGE of a telemetry-answered message) */
+static uint32_t reply_msgid = 0xFFFFFFFFUL;
+
+static uint8_t request_message(uint32_t id)
+{
+    if (id == MAVLINK_MSG_ID_AUTOPILOT_VERSION || id == MAVLINK_MSG_ID_PARAM_VALUE) {
+        reply_msgid = id;              /* PARAM_VALUE: param2 is the index (see command()) */
+        return MAV_RESULT_ACCEPTED;
+    }
+    return qg_platform_request_message(id);   /* a stream: its next frame now */
+}
+
+static uint8_t param2_index;
+static uint32_t interval_of;          /* GET_MESSAGE_INTERVAL's message id */
+
+/* MAV_RESULT, or QG_ACK_LATER: the platform decides in its tick and acknowledges then */
+#define QG_ACK_LATER 0xFF
+static uint8_t command(const cmd_t *c)
+{
+    const float *p = c->p;
+    switch (c->command) {
+    case MAV_CMD_COMPONENT_ARM_DISARM:
+        if (p[0] == 1.0f) qg_tlm.arm_request = 1;
+        else if (p[0] == 0.0f) qg_tlm.arm_request = 2;
+        else return MAV_RESULT_DENIED;
+        return QG_ACK_LATER;
+    case MAV_CMD_PREFLIGHT_CALIBRATION:    /* param5 = 2: board level; nothing else is calibrated here */
+        if (p[4] == 2.0f && p[0] == 0.0f && p[1] == 0.0f && p[2] == 0.0f && p[3] == 0.0f && p[5] == 0.0f) {
+            qg_tlm.level_request = 1;
+            return QG_ACK_LATER;
+        }
+        return MAV_RESULT_UNSUPPORTED;
+    case MAV_CMD_PREFLIGHT_STORAGE:        /* param1 = 2: reset to defaults (the EEPROM records go) */
+        if (p[0] == 2.0f) {
+            qg_tlm.storage_request = 1;
+            return QG_ACK_LATER;
+        }
+        return MAV_RESULT_UNSUPPORTED;
+    case MAV_CMD_REQUEST_MESSAGE:
+        param2_index = (uint8_t)p[1];
+        return request_message((uint32_t)p[0]);
+    case MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+        if (p[0] != 1.0f)
+            return MAV_RESULT_DENIED;
+        reply_msgid = MAVLINK_MSG_ID_AUTOPILOT_VERSION;
+        return MAV_RESULT_ACCEPTED;
+    case MAV_CMD_SET_MESSAGE_INTERVAL:
+        return qg_platform_set_interval((uint32_t)p[0], p[1]);
+    case MAV_CMD_GET_MESSAGE_INTERVAL:
+        reply_msgid = MAVLINK_MSG_ID_MESSAGE_INTERVAL;
+        param2_index = 0;
+        interval_of = (uint32_t)p[0];
+        return MAV_RESULT_ACCEPTED;
+    default:
+        return MAV_RESULT_UNSUPPORTED;
+    }
+}
+
+static void send_reply(void);
+
+static void run_command(const mavlink_message_t *m, const cmd_t *c, uint8_t target_system, uint8_t target_component)
+{
+    uint8_t r;
+    if (target_system != QG_MAV_SYSID || (target_component != QG_MAV_COMPID && target_component != 0)) {
+        qg_tlm.rx_frames_foreign++;
+        return;
+    }
+    qg_tlm.cmd_sysid = m->sysid;       /* the COMMAND_ACK goes back to the sender */
+    qg_tlm.cmd_compid = m->compid;
+    r = command(c);
+    if (r != QG_ACK_LATER)
+        qg_tlm_command_ack(c->command, r);
+    if (reply_msgid != 0xFFFFFFFFUL)
+        send_reply();
+}
+
+/* ---- parameters (qg_mavparam.h): PARAM_VALUE one at a time, the list paced by the TX ring ---- */
+static uint8_t param_next = QG_PARAM_N;   /* the list's next index (QG_PARAM_N: no list under way) */
+
+static uint8_t send_param(uint8_t i)
+{
+    char id[16];
+    uint8_t type;
+    float v;
+    qg_param_get(i, id, &type, &v);
+    mavlink_msg_param_value_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, id, v, type, QG_PARAM_N, i);
+    return send_msg();
+}
+
+static const char t_p_ro[] PROGMEM = "param: read-only (compiled in; rebuild to change)";
+static const char t_p_range[] PROGMEM = "param: out of range, not set";
+static const char t_p_armed[] PROGMEM = "param: disarm first, not set";
+static const char t_i_fast[] PROGMEM = "interval: faster than the default rate (link/loop budget), refused";
+
+static void say_P(uint8_t severity, const char *t)
+{
+    char buf[51];
+    strncpy_P(buf, t, sizeof buf - 1);
+    buf[sizeof buf - 1] = 0;
+    qg_tlm_statustext(severity, buf);
+}
+
+void qg_tlm_say_interval_refused(void) { say_P(MAV_SEVERITY_WARNING, t_i_fast); }
+
+static void param_set(const mavlink_param_set_t *ps)
+{
+    uint8_t i = qg_param_index(ps->param_id), r;
+    if (i >= QG_PARAM_N)
+        return;                        /* unknown: no PARAM_VALUE (the spec's silence) */
+    r = qg_param_set(i, ps->param_value, qg_platform_armed());
+    if (r == QG_PARAM_READ_ONLY) say_P(MAV_SEVERITY_WARNING, t_p_ro);
+    else if (r == QG_PARAM_RANGE) say_P(MAV_SEVERITY_WARNING, t_p_range);
+    else if (r == QG_PARAM_ARMED) say_P(MAV_SEVERITY_WARNING, t_p_armed);
+    send_param(i);                     /* the value now in use: the new one, or the old one kept */
+}
+
+static void send_autopilot_version(void)
+{
+    static const uint8_t none[18] = {0};
+    mavlink_msg_autopilot_version_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, QG_MAV_CAPABILITIES, 0, 0, 0, 0,
+                                       none, none, none, 0, 0, 0, none);
+    send_msg();
+}
+
+static void send_reply(void)
+{
+    uint32_t id = reply_msgid;
+    reply_msgid = 0xFFFFFFFFUL;
+    if (id == MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        send_autopilot_version();
+    else if (id == MAVLINK_MSG_ID_PARAM_VALUE && param2_index < QG_PARAM_N)
+        send_param(param2_index);
+    else if (id == MAVLINK_MSG_ID_MESSAGE_INTERVAL) {
+        mavlink_msg_message_interval_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, (uint16_t)interval_of,
+                                          qg_platform_get_interval(interval_of));
+        send_msg();
+    }
+}
+
+uint8_t qg_tlm_service(void)
+{
+    /* half the ring kept for the telemetry streams: a parameter download never starves them */
+    if (param_next < QG_PARAM_N && qg_tlm_tx_free() >= QG_TX_RING / 2) {
+        send_param(param_next++);
+        return 1;
+    }
+    return 0;
+}
+
+static uint8_t for_us(uint8_t target_system, uint8_t target_component)
+{
+    if (target_system == QG_MAV_SYSID && (target_component == QG_MAV_COMPID || target_component == 0))
+        return 1;
+    qg_tlm.rx_frames_foreign++;
+    return 0;
+}
+
 static void handle(const mavlink_message_t *m, uint32_t now_ms)
 {
-    if (m->sysid != QG_MAV_GCS_SYSID) {
+    if (m->sysid == QG_MAV_SYSID) {    /* our own id: another vehicle, or an echo */
         qg_tlm.rx_frames_foreign++;
         return;
     }
     switch (m->msgid) {
     case MAVLINK_MSG_ID_HEARTBEAT:
+        /* any ground station's (a GCS's heartbeat, from any system id) keeps the link alive */
+        if (mavlink_msg_heartbeat_get_type(m) != MAV_TYPE_GCS) {
+            qg_tlm.rx_frames_foreign++;
+            return;
+        }
         ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {   /* the loop tick reads it between any two instructions */
             qg_tlm.hb_last_ms = now_ms;
             qg_tlm.hb_seen = 1;
@@ -298,23 +486,55 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         break;
     case MAVLINK_MSG_ID_COMMAND_LONG: {
         mavlink_command_long_t c;
+        cmd_t k;
         mavlink_msg_command_long_decode(m, &c);
-        if (c.target_system != QG_MAV_SYSID || (c.target_component != QG_MAV_COMPID && c.target_component != 0)) {
-            qg_tlm.rx_frames_foreign++;
+        k.command = c.command;
+        k.p[0] = c.param1; k.p[1] = c.param2; k.p[2] = c.param3; k.p[3] = c.param4;
+        k.p[4] = c.param5; k.p[5] = c.param6; k.p[6] = c.param7;
+        run_command(m, &k, c.target_system, c.target_component);
+        break;
+    }
+    case MAVLINK_MSG_ID_COMMAND_INT: {
+        mavlink_command_int_t c;
+        cmd_t k;
+        mavlink_msg_command_int_decode(m, &c);
+        k.command = c.command;
+        k.p[0] = c.param1; k.p[1] = c.param2; k.p[2] = c.param3; k.p[3] = c.param4;
+        k.p[4] = (float)c.x; k.p[5] = (float)c.y; k.p[6] = c.z;
+        run_command(m, &k, c.target_system, c.target_component);
+        break;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+        if (for_us(mavlink_msg_param_request_list_get_target_system(m), mavlink_msg_param_request_list_get_target_component(m)))
+            param_next = 0;
+        break;
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t r;
+        uint8_t i;
+        mavlink_msg_param_request_read_decode(m, &r);
+        if (!for_us(r.target_system, r.target_component))
             return;
-        }
-        if (c.command == MAV_CMD_PREFLIGHT_CALIBRATION && c.param5 == 2.0f && c.param1 == 0.0f &&
-            c.param2 == 0.0f && c.param3 == 0.0f && c.param4 == 0.0f && c.param6 == 0.0f) {
-            qg_tlm.level_request = 1;                 /* board level: answered by the platform */
-        } else if (c.command == MAV_CMD_PREFLIGHT_STORAGE && c.param1 == 2.0f) {
-            qg_tlm.storage_request = 1;               /* reset to defaults: the EEPROM record goes */
-        } else if (c.command == MAV_CMD_COMPONENT_ARM_DISARM) {
-            if (c.param1 == 1.0f) qg_tlm.arm_request = 1;
-            else if (c.param1 == 0.0f) qg_tlm.arm_request = 2;
-            else qg_tlm_command_ack(c.command, MAV_RESULT_DENIED);
-        } else {
-            qg_tlm_command_ack(c.command, MAV_RESULT_UNSUPPORTED);
-        }
+        i = r.param_index >= 0 ? (uint8_t)(r.param_index < QG_PARAM_N ? r.param_index : QG_PARAM_N)
+                               : qg_param_index(r.param_id);
+        if (i < QG_PARAM_N)
+            send_param(i);
+        break;
+    }
+    case MAVLINK_MSG_ID_PARAM_SET: {
+        mavlink_param_set_t ps;
+        mavlink_msg_param_set_decode(m, &ps);
+        if (for_us(ps.target_system, ps.target_component))
+            param_set(&ps);
+        break;
+    }
+    case MAVLINK_MSG_ID_MISSION_REQUEST_LIST: {
+        /* no mission storage: a count of 0 ends the download at once */
+        mavlink_mission_request_list_t r;
+        mavlink_msg_mission_request_list_decode(m, &r);
+        if (!for_us(r.target_system, r.target_component))
+            return;
+        mavlink_msg_mission_count_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, m->sysid, m->compid, 0, r.mission_type);
+        send_msg();
         break;
     }
     case MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: {
@@ -332,7 +552,10 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
                 float n2 = s.q[0] * s.q[0] + s.q[1] * s.q[1] + s.q[2] * s.q[2] + s.q[3] * s.q[3];
                 if (!(n2 > 0.9f && n2 < 1.1f))
                     return;                       /* not a unit quaternion (or NaN): ignore */
-                euler_from_quat(s.q, &phi, &theta, &psi);
+                euler_from_quat(s.q, &phi, &theta, &psi);   /* MAVLink's roll, pitch, yaw -> the model's */
+                phi *= QG_MAV_SX;
+                theta *= QG_MAV_SY;
+                psi *= QG_MAV_SZ;
             }
             if (!(s.type_mask & ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE)) {
                 if (!(s.thrust >= 0.0f && s.thrust <= 1.0f))
@@ -355,14 +578,14 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         float v[6];
         uint32_t clock = sample_clock();
         mavlink_msg_local_position_ned_decode(m, &p);
-        v[0] = p.x; v[1] = -p.y; v[2] = -p.z;
-        v[3] = p.vx; v[4] = -p.vy; v[5] = -p.vz;
+        v[0] = QG_MAV_SX * p.x; v[1] = QG_MAV_SY * p.y; v[2] = QG_MAV_SZ * p.z;
+        v[3] = QG_MAV_SX * p.vx; v[4] = QG_MAV_SY * p.vy; v[5] = QG_MAV_SZ * p.vz;
         take_sample(qg_tlm.fix, v, 6, &qg_tlm.fix_clock, clock, &qg_tlm.fix_new);
         break;
     }
     case MAVLINK_MSG_ID_ATT_POS_MOCAP: {
         /* the attitude only (the position comes with its velocity in LOCAL_POSITION_NED): NED/FRD
-           Euler angles (roll, pitch, yaw) are the model's (roll, -pitch, -yaw) */
+           Euler angles (roll, pitch, yaw) take the frame signs (qg_mav_gen.h) */
         mavlink_att_pos_mocap_t a;
         float phi, theta, psi, n2;
         uint32_t clock = sample_clock();
@@ -373,8 +596,8 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
             return;
         }
         euler_from_quat(a.q, &phi, &theta, &psi);
-        qg_tlm.mocap_att[0] = phi;
-        qg_tlm.mocap_att[1] = -theta;
+        qg_tlm.mocap_att[0] = QG_MAV_SX * phi;
+        qg_tlm.mocap_att[1] = QG_MAV_SY * theta;
         qg_tlm.mocap_clock = clock;
         qg_tlm.mocap_new = 1;
         break;
@@ -394,15 +617,15 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         }
         if (k & (POSITION_TARGET_TYPEMASK_X_IGNORE | POSITION_TARGET_TYPEMASK_Y_IGNORE | POSITION_TARGET_TYPEMASK_Z_IGNORE))
             return;
-        r[0] = s.x; r[1] = -s.y; r[2] = -s.z;
-        r[3] = (k & POSITION_TARGET_TYPEMASK_YAW_IGNORE) ? qg_tlm.target[3] : -s.yaw;
-        r[4] = (k & POSITION_TARGET_TYPEMASK_VX_IGNORE) ? 0.0f : s.vx;
-        r[5] = (k & POSITION_TARGET_TYPEMASK_VY_IGNORE) ? 0.0f : -s.vy;
-        r[6] = (k & POSITION_TARGET_TYPEMASK_VZ_IGNORE) ? 0.0f : -s.vz;
-        r[7] = (k & POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE) ? 0.0f : -s.yaw_rate;
-        r[8] = (k & POSITION_TARGET_TYPEMASK_AX_IGNORE) ? 0.0f : s.afx;
-        r[9] = (k & POSITION_TARGET_TYPEMASK_AY_IGNORE) ? 0.0f : -s.afy;
-        r[10] = (k & POSITION_TARGET_TYPEMASK_AZ_IGNORE) ? 0.0f : -s.afz;
+        r[0] = QG_MAV_SX * s.x; r[1] = QG_MAV_SY * s.y; r[2] = QG_MAV_SZ * s.z;
+        r[3] = (k & POSITION_TARGET_TYPEMASK_YAW_IGNORE) ? qg_tlm.target[3] : QG_MAV_SZ * s.yaw;
+        r[4] = (k & POSITION_TARGET_TYPEMASK_VX_IGNORE) ? 0.0f : QG_MAV_SX * s.vx;
+        r[5] = (k & POSITION_TARGET_TYPEMASK_VY_IGNORE) ? 0.0f : QG_MAV_SY * s.vy;
+        r[6] = (k & POSITION_TARGET_TYPEMASK_VZ_IGNORE) ? 0.0f : QG_MAV_SZ * s.vz;
+        r[7] = (k & POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE) ? 0.0f : QG_MAV_SZ * s.yaw_rate;
+        r[8] = (k & POSITION_TARGET_TYPEMASK_AX_IGNORE) ? 0.0f : QG_MAV_SX * s.afx;
+        r[9] = (k & POSITION_TARGET_TYPEMASK_AY_IGNORE) ? 0.0f : QG_MAV_SY * s.afy;
+        r[10] = (k & POSITION_TARGET_TYPEMASK_AZ_IGNORE) ? 0.0f : QG_MAV_SZ * s.afz;
         r[11] = 0.0f;
         take_sample(qg_tlm.target, r, 12, &qg_tlm.target_clock, clock, &qg_tlm.target_new);
         break;
@@ -418,7 +641,9 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
 static uint8_t header_done(void)
 {
     rx.entry = mavlink_get_msg_entry(rx.msgid);
-    if (!rx.entry || rx_msg.len > rx.entry->max_msg_len)
+    if (!rx.entry)
+        return FRAME_UNKNOWN;
+    if (rx_msg.len > rx.entry->max_msg_len)
         return FRAME_BAD;
     rx_msg.msgid = rx.msgid;
     rx_msg.seq = rx.hdr[0];
@@ -541,27 +766,47 @@ void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms)
         if (r == FRAME_OK) {
             rx.state = RX_IDLE;
             rx_tail = rx_scan;
+            rx.shadow_len = 0;
             qg_tlm.rx_frames_ok++;
             handle(&rx_msg, now_ms);
             continue;
         }
-        if (r == FRAME_BAD)
-            qg_tlm.rx_frames_bad++;
+        if (r == FRAME_UNKNOWN) {
+            uint16_t n = (uint16_t)(rx.v1 ? 8 : 12) + rx_msg.len;   /* header, payload, checksum */
+            qg_tlm.rx_frames_unknown++;
+            rx.shadow_start = rx.start;
+            rx.shadow_len = (uint8_t)(n < QG_RX_RING - 1 ? n : QG_RX_RING - 1);
+        } else if (r == FRAME_BAD) {
+            if ((uint8_t)((rx.start - rx.shadow_start) & (QG_RX_RING - 1)) < rx.shadow_len)
+                qg_tlm.rx_frames_unknown++;
+            else
+                qg_tlm.rx_frames_bad++;
+        }
         restart_at((uint8_t)((rx.start + 1) & (QG_RX_RING - 1)));   /* resynchronise */
     }
 }
 
-uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t faults)
+uint8_t qg_tlm_heartbeat(uint8_t armed, uint32_t mode, uint32_t faults, uint32_t ms)
 {
+    uint8_t state = armed ? MAV_STATE_ACTIVE : mode == QG_MODE_FAILSAFE ? MAV_STATE_CRITICAL :
+                    mode == QG_MODE_CALIBRATING ? MAV_STATE_CALIBRATING : MAV_STATE_STANDBY;
+    uint8_t ok;
     mavlink_msg_heartbeat_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC,
                                (uint8_t)(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (armed ? MAV_MODE_FLAG_SAFETY_ARMED : 0)),
-                               faults, armed ? MAV_STATE_ACTIVE : (faults & ~QG_FAULT_WATCHDOG_RESET ? MAV_STATE_CRITICAL : MAV_STATE_STANDBY));
-    return send_msg();
+                               mode, state);
+    ok = send_msg();
+    /* the whole fault bitmask (qg_platform_config.h), right after: host tools read each fault */
+    mavlink_msg_named_value_int_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, "faults", (int32_t)faults);
+    send_msg();
+    return ok;
 }
 
-uint8_t qg_tlm_attitude(uint32_t ms, const float a[6])
+/* att: the estimator's phi, theta, psi (model frame); rates: the gyro's body rates p, q, r (model
+   frame): sent in MAVLink's (NED/FRD) */
+uint8_t qg_tlm_attitude(uint32_t ms, const float a[3], const float rates[3])
 {
-    mavlink_msg_attitude_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, a[0], a[1], a[2], a[3], a[4], a[5]);
+    mavlink_msg_attitude_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, QG_MAV_SX * a[0], QG_MAV_SY * a[1],
+                              QG_MAV_SZ * a[2], QG_MAV_SX * rates[0], QG_MAV_SY * rates[1], QG_MAV_SZ * rates[2]);
     return send_msg();
 }
 
@@ -572,10 +817,10 @@ uint8_t qg_tlm_attitude_target(uint32_t ms, float phi, float theta, float psi, f
         float cr = qg_fast_cos(0.5f * phi), sr = qg_fast_sin(0.5f * phi);
         float cp = qg_fast_cos(0.5f * theta), sp = qg_fast_sin(0.5f * theta);
         float cy = qg_fast_cos(0.5f * psi), sy = qg_fast_sin(0.5f * psi);
-        q[0] = cr * cp * cy + sr * sp * sy;
-        q[1] = sr * cp * cy - cr * sp * sy;
-        q[2] = cr * sp * cy + sr * cp * sy;
-        q[3] = cr * cp * sy - sr * sp * cy;
+        q[0] = cr * cp * cy + sr * sp * sy;                 /* the model's quaternion, */
+        q[1] = QG_MAV_SX * (sr * cp * cy - cr * sp * sy);   /* in MAVLink's frame */
+        q[2] = QG_MAV_SY * (cr * sp * cy + sr * cp * sy);
+        q[3] = QG_MAV_SZ * (cr * cp * sy - sr * sp * cy);
         last[0] = phi; last[1] = theta; last[2] = psi;
     }
     mavlink_msg_attitude_target_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms,
@@ -605,13 +850,37 @@ uint8_t qg_tlm_named_float(uint32_t ms, const char *name, float value)
     return send_msg();
 }
 
-uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t drops, uint16_t errors, uint16_t starved,
-                          uint32_t faults)
+uint8_t qg_tlm_sys_status(uint16_t load_permille, uint16_t starved, uint32_t faults, uint8_t flags)
 {
-    uint32_t sensors = MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
-    uint32_t healthy = (faults & (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN)) ? 0 : sensors;
-    mavlink_msg_sys_status_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, sensors, sensors, healthy, load_permille,
-                                0, -1, -1, drops, errors, starved, 0, 0, 0, 0, 0, 0);
+    /* present and enabled: the IMU, the host link (a ground station's HEARTBEAT: RC_RECEIVER, the
+       control link's bit), the law (attitude stabilisation), the motors (enabled while armed),
+       flight mode's position from the host (VISION_POSITION), the pre-arm check (healthy when
+       arming would be accepted, or armed) */
+    uint32_t imu = MAV_SYS_STATUS_SENSOR_3D_GYRO | MAV_SYS_STATUS_SENSOR_3D_ACCEL;
+    uint32_t present = imu | MAV_SYS_STATUS_SENSOR_RC_RECEIVER | MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION |
+                       MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | MAV_SYS_STATUS_PREARM_CHECK;
+    uint32_t enabled, healthy;
+    uint16_t ok = qg_tlm.rx_frames_ok, bad = qg_tlm.rx_frames_bad, drop = 0;
+#if !QG_BENCH_MODE
+    present |= MAV_SYS_STATUS_SENSOR_VISION_POSITION;
+#endif
+    enabled = healthy = present;
+#if !QG_BENCH_MODE
+    if (faults & QG_FAULT_POSITION_LOST) healthy &= ~(uint32_t)MAV_SYS_STATUS_SENSOR_VISION_POSITION;
+#endif
+    if (!(flags & QG_SYS_ARMED)) enabled &= ~(uint32_t)MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+    if (faults & (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN)) healthy &= ~imu;
+    if ((faults & QG_FAULT_HEARTBEAT) || !qg_tlm.hb_seen) healthy &= ~(uint32_t)MAV_SYS_STATUS_SENSOR_RC_RECEIVER;
+    if (faults & (QG_FAULT_LAW_INVALID | QG_FAULT_TILT | QG_FAULT_RATE_REFUSED))
+        healthy &= ~(uint32_t)MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION;
+    if (!(flags & (QG_SYS_ARMABLE | QG_SYS_ARMED))) healthy &= ~(uint32_t)MAV_SYS_STATUS_PREARM_CHECK;
+    if (ok + bad)                      /* corrupted frames received, c% of all (spec: drop_rate_comm) */
+        drop = (uint16_t)((uint32_t)bad * 10000UL / ((uint32_t)ok + bad));
+    /* battery not measured: UINT16_MAX mV, -1 cA, -1 % (the spec's "unknown"); errors_count1..3:
+       TX frames dropped (ring full), ticks with a frame 200 ms overdue, RX bytes lost (ring full) */
+    mavlink_msg_sys_status_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, present, enabled, healthy, load_permille,
+                                UINT16_MAX, -1, -1, drop, bad, qg_tlm.frames_dropped, starved, qg_tlm.rx_overflow,
+                                0, 0, 0, 0);
     return send_msg();
 }
 
@@ -623,21 +892,25 @@ uint8_t qg_tlm_statustext(uint8_t severity, const char *text)
 
 uint8_t qg_tlm_command_ack(uint16_t command, uint8_t result)
 {
-    mavlink_msg_command_ack_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, command, result, 0, 0, QG_MAV_GCS_SYSID, 0);
+    mavlink_msg_command_ack_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, command, result, 0, 0, qg_tlm.cmd_sysid,
+                                 qg_tlm.cmd_compid);
     return send_msg();
 }
 
 uint8_t qg_tlm_local_position(uint32_t ms, const float p[6])
 {
-    mavlink_msg_local_position_ned_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, p[0], -p[1], -p[2], p[3], -p[4], -p[5]);
+    mavlink_msg_local_position_ned_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, QG_MAV_SX * p[0], QG_MAV_SY * p[1],
+                                        QG_MAV_SZ * p[2], QG_MAV_SX * p[3], QG_MAV_SY * p[4], QG_MAV_SZ * p[5]);
     return send_msg();
 }
 
 uint8_t qg_tlm_position_target(uint32_t ms, const float r[12])
 {
     mavlink_msg_position_target_local_ned_pack(QG_MAV_SYSID, QG_MAV_COMPID, &msg, ms, MAV_FRAME_LOCAL_NED,
-                                               POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE, r[0], -r[1], -r[2],
-                                               r[4], -r[5], -r[6], r[8], -r[9], -r[10], -r[3], 0.0f);
+                                               POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE, QG_MAV_SX * r[0],
+                                               QG_MAV_SY * r[1], QG_MAV_SZ * r[2], QG_MAV_SX * r[4], QG_MAV_SY * r[5],
+                                               QG_MAV_SZ * r[6], QG_MAV_SX * r[8], QG_MAV_SY * r[9], QG_MAV_SZ * r[10],
+                                               QG_MAV_SZ * r[3], 0.0f);
     return send_msg();
 }
 #endif

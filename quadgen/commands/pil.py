@@ -70,8 +70,8 @@ def run(args) -> int:
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
     timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
               for _, v in run_.named(n)[-1:]}
-    hb = run_.messages("HEARTBEAT")
-    faults = int(hb[-1][1].custom_mode) if hb else 0
+    from quadgen.pil.driver import latest_faults
+    faults = latest_faults(run_.telemetry)
     summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
                              flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
                              arm_time_s=run_.arm_time, step_time_s=run_.step_time,
@@ -147,8 +147,10 @@ def _plot(flight, run_, path) -> None:
     ax[0].plot(flight.t, np.degrees(flight.command[:, 5]), "--", label="theta_d")
     att = run_.messages("ATTITUDE")
     if att:
-        ax[0].plot([t for t, _ in att], [np.degrees(m.roll) for _, m in att], ":", label="phi (firmware)")
-        ax[0].plot([t for t, _ in att], [np.degrees(m.pitch) for _, m in att], ":", label="theta (firmware)")
+        from quadgen.host.mavframe import attitude_model
+        model = [attitude_model(m) for _, m in att]   # NED/FRD on the link, the model's frame here
+        ax[0].plot([t for t, _ in att], [np.degrees(a[0]) for a in model], ":", label="phi (firmware)")
+        ax[0].plot([t for t, _ in att], [np.degrees(a[1]) for a in model], ":", label="theta (firmware)")
     ax[0].set_ylabel("deg")
     ax[0].legend(loc="best", fontsize=8)
     ax[1].plot(flight.t, flight.command[:, 1], label="U2 (flown)")
