@@ -60,7 +60,18 @@ def _rng(section: str, key: str):
 def param_table(law) -> list[Param]:
     """The board's parameters for a Law (its config, rate and gains), in the order PARAM_VALUE
     indexes them: the writable ones first."""
-    cfg = law.config
+    out = settings_table(law.config, float(law.ctrl_rate))
+    for ch, gains in law.channel_gains.items():   # compiled into the law's C: read-only
+        for i, g in enumerate(gains):
+            out.append(Param(f"GAIN_{ch.upper()}_{i}", "REAL32", float(g), (f"gains.{law.name}", ch, i)))
+    for p in out:
+        if len(p.name) > PARAM_ID_LEN:
+            raise ValueError(f"parameter name {p.name!r} is longer than MAVLink's {PARAM_ID_LEN} characters")
+    return out
+
+
+def settings_table(cfg, ctrl_rate: float) -> list[Param]:
+    """The platform's parameters of a config (all but the law's gains), table order."""
     fw, est = cfg.firmware, cfg.estimator
     lo, hi, off = _rng("firmware", "heartbeat_timeout_ms")
     a_lo, a_hi, _ = _rng("firmware", "arm_level_deg")
@@ -79,7 +90,7 @@ def param_table(law) -> list[Param]:
     out += [Param(f"EST_ACC_OFF_{a}", "REAL32", est["acc_offset"][i], ("estimator", "acc_offset", i), True,
                   -acc_lim, acc_lim, unit="m/s^2") for i, a in enumerate("XYZ")]
     out += [
-        Param("FW_LOOP_HZ", "UINT16", float(law.ctrl_rate), ("controller", "ctrl_rate"), unit="Hz"),
+        Param("FW_LOOP_HZ", "UINT16", ctrl_rate, ("controller", "ctrl_rate"), unit="Hz"),
         Param("FW_MODE", "UINT8", 0.0 if fw["mode"] == "bench" else 1.0, ("firmware", "mode")),
         Param("FW_OUTER_HZ", "UINT16", fw["outer_rate_hz"], ("firmware", "outer_rate_hz"), unit="Hz"),
         Param("FW_ESC_MIN_US", "UINT16", fw["esc_us"][0], ("firmware", "esc_us", 0), unit="us"),
@@ -92,12 +103,6 @@ def param_table(law) -> list[Param]:
         Param("EST_GYRO_FS", "REAL32", est["gyro_fs_dps"], ("estimator", "gyro_fs_dps"), unit="deg/s"),
         Param("EST_ACCEL_FS", "REAL32", est["accel_fs_g"], ("estimator", "accel_fs_g"), unit="g"),
     ]
-    for ch, gains in law.channel_gains.items():   # compiled into the law's C: read-only
-        for i, g in enumerate(gains):
-            out.append(Param(f"GAIN_{ch.upper()}_{i}", "REAL32", float(g), (f"gains.{law.name}", ch, i)))
-    for p in out:
-        if len(p.name) > PARAM_ID_LEN:
-            raise ValueError(f"parameter name {p.name!r} is longer than MAVLink's {PARAM_ID_LEN} characters")
     return out
 
 

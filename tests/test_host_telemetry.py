@@ -143,6 +143,8 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
         p = subprocess.run([sys.executable, dump, "--types", "ATTITUDE", str(tlog)], capture_output=True, text=True,
                            timeout=60)
         assert p.returncode == 0 and sum("ATTITUDE {" in ln for ln in p.stdout.splitlines()) == N_ATT
+        # stamped with real dates (the host's clock at each frame's arrival)
+        assert all(ln.startswith(time.strftime("%Y-")) for ln in p.stdout.splitlines() if "ATTITUDE {" in ln)
 
     # replaying the .tlog goes through the same path and gives the same rows
     out2 = tmp_path / "replay.csv"

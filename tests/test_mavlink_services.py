@@ -84,14 +84,14 @@ def _boot(fw, **kw):
     return board
 
 
-def test_attitude_of_a_physical_pose_in_mavlink_frames(fw):
+def test_attitude_of_a_physical_pose_in_mavlink_frames(fw, tmp_path):
     """The board pitched nose up by 10 deg and rolled right side down by 8 deg, then turned
     clockwise (seen from above) at 0.5 rad/s: ATTITUDE pitch +10, roll +8, yawspeed positive."""
     from quadgen.codegen.model import rotation_body_to_inertial
     from quadgen.host.mavframe import attitude_model
     from quadgen.pil.driver import Board
     nose_up, right_down, turn = math.radians(10.0), math.radians(8.0), 0.5
-    board = Board(fw, bench=True)
+    board = Board(fw, bench=True, out=tmp_path)
     try:
         # the plant's pose in the model's angles (body x toward motor 1, y left, z up)
         board.xp[6], board.xp[7] = right_down, -nose_up
@@ -115,8 +115,21 @@ def test_attitude_of_a_physical_pose_in_mavlink_frames(fw):
         # the host's CSV columns are the model's: dpsi is the (negative) Euler yaw rate again
         phi, theta, psi, dphi, dtheta, dpsi = attitude_model(a)
         assert dpsi == pytest.approx(-turn, rel=0.05) and theta == pytest.approx(-nose_up, abs=math.radians(1))
+        n_att = sum(1 for _, m in board.link.messages if m.get_type() == "ATTITUDE")
     finally:
         board.close()
+    # the .tlog the PIL board wrote reads in pymavlink's log tool, every frame with a real date
+    import shutil
+    import subprocess
+    import sys
+    import time
+    (tlog,) = tmp_path.glob("*.tlog")
+    dump = shutil.which("mavlogdump.py") or os.path.join(os.path.dirname(sys.executable), "mavlogdump.py")
+    p = subprocess.run([sys.executable, dump, "--types", "ATTITUDE", str(tlog)], capture_output=True, text=True,
+                       timeout=120)
+    lines = [ln for ln in p.stdout.splitlines() if "ATTITUDE {" in ln]
+    assert p.returncode == 0 and len(lines) == n_att
+    assert all(ln.startswith(time.strftime("%Y-")) for ln in lines)
 
 
 def test_heartbeat_status_params_and_commands(fw, tmp_path):
