@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import math
 
-from quadgen.codegen.estimator import euler_rates
-from quadgen.codegen.model import to_mavlink_euler, to_mavlink_vector
+# the model's definitions are imported where used: they bring CasADi, which host tools that only
+# read a CSV (quadgen plot --live) should not wait for
 
 
 def quat_from_euler(roll: float, pitch: float, yaw: float) -> list[float]:
@@ -30,11 +30,13 @@ def euler_from_quat(q) -> tuple[float, float, float]:
 
 def setpoint_quat(phi: float, theta: float, psi: float) -> list[float]:
     """The model's attitude as the quaternion of SET_ATTITUDE_TARGET / ATT_POS_MOCAP (NED/FRD)."""
+    from quadgen.codegen.model import to_mavlink_euler
     return quat_from_euler(*to_mavlink_euler(phi, theta, psi))
 
 
 def attitude_target_model(msg) -> tuple[float, float, float]:
     """ATTITUDE_TARGET's (or SET_ATTITUDE_TARGET's) quaternion as the model's phi, theta, psi."""
+    from quadgen.codegen.model import to_mavlink_euler
     return to_mavlink_euler(*euler_from_quat(msg.q))
 
 
@@ -42,6 +44,8 @@ def attitude_model(msg) -> tuple[float, float, float, float, float, float]:
     """ATTITUDE as the model's phi, theta, psi and Euler angle rates dphi, dtheta, dpsi (the CSV's
     columns): the angles take the frame's signs, the body rates (rollspeed, pitchspeed, yawspeed:
     FRD p, q, r) go to the model's body frame and through the Z-Y-X kinematics."""
+    from quadgen.codegen.estimator import euler_rates
+    from quadgen.codegen.model import to_mavlink_euler, to_mavlink_vector
     phi, theta, psi = to_mavlink_euler(msg.roll, msg.pitch, msg.yaw)
     p, q, r = to_mavlink_vector((msg.rollspeed, msg.pitchspeed, msg.yawspeed))
     dphi, dtheta, dpsi = (float(v) for v in euler_rates(phi, theta, p, q, r))

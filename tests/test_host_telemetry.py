@@ -35,6 +35,8 @@ def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbag
     try:
         if boot_garbage:  # what the bootloader / a reset leaves on the wire
             peer.write(bytes(rng.randrange(256) for _ in range(300)))
+        # the firmware's first words come before its first heartbeat
+        peer.write(pack(mav, mavlink.MAVLink_statustext_message(6, b"quadgen smc boot", 0, 0)))
         for i in range(n_att):
             if peer.stop.is_set():
                 return
@@ -137,6 +139,7 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
         types.append((m.get_type(), m.get_srcSystem()))
     assert sum(1 for t, _ in types if t == "ATTITUDE") == N_ATT
     assert all(s == 1 for _, s in types)
+    assert types[0][0] == "STATUSTEXT"   # every frame from the port's opening: the boot text too
     import shutil
     dump = shutil.which("mavlogdump.py")
     if dump:  # pymavlink's command-line log tool reads it too
