@@ -247,5 +247,8 @@ def test_inbound_framer_recovers_every_intact_frame_of_a_corrupted_stream(fw, tm
         board.close()
     overflow, ok, bad, foreign_seen = (a - b for a, b in zip(after, before))
     assert overflow == 0
-    assert ok == foreign_seen == expected   # every intact frame (all another system's: counted foreign)
+    assert ok == expected                   # every intact frame
+    # the board's own system id is another vehicle's (or an echo): refused as foreign; other
+    # systems' frames are read (a ground station may have any id), the ones not for the board counted
+    assert len(intact) <= foreign_seen <= expected
     assert bad >= 0.35 * 500 * 0.5          # and the corrupted ones were seen and refused
