@@ -147,7 +147,7 @@ def test_tool_missing(tmp_path):
 
 def test_port_missing_and_busy(tmp_path):
     import serial
-    from test_host_peer import PtyPeer
+    from host_peer import PtyPeer
     h = write_hex(tmp_path / "fw.hex", {0: b"\x0c\x94" * 8})
     rc, _, se = _cli(["flash", "--hex", str(h), "--port", str(tmp_path / "ttyX"), "--tool", "avrdude"])
     assert rc == 2 and "does not exist" in se
@@ -164,7 +164,7 @@ def test_port_missing_and_busy(tmp_path):
 @pytest.mark.slow
 def test_upload_failed_reports_the_tools_last_lines(tmp_path):
     """The real avrdude against a pty where no bootloader answers (~30 s of avrdude retries)."""
-    from test_host_peer import PtyPeer
+    from host_peer import PtyPeer
     h = write_hex(tmp_path / "fw.hex", {0: b"\x0c\x94" * 8})
     peer = PtyPeer()
     try:
@@ -247,7 +247,6 @@ def _flash_and_check(harness, tmp_path, hex_path: Path):
     # ... and the bootloader is still there, untouched
     boot = read_hex(BOOTLOADER)
     assert flash[0x3E000:] == boot.to_bytes(256 * 1024)[0x3E000:]
-    print(f"\nflashed {img.size} bytes through the simulated bootloader in {dt:.2f} s; harness: {err.strip()[-200:]}")
     return booted, err, dt
 
 
@@ -279,7 +278,7 @@ def test_flash_law_dry_run_names_the_build_and_the_upload():
 
 @pytest.mark.slow
 def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
-    """`quadgen build` output (another helper's firmware) through the real bootloader: the flash
+    """`quadgen build` output (the firmware it builds) through the real bootloader: the flash
     equals the HEX, and the bootloader starts it: the PC reaches the firmware's main() (from the
     ELF's symbol table) and stays in the application."""
     from quadgen.host.flash import FlashError, build_hex
@@ -305,4 +304,3 @@ def test_a_built_firmware_flashes_and_boots(harness, tmp_path):
     assert exit_pc < 0x3E000  # still running the firmware, not back in the bootloader
     img = read_hex(hex_path)
     assert dump.read_bytes()[:APP_BYTES] == img.to_bytes(APP_BYTES)
-    print(f"\nbuilt firmware {hex_path.name}: {img.size} bytes flashed, main() at 0x{main_addr:x} reached")

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import math
 
-from quadgen.commands._numbers import BAUD, WAIT_SECONDS
+from quadgen.commands._common import add_link_arguments
+from quadgen.commands._numbers import WAIT_SECONDS
 
 
 def register(sub) -> None:
@@ -17,9 +18,7 @@ def register(sub) -> None:
                                    "and lists the read-only ones that differ. docs/telemetry.md has the table.")
     p.add_argument("action", choices=("list", "get", "set", "load"))
     p.add_argument("args", nargs="*", metavar="ARG", help="get: NAME; set: NAME VALUE; load: FILE")
-    p.add_argument("--port", default="auto", help="serial port of the board (default: auto)")
-    p.add_argument("--baud", type=BAUD, default=115200)
-    p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, metavar="S", help="seconds to wait for the first HEARTBEAT")
+    add_link_arguments(p)
     p.add_argument("--timeout", type=WAIT_SECONDS, default=5.0, metavar="S",
                    help="seconds to wait for the board's answers (default 5; more for the PIL board in simavr)")
     p.set_defaults(func=run)
