@@ -4,7 +4,6 @@
 #include "qg_store.h"
 
 #include <avr/pgmspace.h>
-#include <math.h>
 #include <string.h>
 #include <util/atomic.h>
 
@@ -46,13 +45,10 @@ static void apply(void)
 static uint8_t in_range(uint8_t i, float v)
 {
     uint8_t type = pgm_read_byte(&defs[i].type), flags = pgm_read_byte(&defs[i].flags);
-    if (!isfinite(v))
-        return 0;
-    if (type != 9 /* MAV_PARAM_TYPE_REAL32 */ && v != floorf(v))
-        return 0;
-    if ((flags & F_ZERO_OFF) && v == 0.0f)
-        return 1;
-    return v >= def_float(i, 1) && v <= def_float(i, 2);
+    if (!((flags & F_ZERO_OFF) && v == 0.0f) && !(v >= def_float(i, 1) && v <= def_float(i, 2)))
+        return 0;                          /* (NaN fails both compares) */
+    /* an integer type takes whole numbers only (within its range: the conversion is defined) */
+    return type == 9 /* MAV_PARAM_TYPE_REAL32 */ || (float)(int32_t)v == v;
 }
 
 void qg_param_init(void)

@@ -324,6 +324,13 @@ static uint8_t request_message(uint32_t id)
 static uint8_t param2_index;
 static uint32_t interval_of;          /* GET_MESSAGE_INTERVAL's message id */
 
+/* a command's float parameter as a message id or an index: out of range (negative, NaN, huge)
+   is no id (a float-to-unsigned conversion out of range is undefined in C) */
+static uint32_t as_id(float v)
+{
+    return (v >= 0.0f && v < 16777216.0f) ? (uint32_t)v : 0xFFFFFFFFUL;
+}
+
 /* MAV_RESULT, or QG_ACK_LATER: the platform decides in its tick and acknowledges then */
 #define QG_ACK_LATER 0xFF
 static uint8_t command(const cmd_t *c)
@@ -348,19 +355,19 @@ static uint8_t command(const cmd_t *c)
         }
         return MAV_RESULT_UNSUPPORTED;
     case MAV_CMD_REQUEST_MESSAGE:
-        param2_index = (uint8_t)p[1];
-        return request_message((uint32_t)p[0]);
+        param2_index = p[1] >= 0.0f && p[1] < (float)QG_PARAM_N ? (uint8_t)p[1] : QG_PARAM_N;
+        return request_message(as_id(p[0]));
     case MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
         if (p[0] != 1.0f)
             return MAV_RESULT_DENIED;
         reply_msgid = MAVLINK_MSG_ID_AUTOPILOT_VERSION;
         return MAV_RESULT_ACCEPTED;
     case MAV_CMD_SET_MESSAGE_INTERVAL:
-        return qg_platform_set_interval((uint32_t)p[0], p[1]);
+        return qg_platform_set_interval(as_id(p[0]), p[1]);
     case MAV_CMD_GET_MESSAGE_INTERVAL:
         reply_msgid = MAVLINK_MSG_ID_MESSAGE_INTERVAL;
         param2_index = 0;
-        interval_of = (uint32_t)p[0];
+        interval_of = as_id(p[0]);
         return MAV_RESULT_ACCEPTED;
     default:
         return MAV_RESULT_UNSUPPORTED;
