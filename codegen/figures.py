@@ -105,9 +105,10 @@ def pil_figure(flight: "Flight", attitude: list, path: Path) -> Path:
     ax[0].plot(flight.t, np.degrees(flight.command[:, 4]), "--", label="phi_d")
     ax[0].plot(flight.t, np.degrees(flight.command[:, 5]), "--", label="theta_d")
     if attitude:
-        ax[0].plot([t for t, _ in attitude], [np.degrees(m.roll) for _, m in attitude], ":", label="phi (firmware)")
-        ax[0].plot([t for t, _ in attitude], [np.degrees(m.pitch) for _, m in attitude], ":",
-                   label="theta (firmware)")
+        from quadgen.host.mavframe import attitude_model
+        model = [attitude_model(m) for _, m in attitude]   # NED/FRD on the link, the model's frame here
+        ax[0].plot([t for t, _ in attitude], [np.degrees(a[0]) for a in model], ":", label="phi (firmware)")
+        ax[0].plot([t for t, _ in attitude], [np.degrees(a[1]) for a in model], ":", label="theta (firmware)")
     ax[0].set_ylabel("deg")
     ax[0].legend(loc="best", fontsize=8)
     ax[1].plot(flight.t, flight.command[:, 1], label="U2 (flown)")

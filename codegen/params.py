@@ -78,6 +78,7 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
             raise ConfigError(f"{where}: must be between {lo:g} and {hi:g} {unit}, got {value:g}")
         return value
     check.accepts = f"{lo:g} to {hi:g}"  # for docs/config.md (codegen/configdoc.py)
+    check.lo, check.hi, check.off = lo, hi, False   # the range, for the firmware's parameter service
     return check
 
 
@@ -182,6 +183,7 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
             raise ConfigError(f"{where}: must be {zero}a whole number of {unit} within {lo}..{hi}, got {value:g}")
         return int(value)
     check.accepts = ("0 (off) or " if off else "") + f"a whole number, {lo} to {hi}"
+    check.lo, check.hi, check.off = lo, hi, off
     return check
 
 

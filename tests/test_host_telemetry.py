@@ -35,12 +35,16 @@ def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbag
     try:
         if boot_garbage:  # what the bootloader / a reset leaves on the wire
             peer.write(bytes(rng.randrange(256) for _ in range(300)))
+        # the firmware's first words come before its first heartbeat
+        peer.write(pack(mav, mavlink.MAVLink_statustext_message(6, b"quadgen smc boot", 0, 0)))
         for i in range(n_att):
             if peer.stop.is_set():
                 return
             out = bytearray()
             if i % int(rate) == 0:
-                out += pack(mav, mavlink.MAVLink_heartbeat_message(2, 12, 128 if i >= 50 else 0, 16 if i >= 100 else 0, 4, 3))
+                out += pack(mav, mavlink.MAVLink_heartbeat_message(2, 12, (128 if i >= 50 else 0) | 1,
+                                                                   103 if i >= 100 else 100, 4, 3))
+                out += pack(mav, mavlink.MAVLink_named_value_int_message(i * 20, b"faults", 16 if i >= 100 else 0))
             if i % 2 == 0:
                 out += pack(mav, mavlink.MAVLink_attitude_target_message(i * 20, 7, quat(0.0, 0.1, 0.0), 0, 0, 0, 0.5))
                 out += pack(mav, mavlink.MAVLink_servo_output_raw_message(i, 0, 1000 + i, 1100 + i, 1200 + i, 1300 + i,
@@ -113,7 +117,8 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
     assert float(last["pwm1"]) == 1000 + i - 1 and float(last["pwm4"]) == 1300 + i - 1
     assert float(last["U2"]) == pytest.approx(0.5 * (i - 1)) and float(last["U4"]) == 0.25
     assert float(last["U1"]) == pytest.approx(9.0 + i - 1)
-    assert float(last["theta_d"]) == pytest.approx(0.1, abs=1e-6)
+    # ATTITUDE_TARGET's MAVLink pitch 0.1 (nose up, FRD) is the model's theta -0.1 (y left, z up)
+    assert float(last["theta_d"]) == pytest.approx(-0.1, abs=1e-6)
     assert float(last["loop_us"]) == 800.0 + 140
     assert last["armed"] == "1" and last["faults"] == "16" and last["fault_tilt"] == "1"
     assert rows[20]["armed"] == "0"
@@ -134,12 +139,15 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
         types.append((m.get_type(), m.get_srcSystem()))
     assert sum(1 for t, _ in types if t == "ATTITUDE") == N_ATT
     assert all(s == 1 for _, s in types)
+    assert types[0][0] == "STATUSTEXT"   # every frame from the port's opening: the boot text too
     import shutil
     dump = shutil.which("mavlogdump.py")
     if dump:  # pymavlink's command-line log tool reads it too
         p = subprocess.run([sys.executable, dump, "--types", "ATTITUDE", str(tlog)], capture_output=True, text=True,
                            timeout=60)
         assert p.returncode == 0 and sum("ATTITUDE {" in ln for ln in p.stdout.splitlines()) == N_ATT
+        # stamped with real dates (the host's clock at each frame's arrival)
+        assert all(ln.startswith(time.strftime("%Y-")) for ln in p.stdout.splitlines() if "ATTITUDE {" in ln)
 
     # replaying the .tlog goes through the same path and gives the same rows
     out2 = tmp_path / "replay.csv"

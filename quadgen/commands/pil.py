@@ -66,8 +66,8 @@ def run(args) -> int:
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
     timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
               for _, v in run_.named(n)[-1:]}
-    hb = run_.messages("HEARTBEAT")
-    faults = int(hb[-1][1].custom_mode) if hb else 0
+    from quadgen.pil.driver import latest_faults
+    faults = latest_faults(run_.telemetry)
     summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
                              flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
                              arm_time_s=run_.arm_time, takeoff_time_s=run_.takeoff_time,
