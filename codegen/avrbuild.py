@@ -14,6 +14,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadgen.cache import user_cache
 from quadgen.errors import ToolchainError
 
 MCU, F_CPU, FQBN = "atmega2560", "16000000L", "arduino:avr:mega:cpu=atmega2560"
@@ -97,7 +98,7 @@ def _object_cache(cmd: list[str], src: Path) -> Path | None:
         return None  # the real compile reports the error
     flags = [a for a in cmd[1:] if not a.startswith("-I")]  # where headers are found: in the text
     key = hashlib.sha256(repr((_version(cmd[0]), flags, src.suffix)).encode() + b"\0" + pre.stdout).hexdigest()[:24]
-    root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen" / "avr-obj"
+    root = user_cache() / "avr-obj"
     root.mkdir(parents=True, exist_ok=True)
     return root / f"{src.stem}-{key}.o"
 
@@ -108,7 +109,7 @@ def core_library(cache: Path | None = None) -> Path:
     if not (core / "Arduino.h").exists():
         raise ToolchainError(f"Arduino core not found at {core}: install arduino-cli, or on Debian apt-get install {DEBIAN_PACKAGES}")
     key = hashlib.sha256(repr((_version(tool("avr-gcc")), COMMON, CORE_DEFS, str(core))).encode()).hexdigest()[:12]
-    root = cache or Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen" / f"avr-core-{key}"
+    root = cache or user_cache() / f"avr-core-{key}"
     lib = root / "core.a"
     if lib.exists():
         return lib

@@ -74,5 +74,5 @@ def build_firmware(law_name: str, numeric: str = "float", params: str | None = N
 
 def cache_dir() -> Path:
     """Where firmware built without an output folder goes: the user's cache."""
-    import os
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen" / "pil-fw"
+    from quadgen.cache import user_cache
+    return user_cache() / "pil-fw"

@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 
+from quadgen.cache import user_cache
 from quadgen.errors import QuadgenError, ToolchainError
 
 F_CPU = 16_000_000
@@ -76,10 +77,6 @@ class PilError(QuadgenError):
 # ---------------------------------------------------------------- building
 
 
-def _cache_root() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen"
-
-
 def harness_source_dir() -> Path:
     return Path(str(resources.files("quadgen.pil")))
 
@@ -90,7 +87,7 @@ def build_harness(cache: Path | None = None) -> Path:
     digest = hashlib.sha256()
     for name in HARNESS_SOURCES:
         digest.update((src / name).read_bytes())
-    root = Path(cache) if cache else _cache_root() / f"pil-{digest.hexdigest()[:12]}"
+    root = Path(cache) if cache else user_cache() / f"pil-{digest.hexdigest()[:12]}"
     exe = root / "qg_pil"
     if exe.exists():
         return exe
