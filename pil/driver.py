@@ -592,11 +592,15 @@ class Board:
         return t_arm
 
     def take_off(self) -> float:
-        """Thrust to hover and wait for the motors to be unlimited (ground idle spins up, then the
+        """Thrust to hover and wait for the motors to be unlimited; its time."""
+        return self.wait_spooled(self.ask_take_off())
+
+    def ask_take_off(self) -> float:
+        """Thrust to hover; the longest the spool may take from here (ground idle spins up, then the
         law's authority ramps in: one spool time each, plus the setpoint's latch and a margin)."""
         self.send_setpoint(0.0, 0.0, 0.0, self.hover_thrust())
         self.events.append((self.t, "thrust to hover"))
-        return self.wait_spooled(2.0 * self.law.config.firmware["spool_time_s"] + 0.5)
+        return 2.0 * self.law.config.firmware["spool_time_s"] + 0.5
 
     def flight(self, scenario: str, t0: float = 0.0, t1: float = math.inf, settle_time: float = 0.0):
         """The rows as a Flight; sim time t0..t1, with t0 as time 0 (flight mode: from the arming)."""
@@ -709,7 +713,15 @@ class FlightBoard(Board):
     """A Board whose on_step is a HostFeed: the scenario's clock starts at the arming."""
 
     def take_off(self) -> float:
-        self.on_step.start = super().take_off()   # the trajectory starts when the motors are unlimited
+        """The trajectory starts at the take-off: the lift-off (the flight-mode law asks more than
+        the weight before its authority is whole), or the motors unlimited if that comes first.
+        From then on the vehicle flies from rest at the start point, as SIL's flight does from t = 0."""
+        timeout = self.ask_take_off()
+        t0 = self.t
+        self.run_for(timeout, until=lambda b: not b.grounded or b.spool_state() == SPOOL_UNLIMITED)
+        self.on_step.start = self.t
+        self.events.append((self.t, "trajectory starts"))
+        self.wait_spooled(max(0.0, timeout - (self.t - t0)) + 0.1)
         return self.on_step.start
 
 
