@@ -4,6 +4,9 @@ from __future__ import annotations
 from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
                                       add_numeric_argument, add_out_argument, add_params_argument)
 from quadgen.commands._numbers import STEP_DEGREES, number, rotation
+from quadgen.firmware import GROUND_SLOPE_MAX_DEG
+
+GROUND_SLOPE_DEG = number(-GROUND_SLOPE_MAX_DEG, GROUND_SLOPE_MAX_DEG, low_open=False, what="a slope in degrees")
 
 
 def register(sub) -> None:
@@ -19,8 +22,11 @@ def register(sub) -> None:
                    help="; ".join(f"{name}: {s.help} ({s.mode}-mode firmware)" for name, s in SCENARIOS.items()))
     p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
                    help="simulated seconds (default: " + ", ".join(
-                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the arming)")
+                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the take-off)")
     p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
+    p.add_argument("--ground-slope", type=GROUND_SLOPE_DEG, default=0.0, metavar="DEG",
+                   help="the ground the vehicle stands on before take-off, nose up positive; on the bench the "
+                        "pitch the rig rests at (default: 0)")
     add_params_argument(p)
     add_firmware_rate_argument(p, what="loop rate built into the firmware")
     p.add_argument("--imu-mount", type=rotation, default="none", metavar="ROTATION",
@@ -47,7 +53,7 @@ def run(args) -> int:
                         log=None if args.json else print)
     args.ctrl_rate = fw.rate_hz
     run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, out=out, amplitude_deg=args.amplitude, fw=fw,
-                   imu_mount=args.imu_mount)
+                   ground_slope_deg=args.ground_slope, imu_mount=args.imu_mount)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
@@ -63,11 +69,12 @@ def run(args) -> int:
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
     timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
               for _, v in run_.named(n)[-1:]}
-    hb = run_.messages("HEARTBEAT")
-    faults = int(hb[-1][1].custom_mode) if hb else 0
+    from quadgen.pil.driver import latest_faults
+    faults = latest_faults(run_.telemetry)
     summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
                              flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
-                             arm_time_s=run_.arm_time, step_time_s=run_.step_time,
+                             arm_time_s=run_.arm_time, takeoff_time_s=run_.takeoff_time,
+                             ground_slope_deg=run_.ground_slope_deg, step_time_s=run_.step_time,
                              loop_cycles_max=timing, overruns=(run_.named("ovr") or [(0, float("nan"))])[-1][1],
                              faults=[name for bit, name in FAULT_BITS.items() if faults & bit],
                              telemetry_frames=len(run_.telemetry), events=run_.events,
