@@ -260,7 +260,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "outer_rate_hz": whole_between(1, 1000, "Hz"),
         "esc_us": pulse_range,
         "thrust_expo": thrust_expo,
-        "spin_min_us": whole_between(500, 2400, "us"),
+        "spin_min_us": whole_between(500, 2400, "us", off=True),
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
@@ -384,6 +384,8 @@ def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
     fw = cfg["firmware"]
     lo, hi = fw["esc_us"]
+    if fw["spin_min_us"] == 0:           # "off": thrust starts at the lowest pulse, whatever esc_us says
+        fw["spin_min_us"] = lo
     if not lo <= fw["spin_min_us"] < hi:
         raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
                           f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")

@@ -78,7 +78,7 @@ def test_definition_is_ardupilots_linearisation():
 def config_with(tmp_path, **keys) -> str:
     text = default_config_path().read_text()
     for key, value in keys.items():
-        text = re.sub(rf"^{key} = \S+", f"{key} = {value}", text, count=1, flags=re.M)
+        text = re.sub(rf"^{key} = [^#\n]*?(?=\s*#|$)", f"{key} = {value}", text, count=1, flags=re.M)
     path = tmp_path / "esc.toml"
     path.write_text(text)
     return str(path)
@@ -93,3 +93,9 @@ def config_with(tmp_path, **keys) -> str:
 def test_bad_curve_is_refused(tmp_path, keys, message):
     with pytest.raises(ConfigError, match=message):
         load_config(config_with(tmp_path, **keys))
+
+
+def test_spin_minimum_0_follows_the_esc_range(tmp_path):
+    """spin_min_us = 0 (the default) is esc_us min, whatever range the ESCs were calibrated to."""
+    cfg = load_config(config_with(tmp_path, esc_us="[1150, 1900]", idle_us="1150"))
+    assert cfg.firmware["spin_min_us"] == 1150 and esc.is_linear(cfg.firmware)
