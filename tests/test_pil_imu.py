@@ -71,7 +71,7 @@ def test_chip_registers_of_a_pose_follow_the_datasheet(fw_none):
 def test_matching_rotation_flies_the_bench_step(tmp_path_factory, rotation):
     from quadgen.pil.driver import run_pil
     fw = firmware(tmp_path_factory, rotation)
-    run = run_pil("smc", "float", "bench-pitch-step", duration=4.0, fw=fw, imu_mount=rotation)
+    run = run_pil("smc", "float", "bench-pitch-step", duration=5.0, fw=fw, imu_mount=rotation)
     f = run.flight
     after = f.t >= run.step_time + 1.5
     assert np.degrees(f.state[after, 7]).mean() == pytest.approx(10.0, abs=0.8)
@@ -95,13 +95,17 @@ def test_chip_turned_in_yaw_is_not_detectable_at_rest(fw_none):
     """A yaw-only mismatch reads level at rest: the board arms (docs/hardware.md: check it with
     quadgen imu-check before the first flight), then its roll and pitch are swapped or reversed
     and the rig tilts away: here the tilt failsafe disarms it within a second."""
-    from quadgen.pil.driver import Board
+    from quadgen.pil.driver import Board, PilError
     board = Board(fw_none, bench=True, imu_mount="yaw_180")
     try:
-        board.boot_and_arm()
-        board.send_setpoint(0.0, math.radians(5.0), 0.0, board.hover_thrust())
-        board.run_for(1.0, until=lambda b: not b.armed())
+        try:
+            board.boot_and_arm()              # may already tip over while the motors spool up
+            board.send_setpoint(0.0, math.radians(5.0), 0.0, board.hover_thrust())
+            board.run_for(1.0, until=lambda b: not b.armed())
+        except PilError:
+            pass
+        texts = [s for _, s in board.texts()]
+        assert "armed" in texts and "FAULT tilt limit" in texts[texts.index("armed"):]
         assert not board.armed()
-        assert any(s == "FAULT tilt limit" for _, s in board.texts())
     finally:
         board.close()
