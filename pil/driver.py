@@ -48,6 +48,8 @@ from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
 IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
 RATE_BUSY_S = IDLE_RETRIES * RATE_CHECK_S + 0.2     # every repeat, and a margin
+# The stock MEGA 2560's bootloader (Debian: arduino-core-avr); every PIL board boots through it
+STOCK_BOOTLOADER = Path("/usr/share/arduino/hardware/arduino/avr/bootloaders/stk500v2/stk500boot_v2_mega2560.hex")
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
@@ -166,17 +168,35 @@ class Pwm:
     cpu_state: int
 
 
+def stock_bootloader() -> Path:
+    if not STOCK_BOOTLOADER.exists():
+        raise ToolchainError(f"the MEGA 2560 bootloader {STOCK_BOOTLOADER} is missing: "
+                             "apt-get install arduino-core-avr")
+    return STOCK_BOOTLOADER
+
+
 class Harness:
-    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s."""
+    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s.
+
+    A stock MEGA 2560: the chip boots through `bootloader` (the stk500v2 HEX, reset vector in the
+    boot section; None: the application's own reset vector, a chip flashed over ISP without
+    BOOTRST), and `auto_reset` (the board's DTR reset) resets it whenever another program opens
+    the pty (False: the reset disabled, the 10 uF capacitor)."""
 
     def __init__(self, elf: Path, *, exe: Path | None = None, seed: int = 1, timeout: float = 20.0,
                  uart_capture: Path | None = None, log: Path | None = None, pty_link: Path | None = None,
-                 eeprom: Path | None = None):
+                 eeprom: Path | None = None, bootloader: Path | None | str = "stock", auto_reset: bool = True):
         self.exe = exe or build_harness()
+        if bootloader == "stock":
+            bootloader = stock_bootloader()
         parent, child = socket.socketpair()
         self._sock = parent
         self._sock.settimeout(timeout)
         cmd = [str(self.exe), "--elf", str(elf), "--ctl-fd", str(child.fileno()), "--seed", str(seed)]
+        if bootloader:
+            cmd += ["--bootloader", str(bootloader)]
+        if not auto_reset:
+            cmd += ["--no-auto-reset"]
         if uart_capture:
             cmd += ["--uart-capture", str(uart_capture)]
         if pty_link:
@@ -403,6 +423,13 @@ class PilRun:
                 if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
 
+# The host's manners on a stock board, whose bootloader stays in programming mode while bytes
+# arrive: silent until the board's first HEARTBEAT, and silent again from the moment the board has
+# been silent this long (a reset: the bootloader is listening) until its next HEARTBEAT. Once it
+# runs the board streams ATTITUDE at 50 Hz, so this is five missed frames.
+HOST_QUIET_AFTER_S = 0.1
+
+
 class Board:
     """The simulated board flying the plant: harness + MAVLink link + plant, stepped 1 ms at a time.
 
@@ -413,7 +440,8 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None):
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, bootloader: Path | None | str = "stock",
+                 auto_reset: bool = True):
         from quadgen.codegen import model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
@@ -424,7 +452,8 @@ class Board:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
         self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
-                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
+                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom,
+                               bootloader=bootloader, auto_reset=auto_reset)
         self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)
@@ -439,6 +468,9 @@ class Board:
         self.heartbeat_period = heartbeat_period
         self.send_heartbeats = True
         self._next_hb = 0.0
+        self._board_hb_seen = False       # HOST_QUIET_AFTER_S
+        self._heard_at = -math.inf
+        self._setpoint_pending = False
         self.events: list[tuple[float, str]] = []
         self.alloc = np.array(model.allocation_matrix(self.quad), dtype=float)  # eq. 12
         self.rows: list[np.ndarray] = []
@@ -456,12 +488,19 @@ class Board:
         U = self.alloc @ self.w2
         grounded = not self.bench and x[2] <= 0.0 and U[0] < self.quad["m"] * self.quad["g"]
         acc = specific_force(phi, theta, self.quad["g"], self.bench or grounded, U[0] / self.quad["m"])
-        if self.send_heartbeats and self.t >= self._next_hb:
+        if self.send_heartbeats and self.t >= self._next_hb and self.board_listening():
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
         pwm = self.harness.step(STEP_US, acc, gyro)
         self.pwm = pwm
-        self.link.poll(self.t)
+        heard = self.link.poll(self.t)
+        if not heard and self.t - self._heard_at > HOST_QUIET_AFTER_S:
+            self._board_hb_seen = False
+        if heard:
+            self._heard_at = self.t
+            self._board_hb_seen = self._board_hb_seen or any(m.get_type() == "HEARTBEAT" for _, m in heard)
+            if self._setpoint_pending and self.board_listening():
+                self.send_setpoint(*self.setpoint)
         omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
         w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
         if self.command_disturbance.any():
@@ -522,9 +561,16 @@ class Board:
     def texts(self) -> list[tuple[float, str]]:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
 
+    def board_listening(self) -> bool:
+        """The board has sent a HEARTBEAT and has not been silent since (HOST_QUIET_AFTER_S)."""
+        return self._board_hb_seen
+
     def send_setpoint(self, phi: float, theta: float, psi: float, thrust: float) -> None:
+        """Sent now if the board listens, else as soon as it does."""
         self.setpoint = (phi, theta, psi, thrust)
-        self.link.attitude_target(phi, theta, psi, thrust)
+        self._setpoint_pending = not self.board_listening()
+        if not self._setpoint_pending:
+            self.link.attitude_target(phi, theta, psi, thrust)
 
     def hover_thrust(self) -> float:
         q = self.quad

@@ -58,6 +58,14 @@ def outputs_off(board) -> bool:
     return board.pwm is not None and all(abs(us - off) < 0.01 for us in board.pwm.us)
 
 
+def outputs_safe(board) -> bool:
+    """No ESC spins: every output at the disarmed pulse or without pulses at all (after a reset
+    the pins are inputs until the firmware's ESC set-up: through the bootloader that is ~0.8 s,
+    and an ESC without a signal stops its motor)."""
+    off = board.law.config.firmware["esc_us"][0]
+    return board.pwm is not None and all(us == 0.0 or abs(us - off) < 0.01 for us in board.pwm.us)
+
+
 def poison_law_memory(board) -> None:
     """Write NaN into the law's memory in SRAM (float back end): its next output is non-finite."""
     from quadgen.codegen.laws.cascade import NM
@@ -121,7 +129,7 @@ def measure(board, name: str) -> FaultRow:
         if clear and board.t - t0 >= CLEAR_S:
             clear(board)
             clear = None
-        if safe_at is None and outputs_off(board):
+        if safe_at is None and outputs_safe(board):
             safe_at = board.t
     texts = board.texts()[n_texts:]
     beats = [t for t, m in board.link.messages[n_msgs:] if m.get_type() == "HEARTBEAT" and t >= beats_from]

@@ -17,8 +17,19 @@
  *   quit  -> bye
  * Any other line -> err <text>. Everything simavr prints goes to stderr.
  *
- * usage: qg_pil --elf FILE [--ctl-fd N] [--pty-file PATH] [--pty-link PATH]
- *               [--uart-capture PATH] [--seed N] [--eeprom PATH]
+ * usage: qg_pil --elf FILE [--bootloader HEX] [--no-auto-reset] [--ctl-fd N] [--pty-file PATH]
+ *               [--pty-link PATH] [--uart-capture PATH] [--seed N] [--eeprom PATH]
+ *
+ * --bootloader HEX: a stock board. The HEX (the MEGA's stk500v2 bootloader) goes into flash at its
+ * own address beside the application, and the reset vector points at it (BOOTRST programmed, as
+ * the MEGA's fuses ship): every reset, power-on, watchdog or external, runs the bootloader, which
+ * starts the application when it times out (about 1 s with no byte on UART0), at once after a
+ * watchdog reset, or when a programmer leaves programming mode. Without it the chip starts at
+ * the application's own reset vector (an ISP-flashed chip with BOOTRST unprogrammed).
+ * Auto-reset: every open of the pty by another program resets the chip (EXTRF), as the DTR edge
+ * of a host's open does through the MEGA's USB chip and its 100 nF capacitor; --no-auto-reset is
+ * the board with that reset disabled (the 10 uF capacitor from RESET to GND). How an open is seen:
+ * qg_uart_pty_watch_opens().
  *
  * --eeprom PATH: the chip's EEPROM lives in that file, as a real board's survives a power cycle:
  * loaded before the first instruction (a missing file: a new chip, all 0xFF), saved at quit, at
@@ -36,10 +47,12 @@
 
 #include "sim_avr.h"
 #include "sim_elf.h"
+#include "sim_hex.h"
 #include "sim_io.h"
 #include "avr_eeprom.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
+#include "avr_watchdog.h"
 
 #include "qg_mpu6050.h"
 #include "qg_uart_pty.h"
@@ -49,6 +62,8 @@
 
 /* atmega2560 data-space addresses */
 #define A_MCUSR 0x54
+#define MCUSR_EXTRF (1 << 1)
+#define MCUSR_WDRF (1 << 3)
 #define A_EECR 0x3F
 #define EECR_EEPE 0x02
 #define EECR_EEMPE 0x04
@@ -68,7 +83,13 @@ static avr_t *avr;
 static qg_mpu6050_t mpu;
 static qg_uart_pty_t uart;
 static FILE *ctl_in, *ctl_out;
-static uint64_t forced_resets;
+static uint64_t forced_resets, external_resets;
+static int auto_reset = 1;
+static int ee_busy;                   /* an EEPROM byte is being written (ee_write_hook) */
+static uint64_t opens_seen;
+static uint32_t boot_addr;            /* 0: no bootloader */
+static avr_cycle_count_t app_entry_cycle;   /* the last time the PC entered the application area */
+static int in_app;
 static uint32_t *prof_hist;           /* PC histogram (byte address / 2), sampled every 61 cycles */
 static int prof_on;
 static long prof_byte_addr = -1;      /* prof on ADDR: also histogram the value of that SRAM byte */
@@ -144,6 +165,47 @@ static void reply_hex(const uint8_t *p, unsigned long n)
     reply("data %s", out);
 }
 
+/* what the chip's reset does, and the flag it leaves in MCUSR */
+static void chip_reset(uint8_t mcusr_flag)
+{
+    avr_reset(avr);                 /* the MPU model and the bridge re-arm (reset hooks) */
+    ee_busy = 0;                    /* the reset cleared EECR */
+    avr->data[A_MCUSR] |= mcusr_flag;
+    in_app = 0;
+    if (mcusr_flag == MCUSR_EXTRF)
+        external_resets++;
+}
+
+static avr_watchdog_t *watchdog_module(void)
+{
+    for (avr_io_t *io = avr->io_port; io; io = io->next)
+        if (io->kind && !strcmp(io->kind, "watchdog"))
+            return (avr_watchdog_t *)io;
+    return NULL;
+}
+
+/* The watchdog times out now, as it does when the firmware stops feeding it. In the datasheet's
+   interrupt and system reset mode (WDE and WDIE set) the first time-out runs the WDT interrupt
+   (hardware clears WDIE as the vector executes) and the next one resets; the harness runs the
+   interrupt (at most 1 ms of chip time for it to be taken and return) and then applies the reset at once,
+   without the second period. Plain system reset mode: the reset at once. */
+static void watchdog_timeout(void)
+{
+    avr_watchdog_t *wd = watchdog_module();
+    if (wd && avr_regbit_get(avr, wd->wde) && avr_regbit_get(avr, wd->watchdog.enable)) {
+        avr_raise_interrupt(avr, &wd->watchdog);
+        avr_cycle_count_t until = avr->cycle + F_CPU_HZ / 1000;
+        int taken = 0;                  /* simavr clears WDIE as it takes the vector (I cleared) */
+        while (avr->cycle < until && !(taken && avr->sreg[S_I])) {   /* until its RETI */
+            int st = avr_run(avr);
+            if (st == cpu_Done || st == cpu_Crashed)
+                break;
+            taken = taken || !avr_regbit_get(avr, wd->watchdog.enable);
+        }
+    }
+    chip_reset(MCUSR_WDRF);
+}
+
 static void do_step(char *args)
 {
     double us, v[6];
@@ -161,6 +223,17 @@ static void do_step(char *args)
         state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed)
             break;
+        if (uart.opens != opens_seen) {
+            opens_seen = uart.opens;
+            if (auto_reset)
+                chip_reset(MCUSR_EXTRF);
+        }
+        if (boot_addr) {
+            int now_in_app = avr->pc < boot_addr;
+            if (now_in_app && !in_app)
+                app_entry_cycle = avr->cycle;
+            in_app = now_in_app;
+        }
     }
     qg_uart_pty_pump(&uart);
     double period = 0.0, p4 = 0.0;
@@ -225,7 +298,6 @@ static int uart_slow(long baud)
    timed sequence, at most 4 cycles apart). This second EECR writer, run after simavr's, sets EEPE
    again for that long, so a firmware that waits for the EEPROM is seen to wait here too. */
 static avr_cycle_count_t ee_mpe_at;
-static int ee_busy;
 
 static avr_cycle_count_t ee_write_done(avr_t *a, avr_cycle_count_t when, void *param)
 {
@@ -331,11 +403,10 @@ static void do_fault(char *args)
             return;
         }
     } else if (!strcmp(name, "wdreset")) {
-        /* what the hardware does when the watchdog times out: reset, WDRF set in MCUSR */
-        avr_reset(avr);                 /* the MPU model and the bridge re-arm (reset hooks) */
-        ee_busy = 0;                    /* the reset cleared EECR */
-        avr->data[A_MCUSR] |= (1 << 3);
+        watchdog_timeout();             /* reset, WDRF set in MCUSR */
         forced_resets++;
+    } else if (!strcmp(name, "extreset")) {
+        chip_reset(MCUSR_EXTRF);        /* the RESET pin pulled low: the button, or DTR */
     } else {
         reply("err unknown fault %s", name);
         return;
@@ -343,9 +414,47 @@ static void do_fault(char *args)
     reply("ok");
 }
 
+/* the bootloader's HEX into flash at its own address; BOOTRST programmed: the reset vector is the
+   start of the boot section */
+static int load_bootloader(const char *path)
+{
+    ihex_chunk_p chunks = NULL;
+    int n = read_ihex_chunks(path, &chunks);
+    uint32_t lo = 0xFFFFFFFF;
+    if (n <= 0) {
+        fprintf(stderr, "qg_pil: cannot read the bootloader %s\n", path);
+        return -1;
+    }
+    for (int i = 0; i < n; i++) {
+        if (chunks[i].baseaddr + chunks[i].size > avr->flashend + 1UL) {
+            fprintf(stderr, "qg_pil: bootloader chunk at 0x%x does not fit the flash\n", chunks[i].baseaddr);
+            free_ihex_chunks(chunks);
+            return -1;
+        }
+        if (chunks[i].baseaddr < lo)
+            lo = chunks[i].baseaddr;
+    }
+    for (int i = 0; i < n; i++) {
+        for (uint32_t k = 0; k < chunks[i].size; k++)
+            if (avr->flash[chunks[i].baseaddr + k] != 0xFF) {
+                fprintf(stderr, "qg_pil: the application reaches into the bootloader at 0x%x\n",
+                        chunks[i].baseaddr + k);
+                free_ihex_chunks(chunks);
+                return -1;
+            }
+        memcpy(avr->flash + chunks[i].baseaddr, chunks[i].data, chunks[i].size);
+    }
+    free_ihex_chunks(chunks);
+    boot_addr = lo;
+    avr->reset_pc = lo;
+    avr->pc = lo;
+    avr->codeend = avr->flashend;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
-    const char *elf = NULL, *pty_file = NULL, *pty_link = NULL, *capture = NULL, *eeprom = NULL;
+    const char *elf = NULL, *boot_hex = NULL, *pty_file = NULL, *pty_link = NULL, *capture = NULL, *eeprom = NULL;
     int ctl_fd = 3;
     unsigned long long seed = 1;
     for (int i = 1; i < argc; i++) {
@@ -356,9 +465,12 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--uart-capture") && i + 1 < argc) capture = argv[++i];
         else if (!strcmp(argv[i], "--seed") && i + 1 < argc) seed = strtoull(argv[++i], NULL, 0);
         else if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) eeprom = argv[++i];
+        else if (!strcmp(argv[i], "--bootloader") && i + 1 < argc) boot_hex = argv[++i];
+        else if (!strcmp(argv[i], "--no-auto-reset")) auto_reset = 0;
         else {
-            fprintf(stderr, "usage: %s --elf FILE [--ctl-fd N] [--pty-file PATH] [--pty-link PATH] "
-                    "[--uart-capture PATH] [--seed N] [--eeprom PATH]\n", argv[0]);
+            fprintf(stderr, "usage: %s --elf FILE [--bootloader HEX] [--no-auto-reset] [--ctl-fd N] "
+                    "[--pty-file PATH] [--pty-link PATH] [--uart-capture PATH] [--seed N] [--eeprom PATH]\n",
+                    argv[0]);
             return 2;
         }
     }
@@ -390,6 +502,8 @@ int main(int argc, char **argv)
     avr->log = LOG_WARNING;
     avr_load_firmware(avr, &fw);
     avr->frequency = F_CPU_HZ;
+    if (boot_hex && load_bootloader(boot_hex) != 0)
+        return 2;
     avr->sleep = no_sleep;
     avr_register_io_write(avr, A_EECR, ee_write_hook, NULL);
     if (eeprom && eeprom_load(eeprom) != 0) {
@@ -399,7 +513,7 @@ int main(int argc, char **argv)
 
     qg_mpu6050_init(&mpu, avr, 0x68, seed);
     qg_mpu6050_attach(&mpu, '0');
-    if (qg_uart_pty_init(&uart, avr, '0', pty_link) != 0)
+    if (qg_uart_pty_init(&uart, avr, '0', pty_link) != 0 || qg_uart_pty_watch_opens(&uart) != 0)
         return 2;
     if (capture && qg_uart_pty_set_capture(&uart, capture) != 0)
         return 2;
@@ -428,13 +542,14 @@ int main(int argc, char **argv)
         else if (!strcmp(line, "stats"))
             reply("stats t_us=%.1f mpu_samples=%llu mpu_bursts=%llu mpu_nacks=%llu mpu_reads=%llu "
                   "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_rx_chip=%llu uart_tx_dropped=%llu forced_resets=%llu "
-                  "mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
+                  "external_resets=%llu pty_opens=%llu app_entry_us=%.1f pc=0x%05x mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
                   avr->cycle / (F_CPU_HZ / 1e6), (unsigned long long)mpu.samples,
                   (unsigned long long)mpu.bursts, (unsigned long long)mpu.nacks_sent,
                   (unsigned long long)mpu.reads, (unsigned long long)mpu.writes,
                   (unsigned long long)uart.tx_bytes, (unsigned long long)uart.rx_bytes,
                   (unsigned long long)uart.rx_delivered, (unsigned long long)uart.tx_dropped,
-                  (unsigned long long)forced_resets,
+                  (unsigned long long)forced_resets, (unsigned long long)external_resets,
+                  (unsigned long long)uart.opens, app_entry_cycle / (F_CPU_HZ / 1e6), avr->pc,
                   mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C]);
         else if (!strcmp(line, "peek")) {
             /* peek <data address> <n>: n bytes of SRAM as hex (a firmware variable by symbol) */

@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <termios.h>
+#include <sys/inotify.h>
 #include <unistd.h>
 
 #include "avr_uart.h"
@@ -84,8 +85,45 @@ static void feed_rx(qg_uart_pty_t *u)
     }
 }
 
+/* A pty has no modem lines, so DTR cannot be read; what a host's open() does to the real board
+   (Linux raises DTR on every open of a serial port, and the MEGA's USB chip turns that edge into a
+   reset) is seen here as the open itself: inotify reports IN_OPEN on the slave's device node for
+   every open through that path (or a symlink to it), by any process, while this bridge keeps its
+   own slave fd open (so the master never hangs up). Limits: an fd inherited or passed from a
+   process that opened the pty earlier is not a new open (as it raises no DTR edge on a real port
+   either); a program that opens the port with DTR held low (where its platform allows) still
+   counts as an open. */
+int qg_uart_pty_watch_opens(qg_uart_pty_t *u)
+{
+    u->open_watch_fd = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
+    if (u->open_watch_fd < 0 || inotify_add_watch(u->open_watch_fd, u->slave_path, IN_OPEN) < 0) {
+        fprintf(stderr, "qg_uart_pty: cannot watch %s for opens: %s\n", u->slave_path, strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+static void count_opens(qg_uart_pty_t *u)
+{
+    char buf[4096] __attribute__((aligned(__alignof__(struct inotify_event))));
+    if (u->open_watch_fd < 0)
+        return;
+    for (;;) {
+        ssize_t r = read(u->open_watch_fd, buf, sizeof buf);
+        if (r <= 0)
+            return;
+        for (char *p = buf; p < buf + r;) {
+            const struct inotify_event *e = (const struct inotify_event *)p;
+            if (e->mask & IN_OPEN)
+                u->opens++;
+            p += sizeof *e + e->len;
+        }
+    }
+}
+
 void qg_uart_pty_pump(qg_uart_pty_t *u)
 {
+    count_opens(u);
     flush_tx(u);
     feed_rx(u);
 }
@@ -163,6 +201,7 @@ int qg_uart_pty_init(qg_uart_pty_t *u, avr_t *avr, char uart_name, const char *l
     u->avr = avr;
     u->capture_fd = -1;
     u->slave_fd = -1;
+    u->open_watch_fd = -1;
     u->master_fd = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
     if (u->master_fd < 0 || grantpt(u->master_fd) != 0 || unlockpt(u->master_fd) != 0) {
         fprintf(stderr, "qg_uart_pty: cannot create a pty: %s\n", strerror(errno));
@@ -265,7 +304,9 @@ void qg_uart_pty_close(qg_uart_pty_t *u)
         close(u->capture_fd);
     if (u->slave_fd >= 0)
         close(u->slave_fd);
+    if (u->open_watch_fd >= 0)
+        close(u->open_watch_fd);
     if (u->master_fd >= 0)
         close(u->master_fd);
-    u->master_fd = u->slave_fd = u->capture_fd = -1;
+    u->master_fd = u->slave_fd = u->capture_fd = u->open_watch_fd = -1;
 }

@@ -48,6 +48,10 @@ typedef struct qg_uart_pty_t {
     /* a flood of random bytes still to come, refilled as the chip drains the queue: the wire
        full at the chip's baud rate for as long as it lasts, the host's bytes in between */
     uint64_t flood_left, flood_state;
+    /* opens of the slave by other programs (inotify IN_OPEN on slave_path): what a serial port's
+       open does to DTR. -1: not watched. */
+    int open_watch_fd;
+    uint64_t opens;           /* counted by the pump; the owner reads and acts on it */
     char uart_name;
     avr_io_t reset_io;        /* a pseudo peripheral whose reset() re-arms us */
 } qg_uart_pty_t;
@@ -61,6 +65,9 @@ int qg_uart_pty_set_capture(qg_uart_pty_t *u, const char *path);
 size_t qg_uart_pty_inject(qg_uart_pty_t *u, const uint8_t *data, size_t n);
 /* Queue n random bytes (xorshift from seed), fed as the chip takes them. */
 void qg_uart_pty_flood(qg_uart_pty_t *u, uint64_t n, uint64_t seed);
+/* Count every later open of the slave path by any program in u->opens (inotify: see the .c).
+ * Returns 0 or -1. */
+int qg_uart_pty_watch_opens(qg_uart_pty_t *u);
 /* Move pending bytes both ways now (also done by the cycle timer). */
 void qg_uart_pty_pump(qg_uart_pty_t *u);
 /* call after avr_reset(): re-arms the RX poll timer and the no-echo flag (simavr clears

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from pil_support import armed_board, build, outputs_off
+from quadgen.pil.faults import outputs_safe
 from quadgen.pil.faults import poison_law_memory
 
 pytestmark = pytest.mark.slow
@@ -22,9 +23,9 @@ def fw(tmp_path_factory):
     return build(tmp_path_factory)
 
 
-def _time_to_off(board, window=0.3):
+def _time_to_off(board, window=0.3, until=outputs_off):
     t0 = board.t
-    assert board.run_for(window, until=outputs_off), f"outputs still {board.pwm.us} after {window} s"
+    assert board.run_for(window, until=until), f"outputs still {board.pwm.us} after {window} s"
     return board.t - t0
 
 
@@ -151,15 +152,16 @@ def test_garbage_flood_on_rx_is_ignored(fw):
 
 def test_watchdog_reset_comes_back_disarmed(fw):
     board = armed_board(fw)
+    n_texts = len(board.texts())
     try:
+        t0 = board.t
         board.harness.fault("wdreset")
-        board.step()
-        # right after the reset the timers are not driving the pins: no pulses at all
-        assert all(us in (0.0, 1000.0) for us in board.pwm.us)
-        board.run_for(0.3)
-        assert outputs_off(board)
-        texts = [s for _, s in board.texts()]
-        assert "reset by watchdog" in texts
+        # through the stock bootloader: no pulses at all while it runs (pins are inputs), then the
+        # firmware's ESC set-up at 1000 us, and it names the watchdog (its .noinit marker)
+        assert board.run_for(1.5, until=lambda b: not outputs_safe(b) or "reset by watchdog" in
+                             [s for _, s in b.texts()[n_texts:]])
+        assert outputs_safe(board) and board.t - t0 > 0.8, board.pwm.us    # the bootloader's wait
+        assert float(board.harness.stats()["app_entry_us"]) * 1e-6 > t0 + 0.8
         assert board.run_for(3.0, until=lambda b: [s for _, s in b.texts()].count("gyro calibrated") == 2)
         hbs = _after(board)
         assert hbs[-1].custom_mode == 256 and not hbs[-1].base_mode & 128
@@ -204,7 +206,7 @@ def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
         TIMSK1 = 0x6F
         assert board.harness.peek(TIMSK1, 1) == b"\x06"     # OCIE1A: the loop tick, OCIE1B: the IMU burst
         board.harness.poke(TIMSK1, b"\x00")
-        dt = _time_to_off(board)
+        dt = _time_to_off(board, until=outputs_safe)    # the reset: pins without pulses
         assert 0.055 <= dt <= 0.075, f"off {dt * 1000:.0f} ms after the tick stopped"
         assert board.run_for(3.0, until=lambda b: [s for _, s in b.texts()].count("gyro calibrated") == 2)
         assert "reset by watchdog" in [s for _, s in board.texts()]

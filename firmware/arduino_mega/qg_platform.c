@@ -15,6 +15,7 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_resetcause.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
 #include "qg_twi.h"
@@ -1136,7 +1137,7 @@ void qg_platform_setup(void)
     qg_tlm_init();
     qg_twi_init();
     sei();
-    if (qg_mcusr & (1 << WDRF)) {
+    if (qg_resetcause_watchdog(qg_mcusr)) {
         faults_boot |= QG_FAULT_WATCHDOG_RESET;
     }
     say(TX_BOOT);
@@ -1180,7 +1181,7 @@ void qg_platform_setup(void)
     TIFR1 = (1 << OCF1A) | (1 << OCF1B);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { last_tick = g_tick; }
     start_imu_burst();                 /* the first tick's sample */
-    wdt_enable(WDTO_60MS);
+    qg_resetcause_wdt_start();
     TIMSK1 = (1 << OCIE1A) | (1 << OCIE1B);
     TCCR1B = (1 << WGM12) | T1_CS;
 }
@@ -1214,7 +1215,7 @@ static void tick(uint32_t tk)
         bg_quiet++;
     }
     if (bg_quiet < BG_QUIET_MAX)
-        wdt_reset();
+        qg_resetcause_feed();
     for (i = 0; i < elapsed && i < 100; i++) {
         ms_acc += 1000;
         while (ms_acc >= QG_INNER_RATE_HZ) {

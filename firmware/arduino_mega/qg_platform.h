@@ -8,7 +8,7 @@
  *   USART0 (MAVLink v2 at 115200 baud, own ISRs: do not use Serial), TWI (own driver at
  *   400 kHz, TWI_vect: do not use Wire), Timer1 (loop tick TIMER1_COMPA_vect, IMU burst start
  *   TIMER1_COMPB_vect), Timer3 and Timer4 (ESC PWM at 400 Hz: OC3A = D5 motor 1, OC3B = D2
- *   motor 2, OC3C = D3 motor 3, OC4A = D6 motor 4), the watchdog (60 ms; the tick feeds it only
+ *   motor 2, OC3C = D3 motor 3, OC4A = D6 motor 4), the watchdog (64 ms, qg_resetcause.h; the tick feeds it only
  *   while the background runs too). Timer0 stays with the Arduino core (millis/micros).
  *
  * Build requirements:
