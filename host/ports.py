@@ -49,11 +49,28 @@ def resolve_port(port: str | None) -> str:
     return port
 
 
-def open_port(port: str, baud: int = 115200, timeout: float = 0.05):
-    """Open ``port`` exclusively (a second program holding it is an error, not a silent share)."""
+def open_port(port: str, baud: int = 115200, timeout: float = 0.05, reset: bool = True):
+    """Open ``port`` exclusively (a second program holding it is an error, not a silent share).
+
+    Opening a serial port asserts DTR, and a MEGA resets on that edge (its auto-reset): it boots
+    through its bootloader (~1 s). reset=False avoids the edge where the platform allows: on
+    Windows the port opens with DTR off; on Linux/macOS the kernel raises DTR on every open, so
+    DTR is left as it is and HUPCL is cleared, so that closing the port does not drop DTR and the
+    next open makes no edge (the first open after plugging the board in still resets it)."""
+    import os
     import serial
+    ser = serial.Serial()
+    ser.port, ser.baudrate, ser.timeout, ser.write_timeout, ser.exclusive = port, baud, timeout, 1.0, True
+    if not reset and os.name == "nt":
+        ser.dtr = False
     try:
-        return serial.Serial(port, baud, timeout=timeout, write_timeout=1.0, exclusive=True)
+        ser.open()
+        if not reset and os.name == "posix":
+            import termios
+            attrs = termios.tcgetattr(ser.fd)
+            attrs[2] &= ~termios.HUPCL
+            termios.tcsetattr(ser.fd, termios.TCSANOW, attrs)
+        return ser
     except serial.SerialException as exc:
         text = str(exc)
         busy = isinstance(exc.__cause__, BlockingIOError) or "Resource temporarily unavailable" in text \
@@ -61,7 +78,7 @@ def open_port(port: str, baud: int = 115200, timeout: float = 0.05):
         if busy:
             raise SerialPortError(
                 f"port {port} is busy: another program holds it (serial monitor, another quadgen, "
-                f"ModemManager?): close it and retry") from None
+                f"ModemManager?): close it and retry (the attempt has reset the board, as every open does)") from None
         if getattr(exc, "errno", None) == errno.ENOENT or "No such file" in text:
             raise SerialPortError(f"port {port} does not exist: check the cable or pass --port auto") from None
         if getattr(exc, "errno", None) == errno.EACCES or "Permission denied" in text:

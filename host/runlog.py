@@ -248,16 +248,30 @@ def _consume(frame, dec: Decoder, writer: RunWriter) -> None:
         writer.row(row)
 
 
-class Link:
-    """A live serial link to the board: reads through the scanner, sends host messages."""
+# A stock MEGA's bootloader (stk500v2) waits about 1 s after every reset for a programmer and stays
+# in programming mode while bytes keep coming, so the host never talks into that window: it is
+# silent until the board's first HEARTBEAT, and silent again from the moment the board has said
+# nothing for this long (the board was reset: another program opened the port, the watchdog, the
+# button) until its next HEARTBEAT. A running board streams ATTITUDE at 50 Hz: five missed frames.
+HOST_QUIET_AFTER_S = 0.1
 
-    def __init__(self, port: str, baud: int = 115200):
+
+class Link:
+    """A live serial link to the board: reads through the scanner, sends host messages while the
+    board is heard (HOST_QUIET_AFTER_S). reset=False: open without a DTR edge where the platform
+    allows (ports.open_port)."""
+
+    def __init__(self, port: str, baud: int = 115200, reset: bool = True, log=None):
         from quadgen.host.ports import open_port
         self.port = port
-        self.ser = open_port(port, baud)
+        self.ser = open_port(port, baud, reset=reset)
         self.scanner = MavScanner()
         self.mav = mavlink.MAVLink(None, srcSystem=HOST_SYSID, srcComponent=mavlink.MAV_COMP_ID_MISSIONPLANNER)
         self._last_hb = 0.0
+        self.heard = False                  # a HEARTBEAT, and the board has not been silent since
+        self._heard_at = -math.inf
+        self.silences = 0                   # times the board went silent after it was heard
+        self.log = log or (lambda text: print(text, file=sys.stderr))
 
     def read(self) -> list:
         import serial
@@ -267,10 +281,25 @@ class Link:
         except (serial.SerialException, OSError) as exc:
             from quadgen.host.ports import SerialPortError
             raise SerialPortError(f"lost the port {self.port} ({exc}): check the cable") from None
-        return self.scanner.feed(data, stamp=time.time()) if data else []
+        frames = self.scanner.feed(data, stamp=time.time()) if data else []
+        now = time.monotonic()
+        if frames:
+            self._heard_at = now
+            if not self.heard and any(f.msg.get_type() == "HEARTBEAT" for f in frames):
+                self.heard = True
+        elif self.heard and now - self._heard_at > HOST_QUIET_AFTER_S:
+            self.heard = False
+            self.silences += 1
+            self.log(f"the board on {self.port} went silent: reset? (any program opening its port resets a "
+                     "MEGA, and so do the watchdog and the button; an armed board comes back disarmed); "
+                     "this host stays quiet until the board's next HEARTBEAT")
+        return frames
 
-    def send(self, msg) -> None:
+    def send(self, msg) -> bool:
+        """Send msg if the board is heard (False: held back, the board may be in its bootloader)."""
         import serial
+        if not self.heard:
+            return False
         raw = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
         try:
@@ -278,6 +307,7 @@ class Link:
         except (serial.SerialException, OSError) as exc:
             from quadgen.host.ports import SerialPortError
             raise SerialPortError(f"cannot write to {self.port} ({exc}): check the cable") from None
+        return True
 
     def heartbeat(self, every_s: float = 0.5) -> None:
         # the firmware disarms when the host heartbeat is gone for 1.5 s (docs/telemetry.md)
@@ -288,19 +318,21 @@ class Link:
             self._last_hb = now
 
     def wait_heartbeat(self, timeout_s: float) -> list:
-        """Wait out the board's reset (opening the port pulses DTR on a MEGA) until the first
-        HEARTBEAT of system 1. Returns the frames from that heartbeat on."""
+        """Wait, silent, out the board's reset (opening the port resets a MEGA through DTR; its
+        bootloader then listens ~1 s) until the first HEARTBEAT of system 1. Returns the frames
+        from that heartbeat on; the host's heartbeats start from there."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            self.heartbeat()
             frames = self.read()
             for k, f in enumerate(frames):
                 if f.msg.get_type() == "HEARTBEAT":
+                    self.heartbeat()
                     return frames[k:]
         st = self.scanner.stats
         raise TelemetryError(
             f"no HEARTBEAT from system {OUR_SYSID} on {self.port} within {timeout_s:g} s "
-            f"({st.bytes_in} bytes read, {st.bad} bad frames): check the baud rate and that the telemetry firmware is flashed")
+            f"({st.bytes_in} bytes read, {st.bad} bad frames): wrong port, wrong baud rate, no quadgen "
+            "firmware flashed, or the board held in its bootloader by another program sending on the port")
 
     def close(self) -> None:
         try:

@@ -423,11 +423,7 @@ class PilRun:
                 if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
 
-# The host's manners on a stock board, whose bootloader stays in programming mode while bytes
-# arrive: silent until the board's first HEARTBEAT, and silent again from the moment the board has
-# been silent this long (a reset: the bootloader is listening) until its next HEARTBEAT. Once it
-# runs the board streams ATTITUDE at 50 Hz, so this is five missed frames.
-HOST_QUIET_AFTER_S = 0.1
+from quadgen.host.runlog import HOST_QUIET_AFTER_S  # noqa: E402 (the host's manners on a stock board)
 
 
 class Board:

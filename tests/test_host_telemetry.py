@@ -27,10 +27,14 @@ def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbag
     visible), the other messages at half rate with values derived from i."""
     rng = random.Random(seed)
     mav = peer.mav
-    # the host says HEARTBEAT as soon as it has the port open (pyserial flushes input on open)
+    # a running board's HEARTBEAT every 0.1 s until the host answers with its own (it speaks only
+    # once it has heard the board; pyserial flushes the input on open, so this is what it sees first)
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not peer.stop.is_set() and not peer.poll(0.05):
-        pass
+    while time.monotonic() < deadline and not peer.stop.is_set() and not peer.poll(0.1):
+        try:
+            peer.send(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3))
+        except (OSError, TimeoutError):
+            return
     time.sleep(start_delay)
     try:
         if boot_garbage:  # what the bootloader / a reset leaves on the wire
