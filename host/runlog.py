@@ -249,11 +249,13 @@ def _consume(frame, dec: Decoder, writer: RunWriter) -> None:
 
 
 # A stock MEGA's bootloader (stk500v2) waits about 1 s after every reset for a programmer and stays
-# in programming mode while bytes keep coming, so the host never talks into that window: it is
-# silent until the board's first HEARTBEAT, and silent again from the moment the board has said
-# nothing for this long (the board was reset: another program opened the port, the watchdog, the
-# button) until its next HEARTBEAT. A running board streams ATTITUDE at 50 Hz: five missed frames.
-HOST_QUIET_AFTER_S = 0.1
+# in programming mode while bytes keep coming (it starts the application ~3 s after the last one),
+# so the host never talks into that window: it is silent until the board's first HEARTBEAT, and
+# silent again from the moment the board has said nothing for this long (the board was reset:
+# another program opened the port, the watchdog, the button) until its next HEARTBEAT. A running
+# board streams ATTITUDE at 50 Hz; 0.5 s of wall time also holds for the PIL board in simavr,
+# slower than real time (its own driver, on simulated time, waits 0.1 s).
+HOST_QUIET_AFTER_S = 0.5
 
 
 class Link:

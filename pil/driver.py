@@ -377,6 +377,20 @@ class MavLink:
                 f.close()
 
 
+class NoLink:
+    """The Board's link when an outside program holds the pty (`quadgen pil --serve`): the driver
+    neither reads nor writes the UART (a second reader would split the bytes; an open resets)."""
+
+    def __init__(self):
+        self.messages: list = []
+
+    def poll(self, t: float) -> list:
+        return []
+
+    def close(self) -> None:
+        pass
+
+
 # ---------------------------------------------------------------- plant and sensors
 
 
@@ -423,7 +437,11 @@ class PilRun:
                 if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
 
-from quadgen.host.runlog import HOST_QUIET_AFTER_S  # noqa: E402 (the host's manners on a stock board)
+# The driver's manners on a stock board (as the host tools', quadgen.host.runlog.HOST_QUIET_AFTER_S):
+# silent until the board's first HEARTBEAT, and silent again once the board has said nothing for
+# this long (a reset: its bootloader listens) until its next HEARTBEAT. Simulated time: five
+# missed ATTITUDE frames of the board's 50 Hz stream.
+BOARD_QUIET_AFTER_S = 0.1
 
 
 class Board:
@@ -437,7 +455,7 @@ class Board:
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
                  tau_rotor: float = 0.0, eeprom: Path | None = None, bootloader: Path | None | str = "stock",
-                 auto_reset: bool = True):
+                 auto_reset: bool = True, link: bool = True, uart_capture: Path | None = None):
         from quadgen.codegen import model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
@@ -447,10 +465,11 @@ class Board:
         if out:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
-        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=uart_capture or (out / f"{stem}.uart.bin" if out else None),
                                log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom,
                                bootloader=bootloader, auto_reset=auto_reset)
-        self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
+        self.link = (MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None) if link
+                     else NoLink())
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)
         for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):
@@ -464,7 +483,7 @@ class Board:
         self.heartbeat_period = heartbeat_period
         self.send_heartbeats = True
         self._next_hb = 0.0
-        self._board_hb_seen = False       # HOST_QUIET_AFTER_S
+        self._board_hb_seen = False       # BOARD_QUIET_AFTER_S
         self._heard_at = -math.inf
         self._setpoint_pending = False
         self.events: list[tuple[float, str]] = []
@@ -490,7 +509,7 @@ class Board:
         pwm = self.harness.step(STEP_US, acc, gyro)
         self.pwm = pwm
         heard = self.link.poll(self.t)
-        if not heard and self.t - self._heard_at > HOST_QUIET_AFTER_S:
+        if not heard and self.t - self._heard_at > BOARD_QUIET_AFTER_S:
             self._board_hb_seen = False
         if heard:
             self._heard_at = self.t
@@ -558,7 +577,7 @@ class Board:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
 
     def board_listening(self) -> bool:
-        """The board has sent a HEARTBEAT and has not been silent since (HOST_QUIET_AFTER_S)."""
+        """The board has sent a HEARTBEAT and has not been silent since (BOARD_QUIET_AFTER_S)."""
         return self._board_hb_seen
 
     def send_setpoint(self, phi: float, theta: float, psi: float, thrust: float) -> None:
@@ -745,6 +764,39 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=flight,
                       telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,
                       step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats)
+    finally:
+        board.close()
+
+
+@dataclass
+class Served:
+    flight: object                 # the Flight of the whole run (sim time from power-on)
+    stats: dict                    # the harness's counters at the end
+    reason: str                    # "duration" or "Ctrl-C"
+
+
+def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool = True, auto_reset: bool = True,
+          on_ready: Callable[[str], None] | None = None, realtime: bool = True) -> Served:
+    """A board for outside programs: its UART on the pty (on_ready(pty) once it is there), the
+    plant stepped 1 ms at a time (never ahead of the wall clock when realtime) until `duration`
+    simulated seconds or Ctrl-C; the driver itself never touches the pty."""
+    import time
+    board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset)
+    reason = "duration"
+    try:
+        if on_ready:
+            on_ready(board.harness.pty)
+        t0 = time.monotonic()
+        try:
+            while board.t < duration:
+                board.run_for(0.01)
+                ahead = board.t - (time.monotonic() - t0)
+                if realtime and ahead > 0.002:
+                    time.sleep(ahead)
+        except KeyboardInterrupt:
+            reason = "Ctrl-C"
+        stats = board.harness.stats()
+        return Served(board.flight("serve"), stats, reason)
     finally:
         board.close()
 

@@ -89,6 +89,7 @@ static int ee_busy;                   /* an EEPROM byte is being written (ee_wri
 static uint64_t opens_seen;
 static uint32_t boot_addr;            /* 0: no bootloader */
 static avr_cycle_count_t app_entry_cycle;   /* the last time the PC entered the application area */
+static avr_cycle_count_t reset_cycle;       /* the last reset */
 static int in_app;
 static uint32_t *prof_hist;           /* PC histogram (byte address / 2), sampled every 61 cycles */
 static int prof_on;
@@ -172,6 +173,7 @@ static void chip_reset(uint8_t mcusr_flag)
     ee_busy = 0;                    /* the reset cleared EECR */
     avr->data[A_MCUSR] |= mcusr_flag;
     in_app = 0;
+    reset_cycle = avr->cycle;
     if (mcusr_flag == MCUSR_EXTRF)
         external_resets++;
 }
@@ -542,14 +544,15 @@ int main(int argc, char **argv)
         else if (!strcmp(line, "stats"))
             reply("stats t_us=%.1f mpu_samples=%llu mpu_bursts=%llu mpu_nacks=%llu mpu_reads=%llu "
                   "mpu_writes=%llu uart_tx=%llu uart_rx=%llu uart_rx_chip=%llu uart_tx_dropped=%llu forced_resets=%llu "
-                  "external_resets=%llu pty_opens=%llu app_entry_us=%.1f pc=0x%05x mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
+                  "external_resets=%llu pty_opens=%llu app_entry_us=%.1f reset_us=%.1f pc=0x%05x mpu_ptr=%u pwr=%02x config=%02x smplrt=%02x gyro_cfg=%02x accel_cfg=%02x",
                   avr->cycle / (F_CPU_HZ / 1e6), (unsigned long long)mpu.samples,
                   (unsigned long long)mpu.bursts, (unsigned long long)mpu.nacks_sent,
                   (unsigned long long)mpu.reads, (unsigned long long)mpu.writes,
                   (unsigned long long)uart.tx_bytes, (unsigned long long)uart.rx_bytes,
                   (unsigned long long)uart.rx_delivered, (unsigned long long)uart.tx_dropped,
                   (unsigned long long)forced_resets, (unsigned long long)external_resets,
-                  (unsigned long long)uart.opens, app_entry_cycle / (F_CPU_HZ / 1e6), avr->pc,
+                  (unsigned long long)uart.opens, app_entry_cycle / (F_CPU_HZ / 1e6),
+                  reset_cycle / (F_CPU_HZ / 1e6), avr->pc,
                   mpu.ptr, mpu.reg[0x6B], mpu.reg[0x1A], mpu.reg[0x19], mpu.reg[0x1B], mpu.reg[0x1C]);
         else if (!strcmp(line, "peek")) {
             /* peek <data address> <n>: n bytes of SRAM as hex (a firmware variable by symbol) */

@@ -29,6 +29,14 @@ def register(sub) -> None:
                         + ", ".join(f"{n} {r:g} Hz" for n, r in FLIGHT_RATE_HZ.items()) + ")")
     p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    p.add_argument("--serve", action="store_true",
+                   help="no scenario: the board's UART on a pty for outside programs (quadgen telemetry/"
+                        "experiment/level, pymavlink, MAVProxy); prints the pty path as the first line of "
+                        "stdout, runs until --duration simulated seconds (default 60) or Ctrl-C, then writes "
+                        "the flight CSV and the UART capture to --out (bench-* scenarios: the rig; hover: free)")
+    p.add_argument("--no-auto-reset", action="store_true",
+                   help="with --serve: the board's DTR auto-reset disabled (the 10 uF capacitor); by default "
+                        "every open of the pty resets the board, as on a MEGA")
     p.set_defaults(func=run)
 
 
@@ -39,11 +47,15 @@ def run(args) -> int:
     import numpy as np
 
     from quadgen.codegen.outputs import flight_summary, write_csv, write_json
-    from quadgen.pil.driver import FAULT_BITS, build_firmware, run_pil, step_metrics
+    from quadgen.pil.driver import FAULT_BITS, PilError, build_firmware, run_pil, step_metrics
 
     from quadgen.firmware import FLIGHT_RATE_HZ
     from quadgen.pil.driver import DEFAULT_RATE_HZ
 
+    if args.serve:
+        return serve(args)
+    if args.no_auto_reset:
+        raise PilError("--no-auto-reset is a --serve option (a scenario's driver opens the pty once, at power-on)")
     seed = args.scenario == "seed"
     if args.duration is None:
         args.duration = 60.0 if seed else 4.0
@@ -93,6 +105,55 @@ def run(args) -> int:
             print(f"  {k} = {v:.4g}")
         print("  loop cycles (max/s): " + ", ".join(f"{k}={v:.0f}" for k, v in timing.items()))
     return 0
+
+
+def serve(args) -> int:
+    """`quadgen pil --serve`: the pty path first on stdout, then the run; the flight and the UART
+    capture in --out."""
+    import json
+    import signal
+    import sys
+    from pathlib import Path
+
+    from quadgen.codegen.outputs import write_csv, write_json
+    from quadgen.pil.driver import DEFAULT_RATE_HZ, PilError, build_firmware, serve as serve_board
+
+    if args.scenario == "seed":
+        raise PilError("--serve runs the bench or free flight (a bench-* scenario or hover): the seed's host "
+                       "position stream would have to come from the outside program")
+    duration = 60.0 if args.duration is None else args.duration
+    rate = DEFAULT_RATE_HZ if args.ctrl_rate is None else args.ctrl_rate
+    out = Path(args.out)
+    fw = build_firmware(args.law, args.numeric, args.params, rate, out / "firmware", mode="bench")
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:
+        pass
+    stem = f"{fw.law.name}_{args.numeric}_serve"
+    out.mkdir(parents=True, exist_ok=True)
+
+    def ready(pty: str) -> None:
+        print(pty, flush=True)
+        print(f"PIL board ({fw.law.name}, {args.numeric}, {rate:g} Hz) on {pty}; stock bootloader, auto-reset "
+              f"{'off' if args.no_auto_reset else 'on (every open of the pty resets it)'}; "
+              f"{duration:g} simulated s or Ctrl-C", file=sys.stderr, flush=True)
+    run_ = serve_board(fw, duration, out / f"{stem}.uart.bin", bench=args.scenario.startswith("bench"),
+                       auto_reset=not args.no_auto_reset, on_ready=ready)
+    write_csv(run_.flight, out / f"{stem}.csv")
+    st = run_.stats
+    facts = {"reason": run_.reason, "sim_time_s": float(st["t_us"]) * 1e-6,
+             "external_resets": int(st["external_resets"]), "pty_opens": int(st["pty_opens"]),
+             "last_reset_s": float(st["reset_us"]) * 1e-6, "app_started_s": float(st["app_entry_us"]) * 1e-6,
+             "uart_tx_bytes": int(st["uart_tx"]), "uart_rx_bytes": int(st["uart_rx"])}
+    write_json(facts, out / f"{stem}.json")
+    print(json.dumps(facts) if args.json else
+          f"served {facts['sim_time_s']:.1f} simulated s ({run_.reason}); {facts['pty_opens']} opens of the pty; "
+          f"the application last started {facts['app_started_s'] - facts['last_reset_s']:.3f} s after the last "
+          f"reset; flight {out / (stem + '.csv')}, UART {out / (stem + '.uart.bin')}", flush=True)
+    return 0                        # Ctrl-C is how a serve is meant to end
 
 
 def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
