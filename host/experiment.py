@@ -142,8 +142,9 @@ class Runner:
 
 def disarm(link: Link, timeout_s: float = 3.0) -> bool:
     """Send the disarm command until the board confirms: a COMMAND_ACK accepting it or a HEARTBEAT
-    without the armed flag (bounded)."""
-    deadline = time.monotonic() + timeout_s
+    without the armed flag (bounded: timeout_s, or 50 of the board's usual gaps between frames if
+    longer, for a PIL board slower than real time)."""
+    deadline = time.monotonic() + max(timeout_s, 50 * link.frame_gap)
     last = -1e9
     while time.monotonic() < deadline:
         now = time.monotonic()
@@ -169,15 +170,16 @@ def disarm(link: Link, timeout_s: float = 3.0) -> bool:
 
 def run_experiment(port: str, profile: Profile, out_csv: Path, png: Path | None, baud: int = 115200,
                    wait_s: float = 10.0, rate_hz: float = 25.0, thrust: float = 0.0, arm_timeout: float = 5.0,
-                   log=print):
+                   log=print, reset: bool = True):
     from quadgen.host.plot import plot_runs
 
-    link = Link(port, baud)
+    link = Link(port, baud, reset=reset)
     runner = Runner(profile, rate_hz, thrust, arm_timeout)
     res = None
     error = None
     try:
-        res = record(link, out_csv, Path(out_csv).with_suffix(".tlog"), duration=profile.duration + 30.0,
+        res = record(link, out_csv, Path(out_csv).with_suffix(".tlog"),
+                     duration=profile.duration + arm_timeout + 30.0,     # the arming's wait is part of it
                      wait_s=wait_s, progress=Progress(), on_tick=runner)
     except QuadgenError as exc:
         error = exc

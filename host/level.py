@@ -20,6 +20,7 @@ from quadgen.host.runlog import Link
 NAMES = ("acc_off_x", "acc_off_y", "acc_off_z")
 LEVEL_DONE_TEXT = "level calibrated"                   # the firmware's texts (qg_platform.c)
 STORED_TEXT = "level: acc_offset stored in EEPROM"
+RETRY_S = 0.3                                          # a refused calibration asked again after this
 ERASED_TEXT = "level: EEPROM record erased"
 
 
@@ -49,20 +50,32 @@ def _messages(link: Link, timeout_s: float):
 def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, float]:
     """Send the command and wait (bounded) for the three offsets; the board must be disarmed,
     calibrated, still and level. The values are the ones just before the "level calibrated"
-    text (a board whose EEPROM holds a record also sends its stored values after its boot)."""
+    text (a board whose EEPROM holds a record also sends its stored values after its boot).
+
+    Opening the port has just reset a MEGA, so its gyro calibration (~1 s after its boot) may
+    still run: a refusal from a disarmed board is asked again every RETRY_S within timeout_s."""
     link.send(level_command())
     got: dict[str, float] = {}
+    armed, retry_at = False, None
     for m in _messages(link, timeout_s):
         kind = m.get_type()
+        if kind == "HEARTBEAT":
+            armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION and m.result != 0:
-            raise LevelError("the board refused the level calibration (armed, or its gyro calibration "
-                             "not finished): disarm, wait for \"gyro calibrated\", try again")
+            if armed:
+                raise LevelError("the board refused the level calibration: it is armed; disarm, try again")
+            retry_at = time.monotonic() + RETRY_S
+        if retry_at is not None and time.monotonic() >= retry_at and link.send(level_command()):
+            retry_at = None
         if kind == "STATUSTEXT" and m.text.startswith("level calibration:"):
             raise LevelError(f"the board says \"{m.text}\": keep the rig level and still, try again")
         if kind == "NAMED_VALUE_FLOAT" and m.name in NAMES:
             got[m.name] = float(m.value)
         if kind == "STATUSTEXT" and m.text.startswith(LEVEL_DONE_TEXT) and len(got) == 3:
             return tuple(got[n] for n in NAMES)  # type: ignore[return-value]
+    if retry_at is not None:
+        raise LevelError(f"the board kept refusing the level calibration for {timeout_s:g} s (its gyro "
+                         "calibration not finished: keep the rig still): try again")
     raise LevelError(f"no level calibration result from the board in {timeout_s:g} s "
                      f"(got {sorted(got) or 'nothing'}): is this quadgen firmware?")
 

@@ -253,9 +253,10 @@ def _consume(frame, dec: Decoder, writer: RunWriter) -> None:
 # so the host never talks into that window: it is silent until the board's first HEARTBEAT, and
 # silent again from the moment the board has said nothing for this long (the board was reset:
 # another program opened the port, the watchdog, the button) until its next HEARTBEAT. A running
-# board streams ATTITUDE at 50 Hz; 0.5 s of wall time also holds for the PIL board in simavr,
-# slower than real time (its own driver, on simulated time, waits 0.1 s).
+# board streams ATTITUDE at 50 Hz (the PIL driver, on simulated time, waits 0.1 s: BOARD_QUIET_AFTER_S).
 HOST_QUIET_AFTER_S = 0.5
+QUIET_GAPS = 10     # ... or this many of the board's usual gaps between frames, if longer (a PIL
+                    # board in simavr on a loaded machine runs many times slower than real time)
 
 
 class Link:
@@ -272,6 +273,7 @@ class Link:
         self._last_hb = 0.0
         self.heard = False                  # a HEARTBEAT, and the board has not been silent since
         self._heard_at = -math.inf
+        self._gap = 0.0                     # running mean of the wall time between the board's frames
         self.silences = 0                   # times the board went silent after it was heard
         self.log = log or (lambda text: print(text, file=sys.stderr))
 
@@ -286,16 +288,23 @@ class Link:
         frames = self.scanner.feed(data, stamp=time.time()) if data else []
         now = time.monotonic()
         if frames:
+            if self.heard:                  # how far apart the board's frames come (a slow PIL board)
+                self._gap = 0.9 * self._gap + 0.1 * (now - self._heard_at)
             self._heard_at = now
             if not self.heard and any(f.msg.get_type() == "HEARTBEAT" for f in frames):
                 self.heard = True
-        elif self.heard and now - self._heard_at > HOST_QUIET_AFTER_S:
+        elif self.heard and now - self._heard_at > max(HOST_QUIET_AFTER_S, QUIET_GAPS * self._gap):
             self.heard = False
             self.silences += 1
             self.log(f"the board on {self.port} went silent: reset? (any program opening its port resets a "
                      "MEGA, and so do the watchdog and the button; an armed board comes back disarmed); "
                      "this host stays quiet until the board's next HEARTBEAT")
         return frames
+
+    @property
+    def frame_gap(self) -> float:
+        """The running mean of the wall time between the board's frames (0 before two)."""
+        return self._gap
 
     def send(self, msg) -> bool:
         """Send msg if the board is heard (False: held back, the board may be in its bootloader)."""

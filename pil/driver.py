@@ -776,13 +776,26 @@ class Served:
 
 
 def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool = True, auto_reset: bool = True,
-          on_ready: Callable[[str], None] | None = None, realtime: bool = True) -> Served:
+          on_ready: Callable[[str], None] | None = None, realtime: bool = True,
+          log: Callable[[str], None] | None = None) -> Served:
     """A board for outside programs: its UART on the pty (on_ready(pty) once it is there), the
     plant stepped 1 ms at a time (never ahead of the wall clock when realtime) until `duration`
-    simulated seconds or Ctrl-C; the driver itself never touches the pty."""
+    simulated seconds or Ctrl-C; the driver itself never touches the pty. log(text) gets a line
+    at every reset of the chip and every start of the application (simulated times)."""
     import time
     board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset)
     reason = "duration"
+    seen = {"reset_us": "0.0", "app_entry_us": "0.0", "pty_opens": "0"}
+
+    def report() -> None:
+        st = board.harness.stats()
+        if st["reset_us"] != seen["reset_us"]:
+            cause = "an open of the pty (DTR)" if st["pty_opens"] != seen["pty_opens"] and auto_reset else "the watchdog"
+            log(f"t={float(st['reset_us']) * 1e-6:.3f} s: reset ({cause}); the bootloader runs")
+        if st["app_entry_us"] != seen["app_entry_us"]:
+            t_app, t_reset = float(st["app_entry_us"]) * 1e-6, float(st["reset_us"]) * 1e-6
+            log(f"t={t_app:.3f} s: application started, {t_app - t_reset:.3f} s after the reset")
+        seen.update({k: st[k] for k in seen})
     try:
         if on_ready:
             on_ready(board.harness.pty)
@@ -790,6 +803,8 @@ def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool
         try:
             while board.t < duration:
                 board.run_for(0.01)
+                if log:
+                    report()
                 ahead = board.t - (time.monotonic() - t0)
                 if realtime and ahead > 0.002:
                     time.sleep(ahead)

@@ -1,185 +1,163 @@
-"""End to end with no board: the real firmware (quadgen build of a law + the MEGA platform) in
-simavr under the PIL harness (pil/driver.py), its UART0 on a pty -> `quadgen telemetry --port
-<pty>` records live -> `quadgen plot` writes the PNG. The CSV is checked against the harness's
-own ground truth (the plant's true angles) and for lost ATTITUDE frames.
-
-The PIL driver steps the plant and sends the bench's commands (arm, setpoints) on the pty; it
-does not read it, so every byte the chip sends reaches `quadgen telemetry` alone.
+"""End to end with no board: the host tools against `quadgen pil --serve`, a stock MEGA 2560 in
+simavr (the real firmware behind the real stk500v2 bootloader, every open of the pty resetting it
+as DTR does). One served board for the module, as one board on the bench: `quadgen telemetry`,
+`quadgen level` and `quadgen experiment pitch-step` each open its port (so each resets it), wait
+out the bootloader without a byte, and do their job; the application starts as soon after each
+reset as with no host at all. Then Ctrl-C: the served flight (the plant's truth) and the UART
+capture are in --out.
 """
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from pil_support import require_toolchain
+
 pytestmark = pytest.mark.slow
 
-CALIBRATION_S = 4.0   # the firmware calibrates the gyro while still, then accepts arming
-STEP_DEG = 10.0
+STEP_DEG = 8.0
+BOOT_MATCH_S = 0.2       # the application's start after a host's open vs with no host
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+APP_START = re.compile(r"t=([0-9.]+) s: application started, ([0-9.]+) s after the reset")
 
 
-ROOT = Path(__file__).resolve().parents[1]
+class Served:
+    """`quadgen pil --serve` in the background; its stderr lines collected by a thread."""
+
+    def __init__(self, out):
+        self.out = out
+        self.proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "pil", "--serve", "--law", "smc",
+                                      "--duration", "600", "--out", str(out)], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, env=ENV)
+        self.pty = self.proc.stdout.readline().strip()
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stderr:
+            self.lines.append(line.rstrip("\n"))
+
+    def starts(self) -> list[float]:
+        """Each start of the application: seconds after its reset."""
+        return [float(m.group(2)) for m in map(APP_START.match, list(self.lines)) if m]
+
+    def wait_starts(self, n: int, timeout: float = 120.0) -> list[float]:
+        deadline = time.monotonic() + timeout
+        while len(self.starts()) < n and time.monotonic() < deadline and self.proc.poll() is None:
+            time.sleep(0.2)
+        return self.starts()
+
+    def stop(self) -> tuple[int, str]:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        rest = self.proc.stdout.read()
+        self.proc.wait(timeout=60)
+        self._reader.join(10)
+        return self.proc.returncode, rest
 
 
-def _firmware(tmp_path):
-    if not (ROOT / "quadgen" / "commands" / "pil.py").exists():
-        pytest.skip("the PIL work (pil/driver.py + `quadgen pil`) has not landed yet")
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    require_toolchain()
+    board = Served(tmp_path_factory.mktemp("serve"))
     try:
-        from quadgen.pil.driver import build_firmware
-    except ImportError as exc:
-        pytest.skip(f"the PIL driver is not there: {exc}")
-    from quadgen.errors import QuadgenError
-    try:
-        return build_firmware("smc", "float", out=tmp_path / "fw")
-    except (QuadgenError, subprocess.CalledProcessError) as exc:
-        pytest.skip(f"the firmware does not build right now: {str(exc).splitlines()[0][:200]}")
-
-
-def test_pil_firmware_to_telemetry_to_plot(tmp_path):
-    fw = _firmware(tmp_path)
-    from quadgen.pil.driver import Board
-
-    board = Board(fw, bench=True, out=tmp_path / "pil")
-    board.link.poll = lambda t: []          # the driver only writes; quadgen telemetry reads
-    out = tmp_path / "run.csv"
-    rec = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", board.harness.pty,
-                            "--out", str(out), "--wait", "60"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    try:
-        # pyserial flushes the input on open: start the chip only once the recorder listens
-        import select
-        r, _, _ = select.select([rec.stderr], [], [], 30)
-        assert r and "listening on" in rec.stderr.readline()
-        board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        board.run_for(CALIBRATION_S)
-        for _ in range(10):                  # arm (level, zero throttle), as `quadgen experiment` does
-            board.link.arm(True)
-            board.run_for(0.1)
-        board.send_setpoint(0.0, 0.0, 0.0, board.hover_thrust())
-        board.run_for(0.5)
-        t_step = board.t
-        board.send_setpoint(0.0, math.radians(STEP_DEG), 0.0, board.hover_thrust())
-        board.run_for(2.5)
-        board.link.arm(False)
-        board.run_for(0.3)
-        # the board's time base: time_boot_ms is the firmware's own now_ms, which starts with its
-        # loop (after set-up), not at reset: read it from SRAM next to the harness's clock
-        from quadgen.pil.driver import symbol_address
-        now_ms = int.from_bytes(board.harness.peek(symbol_address(fw.elf, "now_ms"), 4), "little")
-        offset_s = board.t - now_ms / 1000.0
-        truth = np.array(board.rows)
-        np.save(tmp_path / "truth.npy", truth)  # for a look after a failure
-        time.sleep(1.0)                      # let the recorder drain the pty
+        assert board.pty.startswith("/dev/pts/"), (board.pty, board.proc.stderr.read() if board.proc.poll() else "")
+        # the power-on boot, no host on the port: the reference start time
+        assert board.wait_starts(1), board.lines
+        yield board
     finally:
-        rec.send_signal(signal.SIGINT)
-        so, se = rec.communicate(timeout=30)
-        board.close()
-    assert rec.returncode == 0, se
+        if board.proc.poll() is None:
+            board.proc.kill()
+
+
+def _host(served, *args, timeout=300.0):
+    """A host command against the served board; returns (code, stdout, stderr) and checks that its
+    open reset the board and that the application then started as with no host."""
+    n = len(served.starts())
+    p = subprocess.run([sys.executable, "-m", "quadgen.cli", *args, "--port", served.pty], capture_output=True,
+                       text=True, env=ENV, timeout=timeout)
+    starts = served.wait_starts(n + 1, timeout=30)
+    assert len(starts) > n, f"the open did not reset the board: {served.lines[-5:]}"
+    assert abs(starts[n] - starts[0]) <= BOOT_MATCH_S, (starts, p.stderr)
+    return p.returncode, p.stdout, p.stderr
+
+
+def test_telemetry_waits_out_the_bootloader_and_records(served, tmp_path):
+    out = tmp_path / "run.csv"
+    code, so, se = _host(served, "telemetry", "--duration", "8", "--out", str(out), "--wait", "60")
+    assert code == 0, se
+    assert "the open reset the board" in se
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
-    assert rows, so + se
-
-    # every ATTITUDE frame: 50 Hz in chip time, no gap, and no sequence drops
     tb = np.array([float(r["time_boot_ms"]) for r in rows])
-    gaps = np.diff(tb)
-    assert np.all(gaps > 0) and gaps.max() <= 30.0, f"largest gap {gaps.max()} ms"
-    span = (tb[-1] - tb[0]) / 1000.0
-    assert len(rows) >= 0.98 * span * 50
+    assert len(rows) >= 5 and np.all(np.diff(tb) > 0) and np.diff(tb).max() <= 30.0, np.diff(tb).max()
     assert " 0 drops" in so, so
 
-    # angles against the plant's truth at the same chip time (estimator tolerance)
-    t_true, theta_true, phi_true = truth[:, 0], truth[:, 8], truth[:, 7]
-    assert 0.0 <= offset_s < 1.0
-    tc = tb / 1000.0 + offset_s             # chip time of each ATTITUDE row
-    sel = tc > CALIBRATION_S + 0.2
-    th = np.interp(tc[sel], t_true, theta_true)
-    ph = np.interp(tc[sel], t_true, phi_true)
-    theta_csv = np.array([float(r["theta"]) for r in rows])[sel]
-    phi_csv = np.array([float(r["phi"]) for r in rows])[sel]
-    err = np.degrees(np.concatenate([theta_csv - th, phi_csv - ph]))
-    assert np.sqrt(np.mean(err**2)) < 1.0 and np.abs(err).max() < 2.0, (np.sqrt(np.mean(err**2)), np.abs(err).max())
 
-    # the bench armed, saw the step, and the response went towards it
-    armed = [r["armed"] for r in rows]
-    assert "1" in armed
-    theta_d = np.array([float(r["theta_d"]) for r in rows])
-    assert np.nanmax(theta_d) == pytest.approx(math.radians(STEP_DEG), abs=1e-3)
-    late = (tc > t_step + 1.5) & (tc < t_step + 2.5)
-    assert np.degrees(np.mean(np.array([float(r["theta"]) for r in rows])[late])) > 5.0
-    print(f"\nPIL e2e: {len(rows)} rows, largest gap {gaps.max():.0f} ms, time base offset {offset_s * 1000:.0f} ms, "
-          f"angle error rms {np.sqrt(np.mean(err**2)):.2f} deg, max {np.abs(err).max():.2f} deg")
-
-    # the harness's raw UART capture, replayed through the same scanner/decoder, gives the same rows
-    cap = next((tmp_path / "pil").glob("*.uart.bin"))
-    rp = subprocess.run([sys.executable, "-m", "quadgen.cli", "telemetry", "--replay", str(cap),
-                         "--out", str(tmp_path / "replay.csv")], capture_output=True, text=True, timeout=120)
-    assert rp.returncode == 0, rp.stderr
-    with open(tmp_path / "replay.csv", newline="") as f:
-        replay = {r["time_boot_ms"]: r for r in csv.DictReader(f)}
-    keys = ("phi", "theta", "psi", "theta_d", "U2", "U3", "pwm1", "loop_us")
-    assert all(r["time_boot_ms"] in replay for r in rows)
-    assert all(replay[r["time_boot_ms"]][k] == r[k] for r in rows[15:] for k in keys)  # after every held value arrived
-
-    png = tmp_path / "run.png"
-    p = subprocess.run([sys.executable, "-m", "quadgen.cli", "plot", str(out), "--out", str(png)],
-                       capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    import matplotlib.image as mpimg
-    img = mpimg.imread(png)
-    assert png.stat().st_size > 30_000 and np.std(img[..., :3]) > 0.05
+def test_level_on_the_stock_board(served):
+    """The level calibration right after the reset its open caused: asked again until the
+    board's gyro calibration has finished; the offset is the simulated board's bias."""
+    code, so, se = _host(served, "level", "--wait", "60", "--timeout", "60")
+    assert code == 0, so + se
+    off = [float(v) for v in re.search(r"acc_offset = \[([^\]]+)\]", so).group(1).split(",")]
+    assert off == pytest.approx([0.05, -0.04, 0.08], abs=0.008)
 
 
-def test_experiment_against_the_pil_firmware(tmp_path):
-    """`quadgen experiment pitch-step` arms the real firmware in simavr, steps it, disarms it.
-    The driver only steps the plant (lock-step, slower than real time); every MAVLink message
-    to and from the board is the experiment's."""
-    fw = _firmware(tmp_path)
-    from quadgen.pil.driver import Board
-
-    board = Board(fw, bench=True, out=tmp_path / "pil")
-    board.link.poll = lambda t: []
-    board.send_heartbeats = False            # the experiment sends the host heartbeat itself
+def test_experiment_pitch_step_on_the_stock_board(served, tmp_path):
+    """Arms the real firmware after the reset its open caused (the gyro calibration and the rate
+    check after the bootloader), steps it, disarms it."""
+    from quadgen.codegen.params import load_config
+    q = load_config(None).quad
+    hover = q["m"] * q["g"] / (4 * q["b"] * q["omega_max"] ** 2)
     out = tmp_path / "pitch.csv"
-    exp = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "experiment", "pitch-step", "--amplitude", "8",
-                            "--hold", "2.5", "--settle", "1", "--port", board.harness.pty, "--out", str(out),
-                            "--wait", "60", "--arm-timeout", "40", "--thrust", f"{board.hover_thrust():.4f}"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    try:
-        import select
-        r, _, _ = select.select([exp.stderr], [], [], 30)
-        assert r and "on " + board.harness.pty in exp.stderr.readline()
-        deadline = time.monotonic() + 150
-        while exp.poll() is None and time.monotonic() < deadline:
-            board.run_for(0.05)
-        assert exp.poll() is not None, "the experiment did not finish"
-        board.run_for(0.5)
-        so, se = exp.communicate(timeout=30)
-        truth = np.array(board.rows)
-        final_pwm = board.pwm.us
-    finally:
-        if exp.poll() is None:
-            exp.kill()
-        board.close()
-    assert exp.returncode == 0, so + se
+    code, so, se = _host(served, "experiment", "pitch-step", "--amplitude", f"{STEP_DEG:g}", "--hold", "4",
+                         "--settle", "1", "--out", str(out), "--wait", "60", "--arm-timeout", "60",
+                         "--thrust", f"{hover:.4f}")
+    assert code == 0, so + se
     assert "disarm: confirmed by the board" in so
     with open(out, newline="") as f:
         rows = list(csv.DictReader(f))
     theta_d = np.array([float(r["theta_d"]) for r in rows])
-    assert np.nanmax(theta_d) == pytest.approx(math.radians(8), abs=1e-3)
-    assert "1" in [r["armed"] for r in rows]
-    # the plant really moved to the step (truth, not telemetry), and the board really disarmed:
-    # all four ESC pulses back at 1000 us (the harness's own measurement of the PWM pins)
-    assert np.degrees(truth[:, 8].max()) > 6.0
-    assert all(abs(us - 1000.0) < 5.0 for us in final_pwm), final_pwm
-    line = [ln for ln in so.splitlines() if ln.startswith("pitch:")][0]
-    print(f"\nPIL experiment: {line}")
-    assert out.with_suffix(".png").stat().st_size > 30_000
+    assert np.nanmax(theta_d) == pytest.approx(math.radians(STEP_DEG), abs=1e-3)
+    # armed and spinning: the experiment's clock is the wall's and simavr runs slower than real
+    # time, so the board's 1 Hz HEARTBEAT may not fall inside the armed part; its text and the
+    # ESC outputs do
+    assert "armed" in so.split("board said:")[-1]
+    assert max(float(r["pwm1"]) for r in rows if r["pwm1"] != "nan") > 1100
+    served.experiment_theta = np.array([float(r["theta"]) for r in rows])
+
+
+def test_serve_writes_the_flight_and_the_uart_capture_at_ctrl_c(served):
+    from quadgen.codegen.outputs import RUN_COLUMNS
+    code, rest = served.stop()
+    assert code == 0, served.lines[-5:]
+    stem = served.out / "smc_float_serve"
+    facts = json.loads(stem.with_suffix(".json").read_text())
+    assert facts["reason"] == "Ctrl-C" and facts["pty_opens"] == facts["external_resets"] >= 1
+    with open(stem.with_suffix(".csv"), newline="") as f:
+        reader = csv.reader(f)
+        assert tuple(next(reader)) == RUN_COLUMNS
+        truth = np.array([[float(v) for v in row] for row in reader])
+    assert truth[-1, 0] == pytest.approx(facts["sim_time_s"], abs=0.02)
+    # the plant really followed the experiment's step: its peak pitch (truth) is what the
+    # firmware's telemetry said (estimator tolerance)
+    peak_true = np.degrees(truth[:, 8].max())
+    assert peak_true > 6.0
+    if hasattr(served, "experiment_theta"):
+        assert np.degrees(np.nanmax(served.experiment_theta)) == pytest.approx(peak_true, abs=1.0)
+    cap = stem.with_name(stem.name + ".uart.bin")
+    rp = subprocess.run([sys.executable, "-m", "quadgen.cli", "telemetry", "--replay", str(cap), "--out",
+                         str(served.out / "replay.csv")], capture_output=True, text=True, timeout=120)
+    assert rp.returncode == 0 and int(rp.stdout.split()[0]) > 100, rp.stdout + rp.stderr

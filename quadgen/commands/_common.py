@@ -24,5 +24,13 @@ def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> N
     parser.add_argument("--json", action="store_true", help="print the metrics as JSON on stdout")
 
 
+def add_no_reset_argument(parser: argparse.ArgumentParser) -> None:
+    """The host commands that open the board's port (every open resets a MEGA through DTR)."""
+    parser.add_argument("--no-reset", action="store_true",
+                        help="open the port without a DTR edge where the platform allows, so the board is not "
+                             "reset (Windows: DTR stays off; Linux/macOS: DTR is left up and kept up at close, so "
+                             "later opens do not reset it, but the first open after plugging in still does)")
+
+
 def selected_laws(law: str) -> tuple[str, ...]:
     return LAWS if law == "all" else (law,)

@@ -6,6 +6,7 @@ import sys
 
 from quadgen.commands._numbers import BAUD, PHASE_SECONDS, PHASE_SECONDS_OR_0, STEP_DEGREES, WAIT_SECONDS, \
     count, number
+from quadgen.commands._common import add_no_reset_argument
 from quadgen.firmware import BENCH_TRAVEL_DEG
 
 
@@ -30,6 +31,7 @@ def register(subparsers) -> None:
     p.add_argument("--arm-timeout", type=WAIT_SECONDS, default=5.0, help="seconds to wait for the board to arm")
     p.add_argument("--out", default=None, help="CSV (default: KIND.csv; .tlog and .png next to it)")
     p.add_argument("--no-plot", action="store_true")
+    add_no_reset_argument(p)
     p.set_defaults(func=run)
 
 
@@ -57,7 +59,7 @@ def run(args) -> int:
           file=sys.stderr)
     res, metrics = run_experiment(port, prof, out, None if args.no_plot else out.with_suffix(".png"),
                                   baud=args.baud, wait_s=args.wait, rate_hz=args.rate, thrust=args.thrust,
-                                  arm_timeout=args.arm_timeout)
+                                  arm_timeout=args.arm_timeout, reset=not args.no_reset)
     if metrics:
         from quadgen.host.plot import _fmt_metrics
         axis = "theta" if args.kind == "pitch-step" else "phi"

@@ -1,6 +1,7 @@
 """`quadgen level`: measure the board's accelerometer offset on the level rig and write it to a config."""
 from __future__ import annotations
 
+from quadgen.commands._common import add_no_reset_argument
 from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 
@@ -22,6 +23,7 @@ def register(sub) -> None:
                    help="seconds to wait for each of the board's answers (default: 5 for the measurement, "
                         "2 for the EEPROM write, 3 for the erase); raise it for a board slower than real "
                         "time, such as the PIL board in simavr")
+    add_no_reset_argument(p)
     p.add_argument("--params", metavar="FILE", help="the config to start from (default: the bundled OS4 config)")
     p.add_argument("--write", metavar="FILE", help="write the config with the measured acc_offset here")
     p.add_argument("--erase", action="store_true",
@@ -51,7 +53,7 @@ def run(args) -> int:
     else:
         text = (resources.files("quadgen") / "data" / "os4.toml").read_text(encoding="utf-8")
     port = resolve_port(args.port)
-    link = Link(port, args.baud)
+    link = Link(port, args.baud, reset=not args.no_reset)
     try:
         link.wait_heartbeat(args.wait)
         if args.erase:

@@ -4,6 +4,7 @@ from __future__ import annotations
 from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
+SCENARIO_MAX_S, SERVE_MAX_S = 120.0, 3600.0
 
 
 def register(sub) -> None:
@@ -20,8 +21,9 @@ def register(sub) -> None:
                    help="bench-pitch-step, bench-roll-step (test rig, translation locked), hover (free flight, "
                         "attitude hold at hover thrust): bench-mode firmware; seed (the chapter's spiral with its "
                         "disturbances): flight-mode firmware, the full cascade on host position at 100 Hz")
-    p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
-                   help="simulated seconds (default: 4; seed: 60, from the arming)")
+    p.add_argument("--duration", type=number(0, SERVE_MAX_S, what="a length in seconds"), metavar="S",
+                   help=f"simulated seconds (default: 4; seed: 60, from the arming; at most {SCENARIO_MAX_S:g}; "
+                        f"--serve: 60, at most {SERVE_MAX_S:g})")
     p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
@@ -56,6 +58,9 @@ def run(args) -> int:
         return serve(args)
     if args.no_auto_reset:
         raise PilError("--no-auto-reset is a --serve option (a scenario's driver opens the pty once, at power-on)")
+    if args.duration is not None and args.duration > SCENARIO_MAX_S:
+        raise PilError(f"--duration {args.duration:g}: a scenario runs at most {SCENARIO_MAX_S:g} simulated s "
+                       "(longer runs are --serve's)")
     seed = args.scenario == "seed"
     if args.duration is None:
         args.duration = 60.0 if seed else 4.0
@@ -141,7 +146,8 @@ def serve(args) -> int:
               f"{'off' if args.no_auto_reset else 'on (every open of the pty resets it)'}; "
               f"{duration:g} simulated s or Ctrl-C", file=sys.stderr, flush=True)
     run_ = serve_board(fw, duration, out / f"{stem}.uart.bin", bench=args.scenario.startswith("bench"),
-                       auto_reset=not args.no_auto_reset, on_ready=ready)
+                       auto_reset=not args.no_auto_reset, on_ready=ready,
+                       log=lambda text: print(text, file=sys.stderr, flush=True))
     write_csv(run_.flight, out / f"{stem}.csv")
     st = run_.stats
     facts = {"reason": run_.reason, "sim_time_s": float(st["t_us"]) * 1e-6,

@@ -5,6 +5,7 @@ import signal
 import sys
 from pathlib import Path
 
+from quadgen.commands._common import add_no_reset_argument
 from quadgen.commands._numbers import BAUD, FLIGHT_SECONDS, WAIT_SECONDS
 
 
@@ -20,6 +21,7 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="run.csv", help="CSV output (the .tlog goes next to it)")
     p.add_argument("--tlog", default=None, help="the .tlog output (default: OUT with .tlog)")
     p.add_argument("--wait", type=WAIT_SECONDS, default=10.0, help="seconds to wait for the first HEARTBEAT")
+    add_no_reset_argument(p)
     p.add_argument("--replay", metavar="FILE", default=None,
                    help="decode a recorded .tlog or raw byte capture instead of a port")
     p.set_defaults(func=run)
@@ -46,9 +48,10 @@ def run(args) -> int:
         return 0
     _sigterm_as_interrupt()
     port = resolve_port(args.port)
-    link = runlog.Link(port, args.baud)
+    link = runlog.Link(port, args.baud, reset=not args.no_reset)
     try:
-        print(f"listening on {port} at {args.baud} baud (waiting up to {args.wait:g} s for the board's HEARTBEAT)",
+        print(f"listening on {port} at {args.baud} baud (waiting up to {args.wait:g} s for the board's HEARTBEAT; "
+              f"{'opened without a DTR edge' if args.no_reset else 'the open reset the board: it boots through its bootloader, ~1 s'})",
               file=sys.stderr)
         res = runlog.record(link, out, tlog, duration=args.duration, wait_s=args.wait)
     finally:
