@@ -1,7 +1,7 @@
 """`quadgen level`: measure the board's accelerometer offset on the level rig and write it to a config."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_no_reset_argument
+from quadgen.commands._common import add_no_reset_argument, add_params_argument
 from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 
@@ -24,7 +24,7 @@ def register(sub) -> None:
                         "2 for the EEPROM write, 3 for the erase); raise it for a board slower than real "
                         "time, such as the PIL board in simavr")
     add_no_reset_argument(p)
-    p.add_argument("--params", metavar="FILE", help="the config to start from (default: the bundled OS4 config)")
+    add_params_argument(p, help="the config to start from (default: the bundled OS4 config)")
     p.add_argument("--write", metavar="FILE", help="write the config with the measured acc_offset here")
     p.add_argument("--erase", action="store_true",
                    help="erase the offset stored in the board's EEPROM instead of measuring one")
