@@ -677,6 +677,9 @@ class HostFeed:
         board.reference_row = ref
         board.command_disturbance = self.scenario.command_disturbance(ts)[0] if self.start is not None else np.zeros(4)
         t_ms = int(round(t * 1000))
+        if not board.board_listening():         # the bootloader's window: the host is silent
+            self._next_fix = self._next_mocap = self._next_target = t
+            return
         if self.send_fix and t >= self._next_fix - 1e-9:
             board.link.local_position(t_ms, board.xp[0:3], board.xp[3:6])
             self._next_fix += FIX_PERIOD
@@ -785,7 +788,6 @@ def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool
     at every reset of the chip and every start of the application (simulated times)."""
     import time
     board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset)
-    reason = "duration"
     seen = {"reset_us": "0.0", "app_entry_us": "0.0", "pty_opens": "0"}
 
     def report() -> None:
@@ -797,23 +799,32 @@ def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool
             t_app, t_reset = float(st["app_entry_us"]) * 1e-6, float(st["reset_us"]) * 1e-6
             log(f"t={t_app:.3f} s: application started, {t_app - t_reset:.3f} s after the reset")
         seen.update({k: st[k] for k in seen})
+    import signal
+    stop: list[int] = []        # Ctrl-C / SIGTERM end the run between steps, never inside a request
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+    try:
+        before = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:          # not the main thread: Ctrl-C is the caller's
+        before = {}
     try:
         if on_ready:
             on_ready(board.harness.pty)
         t0 = time.monotonic()
-        try:
-            while board.t < duration:
-                board.run_for(0.01)
-                if log:
-                    report()
-                ahead = board.t - (time.monotonic() - t0)
-                if realtime and ahead > 0.002:
-                    time.sleep(ahead)
-        except KeyboardInterrupt:
-            reason = "Ctrl-C"
+        while board.t < duration and not stop:
+            board.run_for(0.01)
+            if log:
+                report()
+            ahead = board.t - (time.monotonic() - t0)
+            if realtime and ahead > 0.002:
+                time.sleep(ahead)
+        reason = "Ctrl-C" if stop else "duration"
         stats = board.harness.stats()
         return Served(board.flight("serve"), stats, reason)
     finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
         board.close()
 
 

@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+WATCHDOG_TEXT = "reset by watchdog"   # the firmware's boot text after a watchdog reset (qg_platform.c)
 DEADLINE_S = 0.020   # IMU faults and invalid law output: motors off within 20 ms
 WINDOW_S = 2.5       # how long each fault is watched
 CLEAR_S = 1.0        # when a fault with a clear action is lifted (then it is watched WINDOW_S more)
@@ -32,12 +33,13 @@ class FaultRow:
     fault: str
     expect_disarm: bool
     detected_ms: float | None   # first STATUSTEXT after the injection (None: not reported)
-    safe_ms: float | None       # all outputs at 1000 us (None: they never went there)
+    safe_ms: float | None       # all outputs at 1000 us or without pulses (None: never)
     rate_held: bool
     armed_after: bool
     deadline_ms: float | None
     frames_dropped: int | None = None   # the firmware's TX drop counter moved by this much (SYS_STATUS)
     must_drop: bool = False             # the fault is only injected if frames were dropped
+    watchdog_named: bool = False        # the board said "reset by watchdog" after the injection
 
     @property
     def survived(self) -> bool:
@@ -145,7 +147,8 @@ def measure(board, name: str) -> FaultRow:
                     detected_ms=(texts[0][0] - t0) * 1e3 if texts else None,
                     safe_ms=None if safe_at is None else (safe_at - t0) * 1e3,
                     rate_held=rate_held, armed_after=board.armed(), deadline_ms=fault.deadline_ms,
-                    frames_dropped=dropped, must_drop=fault.must_drop)
+                    frames_dropped=dropped, must_drop=fault.must_drop,
+                    watchdog_named=any(text == WATCHDOG_TEXT for _, text in texts))
 
 
 def run_fault_table(work: Path, law: str = "smc", numeric: str = "float", rate_hz: float = 250.0,

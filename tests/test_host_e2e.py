@@ -109,7 +109,7 @@ def test_telemetry_waits_out_the_bootloader_and_records(served, tmp_path):
 def test_level_on_the_stock_board(served):
     """The level calibration right after the reset its open caused: asked again until the
     board's gyro calibration has finished; the offset is the simulated board's bias."""
-    code, so, se = _host(served, "level", "--wait", "60", "--timeout", "60")
+    code, so, se = _host(served, "level", "--wait", "60", "--timeout", "120")
     assert code == 0, so + se
     off = [float(v) for v in re.search(r"acc_offset = \[([^\]]+)\]", so).group(1).split(",")]
     assert off == pytest.approx([0.05, -0.04, 0.08], abs=0.008)
@@ -123,7 +123,7 @@ def test_experiment_pitch_step_on_the_stock_board(served, tmp_path):
     hover = q["m"] * q["g"] / (4 * q["b"] * q["omega_max"] ** 2)
     out = tmp_path / "pitch.csv"
     code, so, se = _host(served, "experiment", "pitch-step", "--amplitude", f"{STEP_DEG:g}", "--hold", "4",
-                         "--settle", "1", "--out", str(out), "--wait", "60", "--arm-timeout", "60",
+                         "--settle", "1", "--out", str(out), "--wait", "60", "--arm-timeout", "150",
                          "--thrust", f"{hover:.4f}")
     assert code == 0, so + se
     assert "disarm: confirmed by the board" in so

@@ -43,3 +43,16 @@ def test_a_link_too_slow_for_the_telemetry_drops_frames_and_keeps_the_loop(tmp_p
     assert row.frames_dropped is not None and row.frames_dropped > 50   # ~5 kB of frames cannot pass in 1 s
     assert row.rate_held and row.armed_after and row.safe_ms is None and row.detected_ms is None
     assert row.survived
+
+
+def test_a_watchdog_reset_goes_through_the_stock_bootloader(tmp_path):
+    """The watchdog row on the stock board: the pins stop pulsing at the reset (safe at once), the
+    bootloader's ~0.8 s wait passes, then the firmware boots, says so (its first text) and names the
+    watchdog from its .noinit marker (the bootloader cleared MCUSR)."""
+    require_toolchain()
+    from quadgen.pil import faults
+    (row,) = faults.run_fault_table(tmp_path, faults=["watchdog reset mid-flight"])
+    assert row.survived and row.rate_held and not row.armed_after
+    assert row.safe_ms is not None and row.safe_ms <= 2.0
+    assert row.detected_ms is not None and 800.0 < row.detected_ms < 1500.0
+    assert row.watchdog_named

@@ -95,7 +95,9 @@ def test_losing_the_host_position_disarms_within_its_timeout(flight_fw):
         assert board.run_for(0.3, until=outputs_off)
         dt = board.t - t_stop
         board.run_for(1.2)
-        texts = [s for _, s in board.texts()]
+        # (a stock board boots before the host speaks: the fixes start after its first HEARTBEAT,
+        # so the firmware may name a lost position once before the arming too)
+        texts = [s for t, s in board.texts() if t >= t_stop]
         print(f"outputs off {dt * 1e3:.0f} ms after the last fix")
         # the last fix was sent before t_stop; the timeout counts from its parsing on the chip
         assert 0.090 <= dt <= 0.100 + 0.020

@@ -107,7 +107,6 @@ def serve(args) -> int:
     capture in --out."""
     import functools
     import json
-    import signal
     import sys
     from pathlib import Path
 
@@ -124,12 +123,6 @@ def serve(args) -> int:
                         log=functools.partial(print, file=sys.stderr))
     rate = fw.rate_hz
 
-    def interrupt(signum, frame):
-        raise KeyboardInterrupt
-    try:
-        signal.signal(signal.SIGTERM, interrupt)
-    except ValueError:
-        pass
     stem = f"{fw.law.name}_{args.numeric}_serve"
     out.mkdir(parents=True, exist_ok=True)
 
