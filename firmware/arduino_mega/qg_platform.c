@@ -867,7 +867,7 @@ static struct {
     float f[6], rf[12];
 #endif
     uint32_t faults, loop_cyc, ovr, part[P_N], now, mode;
-    float rates[3];
+    int16_t gyro[3];
     uint16_t starved;
     uint8_t armed, armable, spool;
 } snap;
@@ -889,8 +889,8 @@ static void snapshot(uint8_t m)
         switch (m) {
         case M_ATT:
             snap.est = est;
-            for (i = 0; i < 3; i++)       /* the gyro's body rates, bias taken out */
-                snap.rates[i] = (float)qg_imu_raw(&imu, (uint8_t)(4 + i)) * qg_imu_gyro_scale() - est.gyro_bias[i];
+            for (i = 0; i < 3; i++)       /* the gyro's counts: their rates outside (interrupts on) */
+                snap.gyro[i] = qg_imu_raw(&imu, (uint8_t)(4 + i));
             break;
 #if QG_BENCH_MODE
         case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
@@ -917,9 +917,14 @@ static uint8_t send_one(uint8_t m)
     const uint32_t ms = snap.now;
     switch (m) {
     case M_HB: return qg_tlm_heartbeat(snap.armed, snap.mode, snap.faults, ms);
-    case M_ATT:
+    case M_ATT: {
+        float rates[3];                   /* the gyro's body rates, bias taken out */
+        uint8_t i;
+        for (i = 0; i < 3; i++)
+            rates[i] = (float)snap.gyro[i] * qg_imu_gyro_scale() - snap.est.gyro_bias[i];
         qg_estimator_floats(&snap.est, att);
-        return qg_tlm_attitude(ms, att, snap.rates);
+        return qg_tlm_attitude(ms, att, rates);
+    }
 #if QG_BENCH_MODE
     case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
     case M_POS: case M_TGT: return 0;
