@@ -5,9 +5,10 @@
     python bench/report.py --record NAME RAW.json --command "quadgen bench --json --profile"
                                                           # keep a benchmark's --json output as NAME
 
-Each results file is {"name", "command", "date", "commit", "source", "data"}: `data` is the
-benchmark's own --json output; `source` says whether it was run for this record or copied from
-an earlier run's published figures. The page is reproducible from these files alone, without
+Each results file is {"name", "command", "date", "commit", "source", "data"} and an optional
+"note": `data` is the benchmark's own --json output; `source` says whether it was run for this
+record or copied from an earlier run's published figures; `note` what the reader should know of
+the code it measured. The page is reproducible from these files alone, without
 running a benchmark. tests/test_performance_doc.py fails when the page is not current or when
 README.md's measured tables are not the page's.
 """
@@ -46,9 +47,10 @@ def table(head: list[str], rows: list[list[str]]) -> list[str]:
 
 
 def provenance(rec: dict) -> str:
+    note = f"; {rec['note']}" if rec.get("note") else ""
     if rec.get("commit"):
-        return f"`{rec['command']}`, run on {rec['date']}, recorded at commit {rec['commit']}"
-    return f"`{rec['command']}`; {rec['source']}; recorded {rec['date']}"
+        return f"`{rec['command']}`, run on {rec['date']}, recorded at commit {rec['commit']}{note}"
+    return f"`{rec['command']}`; {rec['source']}; recorded {rec['date']}{note}"
 
 
 def by_law(rows: list[dict], numeric: str | None = None) -> dict[str, dict]:
