@@ -3,7 +3,7 @@ import sys
 
 import pytest
 
-# Native builds of the simulator are cached per test session unless the user set a cache.
+# Native builds of the simulator are cached in ~/.cache/quadgen-tests (kept between runs) unless the user set a cache.
 os.environ.setdefault("QUADGEN_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "quadgen-tests"))
 
 
