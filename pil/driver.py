@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 
+from quadgen.cache import user_cache
 from quadgen.errors import QuadgenError, ToolchainError
 
 F_CPU = 16_000_000
@@ -60,6 +61,7 @@ SCENARIOS = {
 }
 GCS_SYSID, GCS_COMPID = 255, 190
 from quadgen.codegen.firmwarebuild import BuiltFirmware, build_firmware  # noqa: E402,F401 (re-exported)
+from quadgen.firmware import GROUND_SLOPE_MAX_DEG  # noqa: E402
 from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT, platform_default  # noqa: E402
 # the start-up check's window and its repeats for a busy background, as the firmware defines them
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
@@ -67,8 +69,19 @@ IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
 RATE_BUSY_S = IDLE_RETRIES * RATE_CHECK_S + 0.2     # every repeat, and a margin
 # The stock MEGA 2560's bootloader (Debian: arduino-core-avr); every PIL board boots through it
 STOCK_BOOTLOADER = Path("/usr/share/arduino/hardware/arduino/avr/bootloaders/stk500v2/stk500boot_v2_mega2560.hex")
+# qg_spool.h's states (ArduPilot's AP_Motors SpoolState order)
+SPOOL_STATES = ("shut_down", "ground_idle", "spooling_up", "unlimited", "spooling_down")
+SPOOL_UNLIMITED = SPOOL_STATES.index("unlimited")
 FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16: "tilt",
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
+
+
+def latest_faults(messages) -> int:
+    """The last fault bitmask of [(t, message)] (NAMED_VALUE_INT "faults"), 0 before the first."""
+    for _, m in reversed(messages):
+        if m.get_type() == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "faults":
+            return int(m.value)
+    return 0
 
 
 class PilError(QuadgenError):
@@ -76,10 +89,6 @@ class PilError(QuadgenError):
 
 
 # ---------------------------------------------------------------- building
-
-
-def _cache_root() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen"
 
 
 def harness_source_dir() -> Path:
@@ -92,7 +101,7 @@ def build_harness(cache: Path | None = None) -> Path:
     digest = hashlib.sha256()
     for name in HARNESS_SOURCES:
         digest.update((src / name).read_bytes())
-    root = Path(cache) if cache else _cache_root() / f"pil-{digest.hexdigest()[:12]}"
+    root = Path(cache) if cache else user_cache() / f"pil-{digest.hexdigest()[:12]}"
     exe = root / "qg_pil"
     if exe.exists():
         return exe
@@ -145,12 +154,19 @@ def symbol_address(elf: Path, name: str) -> int:
 # ---------------------------------------------------------------- the harness process
 
 
+# the pins of the harness's "pwm" reply, in its order (qg_pil.c: OC3A, OC3B, OC3C, OC4A)
+HARNESS_PINS = (5, 2, 3, 6)
+
+
 @dataclass
 class Pwm:
     t_us: float
-    us: tuple[float, float, float, float]
+    us: tuple[float, float, float, float]   # pulse widths on HARNESS_PINS, in that order
     period_us: float
     cpu_state: int
+
+    def on_pin(self, pin: int) -> float:
+        return self.us[HARNESS_PINS.index(pin)]
 
 
 def stock_bootloader() -> Path:
@@ -231,6 +247,11 @@ class Harness:
             raise PilError(f"simulated chip stopped (state {pwm.cpu_state}) at t = {self.t_us / 1e6:.3f} s")
         return pwm
 
+    def registers(self) -> list[int]:
+        """The simulated chip's data registers 0x3B..0x48 now, as signed words: ax ay az temp gx gy gz."""
+        data = bytes.fromhex(self.request("regs").split()[1])
+        return [int.from_bytes(data[i:i + 2], "big", signed=True) for i in range(0, 14, 2)]
+
     def set(self, name: str, value: float) -> None:
         self.request(f"set {name} {value!r}")
 
@@ -287,6 +308,10 @@ class MavLink:
         self.raw = open(raw_log, "wb") if raw_log else None
         self.tlog = open(tlog, "wb") if tlog else None
         self.messages: list[tuple[float, object]] = []   # (sim time s, message) of our board
+        # the .tlog's stamps: wall-clock microseconds (pymavlink's tools read dates from them), the
+        # link's opening plus the board's sim time, so frames keep the chip's own spacing
+        import time
+        self.t0_wall = time.time()
         self.bytes_in = 0
 
     def send(self, msg) -> None:
@@ -301,8 +326,9 @@ class MavLink:
                                                       1.0 if on else 0.0, 0, 0, 0, 0, 0, 0))
 
     def attitude_target(self, phi: float, theta: float, psi: float, thrust: float) -> None:
-        from quadgen.host.streamgen import quat
-        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, quat(phi, theta, psi),
+        """The model's attitude setpoint, sent as MAVLink's NED/FRD quaternion."""
+        from quadgen.host.mavframe import setpoint_quat
+        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, setpoint_quat(phi, theta, psi),
                                                              0, 0, 0, thrust))
 
     def level_calibration(self) -> None:
@@ -315,21 +341,24 @@ class MavLink:
         from quadgen.host.level import erase_command
         self.send(erase_command())
 
-    # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
+    # flight mode: the model's frame (x north, y west, z up) sent as NED (model.to_mavlink_*)
     def local_position(self, t_ms: int, p, v) -> None:
-        self.send(self.m.MAVLink_local_position_ned_message(t_ms, p[0], -p[1], -p[2], v[0], -v[1], -v[2]))
+        from quadgen.codegen.model import to_mavlink_vector as ned
+        self.send(self.m.MAVLink_local_position_ned_message(t_ms, *ned(p), *ned(v)))
 
     def att_pos_mocap(self, t_us: int, phi: float, theta: float, psi: float, p) -> None:
-        """A motion-capture pose: the model's Z-Y-X angles as the NED/FRD quaternion (roll, -pitch, -yaw)."""
-        from quadgen.host.streamgen import quat
-        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, quat(phi, -theta, -psi), p[0], -p[1], -p[2]))
+        """A motion-capture pose: the model's Z-Y-X angles and position as NED/FRD."""
+        from quadgen.codegen.model import to_mavlink_vector as ned
+        from quadgen.host.mavframe import setpoint_quat
+        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, setpoint_quat(phi, theta, psi), *ned(p)))
 
     def position_target(self, t_ms: int, ref) -> None:
         """ref: one row of the law's reference (x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi)."""
+        from quadgen.codegen.model import to_mavlink_euler, to_mavlink_vector as ned
         r = [float(v) for v in ref]
+        yaw, yaw_rate = to_mavlink_euler(0.0, 0.0, r[3])[2], to_mavlink_euler(0.0, 0.0, r[7])[2]
         self.send(self.m.MAVLink_set_position_target_local_ned_message(
-            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, r[0], -r[1], -r[2], r[4], -r[5], -r[6],
-            r[8], -r[9], -r[10], -r[3], -r[7]))
+            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, *ned(r[0:3]), *ned(r[4:7]), *ned(r[8:11]), yaw, yaw_rate))
 
     def poll(self, t: float) -> list:
         """Read what the board sent; returns the new messages (stamped with sim time t)."""
@@ -351,7 +380,7 @@ class MavLink:
                     continue
                 new.append((t, msg))
                 if self.tlog:
-                    self.tlog.write(int(t * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
+                    self.tlog.write(int((self.t0_wall + t) * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
         self.messages.extend(new)
         return new
 
@@ -379,25 +408,17 @@ class NoLink:
 # ---------------------------------------------------------------- plant and sensors
 
 
-def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> tuple[float, float, float]:
-    """Euler angle rates (Z-Y-X) -> body angular rates p, q, r (what a gyro measures)."""
-    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
+from quadgen.codegen.model import body_rates  # noqa: E402  (what the simulated gyro measures)
 
 
 def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_m: float) -> tuple[float, float, float]:
     """What an accelerometer at the centre of mass measures, body frame, z up.
 
-    On the bench (translation locked) only gravity is seen: R^T (0, 0, g). In free flight
-    without drag the accelerometer sees the thrust alone: (0, 0, U1/m)."""
+    On the bench (translation locked) or held still by the ground only gravity is seen:
+    R^T (0, 0, g). In free flight without drag the accelerometer sees the thrust alone: (0, 0, U1/m)."""
     if bench:
         return (-math.sin(theta) * g, math.sin(phi) * math.cos(theta) * g, math.cos(phi) * math.cos(theta) * g)
     return (0.0, 0.0, thrust_over_m)
-
-
-def w2_from_us(us: float, omega_max: float, us_min: float = 1000.0, us_max: float = 2000.0) -> float:
-    """The ESC map the firmware uses (qg_esc_us_from_w2), inverted: pulse width -> w^2."""
-    return max(0.0, (us - us_min) / (us_max - us_min)) * omega_max ** 2
 
 
 @dataclass
@@ -413,6 +434,8 @@ class PilRun:
     step_axis: str | None
     amplitude: float
     harness_stats: dict = field(default_factory=dict)
+    takeoff_time: float | None = None   # the motors unlimited (after the spool)
+    ground_slope_deg: float = 0.0
 
     def messages(self, kind: str) -> list:
         return [(t, m) for t, m in self.telemetry if m.get_type() == kind]
@@ -454,29 +477,45 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None, bootloader: Path | None | str = "stock",
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0,
+                 imu_mount: str = "none", chip: int = 0x68, esc=None, bootloader: Path | None | str = "stock",
                  auto_reset: bool = True, link: bool = True, uart_capture: Path | None = None):
-        from quadgen.codegen import model
+        from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
         self.fw, self.law, self.bench = fw, fw.law, bench
+        # the simulated chip as it sits on the frame: body-frame motion in the chip's axes
+        self.imu_mount = imu_mount
+        # the ESCs and motors (quadgen.codegen.esc.EscModel): by default linear from the lowest
+        # pulse, the firmware's default map; give one of their own to see a map that does not match
+        from quadgen.codegen.esc import EscModel
+        self.esc = esc or EscModel(fw.law.config.firmware["esc_us"])
+        self.props = True                      # False: the bring-up's props off (motors turn, no thrust)
+        self.to_chip = imu.matrix(imu_mount).T
         self.quad = self.law.config.quad
         out = Path(out) if out else None
         if out:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
-        self.harness = Harness(fw.elf, seed=seed, uart_capture=uart_capture or (out / f"{stem}.uart.bin" if out else None),
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=uart_capture or (out / f"{stem}.uart.raw" if out else None),
                                log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom,
                                bootloader=bootloader, auto_reset=auto_reset)
         self.link = (MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None) if link
                      else NoLink())
+        if chip != 0x68:                       # another of the MPU family, by its WHO_AM_I
+            self.harness.set("chip", chip)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)
         for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):
             self.harness.set(f"gyro_bias_{axis}", gb)
             self.harness.set(f"acc_bias_{axis}", ab)
-        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench)
+        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench,
+                                    frame=self.law.config.frame)
         self.xp = np.zeros(model.NX + 4)
+        self.contact = GroundContact(self.quad, ground_slope_deg)
+        self.xp[6:9] = self.contact.attitude(0.0)   # standing on the ground (the rig at rest)
+        self.grounded = not bench
+        self.t_takeoff: float | None = None         # the spool reached unlimited (boot_and_arm)
         self.t = 0.0
         self.w2 = np.zeros(4)
         self.pwm: Pwm | None = None
@@ -487,7 +526,8 @@ class Board:
         self._heard_at = -math.inf
         self._setpoint_pending = False
         self.events: list[tuple[float, str]] = []
-        self.alloc = np.array(model.allocation_matrix(self.quad), dtype=float)  # eq. 12
+        self.alloc = np.array(model.allocation_matrix(self.quad, self.law.config.frame), dtype=float)  # eq. 12
+        self.motor_pins = tuple(r.pin for r in model.FRAMES[self.law.config.frame].rotors)
         self.rows: list[np.ndarray] = []
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None
@@ -501,12 +541,11 @@ class Board:
         phi, theta = x[6], x[7]
         gyro = body_rates(phi, theta, x[9], x[10], x[11])
         U = self.alloc @ self.w2
-        grounded = not self.bench and x[2] <= 0.0 and U[0] < self.quad["m"] * self.quad["g"]
-        acc = specific_force(phi, theta, self.quad["g"], self.bench or grounded, U[0] / self.quad["m"])
+        acc = specific_force(phi, theta, self.quad["g"], self.bench or self.grounded, U[0] / self.quad["m"])
         if self.send_heartbeats and self.t >= self._next_hb and self.board_listening():
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
-        pwm = self.harness.step(STEP_US, acc, gyro)
+        pwm = self.harness.step(STEP_US, self.to_chip @ np.asarray(acc), self.to_chip @ np.asarray(gyro))
         self.pwm = pwm
         heard = self.link.poll(self.t)
         if not heard and self.t - self._heard_at > BOARD_QUIET_AFTER_S:
@@ -516,8 +555,9 @@ class Board:
             self._board_hb_seen = self._board_hb_seen or any(m.get_type() == "HEARTBEAT" for _, m in heard)
             if self._setpoint_pending and self.board_listening():
                 self.send_setpoint(*self.setpoint)
-        omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
-        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
+        omega_max = self.quad["omega_max"]
+        w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 and self.props else 0.0
+                       for us in self.motor_us()])
         if self.command_disturbance.any():
             w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2
@@ -528,16 +568,23 @@ class Board:
         self.xp = self.stepper.advance(self.xp, w2, self.disturbance)
         if self.bench:
             self._hard_stops()
-        elif self.xp[2] < 0.0:                 # the ground: the vehicle sits until it lifts off
-            self.xp[2] = 0.0
-            self.xp[0:2] = x[0:2]
-            self.xp[3:6] = 0.0
+        else:
+            was = self.grounded
+            self.grounded = self.contact.apply(x, self.xp, self.alloc, self.disturbance, self.grounded)
+            if was != self.grounded:
+                self.events.append((self.t, "on the ground" if self.grounded else "lift-off"))
         self.t += STEP_US * 1e-6
         if self.on_step:
             self.on_step(self)
         return pwm
 
+    def motor_us(self) -> tuple[float, ...]:
+        """The pulse on each motor's pin, in motor order (the frame's table)."""
+        return tuple(self.pwm.on_pin(pin) for pin in self.motor_pins)
+
     def _hard_stops(self) -> None:
+        """The rig's stops are contact: at a stop the rig cannot rotate further (no tunnelling,
+        the rate into the stop zeroed); a moment away from it moves it off again."""
         lim = math.radians(BENCH_TRAVEL_DEG)
         for i in (6, 7):
             if abs(self.xp[i]) > lim:
@@ -570,8 +617,8 @@ class Board:
         return False
 
     def faults(self) -> int:
-        hb = self.last("HEARTBEAT")
-        return hb.custom_mode if hb else 0
+        """The fault bitmask: NAMED_VALUE_INT "faults", sent after each HEARTBEAT."""
+        return latest_faults(self.link.messages)
 
     def texts(self) -> list[tuple[float, str]]:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
@@ -588,11 +635,27 @@ class Board:
             self.link.attitude_target(phi, theta, psi, thrust)
 
     def hover_thrust(self) -> float:
-        q = self.quad
-        return q["m"] * q["g"] / (4 * q["b"] * q["omega_max"] ** 2)
+        from quadgen.codegen.params import hover_thrust_ratio
+        return hover_thrust_ratio(self.quad)
 
-    def boot_and_arm(self, timeout: float = 4.0) -> float:
-        """Wait for the calibration, then arm (thrust 0, level) and raise thrust to hover."""
+    def spool_state(self) -> int:
+        """The firmware's spool state now (qg_spool.state, read from the chip's RAM)."""
+        if not hasattr(self, "_spool_addr"):
+            self._spool_addr = symbol_address(self.fw.elf, "qg_spool")
+        return self.harness.peek(self._spool_addr, 1)[0]
+
+    def wait_spooled(self, timeout: float) -> float:
+        """Step until the motors are unlimited (the take-off); its time."""
+        if not self.run_for(timeout, until=lambda b: b.spool_state() == SPOOL_UNLIMITED):
+            raise PilError(f"the motors did not spool up within {timeout:g} s of the take-off thrust "
+                           f"(spool state {SPOOL_STATES[min(self.spool_state(), len(SPOOL_STATES) - 1)]})")
+        self.t_takeoff = self.t
+        self.events.append((self.t, "motors unlimited"))
+        return self.t
+
+    def boot_and_arm(self, timeout: float = 4.0, take_off: bool = True) -> float:
+        """Wait for the calibration, then arm (thrust 0, level); the arming's time. take_off: then
+        raise the thrust to hover and wait for the spool (take_off()); else it stays at ground idle."""
         self.send_setpoint(0.0, 0.0, 0.0, 0.0)
 
         def refused(b) -> bool:
@@ -620,9 +683,20 @@ class Board:
         else:
             raise PilError(f"firmware did not arm (faults {self.faults()}, texts {[s for _, s in self.texts()]})")
         t_arm = self.t
+        if take_off:
+            self.take_off()
+        return t_arm
+
+    def take_off(self) -> float:
+        """Thrust to hover and wait for the motors to be unlimited; its time."""
+        return self.wait_spooled(self.ask_take_off())
+
+    def ask_take_off(self) -> float:
+        """Thrust to hover; the longest the spool may take from here (ground idle spins up, then the
+        law's authority ramps in: one spool time each, plus the setpoint's latch and a margin)."""
         self.send_setpoint(0.0, 0.0, 0.0, self.hover_thrust())
         self.events.append((self.t, "thrust to hover"))
-        return t_arm
+        return 2.0 * self.law.config.firmware["spool_time_s"] + 0.5
 
     def flight(self, scenario: str, t0: float = 0.0, t1: float = math.inf, settle_time: float = 0.0):
         """The rows as a Flight; sim time t0..t1, with t0 as time 0 (flight mode: from the arming)."""
@@ -653,6 +727,48 @@ FIX_PERIOD = 0.010      # s: LOCAL_POSITION_NED, as a 100 Hz motion-capture syst
 MOCAP_PERIOD = 0.040    # s: ATT_POS_MOCAP (the attitude for the estimator's correction) at 25 Hz (48 B)
 TARGET_PERIOD = 0.100   # s: SET_POSITION_TARGET_LOCAL_NED at 10 Hz (65 B; the chip carries it forward to
                         # second order: a spiral point 0.1 s old is off by jerk dt^3 / 6 ~ 5 um)
+
+
+class GroundContact:
+    """The ground as contact: a plane through the start point rising `slope_deg` toward +x (nose
+    up positive), on which the vehicle stands with its body z along the plane's normal (roll 0,
+    pitch -slope in the model's frame, where positive pitch is nose down; yaw as it was).
+
+    Standing, it cannot move or rotate: position held, velocity and Euler rates zero, attitude the
+    ground's. It lifts off when the thrust plus any external force along the normal exceeds the
+    weight's normal component m g cos(slope); the contact takes any moment meanwhile (its feet
+    spread wide enough; tipping over a foot is not modelled) and friction holds it on the slope.
+    In the air, a step that ends below the plane is a touchdown: the vehicle is put back on the
+    plane (no tunnelling) and stands again, velocities and rates zeroed."""
+
+    def __init__(self, quad: dict[str, float], slope_deg: float):
+        if not (math.isfinite(slope_deg) and abs(slope_deg) <= GROUND_SLOPE_MAX_DEG):
+            raise PilError(f"ground slope {slope_deg!r} deg is outside +-{GROUND_SLOPE_MAX_DEG:g} deg "
+                           "(the tilt a vehicle on its feet stands on); give a smaller --ground-slope")
+        self.slope = math.radians(slope_deg)
+        self.normal = np.array([-math.sin(self.slope), 0.0, math.cos(self.slope)])
+        self.weight_n = quad["m"] * quad["g"] * math.cos(self.slope)
+
+    def attitude(self, psi: float) -> tuple[float, float, float]:
+        return 0.0, -self.slope, psi
+
+    def apply(self, before: np.ndarray, xp: np.ndarray, alloc: np.ndarray, disturbance: np.ndarray,
+              grounded: bool) -> bool:
+        """xp: the state after a free step from `before`; corrected in place. Returns grounded."""
+        if grounded:
+            thrust = float((alloc @ xp[12:16] ** 2)[0])       # the rotors' thrust, along the normal
+            if thrust + float(disturbance[:3] @ self.normal) > self.weight_n:
+                return False                                  # lift-off: this step flew
+            xp[0:3] = before[0:3]
+        else:
+            height = float(xp[0:3] @ self.normal)
+            if height >= 0.0:
+                return False
+            xp[0:3] -= height * self.normal                   # touchdown: back onto the plane
+        xp[3:6] = 0.0
+        xp[6:9] = self.attitude(float(before[8]))
+        xp[9:12] = 0.0
+        return True
 
 
 class HostFeed:
@@ -695,27 +811,44 @@ class HostFeed:
 class FlightBoard(Board):
     """A Board whose on_step is a HostFeed: the scenario's clock starts at the arming."""
 
-    def boot_and_arm(self, timeout: float = 4.0) -> float:
-        t_arm = super().boot_and_arm(timeout)
-        self.on_step.start = t_arm
-        return t_arm
+    def take_off(self) -> float:
+        """The trajectory starts at the take-off: the lift-off (the flight-mode law asks more than
+        the weight before its authority is whole), or the motors unlimited if that comes first.
+        From then on the vehicle flies from rest at the start point, as SIL's flight does from t = 0."""
+        timeout = self.ask_take_off()
+        t0 = self.t
+        self.run_for(timeout, until=lambda b: not b.grounded or b.spool_state() == SPOOL_UNLIMITED)
+        self.on_step.start = self.t
+        self.events.append((self.t, "trajectory starts"))
+        self.wait_spooled(max(0.0, timeout - (self.t - t0)) + 0.1)
+        return self.on_step.start
 
 
-def flight_board(fw: BuiltFirmware, out: Path | None = None) -> Board:
+def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0,
+                 imu_mount: str = "none", esc=None) -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
     boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
+    from quadgen.codegen import imu
     from quadgen.codegen.scenarios import make_scenario
-    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]))
+    # acc_offset is in the body's axes (the firmware subtracts it after turning the counts); the
+    # chip's own bias is in the chip's
+    bias = imu.matrix(imu_mount).T @ np.asarray(fw.law.config.estimator["acc_offset"])
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(bias), ground_slope_deg=ground_slope_deg,
+                        imu_mount=imu_mount, esc=esc)
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
 
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float | None = None,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
-            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None) -> PilRun:
-    """Fly one scenario with the real firmware in simavr; returns the run (nothing written)."""
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, ground_slope_deg: float = 0.0,
+            imu_mount: str = "none", esc=None) -> PilRun:
+    """Fly one scenario with the real firmware in simavr; returns the run (nothing written).
+    ground_slope_deg: the ground the vehicle stands on (nose up positive; on the bench, the pitch
+    the rig rests at), see GroundContact; imu_mount: how the simulated chip sits (an [imu]
+    rotation name); esc: the simulated ESCs and motors (quadgen.codegen.esc.EscModel)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
     spec = SCENARIOS[scenario]
@@ -727,7 +860,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         raise PilError(f"scenario {scenario} needs a firmware built in {spec.mode} mode, "
                        f"this one is in {fw.mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = flight_board(fw, out) if flight_mode else Board(fw, bench=spec.rig, out=out)
+    board = (flight_board(fw, out, ground_slope_deg, imu_mount, esc) if flight_mode else
+             Board(fw, bench=spec.rig, out=out, ground_slope_deg=ground_slope_deg, imu_mount=imu_mount, esc=esc))
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None
@@ -763,11 +897,12 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         board.link.arm(False)
         board.run_for(0.05)
         stats = board.harness.stats()
-        flight = (board.flight(scenario, t0=t_arm, t1=t_end, settle_time=board.on_step.scenario.settle_time)
+        flight = (board.flight(scenario, t0=board.on_step.start, t1=t_end, settle_time=board.on_step.scenario.settle_time)
                   if flight_mode else board.flight(scenario))
         return PilRun(law=law_name, numeric=numeric, scenario=scenario, flight=flight,
                       telemetry=list(board.link.messages), events=board.events, arm_time=t_arm,
-                      step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats)
+                      step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats,
+                      takeoff_time=board.t_takeoff, ground_slope_deg=ground_slope_deg)
     finally:
         board.close()
 
@@ -781,13 +916,14 @@ class Served:
 
 def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool = True, auto_reset: bool = True,
           on_ready: Callable[[str], None] | None = None, realtime: bool = True,
-          log: Callable[[str], None] | None = None) -> Served:
+          log: Callable[[str], None] | None = None, **board_options) -> Served:
     """A board for outside programs: its UART on the pty (on_ready(pty) once it is there), the
     plant stepped 1 ms at a time (never ahead of the wall clock when realtime) until `duration`
     simulated seconds or Ctrl-C; the driver itself never touches the pty. log(text) gets a line
-    at every reset of the chip and every start of the application (simulated times)."""
+    at every reset of the chip and every start of the application (simulated times); board_options
+    go to the Board (ground_slope_deg, imu_mount, ...)."""
     import time
-    board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset)
+    board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset, **board_options)
     seen = {"reset_us": "0.0", "app_entry_us": "0.0", "pty_opens": "0"}
 
     def report() -> None:
@@ -834,7 +970,7 @@ def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: f
     from quadgen.codegen import model
     from quadgen.codegen.sim import PlantStepper, plant_param_vector
     q = law.config.quad
-    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True)
+    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True, frame=law.config.frame)
     xp = np.zeros(model.NX + 4)
     mem = np.asarray(law.initial_memory(), dtype=float).ravel()
     u1 = q["m"] * q["g"]

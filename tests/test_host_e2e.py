@@ -157,7 +157,7 @@ def test_serve_writes_the_flight_and_the_uart_capture_at_ctrl_c(served):
     assert peak_true > 6.0
     if hasattr(served, "experiment_theta"):
         assert np.degrees(np.nanmax(served.experiment_theta)) == pytest.approx(peak_true, abs=1.0)
-    cap = stem.with_name(stem.name + ".uart.bin")
+    cap = stem.with_name(stem.name + ".uart.raw")
     rp = subprocess.run([sys.executable, "-m", "quadgen.cli", "telemetry", "--replay", str(cap), "--out",
                          str(served.out / "replay.csv")], capture_output=True, text=True, timeout=120)
     assert rp.returncode == 0 and int(rp.stdout.split()[0]) > 100, rp.stdout + rp.stderr

@@ -7,6 +7,26 @@
 
 #define ESC_TOP ((uint16_t)(F_CPU / 8UL / QG_ESC_HZ - 1))   /* prescaler 8: 0.5 us ticks */
 
+/* The four outputs, by Arduino pin: D5 OC3A, D2 OC3B, D3 OC3C, D6 OC4A. Motor i goes to
+ * QG_MOTOR_PIN_i (the frame's table in quadgen.codegen.model, through qg_params.h); a pin that
+ * is not one of the four does not compile. */
+#define ESC_OCR_PIN5 OCR3A
+#define ESC_OCR_PIN2 OCR3B
+#define ESC_OCR_PIN3 OCR3C
+#define ESC_OCR_PIN6 OCR4A
+#define ESC_CAT(a, b) a##b
+#define ESC_OCR(pin) ESC_CAT(ESC_OCR_PIN, pin)
+#ifndef QG_MOTOR_PIN_1   /* the chapter's plus frame: 1 front D5, 2 right D2, 3 back D3, 4 left D6 */
+#define QG_MOTOR_PIN_1 5
+#define QG_MOTOR_PIN_2 2
+#define QG_MOTOR_PIN_3 3
+#define QG_MOTOR_PIN_4 6
+#endif
+#if QG_MOTOR_PIN_1 + QG_MOTOR_PIN_2 + QG_MOTOR_PIN_3 + QG_MOTOR_PIN_4 != 16 || \
+    QG_MOTOR_PIN_1 * QG_MOTOR_PIN_2 * QG_MOTOR_PIN_3 * QG_MOTOR_PIN_4 != 180
+#error "QG_MOTOR_PIN_1..4 must be the ESC outputs 5, 2, 3 and 6, each once"
+#endif
+
 uint16_t qg_esc_us[4];
 
 static uint16_t clamp_us(uint16_t us)
@@ -25,10 +45,10 @@ void qg_esc_write_us(const uint16_t us[4])
         t[i] = (uint16_t)(qg_esc_us[i] * 2U - 1U);   /* high for OCR+1 ticks */
     }
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        OCR3A = t[0];
-        OCR3B = t[1];
-        OCR3C = t[2];
-        OCR4A = t[3];
+        ESC_OCR(QG_MOTOR_PIN_1) = t[0];
+        ESC_OCR(QG_MOTOR_PIN_2) = t[1];
+        ESC_OCR(QG_MOTOR_PIN_3) = t[2];
+        ESC_OCR(QG_MOTOR_PIN_4) = t[3];
     }
 }
 
@@ -54,43 +74,4 @@ void qg_esc_init(void)
     TCCR4B = (1 << WGM43) | (1 << WGM42) | (1 << CS41);
     DDRE |= (1 << PE3) | (1 << PE4) | (1 << PE5);   /* D5, D2, D3 */
     DDRH |= (1 << PH3);                             /* D6 */
-}
-
-uint16_t qg_esc_us_from_w2(float w2)
-{
-    float us;
-    if (!(w2 > 0.0f))                 /* also catches NaN */
-        return QG_ESC_US_MIN;
-    us = (float)QG_ESC_US_MIN + w2 * ((float)(QG_ESC_US_MAX - QG_ESC_US_MIN) / (float)(QG_ESC_W2_FULL));
-    if (us >= (float)QG_ESC_US_MAX)
-        return QG_ESC_US_MAX;
-    return (uint16_t)(us + 0.5f);
-}
-
-void qg_esc_q_init(qg_esc_q_t *q, uint8_t frac)
-{
-    float full = (float)(QG_ESC_W2_FULL) * (float)(1UL << frac);   /* raw w2 at full output */
-    uint8_t shift = 0;
-    while (full >= 16384.0f) {
-        full *= 0.5f;
-        shift++;
-    }
-    q->shift = shift;
-    q->full = (uint16_t)full;
-    q->mul = (uint16_t)((float)(QG_ESC_US_MAX - QG_ESC_US_MIN) * 262144.0f / full + 0.5f);
-}
-
-uint16_t qg_esc_us_from_w2_q(const qg_esc_q_t *q, int32_t w2)
-{
-    uint32_t v = (uint32_t)w2;
-    uint8_t s = q->shift;
-    if (w2 <= 0)
-        return QG_ESC_US_MIN;
-    if (s >= 16) { v >>= 16; s -= 16; }   /* whole bytes first: a variable shift is a bit loop */
-    if (s >= 8) { v >>= 8; s -= 8; }
-    v >>= s;
-    if (v >= q->full)
-        return QG_ESC_US_MAX;
-    v = (uint32_t)(uint16_t)v * q->mul + (1UL << 17);
-    return (uint16_t)(QG_ESC_US_MIN + ((uint16_t)(v >> 16) >> 2));   /* >> 18 as a word move + 2 */
 }

@@ -1,9 +1,12 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
 
-from quadgen.commands._common import (add_firmware_rate_argument, add_law_argument, add_numeric_argument,
-                                      add_out_argument, add_params_argument)
-from quadgen.commands._numbers import STEP_DEGREES, number
+from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
+                                      add_numeric_argument, add_out_argument, add_params_argument)
+from quadgen.commands._numbers import STEP_DEGREES, number, rotation
+from quadgen.firmware import GROUND_SLOPE_MAX_DEG
+
+GROUND_SLOPE_DEG = number(-GROUND_SLOPE_MAX_DEG, GROUND_SLOPE_MAX_DEG, low_open=False, what="a slope in degrees")
 
 SCENARIO_MAX_S, SERVE_MAX_S = 120.0, 3600.0
 
@@ -21,13 +24,19 @@ def register(sub) -> None:
                    help="; ".join(f"{name}: {s.help} ({s.mode}-mode firmware)" for name, s in SCENARIOS.items()))
     p.add_argument("--duration", type=number(0, SERVE_MAX_S, what="a length in seconds"), metavar="S",
                    help="simulated seconds (default: " + ", ".join(
-                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the arming; "
+                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the take-off; "
                        f"at most {SCENARIO_MAX_S:g}; --serve: 60, at most {SERVE_MAX_S:g})")
     p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
+    p.add_argument("--ground-slope", type=GROUND_SLOPE_DEG, default=0.0, metavar="DEG",
+                   help="the ground the vehicle stands on before take-off, nose up positive; on the bench the "
+                        "pitch the rig rests at (default: 0)")
     add_params_argument(p)
     add_firmware_rate_argument(p, what="loop rate built into the firmware")
+    p.add_argument("--imu-mount", type=rotation, default="none", metavar="ROTATION",
+                   help="how the simulated MPU-6050 sits on the frame, an ArduPilot board rotation in lower case "
+                        "(default: none); the firmware flies it when [imu] rotation says the same")
     add_out_argument(p, "runs/pil")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_json_argument(p)
     p.add_argument("--serve", action="store_true",
                    help="no scenario: the board's UART on a pty for outside programs (quadgen telemetry/"
                         "experiment/level, pymavlink, MAVProxy); prints the pty path as the first line of "
@@ -61,7 +70,8 @@ def run(args) -> int:
     fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware", mode=spec.mode,
                         log=None if args.json else print)
     args.ctrl_rate = fw.rate_hz
-    run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, out=out, amplitude_deg=args.amplitude, fw=fw)
+    run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, out=out, amplitude_deg=args.amplitude, fw=fw,
+                   ground_slope_deg=args.ground_slope, imu_mount=args.imu_mount)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
@@ -77,18 +87,20 @@ def run(args) -> int:
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
     timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
               for _, v in run_.named(n)[-1:]}
-    hb = run_.messages("HEARTBEAT")
-    faults = int(hb[-1][1].custom_mode) if hb else 0
+    from quadgen.pil.driver import latest_faults
+    faults = latest_faults(run_.telemetry)
     summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
                              flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
-                             arm_time_s=run_.arm_time, step_time_s=run_.step_time,
+                             arm_time_s=run_.arm_time, takeoff_time_s=run_.takeoff_time,
+                             ground_slope_deg=run_.ground_slope_deg, step_time_s=run_.step_time,
                              loop_cycles_max=timing, overruns=(run_.named("ovr") or [(0, float("nan"))])[-1][1],
                              faults=[name for bit, name in FAULT_BITS.items() if faults & bit],
                              telemetry_frames=len(run_.telemetry), events=run_.events,
                              telemetry_log=str(out / f"{flight.law}_{fw.elf.stem}.tlog"))
     write_json(summary, out / f"{stem}.json")
     try:
-        _plot(flight, run_, out / f"{stem}.png")
+        from quadgen.codegen.figures import pil_figure
+        pil_figure(flight, run_.messages("ATTITUDE"), out / f"{stem}.png")
     except Exception as exc:  # a plot is a convenience; the CSV/JSON are the record
         print(f"note: no PNG ({exc})")
     if args.json:
@@ -131,8 +143,9 @@ def serve(args) -> int:
         print(f"PIL board ({fw.law.name}, {args.numeric}, {rate:g} Hz) on {pty}; stock bootloader, auto-reset "
               f"{'off' if args.no_auto_reset else 'on (every open of the pty resets it)'}; "
               f"{duration:g} simulated s or Ctrl-C", file=sys.stderr, flush=True)
-    run_ = serve_board(fw, duration, out / f"{stem}.uart.bin", bench=spec.rig,
-                       auto_reset=not args.no_auto_reset, on_ready=ready,
+    run_ = serve_board(fw, duration, out / f"{stem}.uart.raw", bench=spec.rig,
+                       auto_reset=not args.no_auto_reset, on_ready=ready, ground_slope_deg=args.ground_slope,
+                       imu_mount=args.imu_mount,
                        log=lambda text: print(text, file=sys.stderr, flush=True))
     write_csv(run_.flight, out / f"{stem}.csv")
     st = run_.stats
@@ -144,7 +157,7 @@ def serve(args) -> int:
     print(json.dumps(facts) if args.json else
           f"served {facts['sim_time_s']:.1f} simulated s ({run_.reason}); {facts['pty_opens']} opens of the pty; "
           f"the application last started {facts['app_started_s'] - facts['last_reset_s']:.3f} s after the last "
-          f"reset; flight {out / (stem + '.csv')}, UART {out / (stem + '.uart.bin')}", flush=True)
+          f"reset; flight {out / (stem + '.csv')}, UART {out / (stem + '.uart.raw')}", flush=True)
     return 0                        # Ctrl-C is how a serve is meant to end
 
 
@@ -168,53 +181,3 @@ def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
         out[f"{name}_rms_3d"] = float(np.sqrt(np.mean(e2[f.t > f.settle_time])))
         out[f"{name}_rms_3d_whole"] = float(np.sqrt(np.mean(e2)))
     return out
-
-
-def _plot(flight, run_, path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    if flight.scenario == "seed":
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-        ax[0].plot(flight.reference[:, 0], flight.reference[:, 1], "--", label="reference")
-        ax[0].plot(flight.state[:, 0], flight.state[:, 1], label="flown (PIL)")
-        ax[0].set_xlabel("x (m)")
-        ax[0].set_ylabel("y (m)")
-        ax[0].set_aspect("equal")
-        ax[0].legend(loc="best", fontsize=8)
-        err = flight.reference[:, :3] - flight.state[:, :3]
-        for i, axis in enumerate("xyz"):
-            ax[1].plot(flight.t, err[:, i] * 100, label=f"e_{axis}")
-        ax[1].set_ylim(-5, 5)
-        ax[1].set_xlabel("t (s, from the arming)")
-        ax[1].set_ylabel("position error (cm)")
-        ax[1].legend(loc="best", fontsize=8)
-        _save(fig, f"PIL {flight.law}: seed spiral, full cascade on the simulated MEGA", path)
-        return
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for col, name in ((6, "phi"), (7, "theta")):
-        ax[0].plot(flight.t, np.degrees(flight.state[:, col]), label=f"{name} (true)")
-    ax[0].plot(flight.t, np.degrees(flight.command[:, 4]), "--", label="phi_d")
-    ax[0].plot(flight.t, np.degrees(flight.command[:, 5]), "--", label="theta_d")
-    att = run_.messages("ATTITUDE")
-    if att:
-        ax[0].plot([t for t, _ in att], [np.degrees(m.roll) for _, m in att], ":", label="phi (firmware)")
-        ax[0].plot([t for t, _ in att], [np.degrees(m.pitch) for _, m in att], ":", label="theta (firmware)")
-    ax[0].set_ylabel("deg")
-    ax[0].legend(loc="best", fontsize=8)
-    ax[1].plot(flight.t, flight.command[:, 1], label="U2 (flown)")
-    ax[1].plot(flight.t, flight.command[:, 2], label="U3 (flown)")
-    ax[1].set_ylabel("N m")
-    ax[1].set_xlabel("t (s)")
-    ax[1].legend(loc="best", fontsize=8)
-    _save(fig, f"PIL {flight.law}: {flight.scenario}", path)
-
-
-def _save(fig, title, path) -> None:
-    import matplotlib.pyplot as plt
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
