@@ -761,8 +761,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         step_time = axis = None
         amp = math.radians(amplitude_deg)
         if flight_mode:
-            board.events.append((board.t, "trajectory starts (seed spiral), host position at 100 Hz"))
-            board.run_for(max(0.0, duration))
+            board.events.append((board.t, "motors unlimited, seed spiral under way, host position at 100 Hz"))
+            board.run_for(max(0.0, duration - (board.t - board.on_step.start)))   # from the trajectory's start
             t_end = board.t
         elif spec.step_axis:
             axis = spec.step_axis
