@@ -15,6 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+from quadgen.codegen.model import DEFAULT_FRAME, FRAME_NAMES
 from quadgen.errors import ConfigError
 
 QUAD_KEYS = ("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")
@@ -78,6 +79,7 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str, Any], float]:
             raise ConfigError(f"{where}: must be between {lo:g} and {hi:g} {unit}, got {value:g}")
         return value
     check.accepts = f"{lo:g} to {hi:g}"  # for docs/config.md (codegen/configdoc.py)
+    check.lo, check.hi, check.off = lo, hi, False   # the range, for the firmware's parameter service
     return check
 
 
@@ -111,6 +113,41 @@ def smc_switch(where: str, value: Any) -> str:
     if value not in ("sat", "sgn"):
         raise ConfigError(f"{where}: must be \"sat\" or \"sgn\", got {value!r}")
     return value
+
+
+def frame_name(where: str, value: Any) -> str:
+    if value not in FRAME_NAMES:
+        raise ConfigError(f"{where}: unknown frame {value!r}; choose one of "
+                          f"{', '.join(repr(n) for n in FRAME_NAMES)}")
+    return value
+
+
+frame_name.accepts = " or ".join(f'"{n}"' for n in FRAME_NAMES)   # type: ignore[attr-defined]
+
+
+def imu_rotation(where: str, value: Any) -> str:
+    from quadgen.codegen.imu import ROTATION_NAMES
+    if value not in ROTATION_NAMES:
+        raise ConfigError(f"{where}: unknown rotation {value!r}; use an ArduPilot board rotation in lower case "
+                          f"({', '.join(ROTATION_NAMES[:4])}, ..., {ROTATION_NAMES[-1]}; docs/hardware.md lists them)")
+    return value
+
+
+imu_rotation.accepts = ('an ArduPilot board rotation (AHRS_ORIENTATION) in lower case, a multiple of 45 deg: '   # type: ignore[attr-defined]
+                        '"none", "yaw_45" ... "yaw_315", "roll_180", "roll_180_yaw_45" ..., "pitch_180", "roll_90", "roll_270", ... '
+                        '(docs/hardware.md lists the 40)')
+
+
+def thrust_expo(where: str, value: Any) -> float:
+    """MOT_THST_EXPO: 0 is a linear ESC and motor, 1 thrust growing with the throttle squared."""
+    value = _number(where, value)
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{where}: must be within [0, 1] (0: thrust linear in the throttle, 1: its square; "
+                          f"ArduPilot's MOT_THST_EXPO, 0.65 a common value), got {value:g}")
+    return value
+
+
+thrust_expo.accepts = "within [0, 1]"   # type: ignore[attr-defined]
 
 
 def firmware_mode(where: str, value: Any) -> str:
@@ -182,6 +219,7 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
             raise ConfigError(f"{where}: must be {zero}a whole number of {unit} within {lo}..{hi}, got {value:g}")
         return int(value)
     check.accepts = ("0 (off) or " if off else "") + f"a whole number, {lo} to {hi}"
+    check.lo, check.hi, check.off = lo, hi, off
     return check
 
 
@@ -198,7 +236,7 @@ def pulse_range(where: str, value: Any) -> tuple[int, int]:
 
 # section -> key -> validator. Nested gain tables are "gains.<law>".
 SCHEMA: dict[str, dict[str, Validator]] = {
-    "quad": {key: positive for key in QUAD_KEYS},
+    "quad": {**{key: positive for key in QUAD_KEYS}, "frame": frame_name},
     "controller": {
         "ctrl_rate": control_rate,
         "max_tilt_deg": tilt_degrees,
@@ -217,9 +255,12 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "accel_fs_g": one_of(2.0, 4.0, 8.0, 16.0),
         "acc_offset": accel_offset,
     },
+    "imu": {"rotation": imu_rotation},
     "firmware": {
         "outer_rate_hz": whole_between(1, 1000, "Hz"),
         "esc_us": pulse_range,
+        "thrust_expo": thrust_expo,
+        "spin_min_us": whole_between(500, 2400, "us", off=True),
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
@@ -253,7 +294,9 @@ class Config:
     envelope: dict[str, float]
     estimator: dict[str, Any]
     firmware: dict[str, Any]
+    imu: dict[str, Any] = dataclasses.field(default_factory=lambda: {"rotation": "none"})
     source: str = "os4.toml (default)"
+    frame: str = DEFAULT_FRAME   # [quad] frame: a key of quadgen.codegen.model.FRAMES
 
     def law_gains(self, law: str) -> dict[str, Any]:
         return self.gains[law_key(law)]
@@ -339,6 +382,13 @@ def _check_estimator(cfg: dict[str, dict[str, Any]], origin: str) -> None:
 def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # the failsafe sits above the commanded clamp (the flown tilt overshoots it: the seed's 2 m
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
+    fw = cfg["firmware"]
+    lo, hi = fw["esc_us"]
+    if fw["spin_min_us"] == 0:           # "off": thrust starts at the lowest pulse, whatever esc_us says
+        fw["spin_min_us"] = lo
+    if not lo <= fw["spin_min_us"] < hi:
+        raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
+                          f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")
     lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
     if not tilt <= lim <= 1.5 * tilt:
         raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "
@@ -400,12 +450,16 @@ def load_config(path: str | Path | None = None) -> Config:
     _check_firmware(merged, origin)
     _check_spool(merged, origin)
     gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
+    quad = dict(merged["quad"])
+    frame = quad.pop("frame", DEFAULT_FRAME)   # a name, kept apart from the vehicle's numbers
     return Config(
-        quad=merged["quad"],
+        quad=quad,
         controller=merged["controller"],
         gains=gains,
         envelope=merged["envelope"],
         estimator=merged["estimator"],
         firmware=merged["firmware"],
+        imu=merged["imu"],
         source=str(path) if path is not None else origin,
+        frame=frame,
     )

@@ -33,6 +33,7 @@ from typing import Callable
 
 import numpy as np
 
+from quadgen.cache import user_cache
 from quadgen.errors import QuadgenError, ToolchainError
 
 F_CPU = 16_000_000
@@ -73,15 +74,19 @@ FAULT_BITS = {1: "imu_timeout", 2: "imu_nack", 4: "whoami", 8: "imu_frozen", 16:
               32: "law_invalid", 64: "heartbeat_lost", 128: "rate_refused", 256: "watchdog_reset"}
 
 
+def latest_faults(messages) -> int:
+    """The last fault bitmask of [(t, message)] (NAMED_VALUE_INT "faults"), 0 before the first."""
+    for _, m in reversed(messages):
+        if m.get_type() == "NAMED_VALUE_INT" and m.name.rstrip("\x00") == "faults":
+            return int(m.value)
+    return 0
+
+
 class PilError(QuadgenError):
     """The PIL harness or the simulated board did not behave (no answer, crash, refused rate)."""
 
 
 # ---------------------------------------------------------------- building
-
-
-def _cache_root() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quadgen"
 
 
 def harness_source_dir() -> Path:
@@ -94,7 +99,7 @@ def build_harness(cache: Path | None = None) -> Path:
     digest = hashlib.sha256()
     for name in HARNESS_SOURCES:
         digest.update((src / name).read_bytes())
-    root = Path(cache) if cache else _cache_root() / f"pil-{digest.hexdigest()[:12]}"
+    root = Path(cache) if cache else user_cache() / f"pil-{digest.hexdigest()[:12]}"
     exe = root / "qg_pil"
     if exe.exists():
         return exe
@@ -147,12 +152,19 @@ def symbol_address(elf: Path, name: str) -> int:
 # ---------------------------------------------------------------- the harness process
 
 
+# the pins of the harness's "pwm" reply, in its order (qg_pil.c: OC3A, OC3B, OC3C, OC4A)
+HARNESS_PINS = (5, 2, 3, 6)
+
+
 @dataclass
 class Pwm:
     t_us: float
-    us: tuple[float, float, float, float]
+    us: tuple[float, float, float, float]   # pulse widths on HARNESS_PINS, in that order
     period_us: float
     cpu_state: int
+
+    def on_pin(self, pin: int) -> float:
+        return self.us[HARNESS_PINS.index(pin)]
 
 
 class Harness:
@@ -215,6 +227,11 @@ class Harness:
             raise PilError(f"simulated chip stopped (state {pwm.cpu_state}) at t = {self.t_us / 1e6:.3f} s")
         return pwm
 
+    def registers(self) -> list[int]:
+        """The simulated chip's data registers 0x3B..0x48 now, as signed words: ax ay az temp gx gy gz."""
+        data = bytes.fromhex(self.request("regs").split()[1])
+        return [int.from_bytes(data[i:i + 2], "big", signed=True) for i in range(0, 14, 2)]
+
     def set(self, name: str, value: float) -> None:
         self.request(f"set {name} {value!r}")
 
@@ -271,6 +288,10 @@ class MavLink:
         self.raw = open(raw_log, "wb") if raw_log else None
         self.tlog = open(tlog, "wb") if tlog else None
         self.messages: list[tuple[float, object]] = []   # (sim time s, message) of our board
+        # the .tlog's stamps: wall-clock microseconds (pymavlink's tools read dates from them), the
+        # link's opening plus the board's sim time, so frames keep the chip's own spacing
+        import time
+        self.t0_wall = time.time()
         self.bytes_in = 0
 
     def send(self, msg) -> None:
@@ -285,8 +306,9 @@ class MavLink:
                                                       1.0 if on else 0.0, 0, 0, 0, 0, 0, 0))
 
     def attitude_target(self, phi: float, theta: float, psi: float, thrust: float) -> None:
-        from quadgen.host.streamgen import quat
-        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, quat(phi, theta, psi),
+        """The model's attitude setpoint, sent as MAVLink's NED/FRD quaternion."""
+        from quadgen.host.mavframe import setpoint_quat
+        self.send(self.m.MAVLink_set_attitude_target_message(0, 1, 1, 0b00000111, setpoint_quat(phi, theta, psi),
                                                              0, 0, 0, thrust))
 
     def level_calibration(self) -> None:
@@ -299,21 +321,24 @@ class MavLink:
         from quadgen.host.level import erase_command
         self.send(erase_command())
 
-    # flight mode: the model's frame (x north, y west, z up) sent as NED (y, z, yaw negated)
+    # flight mode: the model's frame (x north, y west, z up) sent as NED (model.to_mavlink_*)
     def local_position(self, t_ms: int, p, v) -> None:
-        self.send(self.m.MAVLink_local_position_ned_message(t_ms, p[0], -p[1], -p[2], v[0], -v[1], -v[2]))
+        from quadgen.codegen.model import to_mavlink_vector as ned
+        self.send(self.m.MAVLink_local_position_ned_message(t_ms, *ned(p), *ned(v)))
 
     def att_pos_mocap(self, t_us: int, phi: float, theta: float, psi: float, p) -> None:
-        """A motion-capture pose: the model's Z-Y-X angles as the NED/FRD quaternion (roll, -pitch, -yaw)."""
-        from quadgen.host.streamgen import quat
-        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, quat(phi, -theta, -psi), p[0], -p[1], -p[2]))
+        """A motion-capture pose: the model's Z-Y-X angles and position as NED/FRD."""
+        from quadgen.codegen.model import to_mavlink_vector as ned
+        from quadgen.host.mavframe import setpoint_quat
+        self.send(self.m.MAVLink_att_pos_mocap_message(t_us, setpoint_quat(phi, theta, psi), *ned(p)))
 
     def position_target(self, t_ms: int, ref) -> None:
         """ref: one row of the law's reference (x y z psi, dx dy dz dpsi, ddx ddy ddz ddpsi)."""
+        from quadgen.codegen.model import to_mavlink_euler, to_mavlink_vector as ned
         r = [float(v) for v in ref]
+        yaw, yaw_rate = to_mavlink_euler(0.0, 0.0, r[3])[2], to_mavlink_euler(0.0, 0.0, r[7])[2]
         self.send(self.m.MAVLink_set_position_target_local_ned_message(
-            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, r[0], -r[1], -r[2], r[4], -r[5], -r[6],
-            r[8], -r[9], -r[10], -r[3], -r[7]))
+            t_ms, 1, 1, self.m.MAV_FRAME_LOCAL_NED, 0, *ned(r[0:3]), *ned(r[4:7]), *ned(r[8:11]), yaw, yaw_rate))
 
     def poll(self, t: float) -> list:
         """Read what the board sent; returns the new messages (stamped with sim time t)."""
@@ -335,7 +360,7 @@ class MavLink:
                     continue
                 new.append((t, msg))
                 if self.tlog:
-                    self.tlog.write(int(t * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
+                    self.tlog.write(int((self.t0_wall + t) * 1e6).to_bytes(8, "big") + bytes(msg.get_msgbuf()))
         self.messages.extend(new)
         return new
 
@@ -349,10 +374,7 @@ class MavLink:
 # ---------------------------------------------------------------- plant and sensors
 
 
-def body_rates(phi: float, theta: float, dphi: float, dtheta: float, dpsi: float) -> tuple[float, float, float]:
-    """Euler angle rates (Z-Y-X) -> body angular rates p, q, r (what a gyro measures)."""
-    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    return (dphi - st * dpsi, cf * dtheta + sf * ct * dpsi, -sf * dtheta + cf * ct * dpsi)
+from quadgen.codegen.model import body_rates  # noqa: E402  (what the simulated gyro measures)
 
 
 def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_m: float) -> tuple[float, float, float]:
@@ -363,11 +385,6 @@ def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_
     if bench:
         return (-math.sin(theta) * g, math.sin(phi) * math.cos(theta) * g, math.cos(phi) * math.cos(theta) * g)
     return (0.0, 0.0, thrust_over_m)
-
-
-def w2_from_us(us: float, omega_max: float, us_min: float = 1000.0, us_max: float = 2000.0) -> float:
-    """The ESC map the firmware uses (qg_esc_us_from_w2), inverted: pulse width -> w^2."""
-    return max(0.0, (us - us_min) / (us_max - us_min)) * omega_max ** 2
 
 
 @dataclass
@@ -419,25 +436,37 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0):
-        from quadgen.codegen import model
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0,
+                 imu_mount: str = "none", chip: int = 0x68, esc=None):
+        from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
         self.fw, self.law, self.bench = fw, fw.law, bench
+        # the simulated chip as it sits on the frame: body-frame motion in the chip's axes
+        self.imu_mount = imu_mount
+        # the ESCs and motors (quadgen.codegen.esc.EscModel): by default linear from the lowest
+        # pulse, the firmware's default map; give one of their own to see a map that does not match
+        from quadgen.codegen.esc import EscModel
+        self.esc = esc or EscModel(fw.law.config.firmware["esc_us"])
+        self.props = True                      # False: the bring-up's props off (motors turn, no thrust)
+        self.to_chip = imu.matrix(imu_mount).T
         self.quad = self.law.config.quad
         out = Path(out) if out else None
         if out:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
-        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.bin" if out else None,
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.raw" if out else None,
                                log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
         self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
+        if chip != 0x68:                       # another of the MPU family, by its WHO_AM_I
+            self.harness.set("chip", chip)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)
         for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):
             self.harness.set(f"gyro_bias_{axis}", gb)
             self.harness.set(f"acc_bias_{axis}", ab)
-        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench)
+        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench,
+                                    frame=self.law.config.frame)
         self.xp = np.zeros(model.NX + 4)
         self.contact = GroundContact(self.quad, ground_slope_deg)
         self.xp[6:9] = self.contact.attitude(0.0)   # standing on the ground (the rig at rest)
@@ -450,7 +479,8 @@ class Board:
         self.send_heartbeats = True
         self._next_hb = 0.0
         self.events: list[tuple[float, str]] = []
-        self.alloc = np.array(model.allocation_matrix(self.quad), dtype=float)  # eq. 12
+        self.alloc = np.array(model.allocation_matrix(self.quad, self.law.config.frame), dtype=float)  # eq. 12
+        self.motor_pins = tuple(r.pin for r in model.FRAMES[self.law.config.frame].rotors)
         self.rows: list[np.ndarray] = []
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None
@@ -468,11 +498,12 @@ class Board:
         if self.send_heartbeats and self.t >= self._next_hb:
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
-        pwm = self.harness.step(STEP_US, acc, gyro)
+        pwm = self.harness.step(STEP_US, self.to_chip @ np.asarray(acc), self.to_chip @ np.asarray(gyro))
         self.pwm = pwm
         self.link.poll(self.t)
-        omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
-        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
+        omega_max = self.quad["omega_max"]
+        w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 and self.props else 0.0
+                       for us in self.motor_us()])
         if self.command_disturbance.any():
             w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2
@@ -492,6 +523,10 @@ class Board:
         if self.on_step:
             self.on_step(self)
         return pwm
+
+    def motor_us(self) -> tuple[float, ...]:
+        """The pulse on each motor's pin, in motor order (the frame's table)."""
+        return tuple(self.pwm.on_pin(pin) for pin in self.motor_pins)
 
     def _hard_stops(self) -> None:
         """The rig's stops are contact: at a stop the rig cannot rotate further (no tunnelling,
@@ -528,8 +563,8 @@ class Board:
         return False
 
     def faults(self) -> int:
-        hb = self.last("HEARTBEAT")
-        return hb.custom_mode if hb else 0
+        """The fault bitmask: NAMED_VALUE_INT "faults", sent after each HEARTBEAT."""
+        return latest_faults(self.link.messages)
 
     def texts(self) -> list[tuple[float, str]]:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
@@ -725,24 +760,31 @@ class FlightBoard(Board):
         return self.on_step.start
 
 
-def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0) -> Board:
+def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0,
+                 imu_mount: str = "none", esc=None) -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
     boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
+    from quadgen.codegen import imu
     from quadgen.codegen.scenarios import make_scenario
-    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]),
-                        ground_slope_deg=ground_slope_deg)
+    # acc_offset is in the body's axes (the firmware subtracts it after turning the counts); the
+    # chip's own bias is in the chip's
+    bias = imu.matrix(imu_mount).T @ np.asarray(fw.law.config.estimator["acc_offset"])
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(bias), ground_slope_deg=ground_slope_deg,
+                        imu_mount=imu_mount, esc=esc)
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
 
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float | None = None,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
-            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, ground_slope_deg: float = 0.0) -> PilRun:
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, ground_slope_deg: float = 0.0,
+            imu_mount: str = "none", esc=None) -> PilRun:
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written).
     ground_slope_deg: the ground the vehicle stands on (nose up positive; on the bench, the pitch
-    the rig rests at), see GroundContact."""
+    the rig rests at), see GroundContact; imu_mount: how the simulated chip sits (an [imu]
+    rotation name); esc: the simulated ESCs and motors (quadgen.codegen.esc.EscModel)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
     spec = SCENARIOS[scenario]
@@ -754,8 +796,8 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         raise PilError(f"scenario {scenario} needs a firmware built in {spec.mode} mode, "
                        f"this one is in {fw.mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = (flight_board(fw, out, ground_slope_deg) if flight_mode else
-             Board(fw, bench=spec.rig, out=out, ground_slope_deg=ground_slope_deg))
+    board = (flight_board(fw, out, ground_slope_deg, imu_mount, esc) if flight_mode else
+             Board(fw, bench=spec.rig, out=out, ground_slope_deg=ground_slope_deg, imu_mount=imu_mount, esc=esc))
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None
@@ -807,7 +849,7 @@ def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: f
     from quadgen.codegen import model
     from quadgen.codegen.sim import PlantStepper, plant_param_vector
     q = law.config.quad
-    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True)
+    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True, frame=law.config.frame)
     xp = np.zeros(model.NX + 4)
     mem = np.asarray(law.initial_memory(), dtype=float).ravel()
     u1 = q["m"] * q["g"]

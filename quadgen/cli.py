@@ -14,7 +14,8 @@ from quadgen import __version__
 from quadgen.errors import QuadgenError
 
 # Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
-COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "plot", "robust", "bench")
+COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "param", "plot", "robust", "bench",
+            "frame", "motor-test")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -33,9 +34,9 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"quadgen.commands.{name}")
+            module = importlib.import_module(f"quadgen.commands.{name.replace('-', '_')}")
         except ModuleNotFoundError as exc:
-            if exc.name == f"quadgen.commands.{name}":
+            if exc.name == f"quadgen.commands.{name.replace('-', '_')}":
                 continue
             raise
         module.register(sub)

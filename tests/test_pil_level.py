@@ -99,21 +99,8 @@ def _level_cli(board, *args):
     """`quadgen level --port <the PIL board's pty> ARGS`, the board stepped while it runs. The
     board's answers take ~1 s of board time, which simavr on a loaded machine stretches past the
     real-time defaults: the waits get --timeout 30 (wall-clock seconds)."""
-    import os
-    import subprocess
-    import sys
-    cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "level", "--port", board.harness.pty,
-                            "--wait", "30", "--timeout", "30", *args], stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    t_end = board.t + 60.0
-    try:
-        while cli.poll() is None and board.t < t_end:
-            board.run_for(0.05)
-        stdout, stderr = cli.communicate(timeout=30)
-    finally:
-        if cli.poll() is None:
-            cli.kill()
-    return cli.returncode, stdout, stderr
+    from pil_support import cli_on_board
+    return cli_on_board(board, "level", "--wait", "30", "--timeout", "30", *args)
 
 
 def test_quadgen_level_writes_the_measured_offset_into_a_config(fw, tmp_path):
@@ -194,9 +181,11 @@ def _offsets(board):
 
 
 def _rest_attitude(board, seconds=0.5):
-    """Mean roll, pitch (deg) of the ATTITUDE frames of the last `seconds`, the board still and level."""
-    a = [m for t, m in board.link.messages if m.get_type() == "ATTITUDE" and t >= board.t - seconds]
-    return np.degrees([np.mean([m.roll for m in a]), np.mean([m.pitch for m in a])])
+    """Mean phi, theta (deg, the model's frame) of the ATTITUDE frames of the last `seconds`, the
+    board still and level."""
+    from quadgen.host.mavframe import attitude_model
+    a = [attitude_model(m) for t, m in board.link.messages if m.get_type() == "ATTITUDE" and t >= board.t - seconds]
+    return np.degrees([np.mean([m[0] for m in a]), np.mean([m[1] for m in a])])
 
 
 def _boot_at_rest(fw, eeprom, seconds=3.0):

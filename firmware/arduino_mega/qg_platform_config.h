@@ -85,6 +85,13 @@
 #ifndef QG_ESC_HZ
 #define QG_ESC_HZ 400
 #endif
+/* Bring-up motor test (qg_motortest.c; quadgen motor-test reads these too) */
+#ifndef QG_MOTOR_TEST_MAX_PCT
+#define QG_MOTOR_TEST_MAX_PCT 30.0f   /* highest throttle a test may ask, % of the ESC range */
+#endif
+#ifndef QG_MOTOR_TEST_MAX_MS
+#define QG_MOTOR_TEST_MAX_MS 5000UL   /* longest test */
+#endif
 
 /* Safety ([firmware] tilt_limit_deg in qg_params.h) */
 #ifndef QG_TILT_LIMIT_DEG
@@ -98,7 +105,8 @@
 #define QG_ARM_LEVEL_DEG 5.0f   /* arming only while |roll|, |pitch| below this */
 #endif
 #ifndef QG_HEARTBEAT_TIMEOUT_MS
-#define QG_HEARTBEAT_TIMEOUT_MS 1500   /* host (sysid 255) heartbeat loss -> disarm; 0 = off */
+#define QG_HEARTBEAT_TIMEOUT_MS 1500   /* ground-station heartbeat loss -> disarm; 0 = off (the default of
+                                          the FW_HB_TIMEOUT parameter, qg_mav_gen.h) */
 #endif
 
 /* [firmware] mode. Bench mode (1): attitude loops only (qg_attitude_step); thrust from
@@ -134,9 +142,6 @@
 #ifndef QG_MAV_COMPID
 #define QG_MAV_COMPID 1
 #endif
-#ifndef QG_MAV_GCS_SYSID
-#define QG_MAV_GCS_SYSID 255
-#endif
 #ifndef QG_UART_BAUD
 #define QG_UART_BAUD 115200UL
 #endif
@@ -150,7 +155,7 @@
 #define QG_RX_RING 256          /* power of two, at most 256 (uint8_t indices); holds the longest frame accepted (145 bytes) to rescan it */
 #endif
 
-/* fault bits (HEARTBEAT.custom_mode) */
+/* fault bits (NAMED_VALUE_INT "faults", sent after each HEARTBEAT) */
 #define QG_FAULT_IMU_TIMEOUT 1u
 #define QG_FAULT_IMU_NACK 2u
 #define QG_FAULT_WHOAMI 4u

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
                                       add_numeric_argument, add_out_argument, add_params_argument)
-from quadgen.commands._numbers import STEP_DEGREES, number
+from quadgen.commands._numbers import STEP_DEGREES, number, rotation
 from quadgen.firmware import GROUND_SLOPE_MAX_DEG
 
 GROUND_SLOPE_DEG = number(-GROUND_SLOPE_MAX_DEG, GROUND_SLOPE_MAX_DEG, low_open=False, what="a slope in degrees")
@@ -29,6 +29,9 @@ def register(sub) -> None:
                         "pitch the rig rests at (default: 0)")
     add_params_argument(p)
     add_firmware_rate_argument(p, what="loop rate built into the firmware")
+    p.add_argument("--imu-mount", type=rotation, default="none", metavar="ROTATION",
+                   help="how the simulated MPU-6050 sits on the frame, an ArduPilot board rotation in lower case "
+                        "(default: none); the firmware flies it when [imu] rotation says the same")
     add_out_argument(p, "runs/pil")
     add_json_argument(p)
     p.set_defaults(func=run)
@@ -50,7 +53,7 @@ def run(args) -> int:
                         log=None if args.json else print)
     args.ctrl_rate = fw.rate_hz
     run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, out=out, amplitude_deg=args.amplitude, fw=fw,
-                   ground_slope_deg=args.ground_slope)
+                   ground_slope_deg=args.ground_slope, imu_mount=args.imu_mount)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
@@ -66,8 +69,8 @@ def run(args) -> int:
             flight.state[tail, 6] ** 2 + flight.state[tail, 7] ** 2))))}
     timing = {n: v for n in ("c_imu", "c_est", "c_law", "c_mix", "c_tlm", "c_loop")
               for _, v in run_.named(n)[-1:]}
-    hb = run_.messages("HEARTBEAT")
-    faults = int(hb[-1][1].custom_mode) if hb else 0
+    from quadgen.pil.driver import latest_faults
+    faults = latest_faults(run_.telemetry)
     summary = flight_summary(flight, metrics, source="pil", numeric=args.numeric, firmware=str(fw.elf),
                              flash_bytes=fw.flash, ram_bytes=fw.ram, firmware_rate_hz=args.ctrl_rate,
                              arm_time_s=run_.arm_time, takeoff_time_s=run_.takeoff_time,
