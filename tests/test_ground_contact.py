@@ -45,7 +45,7 @@ def test_the_vehicle_stands_on_the_slope_nose_up(quad):
 
 
 def test_below_the_weight_share_nothing_moves(quad):
-    g, alloc = GroundContact(quad, SLOPE), np.array(model.allocation_matrix(quad), dtype=float)
+    g, alloc = GroundContact(quad, SLOPE), np.array(model.allocation_matrix(quad, load_config().frame), dtype=float)
     weight_n = quad["m"] * quad["g"] * math.cos(math.radians(SLOPE))
     before = _state(quad, 0.0, x6=0.0, x7=-math.radians(SLOPE), x8=0.2)
     after = _state(quad, 0.999 * weight_n, x0=0.01, x2=-0.002, x5=-0.3, x7=0.1, x10=2.0, x11=-1.0)
@@ -55,7 +55,7 @@ def test_below_the_weight_share_nothing_moves(quad):
 
 
 def test_thrust_above_the_weight_share_lifts_off_and_the_step_flies(quad):
-    g, alloc = GroundContact(quad, SLOPE), np.array(model.allocation_matrix(quad), dtype=float)
+    g, alloc = GroundContact(quad, SLOPE), np.array(model.allocation_matrix(quad, load_config().frame), dtype=float)
     weight_n = quad["m"] * quad["g"] * math.cos(math.radians(SLOPE))
     before = _state(quad, 0.0, x7=-math.radians(SLOPE))
     after = _state(quad, 1.001 * weight_n, x2=1e-6, x5=1e-3, x7=-0.07)
@@ -68,7 +68,7 @@ def test_thrust_above_the_weight_share_lifts_off_and_the_step_flies(quad):
 
 
 def test_a_step_ending_below_the_ground_is_a_touchdown(quad):
-    g, alloc = GroundContact(quad, SLOPE), np.array(model.allocation_matrix(quad), dtype=float)
+    g, alloc = GroundContact(quad, SLOPE), np.array(model.allocation_matrix(quad, load_config().frame), dtype=float)
     before = _state(quad, 1.0, x0=0.5, x2=0.05, x5=-1.0)
     after = _state(quad, 1.0, x0=0.5, x2=0.0, x5=-1.0, x6=0.1, x9=1.0)      # under the plane z = x tan(slope)
     assert g.apply(before, after, alloc, np.zeros(6), grounded=False)
