@@ -12,7 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from quadgen.codegen import robust
+from quadgen.codegen import registry, robust
 from quadgen.codegen.robust_report import format_table
 
 TARGET_S, TARGET_RUNS = 300.0, 3000  # 1,000 runs x 3 laws in 5 minutes
@@ -32,13 +32,13 @@ def main() -> None:
         raise SystemExit(f"{out / robust.RUNS_FILE} exists: the benchmark needs a fresh folder")
     settings = robust.make_settings(mismatch=args.mismatch, wind=args.wind, noise=args.noise)
     start = time.perf_counter()
-    summary = robust.sweep(settings, robust.LAWS, args.runs, out, workers=args.workers)
+    summary = robust.sweep(settings, registry.LAWS, args.runs, out, workers=args.workers)
     wall = time.perf_counter() - start
-    flown = args.runs * len(robust.LAWS)
+    flown = args.runs * len(registry.LAWS)
     rate = flown / wall
     projected = TARGET_RUNS / rate
     print(format_table(summary))
-    print(f"\n{flown} runs ({args.runs} x {len(robust.LAWS)} laws, 60 s seed flights at 1 kHz control, RK4 at "
+    print(f"\n{flown} runs ({args.runs} x {len(registry.LAWS)} laws, 60 s seed flights at 1 kHz control, RK4 at "
           f"100 us) on {args.workers} workers ({os.cpu_count()} cores): wall {wall:.1f} s, {rate:.2f} runs/s "
           f"(includes the law builds and the reports)")
     print(f"target: {TARGET_RUNS} runs in {TARGET_S:.0f} s; projected {projected:.0f} s for {TARGET_RUNS} runs = "

@@ -14,7 +14,18 @@ import tomllib
 
 from quadgen.codegen.params import default_config_path
 
-BASE = tomllib.loads(default_config_path().read_text())
+def _base() -> dict:
+    """The bundled config with every registered law's default gains as its [gains.<law>] sections."""
+    import copy
+
+    from quadgen.codegen import registry
+    doc = tomllib.loads(default_config_path().read_text())
+    doc["gains"] = {r.key: copy.deepcopy(dict(r.defaults)) for r in registry.records()}
+    return doc
+
+
+BASE = _base()
+UNKNOWN_LAW = "no_such_law"
 
 
 def _value(v) -> str:
@@ -89,8 +100,8 @@ def mutate(doc, place, how):
         doc["motors"] = {"kv": 900.0}
         return ["[motors]"]
     if how == "unknown law":
-        doc.setdefault("gains", {})["pid"] = {"z": [1.0, 1.0, 1.0]}
-        return ["[gains.pid]"]
+        doc.setdefault("gains", {})[UNKNOWN_LAW] = {"z": [1.0, 1.0, 1.0]}
+        return [f"[gains.{UNKNOWN_LAW}]"]
     if how == "unknown key":
         table["bogus_key"] = 1.0
         return ["bogus_key"]

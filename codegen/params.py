@@ -2,7 +2,9 @@
 
 One schema describes every section and key; anything outside it is refused with one line
 naming the key. A user file's [quad] must be complete (a vehicle is described whole); every
-other section overlays the defaults of the bundled os4.toml key by key.
+other section overlays the defaults of the bundled os4.toml key by key. The gain sections
+[gains.<law>] and their defaults are the law registry's (codegen/registry.py): each law's own
+schema validates its section.
 """
 from __future__ import annotations
 
@@ -19,7 +21,6 @@ from quadgen.errors import ConfigError
 
 QUAD_KEYS = ("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")
 CHANNELS = ("z", "xy", "phi", "theta", "psi")
-LAWS = ("backstepping", "fl-lqi", "smc")
 
 
 def default_config_path() -> Path:
@@ -193,7 +194,7 @@ def pulse_range(where: str, value: Any) -> tuple[int, int]:
     return lo, hi
 
 
-# section -> key -> validator. Nested gain tables are "gains.<law>".
+# section -> key -> validator. The gain tables "gains.<law>" are the registry's (gain_sections()).
 SCHEMA: dict[str, dict[str, Validator]] = {
     "quad": {key: positive for key in QUAD_KEYS},
     "controller": {
@@ -203,9 +204,6 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "min_thrust_ratio": unit_interval,
         "min_cos_tilt": unit_interval,
     },
-    "gains.backstepping": {ch: positive_triple for ch in CHANNELS},
-    "gains.smc": {"switch": smc_switch, "boundary": positive, **{ch: smc_channel for ch in CHANNELS}},
-    "gains.fl_lqi": {ch: lqi_weights for ch in CHANNELS},
     "estimator": {
         "tau_s": estimator_tau,
         "acc_rate_hz": acc_rate,
@@ -247,7 +245,13 @@ class Config:
     source: str = "os4.toml (default)"
 
     def law_gains(self, law: str) -> dict[str, Any]:
-        return self.gains[law_key(law)]
+        """The gains law `law` flies: its record's defaults overlaid by this config's [gains.<law>]
+        (a law registered after the config was loaded, a user's file, gets them here)."""
+        from quadgen.codegen import registry
+        rec = registry.record(law)
+        if rec.key in self.gains:
+            return self.gains[rec.key]
+        return rec.gains(origin=self.source)
 
 
 def with_firmware_mode(cfg: Config, mode: str | None) -> Config:
@@ -258,10 +262,15 @@ def with_firmware_mode(cfg: Config, mode: str | None) -> Config:
 
 
 def law_key(law: str) -> str:
-    """The config section name of a law ("fl-lqi" -> "fl_lqi")."""
-    if law not in LAWS:
-        raise ConfigError(f"unknown law {law!r}: choose one of {', '.join(LAWS)}")
-    return law.replace("-", "_")
+    """The config section name of a law ("fl-lqi" -> "fl_lqi"); LawError for an unknown law."""
+    from quadgen.codegen import registry
+    return registry.record(law).key
+
+
+def gain_sections() -> dict[str, Any]:
+    """{"gains.<key>": record} of every registered law."""
+    from quadgen.codegen import registry
+    return {f"gains.{r.key}": r for r in registry.records()}
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -286,9 +295,10 @@ def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, A
                 sections[f"gains.{law}"] = table
         else:
             sections[name] = body
+    gains = gain_sections()
     for name, body in sections.items():
-        if name not in SCHEMA:
-            allowed = ", ".join(f"[{s}]" for s in SCHEMA)
+        if name not in SCHEMA and name not in gains:
+            allowed = ", ".join(f"[{s}]" for s in (*SCHEMA, *gains))
             raise ConfigError(f"{origin}: unknown section [{name}] (allowed: {allowed})")
         if not isinstance(body, dict):
             raise ConfigError(f"{origin}: [{name}] must be a table of keys")
@@ -296,6 +306,9 @@ def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, A
 
 
 def _validate_section(name: str, body: dict[str, Any], origin: str) -> dict[str, Any]:
+    if name.startswith("gains."):
+        from quadgen.codegen.registry import validate_gains
+        return validate_gains(gain_sections()[name], body, origin)
     schema = SCHEMA[name]
     clean = {}
     for key, value in body.items():
@@ -341,6 +354,8 @@ def load_config(path: str | Path | None = None) -> Config:
     default_path = default_config_path()
     merged = {name: _validate_section(name, body, default_path.name)
               for name, body in _flatten_sections(_read_toml(default_path), default_path.name).items()}
+    for name, rec in gain_sections().items():  # every law's defaults, from its registry record
+        merged[name] = rec.gains()
     origin = "os4.toml (default)"
     if path is not None:
         path = Path(path)

@@ -33,7 +33,8 @@ from typing import Callable, Iterable, Iterator
 import numpy as np
 
 from quadgen.codegen import wind as windmod
-from quadgen.codegen.params import LAWS, Config, load_config
+from quadgen.codegen import registry
+from quadgen.codegen.params import Config, load_config
 from quadgen.codegen.sim import ROTOR_LAG_MIN
 from quadgen.errors import ConfigError, ToolchainError
 
@@ -136,11 +137,8 @@ def parse_executor(value: str) -> str:
 
 
 def selected(law: str) -> tuple[str, ...]:
-    if law == "all":
-        return LAWS
-    if law not in LAWS:
-        raise ConfigError(f"unknown law {law!r}: choose one of {', '.join(LAWS)}, all")
-    return (law,)
+    """The law names of --law (all, a name, or a law file's path); LawError if unknown."""
+    return registry.selected(law)
 
 
 # --- the draw ------------------------------------------------------------------------------
@@ -206,6 +204,7 @@ class Job:
     key: str
     law: str
     run: int
+    spec: str = ""   # what a worker builds the law from: its name, or its file (registry.spec)
 
 
 _LAWS: dict[tuple, object] = {}
@@ -223,6 +222,7 @@ def _law(name: str, params: str | None):
     key = ("law", name, params)
     if key not in _LAWS:
         from quadgen.codegen.laws import build_law
+        registry.record(name)  # a law file first: its [gains.<law>] section is then known to the config
         _LAWS[key] = build_law(name, _config(params))
     return _LAWS[key]
 
@@ -305,7 +305,7 @@ def _clean(value):
 def run_job(job: Job) -> dict:
     """Fly one job; the record appended to runs.jsonl."""
     start = time.perf_counter()
-    flight, d = fly(job.settings, job.law, job.run)
+    flight, d = fly(job.settings, job.spec or job.law, job.run)
     metrics, reasons = evaluate(flight, _config(job.settings.params))
     return _clean({"key": job.key, "law": job.law, "run": job.run, "ok": not reasons, "reasons": reasons,
                    "metrics": metrics, "draw": d.describe(), "seconds": time.perf_counter() - start})
@@ -349,7 +349,7 @@ def read_records(path: Path, key: str | None = None) -> list[dict]:
 
 def plan(settings: Settings, laws: Iterable[str], runs: int, done: set[tuple[str, int]], key: str) -> list[Job]:
     """The jobs still to fly, run by run (each run's laws together)."""
-    return [Job(settings, key, law, k) for k in range(runs) for law in laws if (law, k) not in done]
+    return [Job(settings, key, law, k, registry.spec(law)) for k in range(runs) for law in laws if (law, k) not in done]
 
 
 def _ignore_sigint() -> None:

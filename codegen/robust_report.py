@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from quadgen.atomic import atomic_write
+from quadgen.codegen import registry
 
 AXES = ("x", "y", "z")
 PERCENTILES = (50, 90, 99)
@@ -35,6 +36,18 @@ def smc_predicted_offset(delta: np.ndarray, gains, boundary: float, g: float) ->
     linear = need / (c * (K + Q / boundary))
     outside = np.abs(need) > Q + K * boundary
     return np.where(outside, (need - Q * np.sign(need)) / (c * K), linear)
+
+
+def smc_offset_check(records: list[dict], gains, g: float) -> dict:
+    """The sliding mode's steady z offset against its reaching-law prediction (steady runs)."""
+    measured = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in records if _steady(r)]
+    if not measured:
+        return {}
+    d, z = np.array(measured).T
+    pred = smc_predicted_offset(d, gains["z"], gains["boundary"], g)
+    return {"predicted": ("e = (g delta - Q sgn delta)/(c K) outside the boundary layer, "
+                          "g delta/(c (K + Q/boundary)) inside; delta = (m/m0)/(b/b0) - 1"),
+            "prediction_rms_error_cm": float(np.sqrt(np.mean((z - pred) ** 2)) * 100)}
 
 
 def _percentiles(values: list[float]) -> dict:
@@ -81,15 +94,9 @@ def summarise(records: list[dict], laws, runs: int, settings, cfg, key: str) -> 
             "z_offset": _offset_fit(recs),
             "failures": [{"run": r["run"], "reasons": r["reasons"], "draw": r["draw"]} for r in failures],
         }
-        if law == "smc" and recs:
-            g = cfg.gains["smc"]
-            measured = [(thrust_mismatch(r), r["metrics"]["mean_z"]) for r in recs if _steady(r)]
-            if measured:
-                d, z = np.array(measured).T
-                pred = smc_predicted_offset(d, g["z"], g["boundary"], cfg.quad["g"])
-                entry["z_offset"]["predicted"] = ("e = (g delta - Q sgn delta)/(c K) outside the boundary layer, "
-                                                  "g delta/(c (K + Q/boundary)) inside; delta = (m/m0)/(b/b0) - 1")
-                entry["z_offset"]["prediction_rms_error_cm"] = float(np.sqrt(np.mean((z - pred) ** 2)) * 100)
+        rec = registry.record(law)
+        if rec.report is not None and recs:
+            entry["z_offset"].update(rec.report(entry, recs, cfg))
         per_law[law] = entry
     return {"key": key, "runs_requested": runs, "settings": asdict(settings), "config": cfg.source,
             "tilt_limit_deg": _tilt_limit(cfg), "laws": per_law}

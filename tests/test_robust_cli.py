@@ -27,7 +27,7 @@ BAD = [
     (["--runs", "3", "--seed", "-4"], "--seed must be >= 0, got -4"),
     (["--runs", "3", "--duration", "0"], "--duration must be > 0"),
     (["--runs", "3", "--rotor-lag", "-5"], "--rotor-lag must be >= 0"),
-    (["--runs", "3", "--law", "pid"], "unknown law 'pid'"),
+    (["--runs", "3", "--law", "nosuchlaw"], "unknown law 'nosuchlaw'"),
     (["--runs", "3", "--params", "/nonexistent/params.toml"], "no such file"),
 ]
 
@@ -136,9 +136,7 @@ def test_ctrl_c_stops_the_pool_cleanly_and_the_rerun_resumes(tmp_path):
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_a_law_that_cannot_be_built_writes_nothing(tmp_path, capsys, workers):
     from quadgen.codegen.params import default_config_path
-    text = default_config_path().read_text().replace("psi = { Q = [100.0, 5.0, 10.0], R = 1.0 }",
-                                                     "psi = { Q = [0.0, 0.0, 0.0], R = 1.0 }")
-    assert "Q = [0.0, 0.0, 0.0]" in text
+    text = default_config_path().read_text() + "\n[gains.fl_lqi]\npsi = { Q = [0.0, 0.0, 0.0], R = 1.0 }\n"
     params = tmp_path / "p.toml"
     params.write_text(text)
     out = tmp_path / "out"

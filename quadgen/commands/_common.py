@@ -3,15 +3,35 @@ from __future__ import annotations
 
 import argparse
 
-from quadgen.codegen.params import LAWS
+from quadgen.codegen import registry
 from quadgen.codegen.scenarios import SCENARIOS
 from quadgen.commands._numbers import CTRL_RATE_HZ, FLIGHT_SECONDS
 
 
+def law_spec(allow_all: bool):
+    """argparse type of --law: a registered law, `all`, or a Python file defining LAW (loaded and
+    registered here, before the config is read, so its [gains.<law>] section is known)."""
+    def parse(value: str) -> str:
+        if value == registry.ALL and allow_all:
+            return value
+        try:
+            # a file's law stays its path: a subprocess (build for flash, robust's workers) loads it again
+            return registry.spec(registry.record(value).name)
+        except registry.LawError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parse.__name__ = "law"
+    return parse
+
+
+def law_metavar(allow_all: bool = True) -> str:
+    return "{" + ",".join((*registry.LAWS, *((registry.ALL,) if allow_all else ()))) + "} or FILE.py"
+
+
 def add_law_argument(parser: argparse.ArgumentParser, allow_all: bool = True, default: str | None = None) -> None:
-    choices = (*LAWS, "all") if allow_all else LAWS
-    parser.add_argument("--law", choices=choices, default=default, required=default is None,
-                        help="control law" + (" (all: the three side by side)" if allow_all else ""))
+    parser.add_argument("--law", type=law_spec(allow_all), default=default, required=default is None,
+                        metavar=law_metavar(allow_all),
+                        help="control law: a name, or a Python file defining LAW = LawRecord(...) "
+                             "(docs/extending.md)" + (f"; all: the {len(registry.LAWS)} side by side" if allow_all else ""))
 
 
 def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> None:
@@ -25,4 +45,4 @@ def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> N
 
 
 def selected_laws(law: str) -> tuple[str, ...]:
-    return LAWS if law == "all" else (law,)
+    return registry.selected(law)

@@ -5,6 +5,7 @@ Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's
 against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
 
+from quadgen.commands._common import add_law_argument, selected_laws
 from quadgen.commands._numbers import count, number
 
 
@@ -12,7 +13,7 @@ def register(sub) -> None:
     p = sub.add_parser("bench", help="cycles per law step on the ATmega2560 in simavr, vs CasADi's generated C",
                        description="Compile each law's generated C (float, fixed) and CasADi's own "
                                    "Function.generate C with avr-gcc -Os, run them in simavr and count cycles.")
-    p.add_argument("--law", choices=("backstepping", "fl-lqi", "smc", "all"), default="all")
+    add_law_argument(p, default="all")
     p.add_argument("--numeric", choices=("float", "fixed", "all"), default="all")
     p.add_argument("--params", metavar="FILE", help="TOML configuration (default: the bundled OS4 quadrotor)")
     p.add_argument("--out", metavar="DIR", default="runs/bench", help="work folder (default: runs/bench)")
@@ -59,11 +60,11 @@ def run(args) -> int:
         return run_other(args)
 
     from quadgen.codegen.chipbench import bench
-    from quadgen.codegen.laws import LAWS, build_law
+    from quadgen.codegen.laws import build_law
     from quadgen.codegen.params import load_config
 
     cfg = load_config(args.params)
-    names = LAWS if args.law == "all" else (args.law,)
+    names = selected_laws(args.law)
     numerics = ["float", "fixed"] if args.numeric == "all" else [args.numeric]
     step = "attitude" if args.attitude else "step"
     rows = bench([build_law(n, cfg) for n in names], numerics, Path(args.out), step, profile=args.profile)
@@ -84,8 +85,6 @@ def run(args) -> int:
 def run_other(args) -> int:
     import json
 
-    from quadgen.codegen.laws import LAWS
-
     if args.sim:
         from quadgen.codegen import simbench
         result = simbench.run(repeats=args.repeats)
@@ -93,7 +92,7 @@ def run_other(args) -> int:
         return 0
     if args.loop:
         from quadgen.pil.loopbench import format_loop_rows, loop_rows
-        laws = LAWS if args.law == "all" else (args.law,)
+        laws = selected_laws(args.law)
         numerics = ("float", "fixed") if args.numeric == "all" else (args.numeric,)
         rows = loop_rows(laws, numerics, args.seconds, mode=args.mode)
         print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))

@@ -5,14 +5,15 @@ from quadgen.commands._numbers import BAUD, WAIT_SECONDS
 
 
 def register(subparsers) -> None:
-    from quadgen.codegen.params import LAWS
+    from quadgen.commands._common import law_metavar, law_spec
 
     p = subparsers.add_parser(
         "flash", help="flash the MEGA 2560 (arduino-cli, else avrdude) from --hex FILE or --law L",
         description="Upload through the stk500v2 bootloader: arduino-cli upload --fqbn arduino:avr:mega:cpu=atmega2560 "
                     "when installed, else avrdude -c wiring -p m2560 -b 115200 -D -U flash:w:FILE:i.")
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--law", choices=LAWS, help="build this law first (quadgen build), then flash it")
+    src.add_argument("--law", type=law_spec(False), metavar=law_metavar(False),
+                     help="build this law first (quadgen build), then flash it")
     src.add_argument("--hex", metavar="FILE", help="flash this Intel HEX file")
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="--law: numeric back end")
     p.add_argument("--build-dir", default="build", help="--law: build output folder (default: build)")

@@ -1,6 +1,7 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
 
+from quadgen.commands._common import add_law_argument
 from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
@@ -14,7 +15,7 @@ def register(sub) -> None:
                        description="Build the firmware (generated law + MEGA platform), run it in simavr as an "
                                    "atmega2560 at 16 MHz against the plant in lock step, arm it over MAVLink and "
                                    "fly the scenario. Writes the sim CSV/JSON plus the firmware's telemetry log.")
-    p.add_argument("--law", choices=("backstepping", "fl-lqi", "smc"), required=True, help="control law")
+    add_law_argument(p, allow_all=False)
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
     p.add_argument("--scenario", choices=PIL_SCENARIOS, default="bench-pitch-step",
                    help="bench-pitch-step, bench-roll-step (test rig, translation locked), hover (free flight, "

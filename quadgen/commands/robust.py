@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from quadgen.codegen.params import LAWS
+from quadgen.commands._common import add_law_argument
 
 
 def register(sub) -> None:
@@ -12,8 +12,7 @@ def register(sub) -> None:
                        description="Fly N random draws of the true plant (and wind, noise) with each law on the "
                                    "seed scenario; results are appended to DIR/runs.jsonl as they finish, so an "
                                    "interrupted sweep resumes.")
-    p.add_argument("--law", default="all", metavar="{" + ",".join((*LAWS, "all")) + "}",
-                   help="control law (default: all)")
+    add_law_argument(p, default="all")
     p.add_argument("--runs", required=True, metavar="N", help="number of draws per law")
     p.add_argument("--mismatch", default="0.2", metavar="F",
                    help="true m, Ixx, Iyy, Izz, b, d uniform within +-F of the model (default 0.2)")
