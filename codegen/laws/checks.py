@@ -105,6 +105,23 @@ def full_step_law(rec, full, cfg, rate: float, limits):
                memory_init=init, memory_range=rng, origin=rec.origin)
 
 
+def _op_names() -> dict[int, str]:
+    return {getattr(ca, n): n[3:].lower() for n in dir(ca) if n.startswith("OP_") and isinstance(getattr(ca, n), int)}
+
+
+def unsupported(rec, fn) -> None:
+    """The first operation the emitter does not take, named with its place (instruction k of fn)."""
+    from quadgen.codegen.emit.walk import OPS
+    if not fn.is_a("SXFunction"):
+        return  # walk names that
+    passing = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, *OPS}
+    for k in range(fn.n_instructions()):
+        code = fn.instruction_id(k)
+        if code not in passing:
+            raise _error(rec, f"{fn.name()}: instruction {k} is {_op_names().get(code, f'op {code}')!r}, which the "
+                              f"emitter does not support (supported: {', '.join(sorted(n for n, _ in OPS.values()))})")
+
+
 def check_law(rec, law) -> None:
     """A law from outside the package: finite gains, emittable Functions, finite outputs at hover."""
     from quadgen.codegen.emit.walk import walk
@@ -112,6 +129,7 @@ def check_law(rec, law) -> None:
 
     finite_gains(law.channel_gains, f"{rec.origin}: law {rec.name}: gain")
     for fn in (law.step, law.attitude_step):
+        unsupported(rec, fn)
         try:
             walk(fn)
         except QuadgenError as exc:
