@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from quadgen.codegen import model
+from quadgen.codegen import model, registry
 from quadgen.codegen.laws import MEMORY_NAMES
 from quadgen.codegen.laws.cascade import ROTOR_MEMORY
 
@@ -84,21 +84,27 @@ def assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed):
 @pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
 @pytest.mark.parametrize("channel", list(ATTITUDE))
 def test_attitude_channel_closed_loop(laws, law_name, channel):
-    law = laws[law_name]
+    attitude_closed_loop(laws[law_name], channel, designed_residual)
+
+
+@pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
+@pytest.mark.parametrize("axis", list(POSITION))
+def test_position_channel_closed_loop(laws, law_name, axis):
+    position_closed_loop(laws[law_name], axis, designed_residual)
+
+
+def attitude_closed_loop(law, channel, residual):
     X, ref, mem = symbols()
     cmd, _ = law.step(X, ref, mem)
     acc = model.dynamics(X, cmd[:4], rotor_sum(mem), law.config.quad)
     i_state, i_mem = ATTITUDE[channel]
     angle_ref = {"phi": cmd[4], "theta": cmd[5], "psi": ref[3]}[channel]
     e, de = angle_ref - X[i_state], -X[i_state + 3]
-    res = designed_residual(law, channel, e, de, 0.0, mem[i_mem], acc[i_state + 3])
+    res = residual(law, channel, e, de, 0.0, mem[i_mem], acc[i_state + 3])
     assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed=1)
 
 
-@pytest.mark.parametrize("law_name", ["backstepping", "smc", "fl-lqi"])
-@pytest.mark.parametrize("axis", list(POSITION))
-def test_position_channel_closed_loop(laws, law_name, axis):
-    law = laws[law_name]
+def position_closed_loop(law, axis, residual):
     X, ref, mem = symbols()
     cmd, _ = law.step(X, ref, mem)
     # The attitude loop has converged: fly the model at the commanded attitude.
@@ -108,8 +114,30 @@ def test_position_channel_closed_loop(laws, law_name, axis):
     i_state, i_mem, key = POSITION[axis]
     e = ref[i_state] - X[i_state]
     de = ref[4 + i_state] - X[3 + i_state]
-    res = designed_residual(law, key, e, de, ref[8 + i_state], mem[i_mem], acc[3 + i_state])
+    res = residual(law, key, e, de, ref[8 + i_state], mem[i_mem], acc[3 + i_state])
     assert_residual_vanishes(law, X, ref, mem, res, cmd, acc, seed=2)
+
+
+def nu_residual(law, ch_key, e, de, ddref, chi, acc):
+    """The channel's acceleration in the closed loop against the nu its design asks for."""
+    rec = registry.record(law.name)
+    built = rec.channels(law.config.law_gains(law.name), law.dt)
+    design = built[0] if isinstance(built, tuple) else built
+    return acc - design.virtual_accel(ch_key, e, de, ddref, chi)
+
+
+CHANNEL_DESIGNS = [r.name for r in registry.records() if r.channels is not None]
+
+
+@pytest.mark.parametrize("law_name", [*CHANNEL_DESIGNS, "example (a user's file)"])
+@pytest.mark.parametrize("channel", [*ATTITUDE, *POSITION])
+def test_every_channel_design_gives_each_channel_its_nu(laws, config, example_law, law_name, channel):
+    """For any channel design in the registry (and one from a user's file): the model's closed loop
+    with the cascade built around it has exactly the design's nu on every channel."""
+    from quadgen.codegen.laws import build_law
+    law = laws[law_name] if law_name in laws else build_law(str(example_law), config)
+    check = attitude_closed_loop if channel in ATTITUDE else position_closed_loop
+    check(law, channel, nu_residual)
 
 
 @pytest.fixture(scope="module")
@@ -127,5 +155,5 @@ def integral_smc(config):
 @pytest.mark.parametrize("channel", [*ATTITUDE, *POSITION])
 def test_integral_sliding_surface_closed_loop(integral_smc, channel):
     """With s = c e + de + lambda chi the reaching law still holds exactly (chi' = e)."""
-    test = test_attitude_channel_closed_loop if channel in ATTITUDE else test_position_channel_closed_loop
-    test({"smc": integral_smc}, "smc", channel)
+    test = attitude_closed_loop if channel in ATTITUDE else position_closed_loop
+    test(integral_smc, channel, designed_residual)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -26,14 +25,6 @@ def user_law(tmp_path: Path, text: str, name: str) -> Path:
     folder.mkdir(exist_ok=True)
     path = folder / name
     path.write_text(text)
-    return path
-
-
-@pytest.fixture(scope="module")
-def example_law(tmp_path_factory) -> Path:
-    """The documented example, copied outside the package (a name is registered once per process)."""
-    path = tmp_path_factory.mktemp("user") / "my_law.py"
-    shutil.copyfile(EXAMPLE, path)
     return path
 
 
