@@ -46,6 +46,9 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
+    render = sys.modules.get("quadgen.codegen.emit.render")
+    if render is not None:  # a previous in-process call's --templates does not carry over
+        render.use_templates(None)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse's refusal (one line, exit 2) or --help, as a return code

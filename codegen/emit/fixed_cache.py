@@ -28,6 +28,8 @@ def _code_digest() -> bytes:
         for path in sorted(folder.iterdir()):
             if path.suffix in (".py", ".j2"):
                 h.update(path.name.encode() + b"\0" + path.read_bytes())
+    from .render import override_digest
+    h.update(override_digest())  # a user's templates (--templates) replace bundled ones
     return h.digest()
 
 

@@ -1,17 +1,64 @@
-"""Jinja rendering of the templates in quadgen.codegen.templates (deterministic, strict)."""
+"""Jinja rendering of the templates in quadgen.codegen.templates (deterministic, strict).
+
+A user's folder of templates (`--templates DIR`) is searched first: a file there with a bundled
+template's name replaces it, every other template stays the bundled one (docs/extending.md lists
+the variables each template receives)."""
 from __future__ import annotations
 
+import hashlib
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 
 import jinja2
+
+from quadgen.errors import ConfigError, EmitError
+
+_OVERRIDE: list[Path] = []
+
+
+def bundled_dir() -> Path:
+    return Path(str(resources.files("quadgen.codegen.templates")))
+
+
+def bundled_names() -> list[str]:
+    return sorted(p.name for p in bundled_dir().iterdir() if p.suffix == ".j2")
+
+
+def use_templates(folder: str | Path | None) -> None:
+    """Search `folder` before the bundled templates (None: the bundled ones only). ConfigError if
+    it is not a folder or holds a .j2 file that is no quadgen template (a misspelt name would
+    otherwise be ignored without a word)."""
+    _OVERRIDE.clear()
+    environment.cache_clear()
+    if folder is None:
+        return
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ConfigError(f"--templates {folder}: no such folder; give a folder of .j2 templates")
+    known = set(bundled_names())
+    for path in sorted(folder.iterdir()):
+        if path.suffix == ".j2" and path.name not in known:
+            raise ConfigError(f"--templates {folder}: {path.name} is not a quadgen template "
+                              f"(the bundled ones: {', '.join(sorted(known))})")
+    _OVERRIDE.append(folder)
+
+
+def override_digest() -> bytes:
+    """The user's templates' names and contents (the fixed-point cache's key includes them)."""
+    h = hashlib.sha256()
+    for folder in _OVERRIDE:
+        for path in sorted(folder.iterdir()):
+            if path.suffix == ".j2":
+                h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.digest()
 
 
 @lru_cache(maxsize=1)
 def environment() -> jinja2.Environment:
-    root = resources.files("quadgen.codegen.templates")
+    loaders = [jinja2.FileSystemLoader(str(d)) for d in _OVERRIDE] + [jinja2.FileSystemLoader(str(bundled_dir()))]
     return jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(root)),
+        loader=jinja2.ChoiceLoader(loaders),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,
@@ -21,4 +68,11 @@ def environment() -> jinja2.Environment:
 
 
 def render(template: str, **context) -> str:
-    return environment().get_template(template).render(**context)
+    try:
+        return environment().get_template(template).render(**context)
+    except jinja2.TemplateError as exc:
+        if not _OVERRIDE:
+            raise
+        where = next((str(d / template) for d in _OVERRIDE if (d / template).exists()), template)
+        line = f":{exc.lineno}" if getattr(exc, "lineno", None) else ""
+        raise EmitError(f"template {where}{line}: {type(exc).__name__}: {' '.join(str(exc).split())}") from None

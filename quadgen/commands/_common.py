@@ -46,3 +46,20 @@ def add_flight_arguments(parser: argparse.ArgumentParser, out_default: str) -> N
 
 def selected_laws(law: str) -> tuple[str, ...]:
     return registry.selected(law)
+
+
+def templates_dir(value: str) -> str:
+    """argparse type of --templates: the folder is searched before the bundled templates from here on."""
+    from quadgen.codegen.emit.render import use_templates
+    from quadgen.errors import ConfigError
+    try:
+        use_templates(value)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return value
+
+
+def add_templates_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--templates", type=templates_dir, metavar="DIR",
+                        help="a folder of Jinja templates searched before the bundled ones (a file there "
+                             "replaces the bundled template of its name; docs/extending.md)")

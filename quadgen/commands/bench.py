@@ -5,7 +5,7 @@ Default: cycles per law step on the ATmega2560 (simavr), generated C vs CasADi's
 against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad inputs tried."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_law_argument, selected_laws
+from quadgen.commands._common import add_templates_argument, add_law_argument, selected_laws
 from quadgen.commands._numbers import count, number
 
 
@@ -36,6 +36,7 @@ def register(sub) -> None:
                    help="with --loop: the firmware mode (flight: the full cascade on host position, the seed spiral)")
     p.add_argument("--repeats", type=count(1000, "a number of repeats"), default=5, metavar="K",
                    help="with --sim: timing repeats, median (default 5)")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 

@@ -1,7 +1,7 @@
 """`quadgen build`: derive a law, gate it on the seed scenario, render the sketch, compile it for the MEGA."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_law_argument
+from quadgen.commands._common import add_templates_argument, add_law_argument
 from quadgen.commands._numbers import CTRL_RATE_HZ
 
 
@@ -20,6 +20,7 @@ def register(sub) -> None:
                         "or flight (the full cascade on host position; default rate 640 Hz fixed, 160 Hz float)")
     p.add_argument("--out", metavar="DIR", default="build", help="output folder (default: build)")
     p.add_argument("--no-compile", action="store_true", help="render the sketch only")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 

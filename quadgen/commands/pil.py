@@ -1,7 +1,7 @@
 """`quadgen pil`: build the MEGA 2560 firmware, fly it in simavr (processor in the loop)."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_law_argument
+from quadgen.commands._common import add_templates_argument, add_law_argument
 from quadgen.commands._numbers import CTRL_RATE_HZ, STEP_DEGREES, number
 
 PIL_SCENARIOS = ("bench-pitch-step", "bench-roll-step", "hover", "seed")
@@ -30,6 +30,7 @@ def register(sub) -> None:
                         + ", ".join(f"{n} {r:g} Hz" for n, r in FLIGHT_RATE_HZ.items()) + ")")
     p.add_argument("--out", metavar="DIR", default="runs/pil", help="output folder (default: runs/pil)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 

@@ -1,7 +1,7 @@
 """`quadgen sil`: fly the generated C (host-compiled) against the simulator's plant; same outputs as `sim`."""
 from __future__ import annotations
 
-from quadgen.commands._common import add_flight_arguments, add_law_argument
+from quadgen.commands._common import add_templates_argument, add_flight_arguments, add_law_argument
 
 
 def register(sub) -> None:
@@ -12,6 +12,7 @@ def register(sub) -> None:
     p.add_argument("--numeric", choices=("float", "fixed"), default="float", help="numeric back end (default: float)")
     add_flight_arguments(p, out_default="runs/sil")
     p.add_argument("--sanitize", action="store_true", help="compile with -fsanitize=undefined,address")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 
