@@ -14,7 +14,7 @@ from quadgen import __version__
 from quadgen.errors import QuadgenError
 
 # Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
-COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "plot", "robust", "bench")
+COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "plot", "robust", "bench", "emit")
 
 
 class OneLineParser(argparse.ArgumentParser):

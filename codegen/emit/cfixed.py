@@ -410,51 +410,10 @@ def fixed_programs(law, step: Program, attitude: Program) -> tuple[Program, Prog
                  for key, p in (("step", step), ("attitude", attitude)))
 
 
-def context(law, step: Program, attitude: Program, banner: str) -> dict:
-    step, attitude = fixed_programs(law, step, attitude)
-    rng, fracs, bank, ems = analyse(law, step, attitude)
-    functions, bounds = [], {}
-    for key, cname in (("step", "qg_eval_step"), ("attitude", "qg_eval_attitude")):
-        em = ems[key]
-        in_place = cname in MEMORY_IN_PLACE
-        ucode, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
-        mcode, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "in2" if in_place else "out1")
-        bounds[key] = np.array(uerr + merr)
-        prog = step if key == "step" else attitude
-        params = (["const int32_t *restrict in0", "const int32_t *restrict in1", "int32_t *restrict in2",
-                   "int32_t *restrict out0"] if in_place else
-                  ["const int32_t *in0", "const int32_t *in1", "const int32_t *in2", "int32_t *out0", "int32_t *out1"])
-        functions.append({
-            "name": cname, "params": params,
-            "doc": f"{prog.name}: integer only, {len(em.lines)} statements"
-                   + ("; the memory in2 updated in place, each element after its last read" if in_place else ""),
-            "body": _early_stores(em.lines, ucode + [m for m in mcode if not _unchanged(m)])})
-    full_scale = np.concatenate(output_full_scale(law))
-    tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
-               "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.unique()]
-    names = [*law.command_names, *(f"{m}_next" for m in law.memory_names)]
-    outputs, signals = [], []
-    for key, prog in (("step", step), ("attitude", attitude)):
-        em = ems[key]
-        for i, nm in enumerate(names):
-            port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
-            s = em.outputs.get((port, elem))
-            f = fracs["command" if port == 0 else "memory"][elem]
-            outputs.append({"fn": prog.name, "name": nm, "lo": _g(s.lo if s else 0.0), "hi": _g(s.hi if s else 0.0),
-                            "q": _q(f), "err": _g(bounds[key][i]), "fs": _g(full_scale[i]),
-                            "share": f"{100 * bounds[key][i] / full_scale[i]:.4f} %"})
-        for s in em.sig.values():
-            if s.const is None:
-                signals.append({"fn": prog.name, "name": s.name, "op": s.op, "lo": _g(s.lo), "hi": _g(s.hi),
-                                "q": _q(s.frac), "err": _g(s.err)})
-    report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
-                    signals=signals, budget=f"{100 * BUDGET:g} %")
-    table_bytes = sum(4 * len(t.entries) for _, t in bank.unique())
-    if table_bytes > TABLE_FLASH:
-        raise EmitError(f"fixed point: the tables take {table_bytes} bytes of flash, more than the {TABLE_FLASH} "
-                        "that lpm reaches beside the vectors and other PROGMEM")
-    preamble = table_lines(bank.unique())
-    preamble += [
+def runtime_lines() -> list[str]:
+    """The converters' integer runtime (float bits <-> raw, the clamp flags), emitted verbatim
+    after the tables in every fixed-point C file (a law's or `quadgen emit`'s)."""
+    return [
         "",
         "static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */",
         "static uint8_t qg_last_clamped; /* ... during the inputs of the last step */",
@@ -542,6 +501,52 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
         "    return QG_SHL(x, n);",
         "}",
     ]
+
+
+def context(law, step: Program, attitude: Program, banner: str) -> dict:
+    step, attitude = fixed_programs(law, step, attitude)
+    rng, fracs, bank, ems = analyse(law, step, attitude)
+    functions, bounds = [], {}
+    for key, cname in (("step", "qg_eval_step"), ("attitude", "qg_eval_attitude")):
+        em = ems[key]
+        in_place = cname in MEMORY_IN_PLACE
+        ucode, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
+        mcode, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "in2" if in_place else "out1")
+        bounds[key] = np.array(uerr + merr)
+        prog = step if key == "step" else attitude
+        params = (["const int32_t *restrict in0", "const int32_t *restrict in1", "int32_t *restrict in2",
+                   "int32_t *restrict out0"] if in_place else
+                  ["const int32_t *in0", "const int32_t *in1", "const int32_t *in2", "int32_t *out0", "int32_t *out1"])
+        functions.append({
+            "name": cname, "params": params,
+            "doc": f"{prog.name}: integer only, {len(em.lines)} statements"
+                   + ("; the memory in2 updated in place, each element after its last read" if in_place else ""),
+            "body": _early_stores(em.lines, ucode + [m for m in mcode if not _unchanged(m)])})
+    full_scale = np.concatenate(output_full_scale(law))
+    tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
+               "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.unique()]
+    names = [*law.command_names, *(f"{m}_next" for m in law.memory_names)]
+    outputs, signals = [], []
+    for key, prog in (("step", step), ("attitude", attitude)):
+        em = ems[key]
+        for i, nm in enumerate(names):
+            port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
+            s = em.outputs.get((port, elem))
+            f = fracs["command" if port == 0 else "memory"][elem]
+            outputs.append({"fn": prog.name, "name": nm, "lo": _g(s.lo if s else 0.0), "hi": _g(s.hi if s else 0.0),
+                            "q": _q(f), "err": _g(bounds[key][i]), "fs": _g(full_scale[i]),
+                            "share": f"{100 * bounds[key][i] / full_scale[i]:.4f} %"})
+        for s in em.sig.values():
+            if s.const is None:
+                signals.append({"fn": prog.name, "name": s.name, "op": s.op, "lo": _g(s.lo), "hi": _g(s.hi),
+                                "q": _q(s.frac), "err": _g(s.err)})
+    report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
+                    signals=signals, budget=f"{100 * BUDGET:g} %")
+    table_bytes = sum(4 * len(t.entries) for _, t in bank.unique())
+    if table_bytes > TABLE_FLASH:
+        raise EmitError(f"fixed point: the tables take {table_bytes} bytes of flash, more than the {TABLE_FLASH} "
+                        "that lpm reaches beside the vectors and other PROGMEM")
+    preamble = table_lines(bank.unique()) + runtime_lines()
     valid = ["(void)out;", "return !qg_last_clamped;"]
     fixed_h = render("qg_fixed.h.j2", banner=banner)
     ctypes = {v.key: "int32_t" for v in api.VECTORS}

@@ -28,6 +28,12 @@ OPS: dict[int, tuple[str, int]] = {
 }
 
 
+def op_name(code: int) -> str:
+    """CasADi's name of an op code ("erf" for OP_ERF)."""
+    names = {getattr(ca, n): n[3:].lower() for n in dir(ca) if n.startswith("OP_") and isinstance(getattr(ca, n), int)}
+    return names.get(code, f"op {code}")
+
+
 @dataclass(frozen=True)
 class Input:
     """v<out> = input `port`, dense element `elem`."""
@@ -103,7 +109,8 @@ def walk(f: ca.Function) -> Program:
             name, arity = OPS[code]
             instr = Op(count, name, tuple(slot[a] for a in ins[:arity]))
         else:
-            raise EmitError(f"{f.name()}: instruction {k} uses CasADi op {code}, which the emitter does not support")
+            raise EmitError(f"{f.name()}: instruction {k} is {op_name(code)!r}, which the emitter does not support "
+                            f"(supported: {', '.join(sorted(n for n, _ in OPS.values()))})")
         slot[outs[0]] = count
         body.append(instr)
         count += 1

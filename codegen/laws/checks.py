@@ -105,20 +105,16 @@ def full_step_law(rec, full, cfg, rate: float, limits):
                memory_init=init, memory_range=rng, origin=rec.origin)
 
 
-def _op_names() -> dict[int, str]:
-    return {getattr(ca, n): n[3:].lower() for n in dir(ca) if n.startswith("OP_") and isinstance(getattr(ca, n), int)}
-
-
 def unsupported(rec, fn) -> None:
     """The first operation the emitter does not take, named with its place (instruction k of fn)."""
-    from quadgen.codegen.emit.walk import OPS
+    from quadgen.codegen.emit.walk import OPS, op_name
     if not fn.is_a("SXFunction"):
         return  # walk names that
     passing = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, *OPS}
     for k in range(fn.n_instructions()):
         code = fn.instruction_id(k)
         if code not in passing:
-            raise _error(rec, f"{fn.name()}: instruction {k} is {_op_names().get(code, f'op {code}')!r}, which the "
+            raise _error(rec, f"{fn.name()}: instruction {k} is {op_name(code)!r}, which the "
                               f"emitter does not support (supported: {', '.join(sorted(n for n, _ in OPS.values()))})")
 
 
