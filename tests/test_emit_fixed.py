@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emit_helpers import compare
+from emit_helpers import PULSES_C, _host_build, avr_and_host_words, compare
 from quadgen.codegen.emit.sources import fixed_analysis
 from quadgen.codegen.laws import LAWS, build_law
 from quadgen.codegen.params import load_config
@@ -55,28 +55,7 @@ ONCHIP_MAIN = r"""
 #include <stdint.h>
 #include "qg_law.h"
 #include "qg_fixed.h"
-#ifdef __AVR__
-#include <avr/io.h>
-#include <avr/interrupt.h>
-#include <avr/sleep.h>
-/* one PB0 pulse per bit, LSB first, longer for a 1 (the simavr runner prints each pulse's cycles) */
-static void emit(uint32_t w)
-{
-    uint8_t i;
-    for (i = 0; i < 32; ++i) {
-        PORTB = 1;
-        if (w & 1u) {
-            __asm__ volatile("nop\n\tnop\n\tnop\n\tnop\n\tnop\n\tnop\n\tnop\n\tnop\n\t");
-        }
-        PORTB = 0;
-        w >>= 1;
-    }
-}
-#else
-#include <stdio.h>
-static void emit(uint32_t w) { printf("%lu\n", (unsigned long)w); }
-#endif
-@TABLES@
+@PULSES@@TABLES@
 int main(void)
 {
     uint8_t k, i;
@@ -135,32 +114,16 @@ int main(void)
 """
 
 
-def _host_build(sources, include):
-    """A host executable (a.out in `include`) of test C sources, warnings as errors, under ASan/UBSan."""
-    import subprocess
-    exe = include / "a.out"
-    subprocess.run(["gcc", "-O1", "-Wall", "-Wextra", "-Werror", "-fsanitize=undefined,address",
-                    *map(str, sources), "-I", str(include), "-o", str(exe)], check=True)
-    return exe
-
-
 @pytest.mark.parametrize("name", LAWS)
 def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     """The AVR-only parts of qg_fixed.h (inline-asm multiply, shift steps) compute exactly what the
     host build (whose bounds the tests above check) computes: raw outputs of both step functions at
     random raw inputs, read out of simavr bit by bit as PB0 pulse lengths."""
-    import shutil
-    import subprocess
-
-    from quadgen.codegen import avrbuild, chipbench
     from quadgen.codegen.emit import law_sources
     from quadgen.codegen.emit.envelope import input_ranges, sample
-    from quadgen.errors import ToolchainError
     from quadgen.pil.driver import symbols
 
     law, fx = analysed[name]
-    if shutil.which("avr-gcc") is None or shutil.which("gcc") is None:
-        pytest.skip("needs avr-gcc and gcc")
     nk = 12
     pts = sample(law, nk, seed=3)
     rng = input_ranges(law)
@@ -175,31 +138,16 @@ def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
             raw = np.round(np.clip(pts[key][k], lo, hi) * 2.0 ** f).astype(np.int64)
             rows.append("{" + ", ".join(f"{int(v)}L" for v in raw) + "}")
         tables.append(f"static const int32_t {cname}[NK][{len(lo)}] = {{{', '.join(rows)}}};")
-    main = ONCHIP_MAIN.replace("@TABLES@", f"#define NK {nk}\n" + "\n".join(tables))
+    main = ONCHIP_MAIN.replace("@PULSES@", PULSES_C).replace("@TABLES@", f"#define NK {nk}\n" + "\n".join(tables))
     for d in ("avr", "host"):
         (tmp_path / d).mkdir()
         for fname, text in law_sources(law, "fixed").items():
             (tmp_path / d / fname).write_text(text)
         (tmp_path / d / "onchip_main.c").write_text(main)
-    host = _host_build([tmp_path / "host" / "onchip_main.c", tmp_path / "host" / "qg_law.c"], tmp_path / "host")
-    want = [int(v) for v in subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout.split()]
-    avr = tmp_path / "avr"
-    try:
-        run = chipbench.runner(avr)
-    except ToolchainError as exc:
-        pytest.skip(str(exc))
-    fw = avrbuild.compile_program([avr / "onchip_main.c", avr / "qg_law.c"], avr / "onchip.elf", [avr],
-                                  werror={"qg_law.c", "onchip_main.c"})
+    got, want, fw = avr_and_host_words(tmp_path, ["onchip_main.c", "qg_law.c"])
     # the tables are read with lpm, which reaches the first 64 KB of flash only
     ends = [addr + size for sym, (addr, size) in symbols(fw.elf).items() if "qg_lut" in sym]
     assert ends and max(ends) <= 0x10000, f"tables end at {max(ends):#x}, beyond lpm's 64 KB"
-    pulses = np.array(chipbench.count_cycles(run, fw.elf))
-    assert len(pulses) == 32 * len(want)
-    one, zero = pulses[0], pulses[1]
-    assert one > zero
-    bits = (pulses > (one + zero) / 2).astype(np.int64).reshape(-1, 32)
-    got = [int(sum(int(b) << i for i, b in enumerate(row))) for row in bits]
-    assert got[0] == 1
     mismatch = [i for i, (g, w) in enumerate(zip(got, want)) if g != w]
     assert not mismatch, f"{len(mismatch)} of {len(want)} raw outputs differ between the AVR and the host"
 

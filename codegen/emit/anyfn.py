@@ -40,6 +40,7 @@ class Emitted:
     inputs: list[tuple[str, np.ndarray, np.ndarray]]   # (name, lo, hi)
     outputs: list[tuple[str, int]]                     # (name, size)
     bounds: list[np.ndarray]                           # per output: the stated bound per element
+    in_fracs: list[list[int]] | None = None            # fixed: the inputs' fraction bits
 
 
 def load_function(spec: str) -> ca.Function:
@@ -173,6 +174,7 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
            "inputs": [{"name": n, "size": s} for n, s in zip(in_names, in_sizes)],
            "outputs": [{"name": n, "size": s} for n, s in zip(out_names, out_sizes)]}
     files: dict[str, str] = {}
+    in_fracs = None
     if numeric == "float":
         body = cfloat.statements(prog, [f"in{i}" for i in range(len(in_sizes))],
                                  [f"out{i}" for i in range(len(out_sizes))])
@@ -182,6 +184,7 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
     else:
         prog = reciprocal_fusions(table_fusions(prog), ranges)
         em, bank, fracs, out_fracs, stores, bounds, scale = _fixed(prog, ranges, out_sizes)
+        in_fracs = [fracs[f"in{i}"] for i in range(len(ranges))]
         in_args = [[_from_float_args(lo[k], hi[k], fracs[f"in{i}"][k], f"{in_names[i]}[{k}]") for k in range(len(lo))]
                    for i, (lo, hi) in enumerate(ranges)]
         ctx.update(body=em.lines + stores, preamble=table_lines(bank.unique()) + runtime_lines(), ctype="int32_t",
@@ -199,7 +202,7 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
     files[f"{prefix}.c"] = render("emit_fn.c.j2", **ctx)
     files[f"{prefix}_harness.c"] = render("emit_harness.c.j2", **ctx)
     inputs = [(n, lo, hi) for n, (lo, hi) in zip(in_names, ranges)]
-    return Emitted(files, inputs, list(zip(out_names, out_sizes)), bounds)
+    return Emitted(files, inputs, list(zip(out_names, out_sizes)), bounds, in_fracs)
 
 
 def _float_ranges(prog: Program, ranges):
