@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from quadgen.codegen.laws import LAWS
 from quadgen.codegen.metrics import compute_metrics, convergence_time, goal_failures
 from quadgen.codegen.scenarios import make_scenario
 from quadgen.codegen.sim import casadi_controller, fly_external, simulate
@@ -18,7 +19,7 @@ def seed_flights(laws):
     return {name: simulate(law, scenario) for name, law in laws.items()}
 
 
-@pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
+@pytest.mark.parametrize("law_name", LAWS)
 def test_seed_goal_met(seed_flights, law_name):
     flight = seed_flights[law_name]
     m = compute_metrics(flight)
@@ -149,7 +150,7 @@ def test_sim_flies_the_seed_at_800_hz(laws):
     assert goal_failures(m) == [] and m["converge_time"] < 10.0
 
 
-@pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
+@pytest.mark.parametrize("law_name", LAWS)
 def test_heavier_frame_flies_the_seed_with_the_default_gains(law_name):
     from quadgen.codegen.laws import build_law
     from quadgen.codegen.params import bundled_config_path, load_config
@@ -159,7 +160,7 @@ def test_heavier_frame_flies_the_seed_with_the_default_gains(law_name):
     assert goal_failures(compute_metrics(flight)) == []
 
 
-@pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
+@pytest.mark.parametrize("law_name", LAWS)
 def test_figure8_and_external_gusts_within_goal(laws, law_name):
     law = laws[law_name]
     figure8 = compute_metrics(simulate(law, make_scenario("figure8")))

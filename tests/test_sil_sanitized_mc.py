@@ -7,6 +7,7 @@ import pytest
 
 from quadgen.codegen import robust, wind as windmod
 from quadgen.codegen.hostbuild import Controller
+from quadgen.codegen.laws import LAWS
 from quadgen.codegen.metrics import compute_metrics
 from quadgen.codegen.scenarios import make_scenario
 from quadgen.codegen.sil import build_host_controller
@@ -28,7 +29,7 @@ def draw_inputs(law, run):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("numeric", ["float", "fixed"])
-@pytest.mark.parametrize("law_name", ["backstepping", "fl-lqi", "smc"])
+@pytest.mark.parametrize("law_name", LAWS)
 def test_sanitized_c_flies_monte_carlo_draws(laws, tmp_path, law_name, numeric):
     law = laws[law_name]
     scenario = make_scenario("seed")
