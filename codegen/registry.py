@@ -83,8 +83,8 @@ class LawRecord:
     origin: str = "quadgen (built in)"
     # the reports' law-specific notes: (summary, records, cfg) -> dict merged into the law's entry
     report: Callable[..., dict] | None = None
-    # the laws whose channels the substitution proofs check (designs whose nu is the loop's nu)
-    proof: Callable[..., Any] | None = field(default=None, compare=False)
+    # per gain key "unit: meaning" for docs/config.md (codegen/configdoc.py)
+    notes: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -146,14 +146,16 @@ BUILTIN = (
         # per channel: k1 (error), k2 (rate error), c1 (integral)
         {"z": [4.0, 6.0, 2.0], "xy": [2.5, 2.5, 1.0], "phi": [20.0, 30.0, 10.0], "theta": [20.0, 30.0, 10.0],
          "psi": [8.0, 12.0, 2.0]},
-        channels=_backstepping, summary="integral backstepping (chapter 4.1)"),
+        channels=_backstepping, summary="integral backstepping (chapter 4.1), per channel [k1 (error), "
+                                        "k2 (rate error), c1 (integral)]"),
     LawRecord(
         "fl-lqi", {ch: params.lqi_weights for ch in params.CHANNELS},
         # LQI weights on [error, rate error, integral of error] and the input weight R
         {"z": {"Q": [100.0, 10.0, 20.0], "R": 1.0}, "xy": {"Q": [10.0, 2.0, 2.0], "R": 1.0},
          "phi": {"Q": [100000.0, 100.0, 20000.0], "R": 1.0}, "theta": {"Q": [100000.0, 100.0, 20000.0], "R": 1.0},
          "psi": {"Q": [100.0, 5.0, 10.0], "R": 1.0}},
-        channels=_fl_lqi, summary="feedback linearization + LQI (chapter 4.2)"),
+        channels=_fl_lqi, summary="feedback linearization + LQI (chapter 4.2): weights on [error, rate error, "
+                                  "integral of error] and the input weight R per channel"),
     LawRecord(
         "smc", {"switch": params.smc_switch, "boundary": params.positive, **{ch: params.smc_channel for ch in params.CHANNELS}},
         # switch "sat" (boundary layer, default) or "sgn" (as printed), boundary: the layer's width;
@@ -161,7 +163,12 @@ BUILTIN = (
         # s = c e + de + lambda * integral(e), an integral sliding surface (not in the chapter)
         {"switch": "sat", "boundary": 0.05, "z": [3.0, 3.0, 0.2], "xy": [1.2, 2.0, 0.05], "phi": [20.0, 15.0, 0.5],
          "theta": [20.0, 15.0, 0.5], "psi": [8.0, 8.0, 0.2]},
-        channels=_smc, summary="sliding mode (chapter 4.3)", report=_smc_report),
+        channels=_smc, report=_smc_report,
+        summary="sliding mode (chapter 4.3): [c (surface), K (proportional reaching), Q (constant reaching)] or "
+                "[c, K, Q, lambda]: s = c e + de + lambda * integral(e), an integral sliding surface (not in the "
+                "chapter; removes the offset under model mismatch)",
+        notes={"switch": '"sat" (boundary layer, default) or "sgn" (as printed)',
+               "boundary": "boundary-layer width of sat(s/boundary)"}),
 )
 # a built-in law defined as a user defines one: a file with LAW = LawRecord(...)
 BUILTIN_FILES = (Path(__file__).parent / "laws" / "pid.py",)
@@ -328,6 +335,7 @@ for _r in BUILTIN:
     register(_r)
 for _f in BUILTIN_FILES:
     load_file(_f)
+BUILTIN_NAMES = tuple(r.name for r in BUILTIN) + tuple(load_file(f).name for f in BUILTIN_FILES)
 _entry_points()
 # `all`: the built-in and installed laws (files given by path are selected by their path)
 LAWS: tuple[str, ...] = tuple(_REGISTRY)

@@ -39,6 +39,7 @@ def gains_of(n: int, names: str):
         if not isinstance(value, list) or len(value) != n:
             raise ConfigError(f"{where}: expected [{names}] ({n} numbers >= 0), got {value!r}")
         return tuple(non_negative(f"{where}[{i}]", v) for i, v in enumerate(value))
+    check.accepts = f"[{names}], each >= 0"  # docs/config.md's words
     return check
 
 
@@ -118,4 +119,9 @@ def build(ctx: StepContext) -> FullStep:
 
 
 LAW = LawRecord(name="pid", schema=SCHEMA, defaults=DEFAULTS, full_step=build,
-                summary="PID cascade: angle P into rate PID, position/altitude PID (the field's baseline)")
+                summary="PID cascade (the field's baseline): position/altitude PID [kp, ki, kd] (derivative on the "
+                        "measured velocity, trajectory fed forward), per attitude axis angle P into rate PID "
+                        "[kp_angle, kp_rate, ki_rate, kd_rate] (derivative on the measured rate)",
+                notes={"xy": "position error -> horizontal acceleration", "z": "altitude error -> vertical acceleration",
+                       "phi": "roll: angle -> rate setpoint, rate -> angular acceleration",
+                       "theta": "pitch: as roll", "psi": "yaw: as roll"})
