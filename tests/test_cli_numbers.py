@@ -61,10 +61,8 @@ BAD = [
 @pytest.mark.parametrize("argv, option, bad", BAD, ids=[f"{a[0]} {o} {b}" for a, o, b in BAD])
 def test_a_bad_number_is_refused_by_the_parser(argv, option, bad, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(SystemExit) as exit_:
-        main([*argv, option, bad])
+    assert main([*argv, option, bad]) == 2
     err = capsys.readouterr().err
-    assert exit_.value.code == 2
     assert err.count("\n") == 1 and err.startswith(f"quadgen {argv[0]}: error: argument {option}: '{bad}' is not ")
     assert "give one in that range" in err
     assert not any(tmp_path.iterdir())                          # nothing built or written
