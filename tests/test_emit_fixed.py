@@ -332,8 +332,10 @@ def test_a_clamp_the_ranges_prove_inactive_emits_no_comparison(op, k, binds):
 # writers clamp them), 1 reciprocal square-root mantissa (normalised), sin and cos of yaw from
 # one sin table (yaw and yaw + pi/2: the input's writer clamps it), asin x2 and 1/sqrt(1 - y^2) of
 # the tilt-clamped thrust direction. The 4 square roots of the memory's rotor speeds^2 keep their
-# clamp: nothing proves what a caller stored there.
+# clamp: nothing proves what a caller stored there. The PID (a full step, no model inversion): sin and
+# cos of yaw (the small-angle map's rotation) and 1/cos of roll and pitch (the thrust's tilt boost).
 UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "sin": 2, "asin": 2, "rsqrt1msq": 1}
+UNCLAMPED_FULL_STEP = {"pid": {"sec": 2, "sin": 2}}
 
 
 @pytest.mark.parametrize("name", LAWS)
@@ -359,7 +361,9 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
             assert (const_raw(t.lo, t.in_frac, 32)[0], t.span_bits) == (lo_raw, n)
             assert lo_raw <= lo <= hi <= lo_raw + (1 << n) - 1 < lo_raw + 2 ** 31, (key, t.func)
     funcs = [t.func for t, *_ in ems["step"].unclamped]
-    assert {f: funcs.count(f) for f in set(funcs)} == UNCLAMPED_STEP
+    from quadgen.codegen import registry
+    want = UNCLAMPED_STEP if registry.record(name).channels is not None else UNCLAMPED_FULL_STEP[name]
+    assert {f: funcs.count(f) for f in set(funcs)} == want
 
 
 @pytest.mark.parametrize("input_raws, clamped", [(None, True), ({(0, 0): (2 ** 28, 3 * 2 ** 28 - 1)}, False),
