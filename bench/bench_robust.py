@@ -2,7 +2,7 @@
 
     python bench/bench_robust.py [RUNS] [--workers W] [--wind MPS] [--noise] [--out DIR]
 
-RUNS draws (default 1000) of each of the three laws on the 60 s seed scenario, on a fresh output
+RUNS draws (default 1000) of each registered law on the 60 s seed scenario, on a fresh output
 folder (nothing resumed), through the same code as `quadgen robust`. Prints the wall time, runs/s
 and the ratio to the issue's target: 1,000 runs of all three laws in under 5 minutes on 2 cores.
 """

@@ -1,4 +1,4 @@
-"""Monte Carlo robustness: the three laws against a mismatched plant, gusty wind, IMU noise and
+"""Monte Carlo robustness: every registered law against a mismatched plant, gusty wind, IMU noise and
 rotor lag, flown on the seed scenario in the compiled simulator.
 
 Run k of a sweep is a pure function of (seed, k): `draw(settings, k, quad)` gives the true plant

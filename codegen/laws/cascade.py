@@ -1,4 +1,4 @@
-"""The control cascade shared by the three laws: position -> attitude references, altitude ->
+"""The control cascade shared by every channel design (the chapter's three laws, a user's): position -> attitude references, altitude ->
 U1, attitude -> U2..U4, then the mixer. Each channel's virtual acceleration nu comes from the
 law's ChannelDesign; everything else is the model inverted.
 

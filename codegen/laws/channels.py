@@ -1,4 +1,4 @@
-"""The per-channel designs of the three laws: each maps the tracking error of one
+"""The per-channel designs of the chapter's three laws: each maps the tracking error of one
 double-integrator channel to the acceleration that channel should have (the virtual input nu).
 
 Conventions (the chapter's): e = ref - actual, de = dref - dactual, chi = integral of e, ddref
