@@ -1,5 +1,5 @@
-"""The control cascade shared by every channel design (the chapter's three laws, a user's): position -> attitude references, altitude ->
-U1, attitude -> U2..U4, then the mixer. Each channel's virtual acceleration nu comes from the
+"""The control cascade shared by every channel design (the chapter's three laws, a user's):
+position -> attitude references, altitude -> U1, attitude -> U2..U4, then the mixer. Each channel's virtual acceleration nu comes from the
 law's ChannelDesign; everything else is the model inverted.
 
 The model inversions are derived from codegen.model, not written here: each attitude/altitude
