@@ -1,6 +1,7 @@
 """The control cascade shared by every channel design (the chapter's three laws, a user's):
-position -> attitude references, altitude -> U1, attitude -> U2..U4, then the mixer. Each channel's virtual acceleration nu comes from the
-law's ChannelDesign; everything else is the model inverted.
+position -> attitude references, altitude -> U1, attitude -> U2..U4, then the mixer. Each
+channel's virtual acceleration nu comes from the law's ChannelDesign; everything else is the
+model inverted.
 
 The model inversions are derived from codegen.model, not written here: each attitude/altitude
 channel of eq. 10 is affine in its input, xi'' = f + g u, so f and g are taken from the model's
