@@ -193,3 +193,13 @@ def test_a_law_from_a_file_passes_sil_within_the_builtin_laws_limits(tmp_path, e
     for axis in "xyz":
         a, b = sim[f"rms_{axis}"], sil[f"rms_{axis}"]
         assert abs(b - a) < TOLERANCE[numeric] * a
+
+
+@pytest.mark.slow
+def test_monte_carlo_workers_load_the_law_file_themselves(tmp_path, example_law):
+    """robust's worker processes are spawned (no fork): each builds the law from its file again."""
+    done = run_cli("robust", "--law", str(example_law), "--runs", "2", "--workers", "2", "--duration", "12",
+                   "--out", str(tmp_path / "mc"), "--json", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert list(summary["laws"]) == ["my-law"] and summary["laws"]["my-law"]["runs"] == 2
