@@ -106,7 +106,7 @@ def build_law(name: str, cfg: Config, ctrl_rate: float | None = None) -> Law:
         if rec.channels is not None:
             built = rec.channels(gains, limits.dt)
             design, flown, extra = built if isinstance(built, tuple) else (built, dict(gains), {})
-            cascade = Cascade(design, cfg.quad, limits)
+            cascade = Cascade(design, cfg.quad, limits, cfg.frame)
             law = Law(name=rec.name, config=cfg, ctrl_rate=rate, step=cascade.step_function(),
                       attitude_step=cascade.attitude_step_function(), channel_gains=flown,
                       extra={"limits": limits, **extra}, origin=rec.origin)

@@ -82,7 +82,7 @@ def build(ctx: StepContext) -> FullStep:
 
     def finish(X, att_ref, U1, mem, outer):
         U, ints, lasts = attitude(X, att_ref, U1, mem)
-        w2 = model.mixer(U, q)
+        w2 = model.mixer(U, q, ctx.config.frame)
         return ca.vertcat(U, att_ref[0], att_ref[1], w2), ca.vertcat(*outer, *ints, *lasts, mem[_M["spare"]])
 
     X, ref, mem = ca.SX.sym("state", model.NX), ca.SX.sym("reference", 12), ca.SX.sym("memory", len(MEMORY))

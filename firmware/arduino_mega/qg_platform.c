@@ -15,6 +15,10 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_mav_gen.h"
+#include "qg_mavparam.h"
+#include "qg_motortest.h"
+#include "qg_spool.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
 #include "qg_twi.h"
@@ -66,9 +70,12 @@
 #endif
 /* accelerometer correction period in ticks (background job): [estimator] acc_rate_hz at the law's rate */
 #define ACC_DIV QG_EST_ACC_DIV
+/* the spool's ramps, one step a tick: 0 to 1 in at most QG_SPOOL_TIME_S (a constant, folded) */
+#define SPOOL_STEP ((uint16_t)((float)QG_SPOOL_ONE / ((QG_SPOOL_TIME_S) * (float)(QG_INNER_RATE_HZ)) + 1.0f))
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define CMD_PREFLIGHT_CALIBRATION 241   /* param5 = 2: board level (the accelerometer's offset) */
 #define CMD_PREFLIGHT_STORAGE 245       /* param1 = 2: erase the stored level calibration */
+#define CMD_DO_MOTOR_TEST 209           /* one motor, disarmed, bounded (qg_motortest.c) */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
@@ -118,6 +125,8 @@ void qg_platform_early(void)
 
 /* ---- state ---- */
 qg_memory_t qg_platform_memory;              /* the law's memory (named for fault injection) */
+qg_spool_t qg_spool;                         /* the motors' spool state (named: PIL reads it) */
+static uint8_t sp_takeoff;                   /* the latched setpoint asks for take-off (tick) */
 static qg_command_t cmd;
 static qg_estimator_t est;
 static qg_imu_sample_t imu;
@@ -153,6 +162,7 @@ static uint32_t overruns;
 typedef struct {
     float f[4];                           /* phi_d, theta_d, psi_d, U1 */
     qg_attitude_reference_t a;
+    uint8_t takeoff;                      /* thrust >= [firmware] takeoff_thrust: spool up */
 } setpoint_t;
 static setpoint_t sp_next;                /* background-written, published with sp_ready */
 static volatile uint8_t sp_ready, sp_wanted;
@@ -219,7 +229,7 @@ static uint32_t check_max, check_ovr, check_c0, check_idle0;
 static uint8_t check_retries;           /* second windows repeated for a busy background */
 
 /* telemetry schedule (background only) */
-enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_POS, M_TGT, M_N };
+enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC, M_POS, M_TGT, M_SPOOL, M_N };
 #if QG_BENCH_MODE
 #define FLIGHT_MS 60000U                 /* M_POS, M_TGT: flight mode only (a no-op here) */
 #define ATT_T_MS 40U
@@ -227,7 +237,13 @@ enum { M_HB, M_ATT, M_ATT_T, M_SERVO, M_U234, M_U1, M_LOOP, M_OVR, M_SYS, M_CYC,
 #define FLIGHT_MS 100U
 #define ATT_T_MS 100U                    /* a new attitude target every frame: its trig costs ~25k cycles */
 #endif
-static const uint16_t m_period_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS};
+static const uint16_t m_default_ms[M_N] = {1000, 20, ATT_T_MS, 40, 40, 40, 200, 200, 500, 1000, FLIGHT_MS, FLIGHT_MS, 100};
+static uint16_t m_period_ms[M_N];        /* SET_MESSAGE_INTERVAL: 0 is off */
+/* each stream's MAVLink message (the ids of common.xml) */
+static const uint16_t m_msgid[M_N] = {0 /* HEARTBEAT */, 30 /* ATTITUDE */, 83 /* ATTITUDE_TARGET */,
+                                      36 /* SERVO_OUTPUT_RAW */, 250 /* DEBUG_VECT */, 251, 251, 251 /* NAMED_VALUE_FLOAT */,
+                                      1 /* SYS_STATUS */, 251, 32 /* LOCAL_POSITION_NED */, 85 /* POSITION_TARGET_LOCAL_NED */,
+                                      251 /* NAMED_VALUE_FLOAT spool */};
 static uint32_t m_due[M_N];
 static volatile uint32_t oldest_due;     /* earliest m_due[], published for the tick's starvation count */
 uint32_t qg_tlm_cycles[M_N];             /* max cycles per message type (read by the PIL harness) */
@@ -257,11 +273,14 @@ static const char t_ee_loaded[] PROGMEM = "level: acc_offset from EEPROM";
 static const char t_ee_stored[] PROGMEM = "level: acc_offset stored in EEPROM";
 static const char t_ee_erased[] PROGMEM = "level: EEPROM record erased, config acc_offset after reset";
 static const char t_rate_busy[] PROGMEM = "rate check: background busy (link?), repeating";
+static const char t_who_unknown[] PROGMEM = "imu WHO_AM_I 0x?? unknown: not MPU-6050/6500/92x0";   /* ?? = the byte */
+static const char t_mount[] PROGMEM = "imu mount: gravity not down, check [imu] rotation";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
                                             t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail,
-                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy};
+                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy, t_mount, t_who_unknown};
 enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL,
-       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY };
+       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY, TX_MOUNT, TX_WHO_UNKNOWN };
+static uint8_t who_unknown;               /* the WHO_AM_I byte that was not one of the family */
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -322,13 +341,11 @@ static void update_faults(void)
         a |= imu_last_err == QG_TWI_NACK ? QG_FAULT_IMU_NACK : QG_FAULT_IMU_TIMEOUT;
     if (frozen_n >= IMU_FROZEN_N) a |= QG_FAULT_IMU_FROZEN;
     if (whoami_bad_n >= 2) a |= QG_FAULT_WHOAMI;
-    if (running && qg_estimator_beyond(&est, QG_TILT_LIMIT_DEG * DEG2RAD))
+    if (running && qg_estimator_beyond_limit(&est, &qg_settings.tilt))
         a |= QG_FAULT_TILT;
     if (!law_valid) a |= QG_FAULT_LAW_INVALID;
-#if QG_HEARTBEAT_TIMEOUT_MS > 0
-    if (qg_tlm.hb_seen && (now_ms - qg_tlm.hb_last_ms) > QG_HEARTBEAT_TIMEOUT_MS)
+    if (qg_settings.hb_timeout_ms && qg_tlm.hb_seen && (now_ms - qg_tlm.hb_last_ms) > qg_settings.hb_timeout_ms)
         a |= QG_FAULT_HEARTBEAT;
-#endif
 #if !QG_BENCH_MODE
     if (!have_fix || (now_ms - fix_ms) > QG_POSITION_TIMEOUT_MS)
         a |= QG_FAULT_POSITION_LOST;
@@ -425,6 +442,22 @@ static void handle_storage_request(void)
     queue_ack(CMD_PREFLIGHT_STORAGE, RESULT_ACCEPTED);
 }
 
+/* arming would be accepted now (tick, or the background with interrupts off): calibrated, the
+   rate check passed, level, thrust 0, no level calibration under way, no fault that disarms, a
+   ground station's heartbeat (unless its timeout is off), flight mode: a trajectory point */
+static uint8_t armable(void)
+{
+    uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && qg_tlm.thrust == 0.0f &&
+                 !qg_estimator_beyond_limit(&est, &qg_settings.arm_level) && level_state != LV_MEASURING &&
+                 !(faults_active & DISARM_MASK);
+    if (qg_settings.hb_timeout_ms)
+        ok = ok && qg_tlm.hb_seen;
+#if !QG_BENCH_MODE
+    ok = ok && have_target;               /* a fix too: no fix is fault 512 */
+#endif
+    return ok;
+}
+
 static void handle_arm_request(void)
 {
     uint8_t req = qg_tlm.arm_request;
@@ -441,17 +474,7 @@ static void handle_arm_request(void)
         return;
     }
     {
-        uint8_t level = !qg_estimator_beyond(&est, QG_ARM_LEVEL_DEG * DEG2RAD);
-        uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && level && qg_tlm.thrust == 0.0f &&
-                     level_state != LV_MEASURING &&
-                     !(faults_active & DISARM_MASK);
-#if QG_HEARTBEAT_TIMEOUT_MS > 0
-        ok = ok && qg_tlm.hb_seen;
-#endif
-#if !QG_BENCH_MODE
-        ok = ok && have_target;           /* a fix too: no fix is fault 512 */
-#endif
-        if (ok) {
+        if (armable()) {
             faults_latched = faults_active;
             qg_law_init(&qg_platform_memory);
             law_valid = 1;
@@ -461,6 +484,7 @@ static void handle_arm_request(void)
             qg_attitude_reference_elem_from_float(&aref, 1, ref_theta);
             qg_attitude_reference_elem_from_float(&aref, 2, ref_psi);
             sp_wanted = 1;                /* the host's setpoint again at the next latch */
+            qg_motortest_stop();          /* arming ends a motor test */
             armed = 1;
             say(TX_ARMED);
             queue_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
@@ -494,7 +518,7 @@ static void read_imu(void)
         }
         imu_fresh = frozen_n < IMU_FROZEN_N;
         if (who >= 0)
-            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
+            whoami_bad_n = who == qg_imu_who_accepted() ? 0 : (uint16_t)(whoami_bad_n + 1);
     } else {
         imu_last_err = (uint8_t)st;
         imu_errors++;
@@ -512,8 +536,17 @@ static void read_imu(void)
 static void calibrate(void)
 {
     uint8_t i, w;
+    static uint8_t mount_said;
     if (!imu_fresh) {
         calib_n = 0;               /* needs an unbroken still window */
+        return;
+    }
+    if (!qg_imu_gravity_down(&imu)) {   /* chip mounted otherwise than [imu] rotation: never arms */
+        calib_n = 0;
+        if (!mount_said) {
+            mount_said = 1;
+            say(TX_MOUNT);
+        }
         return;
     }
     w = still_window_add(&calib_n, gsum, 4);
@@ -613,16 +646,18 @@ static void run_law(void)
     law_valid = (uint8_t)(qg_command_is_valid(&cmd) != 0 && !clamped);
     /* cmd: w2_1..w2_4 (6..9) go to the ESCs (mix()), U1..U4 to telemetry (converted by the
        background); phi_d, theta_d (4, 5) are not used */
-    /* no integrator wind-up on the ground; during the rate check they run as in flight (the
-       outputs stay off) so that the check times flight-like arithmetic */
-    if (!armed && !CHECK_WINDOW())
+    /* no integrator wind-up on the ground (disarmed, ground idle, spooling up: qg_spool.h);
+       during the rate check they run as in flight (the outputs stay off) so that the check
+       times flight-like arithmetic */
+    qg_spool_update(&qg_spool, armed, sp_takeoff, SPOOL_STEP);
+    if (qg_spool_holds_law(&qg_spool) && !CHECK_WINDOW())
         qg_law_init(&qg_platform_memory);
 }
 
 /* background (and set-up): the host's setpoint as the law's reference */
 static void prepare_setpoint(void)
 {
-    const float lim = 0.8f * QG_TILT_LIMIT_DEG * DEG2RAD;
+    const float lim = 0.8f * qg_settings.tilt_limit_rad;
     setpoint_t n;
     uint8_t i;
     float p = qg_tlm.phi_d, t = qg_tlm.theta_d;
@@ -636,6 +671,7 @@ static void prepare_setpoint(void)
     n.f[3] = qg_tlm.thrust * 4.0f * QG_PARAM_b * QG_PARAM_omega_max * QG_PARAM_omega_max;
     if (n.f[3] < U1_MIN)
         n.f[3] = U1_MIN;     /* the law's declared envelope (the fixed back end clamps below it) */
+    n.takeoff = qg_tlm.thrust >= QG_TAKEOFF_THRUST;
     for (i = 0; i < 4; i++)
         qg_attitude_reference_elem_from_float(&n.a, i, n.f[i]);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
@@ -797,6 +833,7 @@ static void latch_setpoints(void)
     ref_psi = sp_next.f[2];
     ref_u1 = sp_next.f[3];
     aref = sp_next.a;
+    sp_takeoff = sp_next.takeoff;
     sp_ready = 0;
 }
 
@@ -824,9 +861,15 @@ static void mix(void)
     if (!armed || !law_valid) {
         if (armed)
             disarm();
+        if (!armed && !(faults_active & DISARM_MASK) && qg_motortest_outputs(us, now_ms)) {
+            qg_esc_write_us(us);          /* a bring-up motor test: one motor, bounded */
+            return;
+        }
+        qg_motortest_stop();              /* a fault ends it */
         qg_esc_off();
         return;
     }
+    qg_spool_pulses(&qg_spool, us, QG_ESC_US_MIN, QG_IDLE_US);   /* ground idle, or the ramp */
     qg_esc_write_us(us);
 }
 
@@ -843,20 +886,32 @@ static struct {
 #if !QG_BENCH_MODE
     float f[6], rf[12];
 #endif
-    uint32_t faults, loop_cyc, ovr, part[P_N], now;
+    uint32_t faults, loop_cyc, ovr, part[P_N], now, mode;
+    int16_t gyro[3];
     uint16_t starved;
-    uint8_t armed;
+    uint8_t armed, armable, spool;
 } snap;
 
 /* only what message m reads: the interrupts-off time delays the next tick (and counts in it) */
 static void snapshot(uint8_t m)
 {
+    uint8_t i;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         snap.now = now_ms;
         snap.faults = faults_latched | faults_active;
         snap.armed = armed;
+        if (m == M_HB)
+            snap.mode = (faults_active & DISARM_MASK) ? QG_MODE_FAILSAFE :
+                        (!running || level_state == LV_MEASURING) ? QG_MODE_CALIBRATING :
+                        QG_BENCH_MODE ? QG_MODE_BENCH : QG_MODE_FLIGHT;
+        if (m == M_SYS)
+            snap.armable = armable();
         switch (m) {
-        case M_ATT: snap.est = est; break;
+        case M_ATT:
+            snap.est = est;
+            for (i = 0; i < 3; i++)       /* the gyro's counts: their rates outside (interrupts on) */
+                snap.gyro[i] = qg_imu_raw(&imu, (uint8_t)(4 + i));
+            break;
 #if QG_BENCH_MODE
         case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
 #else
@@ -870,6 +925,7 @@ static void snapshot(uint8_t m)
         case M_OVR: snap.ovr = overruns; break;
         case M_SYS: snap.part[P_LOOP] = part_report[P_LOOP]; snap.starved = bg_starved_ticks; break;
         case M_CYC: memcpy(snap.part, part_report, sizeof snap.part); break;
+        case M_SPOOL: snap.spool = qg_spool.state; break;
         }
     }
 }
@@ -880,10 +936,15 @@ static uint8_t send_one(uint8_t m)
     float att[6];
     const uint32_t ms = snap.now;
     switch (m) {
-    case M_HB: return qg_tlm_heartbeat(snap.armed, snap.faults);
-    case M_ATT:
+    case M_HB: return qg_tlm_heartbeat(snap.armed, snap.mode, snap.faults, ms);
+    case M_ATT: {
+        float rates[3];                   /* the gyro's body rates, bias taken out */
+        uint8_t i;
+        for (i = 0; i < 3; i++)
+            rates[i] = (float)snap.gyro[i] * qg_imu_gyro_scale() - snap.est.gyro_bias[i];
         qg_estimator_floats(&snap.est, att);
-        return qg_tlm_attitude(ms, att);
+        return qg_tlm_attitude(ms, att, rates);
+    }
 #if QG_BENCH_MODE
     case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
     case M_POS: case M_TGT: return 0;
@@ -902,10 +963,11 @@ static uint8_t send_one(uint8_t m)
     case M_U1: return qg_tlm_named_float(ms, "U1", qg_command_elem_to_float(&snap.cmd, 0));
     case M_LOOP: return qg_tlm_named_float(ms, "loop_us", (float)snap.loop_cyc * (1e6f / (float)F_CPU));
     case M_OVR: return qg_tlm_named_float(ms, "ovr", (float)snap.ovr);
+    case M_SPOOL: return qg_tlm_named_float(ms, "spool", (float)snap.spool);
     case M_SYS: {
         uint32_t load = snap.part[P_LOOP] * 1000UL / PERIOD_CYC;
-        return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), qg_tlm.frames_dropped,
-                                 (uint16_t)(qg_tlm.rx_frames_bad + qg_tlm.rx_overflow), snap.starved, snap.faults);
+        return qg_tlm_sys_status((uint16_t)(load > 1000 ? 1000 : load), snap.starved, snap.faults,
+                                 (uint8_t)((snap.armed ? QG_SYS_ARMED : 0) | (snap.armable ? QG_SYS_ARMABLE : 0)));
     }
     case M_CYC: {
         uint8_t i = cyc_index;
@@ -924,6 +986,8 @@ static uint8_t frame_due(uint32_t now)   /* 1 + the most overdue message, or 0 *
     int32_t late = -1;
     for (m = 0; m < M_N; m++) {
         int32_t d = (int32_t)(now - m_due[m]);
+        if (!m_period_ms[m])
+            continue;                     /* off */
         if (d >= 0 && d > late) {
             late = d;
             best = (uint8_t)(m + 1);
@@ -934,10 +998,10 @@ static uint8_t frame_due(uint32_t now)   /* 1 + the most overdue message, or 0 *
 
 static void publish_oldest_due(void)
 {
-    uint32_t o = m_due[0];
+    uint32_t o = m_due[0];                /* the heartbeat, never off */
     uint8_t m;
     for (m = 1; m < M_N; m++)
-        if ((int32_t)(m_due[m] - o) < 0)
+        if (m_period_ms[m] && (int32_t)(m_due[m] - o) < 0)
             o = m_due[m];
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { oldest_due = o; }
 }
@@ -961,7 +1025,16 @@ static void send_text(void)
     }
     strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
     buf[sizeof buf - 1] = 0;
-    qg_tlm_statustext(id < QG_N_FAULTS ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
+    if (id == TX_WHO_UNKNOWN) {           /* the byte read, in hex, at the "??" */
+        static const char hex[] = "0123456789ABCDEF";
+        char *at = strchr(buf, '?');
+        if (at) {
+            at[0] = hex[who_unknown >> 4];
+            at[1] = hex[who_unknown & 15];
+        }
+    }
+    qg_tlm_statustext(id < QG_N_FAULTS || id == TX_MOUNT || id == TX_WHO_UNKNOWN ? 2 : 6,
+                      buf);                            /* MAV_SEVERITY_CRITICAL / INFO */
 }
 
 static void send_frame(uint8_t m, uint32_t now)
@@ -1088,6 +1161,13 @@ static uint8_t background(void)
     }
     if (store_job())
         return 1;
+    if (qg_tlm_service()) {
+        c = own_cycles(c0, b0);
+        ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+            if (c > part_max[P_TLM]) part_max[P_TLM] = c;
+        }
+        return 1;
+    }
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         m = (uint8_t)(sp_wanted | qg_tlm.setpoint_new);
         sp_wanted = 0;
@@ -1146,9 +1226,11 @@ void qg_platform_setup(void)
             break;
     }
     if (st != QG_TWI_OK) {
-        if (st == QG_TWI_ERROR && who != 0x68)
+        if (st == QG_TWI_ERROR && !qg_imu_family(who)) {
             whoami_bad_n = 2;
-        else {
+            who_unknown = who;
+            say(TX_WHO_UNKNOWN);
+        } else {
             imu_fail_n = IMU_FAIL_N;
             imu_last_err = (uint8_t)st;
         }
@@ -1159,12 +1241,15 @@ void qg_platform_setup(void)
         if (ee_loaded)
             qg_estimator_set_acc_offset(off);
     }
+    qg_param_init();                   /* the settings: compiled, or the stored parameters */
     qg_law_init(&qg_platform_memory);
     mix_init();
     prepare_setpoint();                /* the first reference: level, U1 at the envelope's floor */
     latch_setpoints();
-    for (i = 0; i < M_N; i++)
+    for (i = 0; i < M_N; i++) {
+        m_period_ms[i] = m_default_ms[i];
         m_due[i] = 5UL * i;            /* staggered */
+    }
     publish_oldest_due();
     ms_to_200 = 200;
     ms_to_1000 = 1000;
@@ -1276,6 +1361,12 @@ static void tick(uint32_t tk)
         handle_level_request();
     if (qg_tlm.storage_request)
         handle_storage_request();
+    if (qg_tlm.motor_test_request) {
+        qg_tlm.motor_test_request = 0;
+        queue_ack(CMD_DO_MOTOR_TEST, qg_motortest_start(qg_tlm.motor_test[0], qg_tlm.motor_test[1],
+                                                        qg_tlm.motor_test[2], qg_tlm.motor_test[3],
+                                                        armed || !running, now_ms));
+    }
     update_faults();
     mix();
     t4 = t1_now();
@@ -1314,3 +1405,62 @@ static void tick(uint32_t tk)
     }
 }
 
+
+/* ---- for the MAVLink services (qg_platform.h): background context ---- */
+uint8_t qg_platform_armed(void) { return armed; }
+
+/* the streams' periods: the defaults are what the loop's budget is measured with (the start-up
+   rate check, `quadgen bench --loop`) and fit the 115200-baud link, so a stream may go slower
+   (up to 60 s) or off, not faster; the heartbeat is never off (ground stations time the link by it) */
+uint8_t qg_platform_set_interval(uint32_t msgid, float interval_us)
+{
+    uint8_t m, found = 0;
+    uint32_t ms;
+    if (!(interval_us == -1.0f || interval_us == 0.0f || (interval_us >= 1000.0f && interval_us <= 60e6f)))
+        return 2;                         /* MAV_RESULT_DENIED: not an interval */
+    for (m = 0; m < M_N; m++) {
+        if (m_msgid[m] != msgid)
+            continue;
+        found = 1;
+        if (interval_us == -1.0f && m == M_HB)
+            return 2;
+        ms = interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 : (uint32_t)(interval_us / 1000.0f + 0.5f);
+        if (ms && ms < m_default_ms[m]) {
+            qg_tlm_say_interval_refused();
+            return 2;
+        }
+    }
+    if (!found)
+        return 3;                         /* MAV_RESULT_UNSUPPORTED: not a stream of this board */
+    for (m = 0; m < M_N; m++) {
+        if (m_msgid[m] != msgid)
+            continue;
+        m_period_ms[m] = (uint16_t)(interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 :
+                                    (uint32_t)(interval_us / 1000.0f + 0.5f));
+        m_due[m] = rd32(&now_ms) + 1;
+    }
+    publish_oldest_due();
+    return 0;                             /* MAV_RESULT_ACCEPTED */
+}
+
+int32_t qg_platform_get_interval(uint32_t msgid)
+{
+    uint8_t m;
+    for (m = 0; m < M_N; m++)
+        if (m_msgid[m] == msgid)
+            return m_period_ms[m] ? (int32_t)m_period_ms[m] * 1000L : -1;
+    return 0;
+}
+
+uint8_t qg_platform_request_message(uint32_t msgid)
+{
+    uint8_t m, found = 0;
+    uint32_t now = rd32(&now_ms);
+    for (m = 0; m < M_N; m++)
+        if (m_msgid[m] == msgid) {
+            m_due[m] = now;               /* the scheduler sends it next */
+            found = 1;
+        }
+    publish_oldest_due();
+    return found ? 0 : 3;
+}

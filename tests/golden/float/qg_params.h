@@ -36,6 +36,17 @@
 #define QG_TILT_LIMIT_DEG 40.0f
 #define QG_BENCH_MODE 1
 #define QG_POSITION_TIMEOUT_MS 100
+#define QG_IDLE_US 1100
+#define QG_TAKEOFF_THRUST 0.05f
+#define QG_SPOOL_TIME_S 0.5f
+#define QG_MOTOR_PIN_1 5
+#define QG_MOTOR_PIN_2 2
+#define QG_MOTOR_PIN_3 3
+#define QG_MOTOR_PIN_4 6
+#define QG_IMU_ROTATION 0
+#define QG_IMU_BODY_X(x, y, z) ((x))
+#define QG_IMU_BODY_Y(x, y, z) ((y))
+#define QG_IMU_BODY_Z(x, y, z) ((z))
 #define QG_GAIN_Z_0 1.0f
 #define QG_GAIN_Z_1 2.0f
 #define QG_GAIN_Z_2 0.5f

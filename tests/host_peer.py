@@ -1,8 +1,8 @@
-"""Shared helpers for the host tests (no tests here): frames made with the real pymavlink,
-and a pty peer that speaks the firmware's telemetry contract (docs/telemetry.md).
+"""Shared helpers of the host tests: frames made with the real pymavlink, and a pty peer that
+speaks the firmware's telemetry contract (docs/telemetry.md).
 
-The peer stands in for the board only where the real firmware cannot run in these tests; the
-PIL end-to-end test (tests/test_host_e2e.py, when the PIL harness exists) uses the real .elf.
+The peer stands in for the board where a test needs seconds, not a simavr boot; the PIL
+end-to-end tests (tests/test_host_e2e.py) use the real .elf.
 """
 from __future__ import annotations
 
@@ -117,7 +117,9 @@ def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, b
         try:
             if now >= next_hb:
                 base = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if peer.armed else 0
-                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base, faults, 4 if peer.armed else 3, 3))
+                mode = 103 if faults else 100   # the firmware's custom modes: failsafe, bench
+                peer.send(mavlink.MAVLink_heartbeat_message(2, 12, base | 1, mode, 4 if peer.armed else 3, 3))
+                peer.send(mavlink.MAVLink_named_value_int_message(tb, b"faults", faults))
                 if next_hb == 1.0:     # with the second heartbeat (the firmware's check says it ~1.3 s in)
                     for text in boot_texts:
                         peer.send(mavlink.MAVLink_statustext_message(6, text.encode(), 0, 0))
