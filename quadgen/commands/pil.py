@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
-                                      add_numeric_argument, add_out_argument, add_params_argument)
+                                      add_numeric_argument, add_out_argument, add_params_argument, add_templates_argument)
 from quadgen.commands._numbers import STEP_DEGREES, number, rotation
 from quadgen.firmware import GROUND_SLOPE_MAX_DEG
 
@@ -45,6 +45,7 @@ def register(sub) -> None:
     p.add_argument("--no-auto-reset", action="store_true",
                    help="with --serve: the board's DTR auto-reset disabled (the 10 uF capacitor); by default "
                         "every open of the pty resets the board, as on a MEGA")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 
