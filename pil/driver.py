@@ -51,6 +51,8 @@ class PilScenario:
     help: str
 
 
+MIN_STEP_S = 1.0      # a bench step is flown for at least this long (its rise, overshoot and steady state)
+
 # The PIL scenarios, the one registry (`quadgen pil --scenario` offers these).
 SCENARIOS = {
     "bench-pitch-step": PilScenario("bench", True, 4.0, "theta", "test rig, translation locked: a pitch step"),
@@ -778,6 +780,9 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
             axis = spec.step_axis
             board.run_for(0.5)
             step_time = board.t
+            if duration - step_time < MIN_STEP_S:
+                raise PilError(f"a {duration:g} s run ends before the step can be measured: the board is armed and "
+                               f"spooled up at {step_time:.1f} s; give --duration {step_time + MIN_STEP_S:.0f} or more")
             sp = (0.0, amp, 0.0) if axis == "theta" else (amp, 0.0, 0.0)
             board.events.append((board.t, f"{axis} step {amplitude_deg:g} deg"))
             remaining = max(0.0, duration - board.t)

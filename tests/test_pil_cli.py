@@ -16,13 +16,13 @@ pytestmark = pytest.mark.slow
 def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
     require_toolchain()
     from quadgen.codegen.outputs import RUN_COLUMNS
-    p = run_cli("pil", "--law", "smc", "--scenario", "bench-pitch-step", "--duration", "2.5", "--out", str(tmp_path))
+    p = run_cli("pil", "--law", "smc", "--scenario", "bench-pitch-step", "--duration", "4", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
     stem = tmp_path / "smc_float_bench-pitch-step"
     with open(f"{stem}.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == RUN_COLUMNS
-    assert len(rows) - 1 == pytest.approx(2500, abs=60)          # one row per 1 ms plant step
+    assert len(rows) - 1 == pytest.approx(4000, abs=60)          # one row per 1 ms plant step
     summary = json.loads(open(f"{stem}.json").read())
     assert summary["source"] == "pil" and summary["firmware_rate_hz"] == 250.0
     assert summary["overruns"] == 0 and summary["faults"] == []
@@ -45,3 +45,13 @@ def test_quadgen_pil_refuses_a_seed_flight_longer_than_two_minutes(tmp_path):
     assert p.stderr.strip() == ("quadgen pil: error: argument --duration: '200' is not a length in seconds in "
                                 "(0, 120]: give one in that range")
     assert not any(tmp_path.iterdir())                       # nothing written
+
+
+def test_quadgen_pil_refuses_a_run_that_ends_before_its_step(tmp_path):
+    """The step comes after the boot, the calibration, the arming and the spool: a run too short to
+    fly it for MIN_STEP_S is refused in one line that names the length needed."""
+    require_toolchain()
+    p = run_cli("pil", "--law", "smc", "--scenario", "bench-pitch-step", "--duration", "2", "--out", str(tmp_path))
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert "ends before the step can be measured" in p.stderr and "give --duration" in p.stderr
+    assert "Traceback" not in p.stderr
