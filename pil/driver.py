@@ -51,6 +51,8 @@ class PilScenario:
     help: str
 
 
+MIN_STEP_S = 1.0      # a bench step is flown for at least this long (its rise, overshoot and steady state)
+
 # The PIL scenarios, the one registry (`quadgen pil --scenario` offers these).
 SCENARIOS = {
     "bench-pitch-step": PilScenario("bench", True, 4.0, "theta", "test rig, translation locked: a pitch step"),
@@ -67,6 +69,8 @@ from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
 IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
 RATE_BUSY_S = IDLE_RETRIES * RATE_CHECK_S + 0.2     # every repeat, and a margin
+# The stock MEGA 2560's bootloader (Debian: arduino-core-avr); every PIL board boots through it
+STOCK_BOOTLOADER = Path("/usr/share/arduino/hardware/arduino/avr/bootloaders/stk500v2/stk500boot_v2_mega2560.hex")
 # qg_spool.h's states (ArduPilot's AP_Motors SpoolState order)
 SPOOL_STATES = ("shut_down", "ground_idle", "spooling_up", "unlimited", "spooling_down")
 SPOOL_UNLIMITED = SPOOL_STATES.index("unlimited")
@@ -167,17 +171,35 @@ class Pwm:
         return self.us[HARNESS_PINS.index(pin)]
 
 
+def stock_bootloader() -> Path:
+    if not STOCK_BOOTLOADER.exists():
+        raise ToolchainError(f"the MEGA 2560 bootloader {STOCK_BOOTLOADER} is missing: "
+                             "apt-get install arduino-core-avr")
+    return STOCK_BOOTLOADER
+
+
 class Harness:
-    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s."""
+    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s.
+
+    A stock MEGA 2560: the chip boots through `bootloader` (the stk500v2 HEX, reset vector in the
+    boot section; None: the application's own reset vector, a chip flashed over ISP without
+    BOOTRST), and `auto_reset` (the board's DTR reset) resets it whenever another program opens
+    the pty (False: the reset disabled, the 10 uF capacitor)."""
 
     def __init__(self, elf: Path, *, exe: Path | None = None, seed: int = 1, timeout: float = 20.0,
                  uart_capture: Path | None = None, log: Path | None = None, pty_link: Path | None = None,
-                 eeprom: Path | None = None):
+                 eeprom: Path | None = None, bootloader: Path | None | str = "stock", auto_reset: bool = True):
         self.exe = exe or build_harness()
+        if bootloader == "stock":
+            bootloader = stock_bootloader()
         parent, child = socket.socketpair()
         self._sock = parent
         self._sock.settimeout(timeout)
         cmd = [str(self.exe), "--elf", str(elf), "--ctl-fd", str(child.fileno()), "--seed", str(seed)]
+        if bootloader:
+            cmd += ["--bootloader", str(bootloader)]
+        if not auto_reset:
+            cmd += ["--no-auto-reset"]
         if uart_capture:
             cmd += ["--uart-capture", str(uart_capture)]
         if pty_link:
@@ -371,6 +393,20 @@ class MavLink:
                 f.close()
 
 
+class NoLink:
+    """The Board's link when an outside program holds the pty (`quadgen pil --serve`): the driver
+    neither reads nor writes the UART (a second reader would split the bytes; an open resets)."""
+
+    def __init__(self):
+        self.messages: list = []
+
+    def poll(self, t: float) -> list:
+        return []
+
+    def close(self) -> None:
+        pass
+
+
 # ---------------------------------------------------------------- plant and sensors
 
 
@@ -426,6 +462,13 @@ class PilRun:
         return next((t for t, e in self.events if e == "disarm command"), None)
 
 
+# The driver's manners on a stock board (as the host tools', quadgen.host.runlog.HOST_QUIET_AFTER_S):
+# silent until the board's first HEARTBEAT, and silent again once the board has said nothing for
+# this long (a reset: its bootloader listens) until its next HEARTBEAT. Simulated time: five
+# missed ATTITUDE frames of the board's 50 Hz stream.
+BOARD_QUIET_AFTER_S = 0.1
+
+
 class Board:
     """The simulated board flying the plant: harness + MAVLink link + plant, stepped 1 ms at a time.
 
@@ -437,7 +480,8 @@ class Board:
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
                  tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0,
-                 imu_mount: str = "none", chip: int = 0x68, esc=None):
+                 imu_mount: str = "none", chip: int = 0x68, esc=None, bootloader: Path | None | str = "stock",
+                 auto_reset: bool = True, link: bool = True, uart_capture: Path | None = None):
         from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
@@ -455,9 +499,11 @@ class Board:
         if out:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
-        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.raw" if out else None,
-                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
-        self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=uart_capture or (out / f"{stem}.uart.raw" if out else None),
+                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom,
+                               bootloader=bootloader, auto_reset=auto_reset)
+        self.link = (MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None) if link
+                     else NoLink())
         if chip != 0x68:                       # another of the MPU family, by its WHO_AM_I
             self.harness.set("chip", chip)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
@@ -478,6 +524,9 @@ class Board:
         self.heartbeat_period = heartbeat_period
         self.send_heartbeats = True
         self._next_hb = 0.0
+        self._board_hb_seen = False       # BOARD_QUIET_AFTER_S
+        self._heard_at = -math.inf
+        self._setpoint_pending = False
         self.events: list[tuple[float, str]] = []
         self.alloc = np.array(model.allocation_matrix(self.quad, self.law.config.frame), dtype=float)  # eq. 12
         self.motor_pins = tuple(r.pin for r in model.FRAMES[self.law.config.frame].rotors)
@@ -495,12 +544,19 @@ class Board:
         gyro = body_rates(phi, theta, x[9], x[10], x[11])
         U = self.alloc @ self.w2
         acc = specific_force(phi, theta, self.quad["g"], self.bench or self.grounded, U[0] / self.quad["m"])
-        if self.send_heartbeats and self.t >= self._next_hb:
+        if self.send_heartbeats and self.t >= self._next_hb and self.board_listening():
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
         pwm = self.harness.step(STEP_US, self.to_chip @ np.asarray(acc), self.to_chip @ np.asarray(gyro))
         self.pwm = pwm
-        self.link.poll(self.t)
+        heard = self.link.poll(self.t)
+        if not heard and self.t - self._heard_at > BOARD_QUIET_AFTER_S:
+            self._board_hb_seen = False
+        if heard:
+            self._heard_at = self.t
+            self._board_hb_seen = self._board_hb_seen or any(m.get_type() == "HEARTBEAT" for _, m in heard)
+            if self._setpoint_pending and self.board_listening():
+                self.send_setpoint(*self.setpoint)
         omega_max = self.quad["omega_max"]
         w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 and self.props else 0.0
                        for us in self.motor_us()])
@@ -569,9 +625,16 @@ class Board:
     def texts(self) -> list[tuple[float, str]]:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
 
+    def board_listening(self) -> bool:
+        """The board has sent a HEARTBEAT and has not been silent since (BOARD_QUIET_AFTER_S)."""
+        return self._board_hb_seen
+
     def send_setpoint(self, phi: float, theta: float, psi: float, thrust: float) -> None:
+        """Sent now if the board listens, else as soon as it does."""
         self.setpoint = (phi, theta, psi, thrust)
-        self.link.attitude_target(phi, theta, psi, thrust)
+        self._setpoint_pending = not self.board_listening()
+        if not self._setpoint_pending:
+            self.link.attitude_target(phi, theta, psi, thrust)
 
     def hover_thrust(self) -> float:
         from quadgen.codegen.params import hover_thrust_ratio
@@ -732,6 +795,9 @@ class HostFeed:
         board.reference_row = ref
         board.command_disturbance = self.scenario.command_disturbance(ts)[0] if self.start is not None else np.zeros(4)
         t_ms = int(round(t * 1000))
+        if not board.board_listening():         # the bootloader's window: the host is silent
+            self._next_fix = self._next_mocap = self._next_target = t
+            return
         if self.send_fix and t >= self._next_fix - 1e-9:
             board.link.local_position(t_ms, board.xp[0:3], board.xp[3:6])
             self._next_fix += FIX_PERIOD
@@ -803,13 +869,16 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         step_time = axis = None
         amp = math.radians(amplitude_deg)
         if flight_mode:
-            board.events.append((board.t, "trajectory starts (seed spiral), host position at 100 Hz"))
-            board.run_for(max(0.0, duration))
+            board.events.append((board.t, "motors unlimited, seed spiral under way, host position at 100 Hz"))
+            board.run_for(max(0.0, duration - (board.t - board.on_step.start)))   # from the trajectory's start
             t_end = board.t
         elif spec.step_axis:
             axis = spec.step_axis
             board.run_for(0.5)
             step_time = board.t
+            if duration - step_time < MIN_STEP_S:
+                raise PilError(f"a {duration:g} s run ends before the step can be measured: the board is armed and "
+                               f"spooled up at {step_time:.1f} s; give --duration {step_time + MIN_STEP_S:.0f} or more")
             sp = (0.0, amp, 0.0) if axis == "theta" else (amp, 0.0, 0.0)
             board.events.append((board.t, f"{axis} step {amplitude_deg:g} deg"))
             remaining = max(0.0, duration - board.t)
@@ -840,6 +909,63 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
                       step_time=step_time, step_axis=axis, amplitude=amp, harness_stats=stats,
                       takeoff_time=board.t_takeoff, ground_slope_deg=ground_slope_deg)
     finally:
+        board.close()
+
+
+@dataclass
+class Served:
+    flight: object                 # the Flight of the whole run (sim time from power-on)
+    stats: dict                    # the harness's counters at the end
+    reason: str                    # "duration" or "Ctrl-C"
+
+
+def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool = True, auto_reset: bool = True,
+          on_ready: Callable[[str], None] | None = None, realtime: bool = True,
+          log: Callable[[str], None] | None = None, **board_options) -> Served:
+    """A board for outside programs: its UART on the pty (on_ready(pty) once it is there), the
+    plant stepped 1 ms at a time (never ahead of the wall clock when realtime) until `duration`
+    simulated seconds or Ctrl-C; the driver itself never touches the pty. log(text) gets a line
+    at every reset of the chip and every start of the application (simulated times); board_options
+    go to the Board (ground_slope_deg, imu_mount, ...)."""
+    import time
+    board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset, **board_options)
+    seen = {"reset_us": "0.0", "app_entry_us": "0.0", "pty_opens": "0"}
+
+    def report() -> None:
+        st = board.harness.stats()
+        if st["reset_us"] != seen["reset_us"]:
+            cause = "an open of the pty (DTR)" if st["pty_opens"] != seen["pty_opens"] and auto_reset else "the watchdog"
+            log(f"t={float(st['reset_us']) * 1e-6:.3f} s: reset ({cause}); the bootloader runs")
+        if st["app_entry_us"] != seen["app_entry_us"]:
+            t_app, t_reset = float(st["app_entry_us"]) * 1e-6, float(st["reset_us"]) * 1e-6
+            log(f"t={t_app:.3f} s: application started, {t_app - t_reset:.3f} s after the reset")
+        seen.update({k: st[k] for k in seen})
+    import signal
+    stop: list[int] = []        # Ctrl-C / SIGTERM end the run between steps, never inside a request
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+    try:
+        before = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:          # not the main thread: Ctrl-C is the caller's
+        before = {}
+    try:
+        if on_ready:
+            on_ready(board.harness.pty)
+        t0 = time.monotonic()
+        while board.t < duration and not stop:
+            board.run_for(0.01)
+            if log:
+                report()
+            ahead = board.t - (time.monotonic() - t0)
+            if realtime and ahead > 0.002:
+                time.sleep(ahead)
+        reason = "Ctrl-C" if stop else "duration"
+        stats = board.harness.stats()
+        return Served(board.flight("serve"), stats, reason)
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
         board.close()
 
 

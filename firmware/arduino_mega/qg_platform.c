@@ -15,6 +15,7 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_resetcause.h"
 #include "qg_mav_gen.h"
 #include "qg_mavparam.h"
 #include "qg_motortest.h"
@@ -887,7 +888,7 @@ static struct {
     float f[6], rf[12];
 #endif
     uint32_t faults, loop_cyc, ovr, part[P_N], now, mode;
-    float rates[3];
+    int16_t gyro[3];
     uint16_t starved;
     uint8_t armed, armable, spool;
 } snap;
@@ -909,8 +910,8 @@ static void snapshot(uint8_t m)
         switch (m) {
         case M_ATT:
             snap.est = est;
-            for (i = 0; i < 3; i++)       /* the gyro's body rates, bias taken out */
-                snap.rates[i] = (float)qg_imu_raw(&imu, (uint8_t)(4 + i)) * qg_imu_gyro_scale() - est.gyro_bias[i];
+            for (i = 0; i < 3; i++)       /* the gyro's counts: their rates outside (interrupts on) */
+                snap.gyro[i] = qg_imu_raw(&imu, (uint8_t)(4 + i));
             break;
 #if QG_BENCH_MODE
         case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
@@ -937,9 +938,14 @@ static uint8_t send_one(uint8_t m)
     const uint32_t ms = snap.now;
     switch (m) {
     case M_HB: return qg_tlm_heartbeat(snap.armed, snap.mode, snap.faults, ms);
-    case M_ATT:
+    case M_ATT: {
+        float rates[3];                   /* the gyro's body rates, bias taken out */
+        uint8_t i;
+        for (i = 0; i < 3; i++)
+            rates[i] = (float)snap.gyro[i] * qg_imu_gyro_scale() - snap.est.gyro_bias[i];
         qg_estimator_floats(&snap.est, att);
-        return qg_tlm_attitude(ms, att, snap.rates);
+        return qg_tlm_attitude(ms, att, rates);
+    }
 #if QG_BENCH_MODE
     case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
     case M_POS: case M_TGT: return 0;
@@ -1211,7 +1217,7 @@ void qg_platform_setup(void)
     qg_tlm_init();
     qg_twi_init();
     sei();
-    if (qg_mcusr & (1 << WDRF)) {
+    if (qg_resetcause_watchdog(qg_mcusr)) {
         faults_boot |= QG_FAULT_WATCHDOG_RESET;
     }
     say(TX_BOOT);
@@ -1260,7 +1266,7 @@ void qg_platform_setup(void)
     TIFR1 = (1 << OCF1A) | (1 << OCF1B);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { last_tick = g_tick; }
     start_imu_burst();                 /* the first tick's sample */
-    wdt_enable(WDTO_60MS);
+    qg_resetcause_wdt_start();
     TIMSK1 = (1 << OCIE1A) | (1 << OCIE1B);
     TCCR1B = (1 << WGM12) | T1_CS;
 }
@@ -1294,7 +1300,7 @@ static void tick(uint32_t tk)
         bg_quiet++;
     }
     if (bg_quiet < BG_QUIET_MAX)
-        wdt_reset();
+        qg_resetcause_feed();
     for (i = 0; i < elapsed && i < 100; i++) {
         ms_acc += 1000;
         while (ms_acc >= QG_INNER_RATE_HZ) {

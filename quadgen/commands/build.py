@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from quadgen.commands._common import (add_firmware_rate_argument, add_law_argument, add_mode_argument,
-                                      add_numeric_argument, add_out_argument, add_params_argument)
+                                      add_numeric_argument, add_out_argument, add_params_argument, add_templates_argument)
 
 
 def register(sub) -> None:
@@ -17,6 +17,7 @@ def register(sub) -> None:
                          "or flight (the full cascade on host position)")
     add_out_argument(p, "build")
     p.add_argument("--no-compile", action="store_true", help="render the sketch only")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 

@@ -57,7 +57,7 @@ def run(args) -> int:
           file=sys.stderr)
     res, metrics = run_experiment(port, prof, out, None if args.no_plot else out.with_suffix(".png"),
                                   baud=args.baud, wait_s=args.wait, rate_hz=args.rate, thrust=args.thrust,
-                                  arm_timeout=args.arm_timeout)
+                                  arm_timeout=args.arm_timeout, reset=not args.no_reset)
     if metrics:
         from quadgen.host.plot import _fmt_metrics
         axis = "theta" if args.kind == "pitch-step" else "phi"

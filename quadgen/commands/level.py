@@ -50,7 +50,7 @@ def run(args) -> int:
     else:
         text = (resources.files("quadgen") / "data" / "os4.toml").read_text(encoding="utf-8")
     port = resolve_port(args.port)
-    link = Link(port, args.baud)
+    link = Link(port, args.baud, reset=not args.no_reset)
     try:
         link.wait_heartbeat(args.wait)
         if args.erase:
