@@ -33,7 +33,7 @@ def test_x_firmware_routes_its_motors_to_the_frame_pins(x_fw):
 def test_x_frame_flies_the_bench_pitch_step(x_fw):
     from quadgen.pil.driver import run_pil
     amp = 10.0
-    run = run_pil("smc", "float", "bench-pitch-step", duration=4.5, fw=x_fw, amplitude_deg=amp)
+    run = run_pil("smc", "float", "bench-pitch-step", duration=6.5, fw=x_fw, amplitude_deg=amp)
     f = run.flight
     after = f.t >= run.step_time + 1.5
     assert np.degrees(f.state[after, 7]).mean() == pytest.approx(amp, abs=0.6)

@@ -71,7 +71,7 @@ def test_chip_registers_of_a_pose_follow_the_datasheet(fw_none):
 def test_matching_rotation_flies_the_bench_step(tmp_path_factory, rotation):
     from quadgen.pil.driver import run_pil
     fw = firmware(tmp_path_factory, rotation)
-    run = run_pil("smc", "float", "bench-pitch-step", duration=5.0, fw=fw, imu_mount=rotation)
+    run = run_pil("smc", "float", "bench-pitch-step", duration=6.5, fw=fw, imu_mount=rotation)
     f = run.flight
     after = f.t >= run.step_time + 1.5
     assert np.degrees(f.state[after, 7]).mean() == pytest.approx(10.0, abs=0.8)
