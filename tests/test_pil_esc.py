@@ -28,7 +28,7 @@ def hover_flight(tmp_path_factory, matched: bool):
     (folder / "params.toml").write_text(text)
     fw = build_firmware("smc", "float", str(folder / "params.toml"), 250.0, folder, mode="bench")
     esc = EscModel(fw.law.config.firmware["esc_us"], START, EXPO)
-    return fw, run_pil("smc", "float", "hover", 4.0, fw=fw, esc=esc)
+    return fw, run_pil("smc", "float", "hover", 6.0, fw=fw, esc=esc)
 
 
 def test_matching_map_hovers_on_a_curved_esc(tmp_path_factory):
