@@ -22,7 +22,7 @@ N_ATT = 150  # ATTITUDE frames the scripted board sends (50 Hz -> 3 s)
 
 
 def scripted_board(peer: PtyPeer, n_att=N_ATT, rate=50.0, junk=True, boot_garbage=True, seed=0,
-                   start_delay=0.3):
+                   start_delay=0.0):
     """Reset garbage, then heartbeat + N ATTITUDE frames with roll = i * 1e-3 (so a lost row is
     visible), the other messages at half rate with values derived from i."""
     rng = random.Random(seed)
@@ -102,7 +102,7 @@ def run_board(peer, **kw):
 def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys):
     th = run_board(peer)
     out = tmp_path / "run.csv"
-    rc = main(["telemetry", "--port", peer.port, "--duration", "3.6", "--out", str(out), "--wait", "5"])
+    rc = main(["telemetry", "--port", peer.port, "--duration", "4.5", "--out", str(out), "--wait", "5"])
     th.join(5)
     assert rc == 0
     cols, rows = read_csv(out)
@@ -143,7 +143,10 @@ def test_records_every_attitude_frame_through_corruption(peer, tmp_path, capsys)
         types.append((m.get_type(), m.get_srcSystem()))
     assert sum(1 for t, _ in types if t == "ATTITUDE") == N_ATT
     assert all(s == 1 for _, s in types)
-    assert types[0][0] == "STATUSTEXT"   # every frame from the port's opening: the boot text too
+    # every frame from the port's opening: the boot text too (after the running board's heartbeat
+    # that the host waited for, before the first ATTITUDE)
+    first_att = [t for t, _ in types].index("ATTITUDE")
+    assert "STATUSTEXT" in [t for t, _ in types[:first_att]]
     import shutil
     dump = shutil.which("mavlogdump.py")
     if dump:  # pymavlink's command-line log tool reads it too
@@ -330,7 +333,7 @@ def test_plot_live_follows_a_real_recording(peer, tmp_path):
     out = tmp_path / "run.csv"
     png = tmp_path / "live.png"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    rec = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port, "--duration", "3",
+    rec = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port, "--duration", "6",
                             "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True, env=env)
     th = start_when_listening(rec, peer)

@@ -77,7 +77,8 @@ def test_opening_the_port_resets_the_board_through_its_bootloader(fw, no_host_st
         # the driver said nothing into the boot window, and the application started as with no host
         assert st2["uart_rx_chip"] == rx_at_reset
         assert abs((st2["app_entry_us"] - st2["reset_us"]) * 1e-6 - no_host_start) <= BOOT_MATCH_S
-        assert board.run_for(1.5, until=lambda b: [s for _, s in b.texts()].count("quadgen smc boot") == 2)
+        # the firmware talks again: the driver hears its HEARTBEAT and speaks once more
+        assert board.run_for(3.0, until=lambda b: b.board_listening())
     finally:
         if fd is not None:
             os.close(fd)
