@@ -26,7 +26,7 @@ def runs(fw):
 
     def get(scenario):
         if scenario not in cache:
-            cache[scenario] = run_pil("smc", "float", scenario, duration=4.0, fw=fw)
+            cache[scenario] = run_pil("smc", "float", scenario, duration=5.0, fw=fw)  # the step ~2.9 s after boot
         return cache[scenario]
     return get
 

@@ -20,7 +20,7 @@ def fw(tmp_path_factory):
 def test_pitch_step_tracking_within_15_percent_of_sil(fw):
     from quadgen.codegen.stepresponse import step_metrics
     from quadgen.pil.driver import bench_reference, run_pil
-    run = run_pil("smc", "float", "bench-pitch-step", duration=4.0, fw=fw)
+    run = run_pil("smc", "float", "bench-pitch-step", duration=5.0, fw=fw)  # the step ~2.9 s after boot
     f = run.flight
     t_ref, _, theta_ref = bench_reference(fw.law, f.t[-1], run.step_time, "theta", run.amplitude)
     pil = run.step_response()
