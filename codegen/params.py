@@ -2,7 +2,9 @@
 
 One schema describes every section and key; anything outside it is refused with one line
 naming the key. A user file's [quad] must be complete (a vehicle is described whole); every
-other section overlays the defaults of the bundled os4.toml key by key.
+other section overlays the defaults of the bundled os4.toml key by key. The gain sections
+[gains.<law>] and their defaults are the law registry's (codegen/registry.py): each law's own
+schema validates its section.
 """
 from __future__ import annotations
 
@@ -15,11 +17,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+from quadgen.codegen.model import DEFAULT_FRAME, FRAME_NAMES
 from quadgen.errors import ConfigError
 
 QUAD_KEYS = ("m", "l", "Ixx", "Iyy", "Izz", "Jr", "b", "d", "g", "omega_min", "omega_max")
 CHANNELS = ("z", "xy", "phi", "theta", "psi")
-LAWS = ("backstepping", "fl-lqi", "smc")
 
 
 def default_config_path() -> Path:
@@ -114,6 +116,41 @@ def smc_switch(where: str, value: Any) -> str:
     return value
 
 
+def frame_name(where: str, value: Any) -> str:
+    if value not in FRAME_NAMES:
+        raise ConfigError(f"{where}: unknown frame {value!r}; choose one of "
+                          f"{', '.join(repr(n) for n in FRAME_NAMES)}")
+    return value
+
+
+frame_name.accepts = " or ".join(f'"{n}"' for n in FRAME_NAMES)   # type: ignore[attr-defined]
+
+
+def imu_rotation(where: str, value: Any) -> str:
+    from quadgen.codegen.imu import ROTATION_NAMES
+    if value not in ROTATION_NAMES:
+        raise ConfigError(f"{where}: unknown rotation {value!r}; use an ArduPilot board rotation in lower case "
+                          f"({', '.join(ROTATION_NAMES[:4])}, ..., {ROTATION_NAMES[-1]}; docs/hardware.md lists them)")
+    return value
+
+
+imu_rotation.accepts = ('an ArduPilot board rotation (AHRS_ORIENTATION) in lower case, a multiple of 45 deg: '   # type: ignore[attr-defined]
+                        '"none", "yaw_45" ... "yaw_315", "roll_180", "roll_180_yaw_45" ..., "pitch_180", "roll_90", "roll_270", ... '
+                        '(docs/hardware.md lists the 40)')
+
+
+def thrust_expo(where: str, value: Any) -> float:
+    """MOT_THST_EXPO: 0 is a linear ESC and motor, 1 thrust growing with the throttle squared."""
+    value = _number(where, value)
+    if not 0.0 <= value <= 1.0:
+        raise ConfigError(f"{where}: must be within [0, 1] (0: thrust linear in the throttle, 1: its square; "
+                          f"ArduPilot's MOT_THST_EXPO, 0.65 a common value), got {value:g}")
+    return value
+
+
+thrust_expo.accepts = "within [0, 1]"   # type: ignore[attr-defined]
+
+
 def firmware_mode(where: str, value: Any) -> str:
     if value not in ("bench", "flight"):
         raise ConfigError(f"{where}: must be \"bench\" (attitude loops, the chapter's rig) or \"flight\" "
@@ -198,9 +235,9 @@ def pulse_range(where: str, value: Any) -> tuple[int, int]:
     return lo, hi
 
 
-# section -> key -> validator. Nested gain tables are "gains.<law>".
+# section -> key -> validator. The gain tables "gains.<law>" are the registry's (gain_sections()).
 SCHEMA: dict[str, dict[str, Validator]] = {
-    "quad": {key: positive for key in QUAD_KEYS},
+    "quad": {**{key: positive for key in QUAD_KEYS}, "frame": frame_name},
     "controller": {
         "ctrl_rate": control_rate,
         "max_tilt_deg": tilt_degrees,
@@ -208,9 +245,6 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "min_thrust_ratio": unit_interval,
         "min_cos_tilt": unit_interval,
     },
-    "gains.backstepping": {ch: positive_triple for ch in CHANNELS},
-    "gains.smc": {"switch": smc_switch, "boundary": positive, **{ch: smc_channel for ch in CHANNELS}},
-    "gains.fl_lqi": {ch: lqi_weights for ch in CHANNELS},
     "estimator": {
         "tau_s": estimator_tau,
         "acc_rate_hz": acc_rate,
@@ -219,9 +253,12 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "accel_fs_g": one_of(2.0, 4.0, 8.0, 16.0),
         "acc_offset": accel_offset,
     },
+    "imu": {"rotation": imu_rotation},
     "firmware": {
         "outer_rate_hz": whole_between(1, 1000, "Hz"),
         "esc_us": pulse_range,
+        "thrust_expo": thrust_expo,
+        "spin_min_us": whole_between(500, 2400, "us", off=True),
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
@@ -255,10 +292,18 @@ class Config:
     envelope: dict[str, float]
     estimator: dict[str, Any]
     firmware: dict[str, Any]
+    imu: dict[str, Any] = dataclasses.field(default_factory=lambda: {"rotation": "none"})
     source: str = "os4.toml (default)"
+    frame: str = DEFAULT_FRAME   # [quad] frame: a key of quadgen.codegen.model.FRAMES
 
     def law_gains(self, law: str) -> dict[str, Any]:
-        return self.gains[law_key(law)]
+        """The gains law `law` flies: its record's defaults overlaid by this config's [gains.<law>]
+        (a law registered after the config was loaded, a user's file, gets them here)."""
+        from quadgen.codegen import registry
+        rec = registry.record(law)
+        if rec.key in self.gains:
+            return self.gains[rec.key]
+        return rec.gains(origin=self.source)
 
 
 def with_firmware_mode(cfg: Config, mode: str | None) -> Config:
@@ -269,10 +314,15 @@ def with_firmware_mode(cfg: Config, mode: str | None) -> Config:
 
 
 def law_key(law: str) -> str:
-    """The config section name of a law ("fl-lqi" -> "fl_lqi")."""
-    if law not in LAWS:
-        raise ConfigError(f"unknown law {law!r}: choose one of {', '.join(LAWS)}")
-    return law.replace("-", "_")
+    """The config section name of a law ("fl-lqi" -> "fl_lqi"); LawError for an unknown law."""
+    from quadgen.codegen import registry
+    return registry.record(law).key
+
+
+def gain_sections() -> dict[str, Any]:
+    """{"gains.<key>": record} of every registered law."""
+    from quadgen.codegen import registry
+    return {f"gains.{r.key}": r for r in registry.records()}
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -297,9 +347,10 @@ def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, A
                 sections[f"gains.{law}"] = table
         else:
             sections[name] = body
+    gains = gain_sections()
     for name, body in sections.items():
-        if name not in SCHEMA:
-            allowed = ", ".join(f"[{s}]" for s in SCHEMA)
+        if name not in SCHEMA and name not in gains:
+            allowed = ", ".join(f"[{s}]" for s in (*SCHEMA, *gains))
             raise ConfigError(f"{origin}: unknown section [{name}] (allowed: {allowed})")
         if not isinstance(body, dict):
             raise ConfigError(f"{origin}: [{name}] must be a table of keys")
@@ -307,6 +358,9 @@ def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, A
 
 
 def _validate_section(name: str, body: dict[str, Any], origin: str) -> dict[str, Any]:
+    if name.startswith("gains."):
+        from quadgen.codegen.registry import validate_gains
+        return validate_gains(gain_sections()[name], body, origin)
     schema = SCHEMA[name]
     clean = {}
     for key, value in body.items():
@@ -341,6 +395,13 @@ def _check_estimator(cfg: dict[str, dict[str, Any]], origin: str) -> None:
 def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # the failsafe sits above the commanded clamp (the flown tilt overshoots it: the seed's 2 m
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
+    fw = cfg["firmware"]
+    lo, hi = fw["esc_us"]
+    if fw["spin_min_us"] == 0:           # "off": thrust starts at the lowest pulse, whatever esc_us says
+        fw["spin_min_us"] = lo
+    if not lo <= fw["spin_min_us"] < hi:
+        raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
+                          f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")
     lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
     if not tilt <= lim <= 1.5 * tilt:
         raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "
@@ -385,6 +446,8 @@ def load_config(path: str | Path | None = None) -> Config:
     default_path = default_config_path()
     merged = {name: _validate_section(name, body, default_path.name)
               for name, body in _flatten_sections(_read_toml(default_path), default_path.name).items()}
+    for name, rec in gain_sections().items():  # every law's defaults, from its registry record
+        merged[name] = rec.gains()
     origin = "os4.toml (default)"
     if path is not None:
         path = Path(path)
@@ -402,12 +465,16 @@ def load_config(path: str | Path | None = None) -> Config:
     _check_firmware(merged, origin)
     _check_spool(merged, origin)
     gains = {name.split(".", 1)[1]: body for name, body in merged.items() if name.startswith("gains.")}
+    quad = dict(merged["quad"])
+    frame = quad.pop("frame", DEFAULT_FRAME)   # a name, kept apart from the vehicle's numbers
     return Config(
-        quad=merged["quad"],
+        quad=quad,
         controller=merged["controller"],
         gains=gains,
         envelope=merged["envelope"],
         estimator=merged["estimator"],
         firmware=merged["firmware"],
+        imu=merged["imu"],
         source=str(path) if path is not None else origin,
+        frame=frame,
     )

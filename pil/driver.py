@@ -69,6 +69,8 @@ from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
 IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
 RATE_BUSY_S = IDLE_RETRIES * RATE_CHECK_S + 0.2     # every repeat, and a margin
+# The stock MEGA 2560's bootloader (Debian: arduino-core-avr); every PIL board boots through it
+STOCK_BOOTLOADER = Path("/usr/share/arduino/hardware/arduino/avr/bootloaders/stk500v2/stk500boot_v2_mega2560.hex")
 # qg_spool.h's states (ArduPilot's AP_Motors SpoolState order)
 SPOOL_STATES = ("shut_down", "ground_idle", "spooling_up", "unlimited", "spooling_down")
 SPOOL_UNLIMITED = SPOOL_STATES.index("unlimited")
@@ -154,25 +156,50 @@ def symbol_address(elf: Path, name: str) -> int:
 # ---------------------------------------------------------------- the harness process
 
 
+# the pins of the harness's "pwm" reply, in its order (qg_pil.c: OC3A, OC3B, OC3C, OC4A)
+HARNESS_PINS = (5, 2, 3, 6)
+
+
 @dataclass
 class Pwm:
     t_us: float
-    us: tuple[float, float, float, float]
+    us: tuple[float, float, float, float]   # pulse widths on HARNESS_PINS, in that order
     period_us: float
     cpu_state: int
 
+    def on_pin(self, pin: int) -> float:
+        return self.us[HARNESS_PINS.index(pin)]
+
+
+def stock_bootloader() -> Path:
+    if not STOCK_BOOTLOADER.exists():
+        raise ToolchainError(f"the MEGA 2560 bootloader {STOCK_BOOTLOADER} is missing: "
+                             "apt-get install arduino-core-avr")
+    return STOCK_BOOTLOADER
+
 
 class Harness:
-    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s."""
+    """qg_pil as a subprocess; one request line, one answer line, each within `timeout` s.
+
+    A stock MEGA 2560: the chip boots through `bootloader` (the stk500v2 HEX, reset vector in the
+    boot section; None: the application's own reset vector, a chip flashed over ISP without
+    BOOTRST), and `auto_reset` (the board's DTR reset) resets it whenever another program opens
+    the pty (False: the reset disabled, the 10 uF capacitor)."""
 
     def __init__(self, elf: Path, *, exe: Path | None = None, seed: int = 1, timeout: float = 20.0,
                  uart_capture: Path | None = None, log: Path | None = None, pty_link: Path | None = None,
-                 eeprom: Path | None = None):
+                 eeprom: Path | None = None, bootloader: Path | None | str = "stock", auto_reset: bool = True):
         self.exe = exe or build_harness()
+        if bootloader == "stock":
+            bootloader = stock_bootloader()
         parent, child = socket.socketpair()
         self._sock = parent
         self._sock.settimeout(timeout)
         cmd = [str(self.exe), "--elf", str(elf), "--ctl-fd", str(child.fileno()), "--seed", str(seed)]
+        if bootloader:
+            cmd += ["--bootloader", str(bootloader)]
+        if not auto_reset:
+            cmd += ["--no-auto-reset"]
         if uart_capture:
             cmd += ["--uart-capture", str(uart_capture)]
         if pty_link:
@@ -221,6 +248,11 @@ class Harness:
         if pwm.cpu_state >= 6:   # cpu_Done / cpu_Crashed
             raise PilError(f"simulated chip stopped (state {pwm.cpu_state}) at t = {self.t_us / 1e6:.3f} s")
         return pwm
+
+    def registers(self) -> list[int]:
+        """The simulated chip's data registers 0x3B..0x48 now, as signed words: ax ay az temp gx gy gz."""
+        data = bytes.fromhex(self.request("regs").split()[1])
+        return [int.from_bytes(data[i:i + 2], "big", signed=True) for i in range(0, 14, 2)]
 
     def set(self, name: str, value: float) -> None:
         self.request(f"set {name} {value!r}")
@@ -361,6 +393,20 @@ class MavLink:
                 f.close()
 
 
+class NoLink:
+    """The Board's link when an outside program holds the pty (`quadgen pil --serve`): the driver
+    neither reads nor writes the UART (a second reader would split the bytes; an open resets)."""
+
+    def __init__(self):
+        self.messages: list = []
+
+    def poll(self, t: float) -> list:
+        return []
+
+    def close(self) -> None:
+        pass
+
+
 # ---------------------------------------------------------------- plant and sensors
 
 
@@ -375,11 +421,6 @@ def specific_force(phi: float, theta: float, g: float, bench: bool, thrust_over_
     if bench:
         return (-math.sin(theta) * g, math.sin(phi) * math.cos(theta) * g, math.cos(phi) * math.cos(theta) * g)
     return (0.0, 0.0, thrust_over_m)
-
-
-def w2_from_us(us: float, omega_max: float, us_min: float = 1000.0, us_max: float = 2000.0) -> float:
-    """The ESC map the firmware uses (qg_esc_us_from_w2), inverted: pulse width -> w^2."""
-    return max(0.0, (us - us_min) / (us_max - us_min)) * omega_max ** 2
 
 
 @dataclass
@@ -421,6 +462,13 @@ class PilRun:
         return next((t for t, e in self.events if e == "disarm command"), None)
 
 
+# The driver's manners on a stock board (as the host tools', quadgen.host.runlog.HOST_QUIET_AFTER_S):
+# silent until the board's first HEARTBEAT, and silent again once the board has said nothing for
+# this long (a reset: its bootloader listens) until its next HEARTBEAT. Simulated time: five
+# missed ATTITUDE frames of the board's 50 Hz stream.
+BOARD_QUIET_AFTER_S = 0.1
+
+
 class Board:
     """The simulated board flying the plant: harness + MAVLink link + plant, stepped 1 ms at a time.
 
@@ -431,25 +479,40 @@ class Board:
     def __init__(self, fw: BuiltFirmware, *, bench: bool = True, out: Path | None = None,
                  gyro_noise: float = 0.002, acc_noise: float = 0.03, gyro_bias=(0.01, -0.008, 0.005),
                  acc_bias=(0.05, -0.04, 0.08), seed: int = 1, heartbeat_period: float = 0.25,
-                 tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0):
-        from quadgen.codegen import model
+                 tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0,
+                 imu_mount: str = "none", chip: int = 0x68, esc=None, bootloader: Path | None | str = "stock",
+                 auto_reset: bool = True, link: bool = True, uart_capture: Path | None = None):
+        from quadgen.codegen import imu, model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
         self.fw, self.law, self.bench = fw, fw.law, bench
+        # the simulated chip as it sits on the frame: body-frame motion in the chip's axes
+        self.imu_mount = imu_mount
+        # the ESCs and motors (quadgen.codegen.esc.EscModel): by default linear from the lowest
+        # pulse, the firmware's default map; give one of their own to see a map that does not match
+        from quadgen.codegen.esc import EscModel
+        self.esc = esc or EscModel(fw.law.config.firmware["esc_us"])
+        self.props = True                      # False: the bring-up's props off (motors turn, no thrust)
+        self.to_chip = imu.matrix(imu_mount).T
         self.quad = self.law.config.quad
         out = Path(out) if out else None
         if out:
             out.mkdir(parents=True, exist_ok=True)
         stem = f"{self.law.name}_{fw.elf.stem}"
-        self.harness = Harness(fw.elf, seed=seed, uart_capture=out / f"{stem}.uart.raw" if out else None,
-                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom)
-        self.link = MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None)
+        self.harness = Harness(fw.elf, seed=seed, uart_capture=uart_capture or (out / f"{stem}.uart.raw" if out else None),
+                               log=out / f"{stem}.harness.log" if out else None, eeprom=eeprom,
+                               bootloader=bootloader, auto_reset=auto_reset)
+        self.link = (MavLink(self.harness.pty, tlog=out / f"{stem}.tlog" if out else None) if link
+                     else NoLink())
+        if chip != 0x68:                       # another of the MPU family, by its WHO_AM_I
+            self.harness.set("chip", chip)
         for name, value in (("gyro_noise", gyro_noise), ("acc_noise", acc_noise)):
             self.harness.set(name, value)
         for axis, gb, ab in zip("xyz", gyro_bias, acc_bias):
             self.harness.set(f"gyro_bias_{axis}", gb)
             self.harness.set(f"acc_bias_{axis}", ab)
-        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench)
+        self.stepper = PlantStepper(1e6 / STEP_US, plant_param_vector(self.quad, tau_rotor), bench=bench,
+                                    frame=self.law.config.frame)
         self.xp = np.zeros(model.NX + 4)
         self.contact = GroundContact(self.quad, ground_slope_deg)
         self.xp[6:9] = self.contact.attitude(0.0)   # standing on the ground (the rig at rest)
@@ -461,8 +524,12 @@ class Board:
         self.heartbeat_period = heartbeat_period
         self.send_heartbeats = True
         self._next_hb = 0.0
+        self._board_hb_seen = False       # BOARD_QUIET_AFTER_S
+        self._heard_at = -math.inf
+        self._setpoint_pending = False
         self.events: list[tuple[float, str]] = []
-        self.alloc = np.array(model.allocation_matrix(self.quad), dtype=float)  # eq. 12
+        self.alloc = np.array(model.allocation_matrix(self.quad, self.law.config.frame), dtype=float)  # eq. 12
+        self.motor_pins = tuple(r.pin for r in model.FRAMES[self.law.config.frame].rotors)
         self.rows: list[np.ndarray] = []
         self.setpoint = (0.0, 0.0, 0.0, 0.0)   # phi_d, theta_d, psi_d, thrust (as last sent)
         self.on_step: Callable[["Board"], None] | None = None
@@ -477,14 +544,22 @@ class Board:
         gyro = body_rates(phi, theta, x[9], x[10], x[11])
         U = self.alloc @ self.w2
         acc = specific_force(phi, theta, self.quad["g"], self.bench or self.grounded, U[0] / self.quad["m"])
-        if self.send_heartbeats and self.t >= self._next_hb:
+        if self.send_heartbeats and self.t >= self._next_hb and self.board_listening():
             self.link.heartbeat()
             self._next_hb = self.t + self.heartbeat_period
-        pwm = self.harness.step(STEP_US, acc, gyro)
+        pwm = self.harness.step(STEP_US, self.to_chip @ np.asarray(acc), self.to_chip @ np.asarray(gyro))
         self.pwm = pwm
-        self.link.poll(self.t)
-        omega_max, (us_min, us_max) = self.quad["omega_max"], self.law.config.firmware["esc_us"]
-        w2 = np.array([w2_from_us(us, omega_max, us_min, us_max) if us > 0 else 0.0 for us in pwm.us])
+        heard = self.link.poll(self.t)
+        if not heard and self.t - self._heard_at > BOARD_QUIET_AFTER_S:
+            self._board_hb_seen = False
+        if heard:
+            self._heard_at = self.t
+            self._board_hb_seen = self._board_hb_seen or any(m.get_type() == "HEARTBEAT" for _, m in heard)
+            if self._setpoint_pending and self.board_listening():
+                self.send_setpoint(*self.setpoint)
+        omega_max = self.quad["omega_max"]
+        w2 = np.array([self.esc.thrust(us) * omega_max ** 2 if us > 0 and self.props else 0.0
+                       for us in self.motor_us()])
         if self.command_disturbance.any():
             w2 = np.clip(w2 + np.linalg.solve(self.alloc, self.command_disturbance), 0.0, omega_max ** 2)
         U = self.alloc @ w2
@@ -504,6 +579,10 @@ class Board:
         if self.on_step:
             self.on_step(self)
         return pwm
+
+    def motor_us(self) -> tuple[float, ...]:
+        """The pulse on each motor's pin, in motor order (the frame's table)."""
+        return tuple(self.pwm.on_pin(pin) for pin in self.motor_pins)
 
     def _hard_stops(self) -> None:
         """The rig's stops are contact: at a stop the rig cannot rotate further (no tunnelling,
@@ -546,9 +625,16 @@ class Board:
     def texts(self) -> list[tuple[float, str]]:
         return [(t, m.text) for t, m in self.link.messages if m.get_type() == "STATUSTEXT"]
 
+    def board_listening(self) -> bool:
+        """The board has sent a HEARTBEAT and has not been silent since (BOARD_QUIET_AFTER_S)."""
+        return self._board_hb_seen
+
     def send_setpoint(self, phi: float, theta: float, psi: float, thrust: float) -> None:
+        """Sent now if the board listens, else as soon as it does."""
         self.setpoint = (phi, theta, psi, thrust)
-        self.link.attitude_target(phi, theta, psi, thrust)
+        self._setpoint_pending = not self.board_listening()
+        if not self._setpoint_pending:
+            self.link.attitude_target(phi, theta, psi, thrust)
 
     def hover_thrust(self) -> float:
         from quadgen.codegen.params import hover_thrust_ratio
@@ -709,6 +795,9 @@ class HostFeed:
         board.reference_row = ref
         board.command_disturbance = self.scenario.command_disturbance(ts)[0] if self.start is not None else np.zeros(4)
         t_ms = int(round(t * 1000))
+        if not board.board_listening():         # the bootloader's window: the host is silent
+            self._next_fix = self._next_mocap = self._next_target = t
+            return
         if self.send_fix and t >= self._next_fix - 1e-9:
             board.link.local_position(t_ms, board.xp[0:3], board.xp[3:6])
             self._next_fix += FIX_PERIOD
@@ -737,24 +826,31 @@ class FlightBoard(Board):
         return self.on_step.start
 
 
-def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0) -> Board:
+def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0,
+                 imu_mount: str = "none", esc=None) -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
     boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
+    from quadgen.codegen import imu
     from quadgen.codegen.scenarios import make_scenario
-    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(fw.law.config.estimator["acc_offset"]),
-                        ground_slope_deg=ground_slope_deg)
+    # acc_offset is in the body's axes (the firmware subtracts it after turning the counts); the
+    # chip's own bias is in the chip's
+    bias = imu.matrix(imu_mount).T @ np.asarray(fw.law.config.estimator["acc_offset"])
+    board = FlightBoard(fw, bench=False, out=out, acc_bias=tuple(bias), ground_slope_deg=ground_slope_deg,
+                        imu_mount=imu_mount, esc=esc)
     board.on_step = HostFeed(board, make_scenario("seed"))
     return board
 
 
 def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-step", duration: float | None = None,
             params: str | None = None, ctrl_rate: float | None = None, out: Path | None = None,
-            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, ground_slope_deg: float = 0.0) -> PilRun:
+            amplitude_deg: float = 10.0, fw: BuiltFirmware | None = None, ground_slope_deg: float = 0.0,
+            imu_mount: str = "none", esc=None) -> PilRun:
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written).
     ground_slope_deg: the ground the vehicle stands on (nose up positive; on the bench, the pitch
-    the rig rests at), see GroundContact."""
+    the rig rests at), see GroundContact; imu_mount: how the simulated chip sits (an [imu]
+    rotation name); esc: the simulated ESCs and motors (quadgen.codegen.esc.EscModel)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
     spec = SCENARIOS[scenario]
@@ -766,15 +862,15 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         raise PilError(f"scenario {scenario} needs a firmware built in {spec.mode} mode, "
                        f"this one is in {fw.mode} mode")
     # the bench keeps the default accelerometer bias (docs/pil.md)
-    board = (flight_board(fw, out, ground_slope_deg) if flight_mode else
-             Board(fw, bench=spec.rig, out=out, ground_slope_deg=ground_slope_deg))
+    board = (flight_board(fw, out, ground_slope_deg, imu_mount, esc) if flight_mode else
+             Board(fw, bench=spec.rig, out=out, ground_slope_deg=ground_slope_deg, imu_mount=imu_mount, esc=esc))
     try:
         t_arm = board.boot_and_arm()
         step_time = axis = None
         amp = math.radians(amplitude_deg)
         if flight_mode:
-            board.events.append((board.t, "trajectory starts (seed spiral), host position at 100 Hz"))
-            board.run_for(max(0.0, duration))
+            board.events.append((board.t, "motors unlimited, seed spiral under way, host position at 100 Hz"))
+            board.run_for(max(0.0, duration - (board.t - board.on_step.start)))   # from the trajectory's start
             t_end = board.t
         elif spec.step_axis:
             axis = spec.step_axis
@@ -816,13 +912,70 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
         board.close()
 
 
+@dataclass
+class Served:
+    flight: object                 # the Flight of the whole run (sim time from power-on)
+    stats: dict                    # the harness's counters at the end
+    reason: str                    # "duration" or "Ctrl-C"
+
+
+def serve(fw: BuiltFirmware, duration: float, uart_capture: Path, *, bench: bool = True, auto_reset: bool = True,
+          on_ready: Callable[[str], None] | None = None, realtime: bool = True,
+          log: Callable[[str], None] | None = None, **board_options) -> Served:
+    """A board for outside programs: its UART on the pty (on_ready(pty) once it is there), the
+    plant stepped 1 ms at a time (never ahead of the wall clock when realtime) until `duration`
+    simulated seconds or Ctrl-C; the driver itself never touches the pty. log(text) gets a line
+    at every reset of the chip and every start of the application (simulated times); board_options
+    go to the Board (ground_slope_deg, imu_mount, ...)."""
+    import time
+    board = Board(fw, bench=bench, link=False, uart_capture=uart_capture, auto_reset=auto_reset, **board_options)
+    seen = {"reset_us": "0.0", "app_entry_us": "0.0", "pty_opens": "0"}
+
+    def report() -> None:
+        st = board.harness.stats()
+        if st["reset_us"] != seen["reset_us"]:
+            cause = "an open of the pty (DTR)" if st["pty_opens"] != seen["pty_opens"] and auto_reset else "the watchdog"
+            log(f"t={float(st['reset_us']) * 1e-6:.3f} s: reset ({cause}); the bootloader runs")
+        if st["app_entry_us"] != seen["app_entry_us"]:
+            t_app, t_reset = float(st["app_entry_us"]) * 1e-6, float(st["reset_us"]) * 1e-6
+            log(f"t={t_app:.3f} s: application started, {t_app - t_reset:.3f} s after the reset")
+        seen.update({k: st[k] for k in seen})
+    import signal
+    stop: list[int] = []        # Ctrl-C / SIGTERM end the run between steps, never inside a request
+
+    def on_signal(signum, frame):
+        stop.append(signum)
+    try:
+        before = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:          # not the main thread: Ctrl-C is the caller's
+        before = {}
+    try:
+        if on_ready:
+            on_ready(board.harness.pty)
+        t0 = time.monotonic()
+        while board.t < duration and not stop:
+            board.run_for(0.01)
+            if log:
+                report()
+            ahead = board.t - (time.monotonic() - t0)
+            if realtime and ahead > 0.002:
+                time.sleep(ahead)
+        reason = "Ctrl-C" if stop else "duration"
+        stats = board.harness.stats()
+        return Served(board.flight("serve"), stats, reason)
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+        board.close()
+
+
 def bench_reference(law, t_end: float, step_time: float, axis: str, amplitude: float):
     """The same bench step flown by the law's CasADi attitude_step with perfect state at the law's
     rate against the same plant (what SIL flies, without the board): (t, phi, theta) arrays."""
     from quadgen.codegen import model
     from quadgen.codegen.sim import PlantStepper, plant_param_vector
     q = law.config.quad
-    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True)
+    stepper = PlantStepper(law.ctrl_rate, plant_param_vector(q), bench=True, frame=law.config.frame)
     xp = np.zeros(model.NX + 4)
     mem = np.asarray(law.initial_memory(), dtype=float).ravel()
     u1 = q["m"] * q["g"]

@@ -14,7 +14,8 @@ from quadgen import __version__
 from quadgen.errors import QuadgenError
 
 # Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
-COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "param", "plot", "robust", "bench")
+COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "param", "plot", "robust", "bench",
+            "frame", "motor-test", "emit")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -33,9 +34,9 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"quadgen.commands.{name}")
+            module = importlib.import_module(f"quadgen.commands.{name.replace('-', '_')}")
         except ModuleNotFoundError as exc:
-            if exc.name == f"quadgen.commands.{name}":
+            if exc.name == f"quadgen.commands.{name.replace('-', '_')}":
                 continue
             raise
         module.register(sub)
@@ -46,7 +47,13 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
-    args = parser.parse_args(argv)
+    render = sys.modules.get("quadgen.codegen.emit.render")
+    if render is not None:  # a previous in-process call's --templates does not carry over
+        render.use_templates(None)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse's refusal (one line, exit 2) or --help, as a return code
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

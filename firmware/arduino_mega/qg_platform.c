@@ -15,8 +15,10 @@
 #include "qg_esc.h"
 #include "qg_estimator.h"
 #include "qg_imu.h"
+#include "qg_resetcause.h"
 #include "qg_mav_gen.h"
 #include "qg_mavparam.h"
+#include "qg_motortest.h"
 #include "qg_spool.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
@@ -74,6 +76,7 @@
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define CMD_PREFLIGHT_CALIBRATION 241   /* param5 = 2: board level (the accelerometer's offset) */
 #define CMD_PREFLIGHT_STORAGE 245       /* param1 = 2: erase the stored level calibration */
+#define CMD_DO_MOTOR_TEST 209           /* one motor, disarmed, bounded (qg_motortest.c) */
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
@@ -271,11 +274,14 @@ static const char t_ee_loaded[] PROGMEM = "level: acc_offset from EEPROM";
 static const char t_ee_stored[] PROGMEM = "level: acc_offset stored in EEPROM";
 static const char t_ee_erased[] PROGMEM = "level: EEPROM record erased, config acc_offset after reset";
 static const char t_rate_busy[] PROGMEM = "rate check: background busy (link?), repeating";
+static const char t_who_unknown[] PROGMEM = "imu WHO_AM_I 0x?? unknown: not MPU-6050/6500/92x0";   /* ?? = the byte */
+static const char t_mount[] PROGMEM = "imu mount: gravity not down, check [imu] rotation";
 static const char *const texts[] PROGMEM = {t_imu_timeout, t_imu_nack, t_whoami, t_frozen, t_tilt, t_law, t_hb,
                                             t_rate, t_wdt, t_pos, t_armed, t_disarmed, t_deny, t_calib, t_notstill, t_boot, t_level, t_level_fail,
-                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy};
+                                            t_ee_loaded, t_ee_stored, t_ee_erased, t_rate_busy, t_mount, t_who_unknown};
 enum { TX_ARMED = QG_N_FAULTS, TX_DISARMED, TX_DENY, TX_CALIB, TX_NOTSTILL, TX_BOOT, TX_LEVEL, TX_LEVEL_FAIL,
-       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY };
+       TX_EE_LOADED, TX_EE_STORED, TX_EE_ERASED, TX_RATE_BUSY, TX_MOUNT, TX_WHO_UNKNOWN };
+static uint8_t who_unknown;               /* the WHO_AM_I byte that was not one of the family */
 
 static void say(uint8_t id)   /* tick (or set-up) context: the background sends it */
 {
@@ -479,6 +485,7 @@ static void handle_arm_request(void)
             qg_attitude_reference_elem_from_float(&aref, 1, ref_theta);
             qg_attitude_reference_elem_from_float(&aref, 2, ref_psi);
             sp_wanted = 1;                /* the host's setpoint again at the next latch */
+            qg_motortest_stop();          /* arming ends a motor test */
             armed = 1;
             say(TX_ARMED);
             queue_ack(CMD_ARM_DISARM, RESULT_ACCEPTED);
@@ -512,7 +519,7 @@ static void read_imu(void)
         }
         imu_fresh = frozen_n < IMU_FROZEN_N;
         if (who >= 0)
-            whoami_bad_n = who == 0x68 ? 0 : (uint16_t)(whoami_bad_n + 1);
+            whoami_bad_n = who == qg_imu_who_accepted() ? 0 : (uint16_t)(whoami_bad_n + 1);
     } else {
         imu_last_err = (uint8_t)st;
         imu_errors++;
@@ -530,8 +537,17 @@ static void read_imu(void)
 static void calibrate(void)
 {
     uint8_t i, w;
+    static uint8_t mount_said;
     if (!imu_fresh) {
         calib_n = 0;               /* needs an unbroken still window */
+        return;
+    }
+    if (!qg_imu_gravity_down(&imu)) {   /* chip mounted otherwise than [imu] rotation: never arms */
+        calib_n = 0;
+        if (!mount_said) {
+            mount_said = 1;
+            say(TX_MOUNT);
+        }
         return;
     }
     w = still_window_add(&calib_n, gsum, 4);
@@ -846,6 +862,11 @@ static void mix(void)
     if (!armed || !law_valid) {
         if (armed)
             disarm();
+        if (!armed && !(faults_active & DISARM_MASK) && qg_motortest_outputs(us, now_ms)) {
+            qg_esc_write_us(us);          /* a bring-up motor test: one motor, bounded */
+            return;
+        }
+        qg_motortest_stop();              /* a fault ends it */
         qg_esc_off();
         return;
     }
@@ -867,7 +888,7 @@ static struct {
     float f[6], rf[12];
 #endif
     uint32_t faults, loop_cyc, ovr, part[P_N], now, mode;
-    float rates[3];
+    int16_t gyro[3];
     uint16_t starved;
     uint8_t armed, armable, spool;
 } snap;
@@ -889,8 +910,8 @@ static void snapshot(uint8_t m)
         switch (m) {
         case M_ATT:
             snap.est = est;
-            for (i = 0; i < 3; i++)       /* the gyro's body rates, bias taken out */
-                snap.rates[i] = (float)qg_imu_raw(&imu, (uint8_t)(4 + i)) * qg_imu_gyro_scale() - est.gyro_bias[i];
+            for (i = 0; i < 3; i++)       /* the gyro's counts: their rates outside (interrupts on) */
+                snap.gyro[i] = qg_imu_raw(&imu, (uint8_t)(4 + i));
             break;
 #if QG_BENCH_MODE
         case M_ATT_T: snap.ref[0] = ref_phi; snap.ref[1] = ref_theta; snap.ref[2] = ref_psi; break;
@@ -917,9 +938,14 @@ static uint8_t send_one(uint8_t m)
     const uint32_t ms = snap.now;
     switch (m) {
     case M_HB: return qg_tlm_heartbeat(snap.armed, snap.mode, snap.faults, ms);
-    case M_ATT:
+    case M_ATT: {
+        float rates[3];                   /* the gyro's body rates, bias taken out */
+        uint8_t i;
+        for (i = 0; i < 3; i++)
+            rates[i] = (float)snap.gyro[i] * qg_imu_gyro_scale() - snap.est.gyro_bias[i];
         qg_estimator_floats(&snap.est, att);
-        return qg_tlm_attitude(ms, att, snap.rates);
+        return qg_tlm_attitude(ms, att, rates);
+    }
 #if QG_BENCH_MODE
     case M_ATT_T: return qg_tlm_attitude_target(ms, snap.ref[0], snap.ref[1], snap.ref[2], qg_tlm.thrust);
     case M_POS: case M_TGT: return 0;
@@ -1000,7 +1026,16 @@ static void send_text(void)
     }
     strncpy_P(buf, (const char *)pgm_read_word(&texts[id]), sizeof buf - 1);
     buf[sizeof buf - 1] = 0;
-    qg_tlm_statustext(id < QG_N_FAULTS ? 2 : 6, buf);   /* MAV_SEVERITY_CRITICAL / INFO */
+    if (id == TX_WHO_UNKNOWN) {           /* the byte read, in hex, at the "??" */
+        static const char hex[] = "0123456789ABCDEF";
+        char *at = strchr(buf, '?');
+        if (at) {
+            at[0] = hex[who_unknown >> 4];
+            at[1] = hex[who_unknown & 15];
+        }
+    }
+    qg_tlm_statustext(id < QG_N_FAULTS || id == TX_MOUNT || id == TX_WHO_UNKNOWN ? 2 : 6,
+                      buf);                            /* MAV_SEVERITY_CRITICAL / INFO */
 }
 
 static void send_frame(uint8_t m, uint32_t now)
@@ -1182,7 +1217,7 @@ void qg_platform_setup(void)
     qg_tlm_init();
     qg_twi_init();
     sei();
-    if (qg_mcusr & (1 << WDRF)) {
+    if (qg_resetcause_watchdog(qg_mcusr)) {
         faults_boot |= QG_FAULT_WATCHDOG_RESET;
     }
     say(TX_BOOT);
@@ -1192,9 +1227,11 @@ void qg_platform_setup(void)
             break;
     }
     if (st != QG_TWI_OK) {
-        if (st == QG_TWI_ERROR && who != 0x68)
+        if (st == QG_TWI_ERROR && !qg_imu_family(who)) {
             whoami_bad_n = 2;
-        else {
+            who_unknown = who;
+            say(TX_WHO_UNKNOWN);
+        } else {
             imu_fail_n = IMU_FAIL_N;
             imu_last_err = (uint8_t)st;
         }
@@ -1229,7 +1266,7 @@ void qg_platform_setup(void)
     TIFR1 = (1 << OCF1A) | (1 << OCF1B);
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { last_tick = g_tick; }
     start_imu_burst();                 /* the first tick's sample */
-    wdt_enable(WDTO_60MS);
+    qg_resetcause_wdt_start();
     TIMSK1 = (1 << OCIE1A) | (1 << OCIE1B);
     TCCR1B = (1 << WGM12) | T1_CS;
 }
@@ -1263,7 +1300,7 @@ static void tick(uint32_t tk)
         bg_quiet++;
     }
     if (bg_quiet < BG_QUIET_MAX)
-        wdt_reset();
+        qg_resetcause_feed();
     for (i = 0; i < elapsed && i < 100; i++) {
         ms_acc += 1000;
         while (ms_acc >= QG_INNER_RATE_HZ) {
@@ -1325,6 +1362,12 @@ static void tick(uint32_t tk)
         handle_level_request();
     if (qg_tlm.storage_request)
         handle_storage_request();
+    if (qg_tlm.motor_test_request) {
+        qg_tlm.motor_test_request = 0;
+        queue_ack(CMD_DO_MOTOR_TEST, qg_motortest_start(qg_tlm.motor_test[0], qg_tlm.motor_test[1],
+                                                        qg_tlm.motor_test[2], qg_tlm.motor_test[3],
+                                                        armed || !running, now_ms));
+    }
     update_faults();
     mix();
     t4 = t1_now();

@@ -354,6 +354,13 @@ static uint8_t command(const cmd_t *c)
             return QG_ACK_LATER;
         }
         return MAV_RESULT_UNSUPPORTED;
+    case MAV_CMD_DO_MOTOR_TEST:            /* checked, run and answered by the platform (qg_motortest.c) */
+        qg_tlm.motor_test[0] = p[0];
+        qg_tlm.motor_test[1] = p[1];
+        qg_tlm.motor_test[2] = p[2];
+        qg_tlm.motor_test[3] = p[3];
+        qg_tlm.motor_test_request = 1;
+        return QG_ACK_LATER;
     case MAV_CMD_REQUEST_MESSAGE:
         param2_index = p[1] >= 0.0f && p[1] < (float)QG_PARAM_N ? (uint8_t)p[1] : QG_PARAM_N;
         return request_message(as_id(p[0]));

@@ -46,7 +46,7 @@ def run(args) -> int:
     if args.action == "load":
         config_values(args.args[0])           # a bad config is refused before the port is opened
     port = resolve_port(args.port)
-    link = Link(port, args.baud)
+    link = Link(port, args.baud, reset=not args.no_reset)
     try:
         link.wait_heartbeat(args.wait)
         if args.action == "list":

@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
-                                      add_numeric_argument, add_out_argument, add_params_argument)
-from quadgen.commands._numbers import STEP_DEGREES, number
+                                      add_numeric_argument, add_out_argument, add_params_argument, add_templates_argument)
+from quadgen.commands._numbers import STEP_DEGREES, number, rotation
 from quadgen.firmware import GROUND_SLOPE_MAX_DEG
 
 GROUND_SLOPE_DEG = number(-GROUND_SLOPE_MAX_DEG, GROUND_SLOPE_MAX_DEG, low_open=False, what="a slope in degrees")
+
+SCENARIO_MAX_S, SERVE_MAX_S = 120.0, 3600.0
 
 
 def register(sub) -> None:
@@ -20,17 +22,30 @@ def register(sub) -> None:
     add_numeric_argument(p)
     p.add_argument("--scenario", choices=tuple(SCENARIOS), default="bench-pitch-step",
                    help="; ".join(f"{name}: {s.help} ({s.mode}-mode firmware)" for name, s in SCENARIOS.items()))
-    p.add_argument("--duration", type=number(0, 120, what="a length in seconds"), metavar="S",
+    p.add_argument("--duration", type=number(0, SERVE_MAX_S, what="a length in seconds"), metavar="S",
                    help="simulated seconds (default: " + ", ".join(
-                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the take-off)")
+                       f"{name} {s.duration_s:g}" for name, s in SCENARIOS.items()) + "; flight mode from the take-off; "
+                       f"at most {SCENARIO_MAX_S:g}; --serve: 60, at most {SERVE_MAX_S:g})")
     p.add_argument("--amplitude", type=STEP_DEGREES, default=10.0, metavar="DEG", help="step amplitude (default: 10 deg)")
     p.add_argument("--ground-slope", type=GROUND_SLOPE_DEG, default=0.0, metavar="DEG",
                    help="the ground the vehicle stands on before take-off, nose up positive; on the bench the "
                         "pitch the rig rests at (default: 0)")
     add_params_argument(p)
     add_firmware_rate_argument(p, what="loop rate built into the firmware")
+    p.add_argument("--imu-mount", type=rotation, default="none", metavar="ROTATION",
+                   help="how the simulated MPU-6050 sits on the frame, an ArduPilot board rotation in lower case "
+                        "(default: none); the firmware flies it when [imu] rotation says the same")
     add_out_argument(p, "runs/pil")
     add_json_argument(p)
+    p.add_argument("--serve", action="store_true",
+                   help="no scenario: the board's UART on a pty for outside programs (quadgen telemetry/"
+                        "experiment/level, pymavlink, MAVProxy); prints the pty path as the first line of "
+                        "stdout, runs until --duration simulated seconds (default 60) or Ctrl-C, then writes "
+                        "the flight CSV and the UART capture to --out (bench-* scenarios: the rig; hover: free)")
+    p.add_argument("--no-auto-reset", action="store_true",
+                   help="with --serve: the board's DTR auto-reset disabled (the 10 uF capacitor); by default "
+                        "every open of the pty resets the board, as on a MEGA")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 
@@ -41,8 +56,15 @@ def run(args) -> int:
     import numpy as np
 
     from quadgen.codegen.outputs import flight_summary, write_csv, write_json
-    from quadgen.pil.driver import FAULT_BITS, SCENARIOS, build_firmware, run_pil
+    from quadgen.pil.driver import FAULT_BITS, SCENARIOS, PilError, build_firmware, run_pil
 
+    if args.serve:
+        return serve(args)
+    if args.no_auto_reset:
+        raise PilError("--no-auto-reset is a --serve option (a scenario's driver opens the pty once, at power-on)")
+    if args.duration is not None and args.duration > SCENARIO_MAX_S:
+        raise PilError(f"--duration {args.duration:g}: a scenario runs at most {SCENARIO_MAX_S:g} simulated s "
+                       "(longer runs are --serve's)")
     spec = SCENARIOS[args.scenario]
     seed = args.scenario == "seed"
     out = Path(args.out)
@@ -50,7 +72,7 @@ def run(args) -> int:
                         log=None if args.json else print)
     args.ctrl_rate = fw.rate_hz
     run_ = run_pil(args.law, args.numeric, args.scenario, args.duration, out=out, amplitude_deg=args.amplitude, fw=fw,
-                   ground_slope_deg=args.ground_slope)
+                   ground_slope_deg=args.ground_slope, imu_mount=args.imu_mount)
     flight = run_.flight
     stem = f"{flight.law}_{args.numeric}_{args.scenario}"
     write_csv(flight, out / f"{stem}.csv")
@@ -91,6 +113,53 @@ def run(args) -> int:
             print(f"  {k} = {v:.4g}")
         print("  loop cycles (max/s): " + ", ".join(f"{k}={v:.0f}" for k, v in timing.items()))
     return 0
+
+
+def serve(args) -> int:
+    """`quadgen pil --serve`: the pty path first on stdout, then the run; the flight and the UART
+    capture in --out."""
+    import functools
+    import json
+    import sys
+    from pathlib import Path
+
+    from quadgen.codegen.outputs import write_csv, write_json
+    from quadgen.pil.driver import SCENARIOS, PilError, build_firmware, serve as serve_board
+
+    spec = SCENARIOS[args.scenario]
+    if spec.mode != "bench":
+        raise PilError("--serve runs the bench or free flight (a bench-* scenario or hover): the seed's host "
+                       "position stream would have to come from the outside program")
+    duration = 60.0 if args.duration is None else args.duration
+    out = Path(args.out)
+    fw = build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, out / "firmware", mode=spec.mode,
+                        log=functools.partial(print, file=sys.stderr))
+    rate = fw.rate_hz
+
+    stem = f"{fw.law.name}_{args.numeric}_serve"
+    out.mkdir(parents=True, exist_ok=True)
+
+    def ready(pty: str) -> None:
+        print(pty, flush=True)
+        print(f"PIL board ({fw.law.name}, {args.numeric}, {rate:g} Hz) on {pty}; stock bootloader, auto-reset "
+              f"{'off' if args.no_auto_reset else 'on (every open of the pty resets it)'}; "
+              f"{duration:g} simulated s or Ctrl-C", file=sys.stderr, flush=True)
+    run_ = serve_board(fw, duration, out / f"{stem}.uart.raw", bench=spec.rig,
+                       auto_reset=not args.no_auto_reset, on_ready=ready, ground_slope_deg=args.ground_slope,
+                       imu_mount=args.imu_mount,
+                       log=lambda text: print(text, file=sys.stderr, flush=True))
+    write_csv(run_.flight, out / f"{stem}.csv")
+    st = run_.stats
+    facts = {"reason": run_.reason, "sim_time_s": float(st["t_us"]) * 1e-6,
+             "external_resets": int(st["external_resets"]), "pty_opens": int(st["pty_opens"]),
+             "last_reset_s": float(st["reset_us"]) * 1e-6, "app_started_s": float(st["app_entry_us"]) * 1e-6,
+             "uart_tx_bytes": int(st["uart_tx"]), "uart_rx_bytes": int(st["uart_rx"])}
+    write_json(facts, out / f"{stem}.json")
+    print(json.dumps(facts) if args.json else
+          f"served {facts['sim_time_s']:.1f} simulated s ({run_.reason}); {facts['pty_opens']} opens of the pty; "
+          f"the application last started {facts['app_started_s'] - facts['last_reset_s']:.3f} s after the last "
+          f"reset; flight {out / (stem + '.csv')}, UART {out / (stem + '.uart.raw')}", flush=True)
+    return 0                        # Ctrl-C is how a serve is meant to end
 
 
 def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
