@@ -75,7 +75,8 @@ def chip(step: dict, attitude: dict) -> list[str]:
     s, a = step["data"], by_law(attitude["data"], "fixed")
     fl, fx = by_law(s, "float"), by_law(s, "fixed")
     rows = []
-    for law in LAWS:
+    laws = [law for law in dict.fromkeys(r["law"] for r in s)]
+    for law in laws:
         c = fl[law]["casadi_cycles"]
         rows.append([law, n(fl[law]["cycles"]), n(fx[law]["cycles"]), n(c), f"{fl[law]['cycles'] / c:.2f}",
                      f"{fx[law]['cycles'] / c:.2f}", n(a[law]["cycles"])])
@@ -87,7 +88,7 @@ def chip(step: dict, attitude: dict) -> list[str]:
                   "fixed attitude step (`--attitude`)"], rows)
     att_fl = by_law(attitude["data"], "float")
     out += ["", "Attitude step, float and CasADi's C of the same step: "
-            + "; ".join(f"{law} {n(att_fl[law]['cycles'])} / {n(att_fl[law]['casadi_cycles'])}" for law in LAWS)
+            + "; ".join(f"{law} {n(att_fl[law]['cycles'])} / {n(att_fl[law]['casadi_cycles'])}" for law in laws)
             + " cycles."]
     return out
 
@@ -138,9 +139,11 @@ def loop(bench: dict, flight: dict) -> list[str]:
 
 
 def failsafes(rec: dict) -> list[str]:
-    out = ["## Failsafes", "", f"The real .elf in simavr, time from the injection ({provenance(rec)}):", ""]
-    out += table(["fault", "reaction", "outputs at 1000 us after"],
-                 [[r["fault"], r["reaction"], r["outputs_off_after"]] for r in rec["data"]])
+    out = ["## Failsafes", "", "The real .elf behind the stock stk500v2 bootloader in simavr, time from the "
+           "injection; \"safe\": all four outputs at 1000 us or without pulses "
+           f"({provenance(rec)}):", ""]
+    out += table(["fault", "reaction", "outputs safe after"],
+                 [[r["fault"], r["reaction"], r["outputs_safe_after"]] for r in rec["data"]])
     return out
 
 
