@@ -15,7 +15,7 @@ from quadgen.errors import QuadgenError
 
 # Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
 COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "param", "plot", "robust", "bench",
-            "frame", "motor-test")
+            "frame", "motor-test", "emit")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -47,7 +47,13 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
-    args = parser.parse_args(argv)
+    render = sys.modules.get("quadgen.codegen.emit.render")
+    if render is not None:  # a previous in-process call's --templates does not carry over
+        render.use_templates(None)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse's refusal (one line, exit 2) or --help, as a return code
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -6,7 +6,7 @@ against a Python RK4 loop and RotorPy. --robust: runs held, faults survived, bad
 from __future__ import annotations
 
 from quadgen.commands._common import (add_json_argument, add_law_argument, add_mode_argument, add_numeric_argument,
-                                      add_out_argument, add_params_argument)
+                                      add_out_argument, add_params_argument, add_templates_argument, selected_laws)
 from quadgen.commands._numbers import count, number
 
 
@@ -37,6 +37,7 @@ def register(sub) -> None:
                       default="bench")
     p.add_argument("--repeats", type=count(1000, "a number of repeats"), default=5, metavar="K",
                    help="with --sim: timing repeats, median (default 5)")
+    add_templates_argument(p)
     p.set_defaults(func=run)
 
 
@@ -61,11 +62,11 @@ def run(args) -> int:
         return run_other(args)
 
     from quadgen.codegen.chipbench import bench
-    from quadgen.codegen.laws import LAWS, build_law
+    from quadgen.codegen.laws import build_law
     from quadgen.codegen.params import load_config
 
     cfg = load_config(args.params)
-    names = LAWS if args.law == "all" else (args.law,)
+    names = selected_laws(args.law)
     numerics = ["float", "fixed"] if args.numeric == "all" else [args.numeric]
     step = "attitude" if args.attitude else "step"
     rows = bench([build_law(n, cfg) for n in names], numerics, Path(args.out), step, profile=args.profile)
@@ -86,7 +87,6 @@ def run(args) -> int:
 def run_other(args) -> int:
     import json
 
-    from quadgen.codegen.laws import LAWS
 
     if args.sim:
         from quadgen.codegen import simbench
@@ -95,7 +95,7 @@ def run_other(args) -> int:
         return 0
     if args.loop:
         from quadgen.pil.loopbench import format_loop_rows, loop_rows
-        laws = LAWS if args.law == "all" else (args.law,)
+        laws = selected_laws(args.law)
         numerics = ("float", "fixed") if args.numeric == "all" else (args.numeric,)
         rows = loop_rows(laws, numerics, args.seconds, mode=args.mode)
         print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))
