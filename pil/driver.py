@@ -233,7 +233,7 @@ class Harness:
         return [int.from_bytes(data[i:i + 2], "big", signed=True) for i in range(0, 14, 2)]
 
     def set(self, name: str, value: float) -> None:
-        self.request(f"set {name} {value!r}")
+        self.request(f"set {name} {float(value)!r}")   # a numpy scalar's repr is not a number
 
     def fault(self, name: str, value: int | None = None) -> None:
         self.request(f"fault {name}" + ("" if value is None else f" {int(value)}"))
@@ -763,7 +763,7 @@ class FlightBoard(Board):
 def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: float = 0.0,
                  imu_mount: str = "none", esc=None) -> Board:
     """A flight-mode firmware's board with its HostFeed on the seed scenario (its clock starts at
-    boot_and_arm's arming). It is a calibrated board: its accelerometer bias is the config's
+    the take-off, FlightBoard.take_off). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
     from quadgen.codegen import imu

@@ -39,13 +39,19 @@ def grounded(request, tmp_path_factory):
     try:
         board.boot_and_arm(take_off=False)
         mem_addr, mem_size = symbol(fw.elf, "qg_platform_memory")
-        memory, pulses, states = [], [], set()
+        part_addr = symbol(fw.elf, "qg_part")[0]
+        memory, pulses, states, want = [], [], set(), False
         for k in range(int(IDLE_S * 1000)):
             board.step()
             pulses.append(board.pwm.us)
-            if k % 1000 == 999:
+            want = want or k % 1000 == 999
+            # once a second, read the memory outside the law's part of a tick (the chip stops
+            # wherever the 1 ms step ends: mid-tick, qg_law_step has written it and qg_law_init
+            # has not yet reset it)
+            if want and board.harness.peek(part_addr, 1)[0] != 3:
                 memory.append(board.harness.peek(mem_addr, mem_size))
                 states.add(board.spool_state())
+                want = False
         yield board, np.array(pulses), memory, states
     finally:
         board.close()
