@@ -31,7 +31,7 @@ def run(args) -> int:
     if not args.props_off:
         raise MotorTestError("a motor test spins a motor: take the propellers off and say so with --props-off")
     port = resolve_port(args.port)
-    link = Link(port, args.baud)
+    link = Link(port, args.baud, reset=not args.no_reset)
     try:
         first = link.wait_heartbeat(args.wait)
         run_motor_test(link, args.motor, args.throttle, args.seconds, first)

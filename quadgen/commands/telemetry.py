@@ -45,9 +45,10 @@ def run(args) -> int:
         return 0
     _sigterm_as_interrupt()
     port = resolve_port(args.port)
-    link = runlog.Link(port, args.baud)
+    link = runlog.Link(port, args.baud, reset=not args.no_reset)
     try:
-        print(f"listening on {port} at {args.baud} baud (waiting up to {args.wait:g} s for the board's HEARTBEAT)",
+        print(f"listening on {port} at {args.baud} baud (waiting up to {args.wait:g} s for the board's HEARTBEAT; "
+              f"{'opened without a DTR edge' if args.no_reset else 'the open reset the board: it boots through its bootloader, ~1 s'})",
               file=sys.stderr)
         res = runlog.record(link, out, tlog, duration=args.duration, wait_s=args.wait)
     finally:
