@@ -49,7 +49,7 @@ BAD = [
     (["bench", "--loop"], "--seconds", "0"),
     (["bench", "--robust"], "--runs", "-3"),
     (["pil", "--law", "smc"], "--amplitude", "nan"),
-    (["pil", "--law", "smc", "--scenario", "seed"], "--duration", "200"),
+    (["pil", "--law", "smc", "--scenario", "seed"], "--duration", "4000"),
     (["pil", "--law", "smc"], "--ctrl-rate", "0"),
     (["pil", "--law", "smc"], "--ground-slope", "31"),
     (["pil", "--law", "smc", "--scenario", "hover"], "--ground-slope", "nan"),
@@ -68,6 +68,15 @@ def test_a_bad_number_is_refused_by_the_parser(argv, option, bad, tmp_path, monk
     assert err.count("\n") == 1 and err.startswith(f"quadgen {argv[0]}: error: argument {option}: '{bad}' is not ")
     assert "give one in that range" in err
     assert not any(tmp_path.iterdir())                          # nothing built or written
+
+
+def test_a_scenario_longer_than_its_cap_is_refused_before_the_build(tmp_path, monkeypatch, capsys):
+    """--duration reaches 3600 s for --serve; a scenario stops at its own cap, said in one line."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["pil", "--law", "smc", "--scenario", "seed", "--duration", "200"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--duration 200: a scenario runs at most 120 simulated s" in err
+    assert not any(tmp_path.iterdir())
 
 
 def test_the_console_script_refuses_in_one_line_without_a_traceback(tmp_path):
