@@ -415,9 +415,13 @@ IDLE_SPAN_MAX = 0.2
 IDLE_WEIGHT_MAX = 0.5
 
 
+HOVER_KEYS = "m, g, b, omega_max"  # what hover_thrust_ratio reads, named in the refusals that use it
+
+
 def hover_thrust_ratio(quad: dict[str, float]) -> float:
     """The hover thrust as a share of the full thrust 4 b omega_max^2 (the host's thrust setpoint)."""
-    return quad["m"] * quad["g"] / (4.0 * quad["b"] * quad["omega_max"] ** 2)
+    w = quad["omega_max"]
+    return quad["m"] * quad["g"] / (4.0 * quad["b"] * w * w)  # w * w: a huge w is inf, not OverflowError
 
 
 def idle_us_max(cfg: dict[str, dict[str, Any]]) -> int:
@@ -434,11 +438,12 @@ def _check_spool(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     if not lo <= fw["idle_us"] <= top:
         raise ConfigError(f"{origin}: [firmware] idle_us ({fw['idle_us']}) must be between esc_us min ({lo}) and "
                           f"{top} us (ground idle lifts at most {IDLE_WEIGHT_MAX:g} of the weight, at most "
-                          f"{IDLE_SPAN_MAX:g} of the ESC range); set idle_us in that range")
+                          f"{IDLE_SPAN_MAX:g} of the ESC range; from [quad] {HOVER_KEYS} and esc_us); set idle_us "
+                          "in that range, or check those keys")
     hover = hover_thrust_ratio(cfg["quad"])
     if fw["takeoff_thrust"] >= hover:
         raise ConfigError(f"{origin}: [firmware] takeoff_thrust ({fw['takeoff_thrust']:g}) must be below the hover "
-                          f"thrust ({hover:.4g} of full thrust), or the motors never spool up to lift off")
+                          f"thrust ({hover:.4g} of full thrust, from [quad] {HOVER_KEYS}), or the motors never spool up to lift off")
 
 
 def load_config(path: str | Path | None = None) -> Config:
