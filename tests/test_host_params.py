@@ -54,7 +54,7 @@ def test_param_commands_against_the_pil_board(tmp_path_factory, tmp_path):
     from quadgen.firmware.services import param_table
     from quadgen.pil.driver import Board
     fw = build(tmp_path_factory)
-    board = Board(fw, bench=True)
+    board = Board(fw, bench=True, auto_reset=False)   # DTR reset off: each CLI run opens the pty
     board.link.poll = lambda t: []          # the driver only writes: quadgen param reads the pty
     board.send_setpoint(0.0, 0.0, 0.0, 0.0)
     try:

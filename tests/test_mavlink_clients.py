@@ -29,21 +29,23 @@ def fw(tmp_path_factory):
 
 def _board(fw):
     from quadgen.pil.driver import Board
-    board = Board(fw, bench=True)
+    # the board's DTR auto-reset disabled (the 10 uF capacitor): the client's open of the pty does
+    # not reboot it under the driver's feet
+    board = Board(fw, bench=True, auto_reset=False)
     board.link.poll = lambda t: []          # the driver only writes (heartbeats, setpoint): the client reads
     board.send_setpoint(0.0, 0.0, 0.0, 0.0)
     return board
 
 
-def test_mavproxy_detects_downloads_sets_arms_and_disarms(fw, tmp_path):
-    from pymavlink import mavutil
-    from quadgen.firmware.services import CUSTOM_MODES, param_table
+def _mavproxy_session(pty, n_params, step, budget, tmp_path) -> str:
+    """MAVProxy on `pty`: detect, fetch every parameter, set one and read it back, arm, disarm,
+    status; `step()` lets the board run a little, `budget` is how many steps a reply may take.
+    Returns MAVProxy's output."""
     exe = os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
     if not os.path.exists(exe):
         pytest.skip("MAVProxy is not installed (pip install -e '.[test]')")
-    n_params = len(param_table(fw.law))
-    board = _board(fw)
-    mp = subprocess.Popen([sys.executable, exe, f"--master={board.harness.pty}", "--baudrate=115200", "--nodtr",
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    mp = subprocess.Popen([sys.executable, exe, f"--master={pty}", "--baudrate=115200", "--nodtr",
                            "--default-modules=param,mode,arm,cmdlong,misc", "--state-basedir", str(tmp_path)],
                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                           cwd=tmp_path, env=dict(os.environ, PYTHONUNBUFFERED="1"))
@@ -54,53 +56,68 @@ def test_mavproxy_detects_downloads_sets_arms_and_disarms(fw, tmp_path):
         mp.stdin.write(cmd + "\n")
         mp.stdin.flush()
 
-    def until(pattern, sim_s=6.0, start=0):
-        """Step the board until MAVProxy printed a line matching pattern (after line `start`)."""
+    def until(pattern, factor=1.0, start=0):
+        """Let the board run until MAVProxy printed a line matching pattern (after line `start`)."""
         rx = re.compile(pattern)
-        end = board.t + sim_s
-        while board.t < end:
-            board.run_for(0.05)
+        for _ in range(int(budget * factor)):
+            step()
             hit = [ln for ln in out[start:] if rx.search(ln)]
             if hit:
                 return hit[0]
         pytest.fail(f"MAVProxy never printed /{pattern}/; its last lines: {out[-15:]}")
 
     try:
-        until(r"Detected vehicle 1:1")
+        until(r"Detected vehicle 1:1", 2.0)
         until(r"gyro calibrated|heartbeat OK")
         n = len(out)
         say("param fetch")
-        assert until(rf"Received {n_params} parameters", 8.0, n)
+        assert until(rf"Received {n_params} parameters", 1.5, n)
         n = len(out)
         say("param set FW_ARM_LEVEL 6.5")
-        board.run_for(0.3)
+        until(r"FW_ARM_LEVEL", 0.5, n)
+        n = len(out)
         say("param show FW_ARM_LEVEL")
-        assert re.search(r"FW_ARM_LEVEL\s+6\.5\b", until(r"FW_ARM_LEVEL\s+\d", 3.0, n))
-        board.run_for(1.0)                  # past the rate check: armable
+        assert re.search(r"FW_ARM_LEVEL\s+6\.5\b", until(r"FW_ARM_LEVEL\s+\d", 0.5, n))
+        for _ in range(budget // 6):       # past the rate check: armable
+            step()
         n = len(out)
         say("arm throttle")
-        until(r"COMPONENT_ARM_DISARM: ACCEPTED", 3.0, n)
-        until(r"AP: armed", 1.0, n)
+        until(r"COMPONENT_ARM_DISARM: ACCEPTED", 0.5, n)
+        until(r"AP: armed", 0.2, n)
         n = len(out)
         say("disarm")
-        until(r"COMPONENT_ARM_DISARM: ACCEPTED", 3.0, n)
-        until(r"AP: disarmed", 1.0, n)
+        until(r"COMPONENT_ARM_DISARM: ACCEPTED", 0.5, n)
+        until(r"AP: disarmed", 0.2, n)
         n = len(out)
         say("status")
-        ovr = until(r"name : ovr, value", 2.0, n)
+        ovr = until(r"name : ovr, value", 0.4, n)
         assert ovr.rstrip("}").split("value : ")[-1].strip() == "0.0"   # no overrun with MAVProxy's traffic
-        board.run_for(0.2)
     finally:
         mp.kill()
         mp.wait(timeout=30)
-        board.close()
-    text = "\n".join(out)
+    return "\n".join(out)
+
+
+def _check_modes(text):
+    from pymavlink import mavutil
+    from quadgen.firmware.services import CUSTOM_MODES
     assert "MAV Errors: 0" in text
     # modes: only the board's own (MAVProxy names unknown numbers Mode(N)); no ArduCopter name
     shown = set(re.findall(r"(\S+)> ", text)) - {"MAV"}      # MAV>: its prompt before a heartbeat
     assert shown and shown <= {f"Mode({v})" for v in CUSTOM_MODES.values()}, shown
     acm = set(mavutil.mode_mapping_acm.values())
     assert not {w for w in re.findall(r"\b[A-Z_]{3,}\b", text) if w in acm}
+
+
+def test_mavproxy_detects_downloads_sets_arms_and_disarms(fw, tmp_path):
+    from quadgen.firmware.services import param_table
+    board = _board(fw)
+    try:
+        text = _mavproxy_session(board.harness.pty, len(param_table(fw.law)), lambda: board.run_for(0.05), 120,
+                                 tmp_path)
+    finally:
+        board.close()
+    _check_modes(text)
 
 
 def test_mavutil_with_system_id_245_arms_and_disarms(fw):
