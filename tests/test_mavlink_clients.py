@@ -33,6 +33,9 @@ def _board(fw):
     # not reboot it under the driver's feet
     board = Board(fw, bench=True, auto_reset=False)
     board.link.poll = lambda t: []          # the driver only writes (heartbeats, setpoint): the client reads
+    # a board powered before the ground station connects: past its bootloader's wait (a client that
+    # talks into that window holds a stock board in its bootloader, as MAVProxy's own heartbeats would)
+    assert board.run_for(3.0, until=lambda b: float(b.harness.stats()["app_entry_us"]) > 0)
     board.send_setpoint(0.0, 0.0, 0.0, 0.0)
     return board
 
@@ -114,9 +117,6 @@ def _check_modes(text):
     assert not {w for w in re.findall(r"\b[A-Z_]{3,}\b", text) if w in acm}
 
 
-@pytest.mark.xfail(reason="passed against the PIL board before the stock-board harness (bootloader, DTR "
-                          "reset) was merged; since, MAVProxy inside this test sees no heartbeat although the "
-                          "same session by hand downloads every parameter: not diagnosed yet", strict=False)
 def test_mavproxy_detects_downloads_sets_arms_and_disarms(fw, tmp_path):
     from quadgen.firmware.services import param_table
     board = _board(fw)

@@ -36,7 +36,8 @@ def test_boots_calibrates_arms_and_spins(fw):
     board = Board(fw, bench=True)
     try:
         board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        board.run_for(0.5)
+        # the stock bootloader waits 0.83 s before it starts the firmware
+        assert board.run_for(1.5, until=lambda b: bool(b.texts()))
         texts = [s for _, s in board.texts()]
         assert texts[0].startswith("quadgen smc boot")
         assert outputs_off(board) and board.pwm.period_us == pytest.approx(2500.0)   # 400 Hz ESC frames
