@@ -46,7 +46,8 @@ def test_boots_calibrates_arms_and_spins(fw):
         assert (stats["pwr"], stats["config"], stats["gyro_cfg"], stats["accel_cfg"]) == ("01", "02", "10", "10")
         assert int(stats["smplrt"], 16) == round(1000 / RATE_HZ) - 1
         t_arm = board.boot_and_arm()
-        assert 1.0 < t_arm < 2.0                          # 1 s of still calibration after the MPU set-up
+        t_app = float(board.harness.stats()["app_entry_us"]) * 1e-6   # the bootloader's wait before it
+        assert 1.0 < t_arm - t_app < 2.0                  # 1 s of still calibration after the MPU set-up
         board.run_for(1.2)
         assert board.armed() and board.faults() == 0
         us = np.array(board.pwm.us)
