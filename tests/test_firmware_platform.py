@@ -58,7 +58,8 @@ def test_impossible_rate_is_refused_in_the_first_ticks(tmp_path_factory, rate, w
     board = Board(build(tmp_path_factory, rate=rate), bench=True)
     try:
         board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-        assert board.run_for(1.0, until=lambda b: RATE_REFUSED_TEXT in [s for _, s in b.texts()])
+        # 0.83 s of the stock bootloader first: the times below count from the firmware's boot
+        assert board.run_for(2.0, until=lambda b: RATE_REFUSED_TEXT in [s for _, s in b.texts()])
         first = {text: t for t, text in reversed(board.texts())}
         t_boot = first["quadgen smc boot"]               # sent as the loop timer starts
         assert first[RATE_REFUSED_TEXT] - t_boot < within_s, first
@@ -225,6 +226,8 @@ def test_inbound_framer_recovers_every_intact_frame_of_a_corrupted_stream(fw, tm
     assert ref_ok < expected * 0.5               # the stream is hard: pymavlink keeps under half of them
     board = Board(fw, bench=True)
     try:
+        # the firmware, not the stock bootloader (its first 0.83 s), is to read the stream
+        assert board.run_for(1.5, until=lambda b: bool(b.texts()))
         board.run_for(0.5)
         board.send_heartbeats = False       # nothing else on the line: the stream arrives as written
         board.run_for(0.1)                  # (a heartbeat still on its way is parsed before the count)

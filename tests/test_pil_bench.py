@@ -169,7 +169,7 @@ def test_hover_flight_holds_attitude(fw):
     attitude hold only, as the board has no position sensor. Vertical speed settles and the
     attitude stays near level; horizontal drift is not controlled (and not asserted)."""
     from quadgen.pil.driver import run_pil
-    run = run_pil("smc", "float", "hover", duration=4.0, fw=fw)
+    run = run_pil("smc", "float", "hover", duration=6.5, fw=fw)   # boot 0.83 s, calibration, spool-up, then ~3 s flown
     f = run.flight
     t_disarm = [t for t, e in run.events if e == "disarm command"][0]
     end = (f.t > t_disarm - 0.5) & (f.t < t_disarm)

@@ -16,13 +16,13 @@ pytestmark = pytest.mark.slow
 def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
     require_toolchain()
     from quadgen.codegen.outputs import RUN_COLUMNS
-    p = run_cli("pil", "--law", "smc", "--scenario", "bench-pitch-step", "--duration", "4", "--out", str(tmp_path))
+    p = run_cli("pil", "--law", "smc", "--scenario", "bench-pitch-step", "--duration", "5.5", "--out", str(tmp_path))
     assert p.returncode == 0, p.stderr
     stem = tmp_path / "smc_float_bench-pitch-step"
     with open(f"{stem}.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == RUN_COLUMNS
-    assert len(rows) - 1 == pytest.approx(4000, abs=60)          # one row per 1 ms plant step
+    assert len(rows) - 1 == pytest.approx(5500, abs=60)          # one row per 1 ms plant step
     summary = json.loads(open(f"{stem}.json").read())
     assert summary["source"] == "pil" and summary["firmware_rate_hz"] == 250.0
     assert summary["overruns"] == 0 and summary["faults"] == []
@@ -42,8 +42,8 @@ def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
 def test_quadgen_pil_refuses_a_seed_flight_longer_than_two_minutes(tmp_path):
     p = run_cli("pil", "--law", "smc", "--scenario", "seed", "--duration", "200", "--out", str(tmp_path))
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
-    assert p.stderr.strip() == ("quadgen pil: error: argument --duration: '200' is not a length in seconds in "
-                                "(0, 120]: give one in that range")
+    assert p.stderr.strip() == ("quadgen pil: error: --duration 200: a scenario runs at most 120 simulated s "
+                                "(longer runs are --serve's)")
     assert not any(tmp_path.iterdir())                       # nothing written
 
 

@@ -43,8 +43,9 @@ def test_chip_registers_of_a_pose_follow_the_datasheet(fw_none):
     board = Board(fw_none, bench=True, imu_mount="yaw_90", gyro_noise=0.0, acc_noise=0.0,
                   gyro_bias=(0, 0, 0), acc_bias=(0, 0, 0))
     try:
-        board.run_for(0.3)                                   # the firmware sets the ranges
-        assert board.harness.stats()["accel_cfg"] == "10" and board.harness.stats()["gyro_cfg"] == "10"
+        # the firmware sets the ranges once the stock bootloader (0.83 s) has started it
+        assert board.run_for(1.5, until=lambda b: b.harness.stats()["accel_cfg"] == "10")
+        assert board.harness.stats()["gyro_cfg"] == "10"
         g, pitch = board.quad["g"], math.radians(20.0)
         board.xp[7] = pitch                                  # the model's theta > 0: nose down
         board.run_for(0.1)                                   # the chip's 98 Hz filter settles

@@ -14,7 +14,7 @@ pytestmark = pytest.mark.slow
 def test_pitch_step_other_laws_and_fixed_point(tmp_path_factory, law, numeric):
     from quadgen.pil.driver import run_pil
     fw = build(tmp_path_factory, law=law, numeric=numeric)
-    run = run_pil(law, numeric, "bench-pitch-step", duration=4.5, fw=fw)  # the step comes ~2.9 s after boot
+    run = run_pil(law, numeric, "bench-pitch-step", duration=5.5, fw=fw)  # the step comes ~3.7 s after power-on (bootloader, calibration, spool)
     f = run.flight
     m = run.step_response()
     late = (f.t > run.step_time + 0.8) & (f.t < f.t[-1] - 0.1)

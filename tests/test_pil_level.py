@@ -24,9 +24,9 @@ def fw(tmp_path_factory):
     return build(tmp_path_factory, law="smc", numeric="fixed")
 
 
-def _board(fw, eeprom=None):
+def _board(fw, eeprom=None, **kw):
     from quadgen.pil.driver import Board
-    return Board(fw, bench=True, eeprom=eeprom)
+    return Board(fw, bench=True, eeprom=eeprom, **kw)
 
 
 def _wait_calibrated(board):
@@ -329,10 +329,12 @@ def test_quadgen_level_erase_is_refused_armed_then_erases(fw, stored, tmp_path):
     erased and exit 0 once disarmed."""
     image = tmp_path / "board.eep"
     image.write_bytes(stored["image"])
-    board = _cli_board(fw, image)
+    # auto-reset disabled (the 10 uF capacitor): on a stock board the command's own open of the
+    # port would reset the armed board, which comes back disarmed
+    board = _board(fw, image, auto_reset=False)
     try:
-        board.link.arm(True)
-        board.run_for(0.3)
+        board.boot_and_arm(take_off=False)
+        assert board.armed()
         code, stdout, stderr = _level_cli(board, "--erase")
         assert code == 2 and len(stderr.strip().splitlines()) == 1 and "refused" in stderr
         assert "Traceback" not in stderr and stdout == ""

@@ -21,9 +21,9 @@ def acks(board):
     return [m.result for _, m in board.link.messages if m.get_type() == "COMMAND_ACK" and m.command == CMD]
 
 
-def calibrated(fw):
+def calibrated(fw, **kw):
     from quadgen.pil.driver import Board
-    board = Board(fw, bench=True)
+    board = Board(fw, bench=True, **kw)
     board.props = False                                # the bring-up's props off: no thrust on the rig
     board.send_setpoint(0.0, 0.0, 0.0, 0.0)
     assert board.run_for(4.0, until=lambda b: any("calibrated" in s for _, s in b.texts()))
@@ -83,14 +83,19 @@ def test_quadgen_motor_test_spins_motor_3_on_its_pin(fw):
         assert rc == 0, err
         moved = [s for s in seen if s[3] > 1001.0]
         assert moved and all(s[3] == pytest.approx(1150.0, abs=0.6) for s in moved)
-        assert all(s[p] == pytest.approx(1000.0, abs=0.01) for s in seen for p in (5, 2, 6))
+        # the others at the lowest pulse, or without pulses while the command's open of the port
+        # resets the board (its bootloader drives no PWM)
+        assert all(s[p] == pytest.approx(1000.0, abs=0.01) or s[p] == 0.0 for s in seen for p in (5, 2, 6))
+        assert any(s[p] == pytest.approx(1000.0, abs=0.01) for s in moved for p in (5, 2, 6))
         assert len(moved) <= 1000                     # at most its 1 s of 1 ms steps
     finally:
         board.close()
 
 
 def test_quadgen_motor_test_refuses_an_armed_board_and_sends_nothing(fw):
-    board = calibrated(fw)
+    # auto-reset disabled (the 10 uF capacitor): on a stock board the command's own open would
+    # reset the armed board, which comes back disarmed
+    board = calibrated(fw, auto_reset=False)
     try:
         board.props = True
         board.boot_and_arm()

@@ -54,10 +54,11 @@ static uint8_t in_range(uint8_t i, float v)
 void qg_param_init(void)
 {
     float v[QG_PW_STORED];
-    uint8_t i, ok;
+    uint8_t i;
     for (i = 0; i < QG_PW_STORED; i++)
         stored[i] = def_float(i, 0);
     if (qg_store_load_params(v)) {
+        uint8_t ok;
         for (ok = 1, i = 0; i < QG_PW_STORED; i++)
             ok = ok && in_range(i, v[i]);
         if (ok)

@@ -34,7 +34,7 @@ def run(args) -> int:
     link = Link(port, args.baud, reset=not args.no_reset)
     try:
         first = link.wait_heartbeat(args.wait)
-        run_motor_test(link, args.motor, args.throttle, args.seconds, first)
+        run_motor_test(link, args.motor, args.throttle, args.seconds, first, timeout_s=args.wait)
     finally:
         link.close()
     print(f"motor {args.motor}: {args.throttle:g} % for {args.seconds:g} s on {port}, done")
