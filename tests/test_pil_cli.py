@@ -22,7 +22,11 @@ def test_quadgen_pil_writes_the_sim_columns_and_the_telemetry_log(tmp_path):
     with open(f"{stem}.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == RUN_COLUMNS
-    assert len(rows) - 1 == pytest.approx(5500, abs=60)          # one row per 1 ms plant step
+    t = [float(r[0]) for r in rows[1:]]
+    assert all(abs(b - a - 1e-3) < 1e-6 for a, b in zip(t, t[1:]))   # one row per 1 ms plant step
+    # the run: the asked 5.5 s, its setpoints sent in 0.1 s slices (up to 0.05 s rounding), then
+    # 0.05 s after the disarm command
+    assert 5.5 - 0.05 <= t[-1] - t[0] <= 5.5 + 0.1
     summary = json.loads(open(f"{stem}.json").read())
     assert summary["source"] == "pil" and summary["firmware_rate_hz"] == 250.0
     assert summary["overruns"] == 0 and summary["faults"] == []

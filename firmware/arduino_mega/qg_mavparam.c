@@ -14,6 +14,8 @@
 typedef struct {
     char id[16];
     uint8_t type, flags;
+    /* read through def_float's field index (pgm_read of value, lo or hi) */
+    // cppcheck-suppress unusedStructMember
     float value, lo, hi;
 } param_def_t;
 

@@ -537,12 +537,12 @@ static void read_imu(void)
 static void calibrate(void)
 {
     uint8_t i, w;
-    static uint8_t mount_said;
     if (!imu_fresh) {
         calib_n = 0;               /* needs an unbroken still window */
         return;
     }
     if (!qg_imu_gravity_down(&imu)) {   /* chip mounted otherwise than [imu] rotation: never arms */
+        static uint8_t mount_said;
         calib_n = 0;
         if (!mount_said) {
             mount_said = 1;
