@@ -38,15 +38,6 @@ def erase_command() -> mavlink.MAVLink_command_long_message:
                                                 2, 0, 0, 0, 0, 0, 0)
 
 
-def _messages(link: Link, timeout_s: float):
-    """The board's messages for at most timeout_s (heartbeats sent meanwhile)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        link.heartbeat()
-        for f in link.read():
-            yield f.msg
-
-
 def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, float]:
     """Send the command and wait (bounded) for the three offsets; the board must be disarmed,
     calibrated, still and level. The values are the ones just before the "level calibrated"
@@ -57,7 +48,7 @@ def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, flo
     link.send(level_command())
     got: dict[str, float] = {}
     armed, retry_at = False, None
-    for m in _messages(link, timeout_s):
+    for m in link.messages(timeout_s):
         kind = m.get_type()
         if kind == "HEARTBEAT":
             armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -83,7 +74,7 @@ def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, flo
 def wait_stored(link: Link, timeout_s: float = 2.0) -> bool:
     """After measure_level: True once the board says the offset is in its EEPROM (a write of
     ~40 ms on the chip); False if it does not say so in time (firmware without the EEPROM record)."""
-    return any(m.get_type() == "STATUSTEXT" and m.text == STORED_TEXT for m in _messages(link, timeout_s))
+    return any(m.get_type() == "STATUSTEXT" and m.text == STORED_TEXT for m in link.messages(timeout_s))
 
 
 def erase_level(link: Link, timeout_s: float = 3.0) -> None:
@@ -92,7 +83,7 @@ def erase_level(link: Link, timeout_s: float = 3.0) -> None:
     that the erase is written; refused while armed."""
     link.send(erase_command())
     accepted = False
-    for m in _messages(link, timeout_s):
+    for m in link.messages(timeout_s):
         kind = m.get_type()
         if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
             if m.result != 0:

@@ -28,14 +28,6 @@ class Value:
     count: int
 
 
-def _messages(link: Link, timeout_s: float):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        link.heartbeat()
-        for f in link.read():
-            yield f.msg
-
-
 def _value(m) -> Value:
     name = m.param_id.rstrip("\x00") if isinstance(m.param_id, str) else m.param_id.decode().rstrip("\x00")
     return Value(name, float(m.param_value), int(m.param_type), int(m.param_index), int(m.param_count))
@@ -48,7 +40,7 @@ def fetch_all(link: Link, timeout_s: float = 5.0) -> list[Value]:
     count = None
     deadline = time.monotonic() + timeout_s
     asked_again = False
-    for m in _messages(link, timeout_s):
+    for m in link.messages(timeout_s):
         if m.get_type() == "PARAM_VALUE":
             v = _value(m)
             got[v.index] = v
@@ -67,7 +59,7 @@ def fetch_all(link: Link, timeout_s: float = 5.0) -> list[Value]:
 
 def get(link: Link, name: str, timeout_s: float = 3.0) -> Value:
     link.send(mavlink.MAVLink_param_request_read_message(1, 1, name.encode(), -1))
-    for m in _messages(link, timeout_s):
+    for m in link.messages(timeout_s):
         if m.get_type() == "PARAM_VALUE" and _value(m).name == name:
             return _value(m)
     raise ParamError(f"the board has no parameter {name!r} (no PARAM_VALUE in {timeout_s:g} s): "
@@ -80,14 +72,14 @@ def set_value(link: Link, name: str, value: float, timeout_s: float = 3.0) -> Va
         raise ParamError(f"{name}: {value} is not a finite number")
     link.send(mavlink.MAVLink_param_set_message(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32))
     reason = None
-    for m in _messages(link, timeout_s):
+    for m in link.messages(timeout_s):
         if m.get_type() == "STATUSTEXT" and m.text.startswith("param:"):
             reason = m.text
         if m.get_type() == "PARAM_VALUE" and _value(m).name == name:
             v = _value(m)
             if abs(v.value - value) > 1e-6 * max(1.0, abs(value)):
                 # the reason follows the PARAM_VALUE's text closely: give it a moment
-                for m2 in _messages(link, 0.3 if reason is None else 0.0):
+                for m2 in link.messages(0.3 if reason is None else 0.0):
                     if m2.get_type() == "STATUSTEXT" and m2.text.startswith("param:"):
                         reason = m2.text
                         break

@@ -345,6 +345,14 @@ class Link:
             f"({st.bytes_in} bytes read, {st.bad} bad frames): wrong port, wrong baud rate, no quadgen "
             "firmware flashed, or the board held in its bootloader by another program sending on the port")
 
+    def messages(self, timeout_s: float):
+        """The board's messages for at most timeout_s (heartbeats sent meanwhile)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.heartbeat()
+            for f in self.read():
+                yield f.msg
+
     def close(self) -> None:
         try:
             self.ser.close()
