@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadgen.codegen.esc import EscModel
-from quadgen.codegen.params import default_config_path
-from quadgen.codegen.stepresponse import step_metrics
+from quadgen.codegen.model.esc import EscModel
+from quadgen.codegen.model.params import default_config_path
+from quadgen.codegen.sim.stepresponse import step_metrics
 from quadgen.pil.driver import build_firmware, run_pil
 
 EXPO, START = 0.65, 1100

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from quadgen.codegen import chipbench, chipprofile
-from quadgen.codegen.emit import cfixed
+from quadgen.bench import chip as chipbench, chipprofile
+from quadgen.codegen.emit.fixed import backend as cfixed
 from quadgen.codegen.laws import LAWS, build_law
-from quadgen.codegen.params import load_config
+from quadgen.codegen.model.params import load_config
 
 _SHIPPED = cfixed.output_full_scale
 

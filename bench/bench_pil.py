@@ -1,11 +1,11 @@
 """PIL loop budget: `python bench/bench_pil.py [--seconds S] [--law L] [--numeric N] [--json]`
-(the same as `quadgen bench --loop`; see quadgen.pil.loopbench)."""
+(the same as `quadgen bench --loop`; see quadgen.bench.loop)."""
 import argparse
 import json
 import sys
 
 from quadgen.commands._common import law_metavar, law_spec, selected_laws
-from quadgen.pil.loopbench import format_loop_rows, loop_rows
+from quadgen.bench.loop import format_loop_rows, loop_rows
 
 
 def main(argv=None) -> int:

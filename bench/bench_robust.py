@@ -12,8 +12,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from quadgen.codegen import registry, robust
-from quadgen.codegen.robust_report import format_table
+from quadgen.codegen.laws import registry
+
+from quadgen.codegen import robust
+from quadgen.codegen.robust.report import format_table
 
 TARGET_S, TARGET_RUNS = 300.0, 3000  # 1,000 runs x 3 laws in 5 minutes
 

@@ -2,7 +2,7 @@
 import json
 import sys
 
-from quadgen.codegen import simbench
+from quadgen.bench import sim as simbench
 
 if __name__ == "__main__":
     result = simbench.run(repeats=int(sys.argv[1]) if len(sys.argv) > 1 else 5)

@@ -9,7 +9,7 @@ Each results file is {"name", "command", "date", "commit", "source", "data"} and
 "note": `data` is the benchmark's own --json output; `source` says whether it was run for this
 record or copied from an earlier run's published figures; `note` what the reader should know of
 the code it measured. The page is reproducible from these files alone, without
-running a benchmark. tests/test_performance_doc.py fails when the page is not current or when
+running a benchmark. tests/docs/test_performance_doc.py fails when the page is not current or when
 README.md's measured tables are not the page's.
 """
 from __future__ import annotations

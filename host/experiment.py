@@ -16,7 +16,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
-from quadgen.firmware import RATE_BUSY_TEXT
+from quadgen.codegen.build.platform import RATE_BUSY_TEXT
 from quadgen.host.mavframe import setpoint_quat
 from quadgen.host.mavstream import OUR_SYSID
 from quadgen.host.runlog import FAULT_BITS, Link, Progress, record, summary

@@ -204,7 +204,7 @@ def flash(hex_path: str | Path, port: str | None = "auto", tool: str | None = No
 
 
 def build_hex(law: str, out_dir: str | Path, numeric: str = "float", log=None) -> Path:
-    """The law's firmware built (quadgen.codegen.firmwarebuild: gated, RAM checked) into ``out_dir``;
+    """The law's firmware built (quadgen.codegen.build.firmware: gated, RAM checked) into ``out_dir``;
     returns its .hex."""
-    from quadgen.codegen.firmwarebuild import build_firmware
+    from quadgen.codegen.build.firmware import build_firmware
     return build_firmware(law, numeric, out=Path(out_dir), log=log).hex

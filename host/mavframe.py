@@ -44,7 +44,7 @@ def attitude_model(msg) -> tuple[float, float, float, float, float, float]:
     """ATTITUDE as the model's phi, theta, psi and Euler angle rates dphi, dtheta, dpsi (the CSV's
     columns): the angles take the frame's signs, the body rates (rollspeed, pitchspeed, yawspeed:
     FRD p, q, r) go to the model's body frame and through the Z-Y-X kinematics."""
-    from quadgen.codegen.estimator import euler_rates
+    from quadgen.codegen.model.estimator import euler_rates
     from quadgen.codegen.model import to_mavlink_euler, to_mavlink_vector
     phi, theta, psi = to_mavlink_euler(msg.roll, msg.pitch, msg.yaw)
     p, q, r = to_mavlink_vector((msg.rollspeed, msg.pitchspeed, msg.yawspeed))

@@ -9,7 +9,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
-from quadgen.firmware import platform_default
+from quadgen.codegen.build.platform import platform_default
 from quadgen.host.runlog import Link
 
 MAX_PERCENT = platform_default("QG_MOTOR_TEST_MAX_PCT")          # the firmware's own bounds

@@ -1,7 +1,7 @@
 """The board's parameters over MAVLink's parameter service (PARAM_REQUEST_LIST, PARAM_REQUEST_READ,
 PARAM_SET, each answered with PARAM_VALUE): list, get, set and load (a config file's values for
 the writable ones). The names, types and ranges are the firmware's generated table
-(quadgen.firmware.services); the board refuses a value out of range, a read-only parameter or a
+(quadgen.codegen.build.services); the board refuses a value out of range, a read-only parameter or a
 change while armed, keeps its old value and says why in a STATUSTEXT. Every wait is bounded."""
 from __future__ import annotations
 
@@ -92,8 +92,8 @@ def set_value(link: Link, name: str, value: float, timeout_s: float = 3.0) -> Va
 def config_values(path) -> dict:
     """The parameters a config file gives, {name: services.Param} (the platform's settings; the
     law's gains are compiled in)."""
-    from quadgen.codegen.params import load_config
-    from quadgen.firmware.services import settings_table
+    from quadgen.codegen.model.params import load_config
+    from quadgen.codegen.build.services import settings_table
     cfg = load_config(path)
     return {p.name: p for p in settings_table(cfg, float(cfg.controller["ctrl_rate"]))}
 

@@ -1,5 +1,5 @@
 """Pitch/roll step responses against their setpoints (the chapter's figures 8-9), U2/U3 below,
-with overshoot, rise time and steady-state error annotated (quadgen.codegen.stepresponse's
+with overshoot, rise time and steady-state error annotated (quadgen.codegen.sim.stepresponse's
 definitions); any number of run CSVs overlaid
 (sim, sil, pil or board telemetry: the shared run-log columns, radians)."""
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from quadgen.codegen.stepresponse import TAIL_FRACTION, StepMetrics, step_metrics
+from quadgen.codegen.sim.stepresponse import TAIL_FRACTION, StepMetrics, step_metrics
 from quadgen.errors import QuadgenError
 
 
@@ -121,9 +121,9 @@ def _fmt_metrics(m: StepMetrics | None) -> str:
 
 
 def plot_runs(paths, out: str | os.PathLike, labels=None, title: str | None = None) -> dict:
-    """Write the figure to ``out`` (PNG, quadgen.codegen.figures.step_figure). Returns
+    """Write the figure to ``out`` (PNG, quadgen.codegen.report.figures.step_figure). Returns
     {label: {axis: metrics}}."""
-    from quadgen.codegen.figures import step_figure
+    from quadgen.codegen.report.figures import step_figure
 
     runs = [read_run(p) for p in paths]
     labels = list(labels) if labels else [r["_name"] for r in runs]

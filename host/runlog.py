@@ -59,7 +59,7 @@ class Decoder:
     heartbeats: int = 0
     armed: bool = False
     faults: int = 0
-    mode: int | None = None       # HEARTBEAT.custom_mode (quadgen.firmware.services.CUSTOM_MODES)
+    mode: int | None = None       # HEARTBEAT.custom_mode (quadgen.codegen.build.services.CUSTOM_MODES)
     statustext: list = field(default_factory=list)
     last_boot_ms: int | None = None
     acks: list = field(default_factory=list)  # (command, result) of every COMMAND_ACK

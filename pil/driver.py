@@ -62,9 +62,9 @@ SCENARIOS = {
                                               "the full cascade on host position at 100 Hz"),
 }
 GCS_SYSID, GCS_COMPID = 255, 190
-from quadgen.codegen.firmwarebuild import BuiltFirmware, build_firmware  # noqa: E402,F401 (re-exported)
-from quadgen.firmware import GROUND_SLOPE_MAX_DEG  # noqa: E402
-from quadgen.firmware import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT, platform_default  # noqa: E402
+from quadgen.codegen.build.firmware import BuiltFirmware, build_firmware  # noqa: E402,F401 (re-exported)
+from quadgen.codegen.build.platform import GROUND_SLOPE_MAX_DEG  # noqa: E402
+from quadgen.codegen.build.platform import BENCH_TRAVEL_DEG, RATE_BUSY_TEXT, RATE_REFUSED_TEXT, platform_default  # noqa: E402
 # the start-up check's window and its repeats for a busy background, as the firmware defines them
 RATE_CHECK_S = platform_default("QG_RATE_CHECK_MS") / 1e3
 IDLE_RETRIES = int(platform_default("QG_IDLE_RETRIES"))
@@ -447,9 +447,9 @@ class PilRun:
                 if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
     def step_response(self):
-        """The bench step's metrics (quadgen.codegen.stepresponse) of the true pitch or roll, from
+        """The bench step's metrics (quadgen.codegen.sim.stepresponse) of the true pitch or roll, from
         the step to the disarm command (after it the motors stop and the rig falls back)."""
-        from quadgen.codegen.stepresponse import step_metrics
+        from quadgen.codegen.sim.stepresponse import step_metrics
         if self.step_time is None:
             raise PilError(f"scenario {self.scenario} has no setpoint step")
         col = 7 if self.step_axis == "theta" else 6
@@ -482,15 +482,16 @@ class Board:
                  tau_rotor: float = 0.0, eeprom: Path | None = None, ground_slope_deg: float = 0.0,
                  imu_mount: str = "none", chip: int = 0x68, esc=None, bootloader: Path | None | str = "stock",
                  auto_reset: bool = True, link: bool = True, uart_capture: Path | None = None):
-        from quadgen.codegen import imu, model
+        from quadgen.codegen.model import imu
+        from quadgen.codegen import model
         from quadgen.codegen.sim import PlantStepper, plant_param_vector
 
         self.fw, self.law, self.bench = fw, fw.law, bench
         # the simulated chip as it sits on the frame: body-frame motion in the chip's axes
         self.imu_mount = imu_mount
-        # the ESCs and motors (quadgen.codegen.esc.EscModel): by default linear from the lowest
+        # the ESCs and motors (quadgen.codegen.model.esc.EscModel): by default linear from the lowest
         # pulse, the firmware's default map; give one of their own to see a map that does not match
-        from quadgen.codegen.esc import EscModel
+        from quadgen.codegen.model.esc import EscModel
         self.esc = esc or EscModel(fw.law.config.firmware["esc_us"])
         self.props = True                      # False: the bring-up's props off (motors turn, no thrust)
         self.to_chip = imu.matrix(imu_mount).T
@@ -637,7 +638,7 @@ class Board:
             self.link.attitude_target(phi, theta, psi, thrust)
 
     def hover_thrust(self) -> float:
-        from quadgen.codegen.params import hover_thrust_ratio
+        from quadgen.codegen.model.params import hover_thrust_ratio
         return hover_thrust_ratio(self.quad)
 
     def spool_state(self) -> int:
@@ -832,8 +833,8 @@ def flight_board(fw: BuiltFirmware, out: Path | None = None, ground_slope_deg: f
     the take-off, FlightBoard.take_off). It is a calibrated board: its accelerometer bias is the config's
     acc_offset, which the firmware subtracts (an uncalibrated 0.05 m/s^2 bias tilts the estimate
     0.3 deg: a steady 1.7 cm offset on the seed, measured)."""
-    from quadgen.codegen import imu
-    from quadgen.codegen.scenarios import make_scenario
+    from quadgen.codegen.model import imu
+    from quadgen.codegen.sim.scenarios import make_scenario
     # acc_offset is in the body's axes (the firmware subtracts it after turning the counts); the
     # chip's own bias is in the chip's
     bias = imu.matrix(imu_mount).T @ np.asarray(fw.law.config.estimator["acc_offset"])
@@ -850,7 +851,7 @@ def run_pil(law_name: str, numeric: str = "float", scenario: str = "bench-pitch-
     """Fly one scenario with the real firmware in simavr; returns the run (nothing written).
     ground_slope_deg: the ground the vehicle stands on (nose up positive; on the bench, the pitch
     the rig rests at), see GroundContact; imu_mount: how the simulated chip sits (an [imu]
-    rotation name); esc: the simulated ESCs and motors (quadgen.codegen.esc.EscModel)."""
+    rotation name); esc: the simulated ESCs and motors (quadgen.codegen.model.esc.EscModel)."""
     if scenario not in SCENARIOS:
         raise PilError(f"unknown PIL scenario {scenario!r}: choose one of {', '.join(SCENARIOS)}")
     spec = SCENARIOS[scenario]

@@ -9,7 +9,7 @@ os.environ.setdefault("QUADGEN_CACHE", os.path.join(os.path.expanduser("~"), ".c
 
 @pytest.fixture(scope="session")
 def config():
-    from quadgen.codegen.params import load_config
+    from quadgen.codegen.model.params import load_config
     return load_config()
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from quadgen.pil.faults import outputs_off  # noqa: F401 (the tests import it from here)
 
-from quadgen.firmware import FIRMWARE_RATE_HZ as RATE_HZ  # the bench rate every law holds
+from quadgen.codegen.build.platform import FIRMWARE_RATE_HZ as RATE_HZ  # the bench rate every law holds
 
 
 def require_toolchain():

@@ -22,14 +22,14 @@ import numpy as np
 from quadgen import __version__
 from quadgen.errors import ConfigError, EmitError
 
-from . import cfloat
-from .cfixed import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_lines, table_lines
-from .cnames import c_identifier
-from .fixed_ops import TOP_LEVEL, FixedEmitter, TableBank
-from .qformat import frac_bits
-from .render import render
-from .rewrite import reciprocal_fusions, strength_reduce, table_fusions
-from .walk import Program, walk
+from quadgen.codegen.emit import cfloat
+from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_lines, table_lines
+from quadgen.codegen.emit.cnames import c_identifier
+from quadgen.codegen.emit.fixed.ops import TOP_LEVEL, FixedEmitter, TableBank
+from quadgen.codegen.emit.fixed.qformat import frac_bits
+from quadgen.codegen.emit.render import render
+from quadgen.codegen.emit.rewrite import reciprocal_fusions, strength_reduce, table_fusions
+from quadgen.codegen.emit.walk import Program, walk
 
 FLOAT_REL_LIMIT = 1e-4   # float C: |error| stated as this share of each output's range (float32 rounding)
 
@@ -207,8 +207,8 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
 
 def _float_ranges(prog: Program, ranges):
     """Each output element's range from the range analysis (the float bound's scale)."""
-    from .ranges import ranges as analyse
-    from .walk import Output
+    from quadgen.codegen.emit.ranges import ranges as analyse
+    from quadgen.codegen.emit.walk import Output
     vals = analyse(prog, list(ranges))
     out = [(np.zeros(n), np.zeros(n)) for n in prog.out_sizes]
     for ins in prog.body:

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from quadgen.errors import EmitError
 
-from .cnames import float_literal
-from .walk import Const, Input, Op, Output, Program
+from quadgen.codegen.emit.cnames import float_literal
+from quadgen.codegen.emit.walk import Const, Input, Op, Output, Program
 
 _UNARY = {
     "assign": "{a}", "neg": "-{a}", "sq": "{a} * {a}", "twice": "{a} + {a}", "inv": "1.0f / {a}",

@@ -1,6 +1,6 @@
 """The estimator's C (qg_est_gen.h, qg_est_gen.c) in the law's numeric back end.
 
-The three CasADi Functions of codegen/estimator.py go through the law's back ends unchanged:
+The three CasADi Functions of codegen/model/estimator.py go through the law's back ends unchanged:
 cfloat for a float law, fixed_ops.FixedEmitter (used as a library) for a fixed-point law, with
 input formats from the declared ranges. Outputs that feed the estimator's own state are stored
 in the format of the input they feed (propagate -> propagate, accel_angles -> blend -> propagate),
@@ -16,18 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadgen.codegen.estimator import MAX_TICKS, Estimator, build_estimator
+from quadgen.codegen.model.estimator import MAX_TICKS, Estimator, build_estimator
 from quadgen.errors import EmitError
 
-from . import cfloat
-from .cfixed import table_lines
-from .cnames import float_literal
-from .fixed_ops import LUT_TARGET, TOP_LEVEL, FixedEmitter, TableBank
-from .luts import Table, make_table
-from .qformat import frac_bits, shift
-from .render import render
-from .rewrite import strength_reduce
-from .walk import Op, walk
+from quadgen.codegen.emit import cfloat
+from quadgen.codegen.emit.fixed.backend import table_lines
+from quadgen.codegen.emit.cnames import float_literal
+from quadgen.codegen.emit.fixed.ops import LUT_TARGET, TOP_LEVEL, FixedEmitter, TableBank
+from quadgen.codegen.emit.fixed.luts import Table, make_table
+from quadgen.codegen.emit.fixed.qformat import frac_bits, shift
+from quadgen.codegen.emit.render import render
+from quadgen.codegen.emit.rewrite import strength_reduce
+from quadgen.codegen.emit.walk import Op, walk
 
 FUNCTIONS = ("propagate", "accel_angles", "blend")
 # Error budgets per output port: the multiply precision is raised until every bound is below its

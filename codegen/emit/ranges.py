@@ -7,7 +7,7 @@ import numpy as np
 
 from quadgen.errors import EmitError
 
-from .walk import Const, Input, Op, Output, Program
+from quadgen.codegen.emit.walk import Const, Input, Op, Output, Program
 
 Interval = tuple[float, float]
 

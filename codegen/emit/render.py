@@ -1,4 +1,4 @@
-"""Jinja rendering of the templates in quadgen.codegen.templates (deterministic, strict).
+"""Jinja rendering of the templates in quadgen.codegen.emit.templates (deterministic, strict).
 
 A user's folder of templates (`--templates DIR`) is searched first: a file there with a bundled
 template's name replaces it, every other template stays the bundled one (docs/extending.md lists
@@ -18,7 +18,7 @@ _OVERRIDE: list[Path] = []
 
 
 def bundled_dir() -> Path:
-    return Path(str(resources.files("quadgen.codegen.templates")))
+    return Path(str(resources.files("quadgen.codegen.emit.templates")))
 
 
 def bundled_names() -> list[str]:

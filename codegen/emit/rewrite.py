@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from quadgen.errors import EmitError
 
-from .walk import Const, Instr, Op, Output, Program
+from quadgen.codegen.emit.walk import Const, Instr, Op, Output, Program
 
 
 def strength_reduce(prog: Program) -> Program:
@@ -94,7 +94,7 @@ def reciprocal_fusions(prog: Program, inputs: list[tuple]) -> Program:
         R(cos x) = sec(x), |x| < pi/2 on x's range     R(fmax(x, k)) = fmin(R(x), 1/k), x, k > 0
     (`inputs`: the ranges per port the checks use, as ranges.ranges takes them). A b without such
     a form keeps its division; what the rewrite leaves unread is dropped. Fixed point only."""
-    from .ranges import ranges
+    from quadgen.codegen.emit.ranges import ranges
 
     try:
         rng = ranges(prog, inputs)

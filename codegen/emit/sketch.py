@@ -5,12 +5,12 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-from quadgen.codegen.params import law_key
+from quadgen.codegen.model.params import law_key
 
 from quadgen.errors import EmitError
 
-from .render import render
-from .sources import banner, law_sources
+from quadgen.codegen.emit.render import render
+from quadgen.codegen.emit.sources import banner, law_sources
 
 FQBN = "arduino:avr:mega:cpu=atmega2560"
 PLATFORM_SUFFIXES = (".c", ".h", ".cpp")
@@ -45,9 +45,9 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
     files = law_sources(law, numeric)
     platform = platform_sources()
     # the platform's estimator, in the law's numeric back end
-    from .estimator_c import estimator_sources
+    from quadgen.codegen.emit.estimator_c import estimator_sources
     files.update(estimator_sources(law, numeric, banner(law.name, numeric, law.config, ".estimator_c")))
-    from quadgen.firmware.services import services_header
+    from quadgen.codegen.build.services import services_header
     files["qg_mav_gen.h"] = services_header(law, banner(law.name, numeric, law.config))
     files[f"{name}.ino"] = sketch_ino(law, numeric)
     files["sketch.yaml"] = render("sketch.yaml.j2", banner=banner(law.name, numeric, law.config), fqbn=FQBN)
@@ -59,6 +59,6 @@ def write_sketch(law, numeric: str, out: Path) -> Path:
     for src in platform:
         shutil.copyfile(src, folder / src.name)
     # the platform's telemetry (and so arming) needs the mavgen headers beside it
-    from quadgen.firmware import prepare_sketch
+    from quadgen.codegen.build.platform import prepare_sketch
     prepare_sketch(folder)
     return folder

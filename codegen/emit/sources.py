@@ -6,15 +6,15 @@ from typing import Any
 import casadi as ca
 
 from quadgen import __version__
-from quadgen.codegen.params import Config
+from quadgen.codegen.model.params import Config
 from quadgen.errors import EmitError
 
-from . import api, cfloat
-from .cnames import c_identifier, finite, float_literal, int_literal
-from .qformat import const_raw
-from .render import render
-from .rewrite import strength_reduce
-from .walk import Const, Input, walk
+from quadgen.codegen.emit import api, cfloat
+from quadgen.codegen.emit.cnames import c_identifier, finite, float_literal, int_literal
+from quadgen.codegen.emit.fixed.qformat import const_raw
+from quadgen.codegen.emit.render import render
+from quadgen.codegen.emit.rewrite import strength_reduce
+from quadgen.codegen.emit.walk import Const, Input, walk
 
 NUMERICS = ("float", "fixed")
 
@@ -75,13 +75,13 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
 
 def esc_macros(config: Config) -> list[tuple[str, str]]:
     """[firmware] thrust_expo, spin_min_us: the ESC curve's table (none for the linear map)."""
-    from quadgen.codegen.esc import c_macros
+    from quadgen.codegen.model.esc import c_macros
     return c_macros(config.firmware)
 
 
 def imu_macros(config: Config) -> list[tuple[str, str]]:
     """[imu] rotation: the body axes as expressions of the chip's raw counts (qg_imu.c)."""
-    from quadgen.codegen.imu import c_macros
+    from quadgen.codegen.model.imu import c_macros
     return c_macros(config.imu["rotation"])
 
 
@@ -93,7 +93,7 @@ def frame_macros(config: Config) -> list[tuple[str, str]]:
 
 def estimator_macros(config: Config) -> list[tuple[str, str]]:
     """[estimator] as the firmware's macros: the filter's gains and the MPU-6050 register codes."""
-    from quadgen.codegen.estimator import fs_code
+    from quadgen.codegen.model.estimator import fs_code
     est = config.estimator
     return [("QG_EST_TAU_S", float_literal(est["tau_s"], "[estimator] tau_s")),
             ("QG_EST_ACC_HZ", float_literal(est["acc_rate_hz"], "[estimator] acc_rate_hz")),
@@ -127,8 +127,8 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
     if numeric == "float":
         ctx = cfloat.context(step_prog, att_prog)
     else:
-        from . import fixed_cache
-        ctx = fixed_cache.context(law, step_prog, att_prog, banner(name, numeric, config, ".cfixed"))
+        from quadgen.codegen.emit.fixed import cache as fixed_cache
+        ctx = fixed_cache.context(law, step_prog, att_prog, banner(name, numeric, config, ".fixed"))
     vectors = [{"key": v.key, "macro": v.macro, "size": v.size, "names": getattr(law, f"{v.key}_names"), "struct": v.struct,
                 "ctype": ctx["ctypes"].get(v.key, "qg_real_t"), "frac_bits": ctx["frac_bits"].get(v.key, [])}
                for v in api.VECTORS]
@@ -150,6 +150,6 @@ def law_sources(law, numeric: str = "float") -> dict[str, str]:
 
 def fixed_analysis(law):
     """The fixed-point back end's analysis of a Law (formats, per-output error bounds, full scale)."""
-    from . import fixed_cache
+    from quadgen.codegen.emit.fixed import cache as fixed_cache
     step_prog, att_prog = strength_reduce(walk(law.step)), strength_reduce(walk(law.attitude_step))
-    return fixed_cache.context(law, step_prog, att_prog, banner(law.name, "fixed", law.config, ".cfixed"))["analysis"]
+    return fixed_cache.context(law, step_prog, att_prog, banner(law.name, "fixed", law.config, ".fixed"))["analysis"]

@@ -5,7 +5,7 @@
 
 A Law carries its step functions, the names of every vector element, its numeric gains and its
 declared input envelope (for range analysis and random tests). Which laws exist and how each is
-built is the registry's (codegen/registry.py): a channel design (channels.py) inside the common
+built is the registry's (codegen/laws/registry.py): a channel design (channels.py) inside the common
 cascade (cascade.py), or a full step of the law's own.
 """
 from __future__ import annotations
@@ -18,10 +18,10 @@ import casadi as ca
 import numpy as np
 
 from quadgen.codegen import model
-from quadgen.codegen.laws import channels, lqi
+from quadgen.codegen.laws import channels
 from quadgen.codegen.laws.cascade import (ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES, ROTOR_MEMORY,
                                           REFERENCE_NAMES, Cascade, Limits)
-from quadgen.codegen.params import Config, control_rate
+from quadgen.codegen.model.params import Config, control_rate
 
 __all__ = ["LAWS", "Law", "build_law", "REFERENCE_NAMES", "ATTITUDE_REFERENCE_NAMES", "MEMORY_NAMES",
            "COMMAND_NAMES"]
@@ -80,7 +80,7 @@ class Law:
 
 def __getattr__(name: str):
     if name == "LAWS":  # read when asked: the registry loads the law files, which import this package
-        from quadgen.codegen.registry import LAWS
+        from quadgen.codegen.laws.registry import LAWS
         return LAWS
     raise AttributeError(name)
 
@@ -95,7 +95,7 @@ def limits_of(cfg: Config, rate: float) -> Limits:
 def build_law(name: str, cfg: Config, ctrl_rate: float | None = None) -> Law:
     """Derive law `name` (a registered name or a law file's path) for the vehicle and gains of
     `cfg` at `ctrl_rate` Hz (default: config)."""
-    from quadgen.codegen import registry
+    from quadgen.codegen.laws import registry
     from quadgen.codegen.laws import checks
 
     rec = registry.record(name)  # raises LawError for an unknown law or a broken file

@@ -28,7 +28,7 @@ SIGNATURES = {
 
 
 def _error(rec, message: str):
-    from quadgen.codegen.registry import LawError
+    from quadgen.codegen.laws.registry import LawError
     return LawError(f"{rec.origin}: law {rec.name}: {message}")
 
 
@@ -46,7 +46,7 @@ def _user_line(exc: BaseException, origin: str) -> str:
 def about(rec):
     """Errors while building a law from outside the package become one line naming its file;
     the built-in laws' own errors pass as they are."""
-    from quadgen.codegen.registry import LawError, LawRecord
+    from quadgen.codegen.laws.registry import LawError, LawRecord
     if rec.origin == LawRecord.origin:
         yield
         return
@@ -75,7 +75,7 @@ def _check_function(rec, fn, role: str) -> None:
 def full_step_law(rec, full, cfg, rate: float, limits):
     """The Law of a full step, its Functions' shapes and its memory layout checked."""
     from quadgen.codegen.laws import Law
-    from quadgen.codegen.registry import FullStep
+    from quadgen.codegen.laws.registry import FullStep
 
     if not isinstance(full, FullStep):
         raise _error(rec, f"full_step must return a FullStep, got {type(full).__name__}")
@@ -121,7 +121,7 @@ def unsupported(rec, fn) -> None:
 def check_law(rec, law) -> None:
     """A law from outside the package: finite gains, emittable Functions, finite outputs at hover."""
     from quadgen.codegen.emit.walk import walk
-    from quadgen.codegen.registry import finite_gains
+    from quadgen.codegen.laws.registry import finite_gains
 
     finite_gains(law.channel_gains, f"{rec.origin}: law {rec.name}: gain")
     for fn in (law.step, law.attitude_step):

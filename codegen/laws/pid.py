@@ -23,8 +23,8 @@ import casadi as ca
 import numpy as np
 
 from quadgen.codegen import model
-from quadgen.codegen.params import non_negative
-from quadgen.codegen.registry import FullStep, LawRecord, StepContext
+from quadgen.codegen.model.params import non_negative
+from quadgen.codegen.laws.registry import FullStep, LawRecord, StepContext
 from quadgen.errors import ConfigError
 
 MEMORY = ("int_x", "int_y", "int_z", "int_p", "int_q", "int_r", "last_p", "last_q", "last_r", "spare")

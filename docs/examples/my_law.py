@@ -5,7 +5,7 @@ its poles: nu = ddref + wn^2 e + 2 zeta wn de + ki chi (chi: the integral of e).
 Fly it with `quadgen sim --law docs/examples/my_law.py`; tune it in a config's [gains.my_law].
 """
 from quadgen.codegen.laws.channels import ChannelDesign
-from quadgen.codegen.params import CHANNELS, ConfigError, non_negative, positive
+from quadgen.codegen.model.params import CHANNELS, ConfigError, non_negative, positive
 
 
 def pole(where, value):
@@ -24,7 +24,7 @@ def design(gains, dt):
 
 
 # imported here so the file stays a plain module to quadgen's loader
-from quadgen.codegen.registry import LawRecord  # noqa: E402
+from quadgen.codegen.laws.registry import LawRecord  # noqa: E402
 
 LAW = LawRecord(
     name="my-law",

@@ -11,7 +11,7 @@ void qg_esc_write_us(const uint16_t us[4]);      /* clamped to [QG_ESC_US_MIN, Q
 void qg_esc_off(void);                           /* all outputs QG_ESC_US_MIN */
 /* The map (qg_esc_map.c, no registers): w2 <= 0 -> QG_ESC_US_MIN; linear up to QG_ESC_US_MAX at
  * QG_ESC_W2_FULL, or with QG_ESC_CURVE ([firmware] thrust_expo, spin_min_us) ArduPilot's thrust
- * linearisation from the spin minimum up (a table, quadgen.codegen.esc). */
+ * linearisation from the spin minimum up (a table, quadgen.codegen.model.esc). */
 uint16_t qg_esc_us_from_w2(float w2);
 /* The same map on a fixed-point w2 with `frac` fractional bits, in integers: a shift and a
  * 16 x 16 multiply (error < 0.2 us before rounding). qg_esc_q_init() once per format. */

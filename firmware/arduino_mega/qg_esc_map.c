@@ -1,12 +1,12 @@
 /* The ESC map: squared rotor speed -> pulse (us), a pure function of the config (no registers:
- * the host tests compile it). See qg_esc.h and quadgen.codegen.esc for the curve. */
+ * the host tests compile it). See qg_esc.h and quadgen.codegen.model.esc for the curve. */
 #include "qg_esc.h"
 #include "qg_platform_config.h"
 
 #ifdef QG_ESC_CURVE
 /* [firmware] thrust_expo / spin_min_us: a table of pulses in 1/QG_ESC_CURVE_UNIT us at the
  * thrust fractions T = 0, then octaves 2^-OCTAVES .. 1 of 2^STEPS_LOG2 steps each (the
- * breakpoints of quadgen.codegen.esc), interpolated linearly */
+ * breakpoints of quadgen.codegen.model.esc), interpolated linearly */
 #define OCT QG_ESC_CURVE_OCTAVES
 #define STEPS_LOG2 QG_ESC_CURVE_STEPS_LOG2
 #define T_BITS 28                               /* the thrust fraction T as t / 2^28 */

@@ -2,7 +2,7 @@
  * accelerometer's gravity direction ([estimator] tau_s), yaw from integrated rate. Outputs Euler
  * angles and Euler angle rates (the law's state order).
  *
- * The arithmetic is generated (qg_est_gen.c, from codegen/estimator.py) in the law's numeric back
+ * The arithmetic is generated (qg_est_gen.c, from codegen/model/estimator.py) in the law's numeric back
  * end: for a fixed-point law it runs in integers from the MPU-6050's raw counts and hands the law
  * its state elements in the law's raw formats (no float conversion in the tick); for a float law
  * it is float. This file: gyro bias, accelerometer gate, yaw wrap, the hand-over to the law.

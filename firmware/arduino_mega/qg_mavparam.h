@@ -1,5 +1,5 @@
 /* The board's parameters (MAVLink's parameter service): the generated table (qg_mav_gen.h, from
- * quadgen.firmware.services), the writable settings the platform reads at run time, their range
+ * quadgen.codegen.build.services), the writable settings the platform reads at run time, their range
  * checks and their EEPROM record (qg_store.h). No MAVLink here: qg_telemetry.c speaks PARAM_*.
  * Background (and set-up) context; the tick only reads qg_settings. */
 #ifndef QG_MAVPARAM_H

@@ -136,7 +136,7 @@ static void uart_init(void)
 #endif
 
 #ifndef QG_HAVE_MAVLINK
-#warning "MAVLink headers not generated (run quadgen.firmware.prepare_sketch): no telemetry, arming impossible"
+#warning "MAVLink headers not generated (run quadgen.codegen.build.platform.prepare_sketch): no telemetry, arming impossible"
 const uint8_t qg_tlm_available = 0;
 void qg_tlm_init(void) { memset(&qg_tlm, 0, sizeof qg_tlm); uart_init(); }
 void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; rx_tail = rx_scan = rx_head; }

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import argparse
 
-from quadgen.codegen import registry
-from quadgen.codegen.scenarios import SCENARIOS
+from quadgen.codegen.laws import registry
+from quadgen.codegen.sim.scenarios import SCENARIOS
 from quadgen.commands._numbers import BAUD, CTRL_RATE_HZ, FLIGHT_SECONDS, WAIT_SECONDS
 
 
@@ -54,7 +54,7 @@ def add_mode_argument(parser: argparse.ArgumentParser, help: str, default: str |
 
 
 def add_firmware_rate_argument(parser: argparse.ArgumentParser, what: str = "controller (firmware loop) rate") -> None:
-    from quadgen.firmware import default_rates_text
+    from quadgen.codegen.build.platform import default_rates_text
     parser.add_argument("--ctrl-rate", type=CTRL_RATE_HZ, metavar="HZ",
                         help=f"{what}; default {default_rates_text()}: the rates the MEGA holds with every law")
 

@@ -10,8 +10,8 @@ import argparse
 import math
 from collections.abc import Callable
 
-from quadgen.codegen.params import CTRL_RATE_RANGE_HZ
-from quadgen.firmware import BENCH_TRAVEL_DEG
+from quadgen.codegen.model.params import CTRL_RATE_RANGE_HZ
+from quadgen.codegen.build.platform import BENCH_TRAVEL_DEG
 
 
 def _plain(value: float) -> str:
@@ -60,7 +60,7 @@ def count(high: int, what: str = "a count") -> Callable[[str], int]:
 
 def rotation(text: str) -> str:
     """An IMU mounting: one of ArduPilot's board rotations in lower case ([imu] rotation's names)."""
-    from quadgen.codegen.params import imu_rotation
+    from quadgen.codegen.model.params import imu_rotation
     from quadgen.errors import ConfigError
     try:
         return imu_rotation("rotation", text)

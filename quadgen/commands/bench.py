@@ -61,9 +61,9 @@ def run(args) -> int:
                 raise ConfigError(f"--{flag} is an option of the chip benchmark: use it without --loop, --sim or --robust")
         return run_other(args)
 
-    from quadgen.codegen.chipbench import bench
+    from quadgen.bench.chip import bench
     from quadgen.codegen.laws import build_law
-    from quadgen.codegen.params import load_config
+    from quadgen.codegen.model.params import load_config
 
     cfg = load_config(args.params)
     names = selected_laws(args.law)
@@ -78,7 +78,7 @@ def run(args) -> int:
               "mean of 8 envelope points; ratio = cycles / CasADi's own generated C of the same step")
         print(format_rows(rows))
         if args.profile:
-            from quadgen.codegen.chipprofile import format_classes
+            from quadgen.bench.chipprofile import format_classes
             print("\nwhere quadgen's cycles go (per step, simavr's cycles per instruction by class):")
             print(format_classes([(f"{r.law} {r.numeric}", r.cycles, r.classes) for r in rows]))
     return 0
@@ -89,18 +89,18 @@ def run_other(args) -> int:
 
 
     if args.sim:
-        from quadgen.codegen import simbench
+        from quadgen.bench import sim as simbench
         result = simbench.run(repeats=args.repeats)
         print(json.dumps(result, indent=2) if args.json else simbench.format_report(result))
         return 0
     if args.loop:
-        from quadgen.pil.loopbench import format_loop_rows, loop_rows
+        from quadgen.bench.loop import format_loop_rows, loop_rows
         laws = selected_laws(args.law)
         numerics = ("float", "fixed") if args.numeric == "all" else (args.numeric,)
         rows = loop_rows(laws, numerics, args.seconds, mode=args.mode)
         print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))
         return 0
-    from quadgen import robustness
+    from quadgen.bench import robustness
     sections, tables = robustness.run(runs=args.runs)
     if args.json:
         print(json.dumps([{"check": c.name, "tried": c.tried, "held": c.held, "lost": c.lost, "notes": c.notes}

@@ -22,7 +22,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from quadgen.codegen.firmwarebuild import build_firmware
+    from quadgen.codegen.build.firmware import build_firmware
 
     build_firmware(args.law, args.numeric, args.params, args.ctrl_rate, args.out, args.mode,
                    compile=not args.no_compile, log=print)

@@ -7,7 +7,7 @@ import sys
 from quadgen.commands._common import add_link_arguments
 from quadgen.commands._numbers import PHASE_SECONDS, PHASE_SECONDS_OR_0, STEP_DEGREES, WAIT_SECONDS, \
     count, number
-from quadgen.firmware import BENCH_TRAVEL_DEG
+from quadgen.codegen.build.platform import BENCH_TRAVEL_DEG
 
 
 def register(subparsers) -> None:

@@ -16,8 +16,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from quadgen.codegen import model
-    from quadgen.codegen.framepic import frame_figure
-    from quadgen.codegen.params import load_config
+    from quadgen.codegen.report.framepic import frame_figure
+    from quadgen.codegen.model.params import load_config
 
     cfg = load_config(args.params)
     path = frame_figure(cfg.frame, cfg.imu["rotation"], args.out)

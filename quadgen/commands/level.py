@@ -33,7 +33,7 @@ def run(args) -> int:
     from pathlib import Path
 
     from quadgen.atomic import atomic_write
-    from quadgen.codegen.params import load_config
+    from quadgen.codegen.model.params import load_config
     from quadgen.host.level import LevelError, erase_level, measure_level, wait_stored, with_acc_offset
     from quadgen.host.ports import resolve_port
     from quadgen.host.runlog import Link

@@ -4,7 +4,7 @@ from __future__ import annotations
 from quadgen.commands._common import (add_firmware_rate_argument, add_json_argument, add_law_argument,
                                       add_numeric_argument, add_out_argument, add_params_argument, add_templates_argument)
 from quadgen.commands._numbers import STEP_DEGREES, number, rotation
-from quadgen.firmware import GROUND_SLOPE_MAX_DEG
+from quadgen.codegen.build.platform import GROUND_SLOPE_MAX_DEG
 
 GROUND_SLOPE_DEG = number(-GROUND_SLOPE_MAX_DEG, GROUND_SLOPE_MAX_DEG, low_open=False, what="a slope in degrees")
 
@@ -55,7 +55,7 @@ def run(args) -> int:
 
     import numpy as np
 
-    from quadgen.codegen.outputs import flight_summary, write_csv, write_json
+    from quadgen.codegen.sim.outputs import flight_summary, write_csv, write_json
     from quadgen.pil.driver import FAULT_BITS, SCENARIOS, PilError, build_firmware, run_pil
 
     if args.serve:
@@ -100,7 +100,7 @@ def run(args) -> int:
                              telemetry_log=str(out / f"{flight.law}_{fw.elf.stem}.tlog"))
     write_json(summary, out / f"{stem}.json")
     try:
-        from quadgen.codegen.figures import pil_figure
+        from quadgen.codegen.report.figures import pil_figure
         pil_figure(flight, run_.messages("ATTITUDE"), out / f"{stem}.png")
     except Exception as exc:  # a plot is a convenience; the CSV/JSON are the record
         print(f"note: no PNG ({exc})")
@@ -123,7 +123,7 @@ def serve(args) -> int:
     import sys
     from pathlib import Path
 
-    from quadgen.codegen.outputs import write_csv, write_json
+    from quadgen.codegen.sim.outputs import write_csv, write_json
     from quadgen.pil.driver import SCENARIOS, PilError, build_firmware, serve as serve_board
 
     spec = SCENARIOS[args.scenario]
@@ -168,9 +168,9 @@ def seed_metrics(flight, law, numeric: str, workdir) -> dict[str, float]:
     after the settling time, the whole-flight 3-D RMS error and the convergence time."""
     import numpy as np
 
-    from quadgen.codegen.metrics import compute_metrics, position_error
-    from quadgen.codegen.scenarios import make_scenario
-    from quadgen.codegen.sil import sil_flight
+    from quadgen.codegen.sim.metrics import compute_metrics, position_error
+    from quadgen.codegen.sim.scenarios import make_scenario
+    from quadgen.codegen.sim.sil import sil_flight
 
     sil = sil_flight(law, numeric, make_scenario("seed"), workdir, duration=float(flight.t[-1]))
     out: dict[str, float] = {}

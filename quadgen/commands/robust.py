@@ -1,4 +1,4 @@
-"""`quadgen robust`: Monte Carlo over plant mismatch, wind, IMU noise and rotor lag (codegen/robust.py)."""
+"""`quadgen robust`: Monte Carlo over plant mismatch, wind, IMU noise and rotor lag (codegen/robust/__init__.py)."""
 from __future__ import annotations
 
 import json
@@ -33,7 +33,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from quadgen.codegen import robust
-    from quadgen.codegen.robust_report import format_table
+    from quadgen.codegen.robust.report import format_table
     from quadgen.errors import ConfigError
 
     # Every check before anything is written.

@@ -21,10 +21,10 @@ def run(args) -> int:
     from pathlib import Path
 
     from quadgen.codegen.laws import build_law
-    from quadgen.codegen.outputs import format_table, write_run
-    from quadgen.codegen.params import load_config
-    from quadgen.codegen.scenarios import make_scenario
-    from quadgen.codegen.sil import sil_flight
+    from quadgen.codegen.sim.outputs import format_table, write_run
+    from quadgen.codegen.model.params import load_config
+    from quadgen.codegen.sim.scenarios import make_scenario
+    from quadgen.codegen.sim.sil import sil_flight
 
     cfg = load_config(args.params)
     law = build_law(args.law, cfg, args.ctrl_rate)

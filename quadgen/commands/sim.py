@@ -18,9 +18,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from quadgen.codegen.laws import build_law
-    from quadgen.codegen.outputs import format_table, write_run
-    from quadgen.codegen.params import load_config
-    from quadgen.codegen.scenarios import make_scenario
+    from quadgen.codegen.sim.outputs import format_table, write_run
+    from quadgen.codegen.model.params import load_config
+    from quadgen.codegen.sim.scenarios import make_scenario
     from quadgen.codegen.sim import simulate
 
     cfg = load_config(args.params)

@@ -1,0 +1,1 @@
+"""What quadgen draws and writes for people: figures, the frame picture, the configuration reference."""
