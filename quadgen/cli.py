@@ -45,6 +45,18 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 
+def _config_templates(args) -> None:
+    """A command that renders templates and reads a config uses the config's [emit] templates
+    when --templates gave none (the same fall-back to the bundled ones, the same refusals)."""
+    if getattr(args, "templates", "") is not None or not getattr(args, "params", None):
+        return
+    from quadgen.codegen.emit.render import use_templates
+    from quadgen.codegen.model.params import load_config
+    folder = load_config(args.params).emit["templates"]
+    if folder:
+        use_templates(folder, f"{args.params}: [emit] templates")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     render = sys.modules.get("quadgen.codegen.emit.render")
@@ -58,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        _config_templates(args)
         return int(args.func(args) or 0)
     except QuadgenError as exc:
         print(f"quadgen {args.command}: error: {exc}", file=sys.stderr)

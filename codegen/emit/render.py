@@ -1,8 +1,8 @@
 """Jinja rendering of the templates in quadgen.codegen.emit.templates (deterministic, strict).
 
-A user's folder of templates (`--templates DIR`) is searched first: a file there with a bundled
-template's name replaces it, every other template stays the bundled one (docs/extending.md lists
-the variables each template receives)."""
+A user's folder of templates (`--templates DIR`, or the config's [emit] templates) is searched
+first: a file there with a bundled template's name replaces it, every other template stays the
+bundled one (docs/extending.md lists the variables each template receives)."""
 from __future__ import annotations
 
 import hashlib
@@ -25,23 +25,30 @@ def bundled_names() -> list[str]:
     return sorted(p.name for p in bundled_dir().iterdir() if p.suffix == ".j2")
 
 
-def use_templates(folder: str | Path | None) -> None:
-    """Search `folder` before the bundled templates (None: the bundled ones only). ConfigError if
-    it is not a folder or holds a .j2 file that is no quadgen template (a misspelt name would
-    otherwise be ignored without a word)."""
+def check_templates(folder: str | Path, what: str | None = None) -> Path:
+    """`folder` as a Path if it can replace bundled templates. ConfigError, its message starting
+    with `what` (default "--templates <folder>"), if it is not a folder or holds a .j2 file that is
+    no quadgen template (a misspelt name would otherwise be ignored without a word)."""
+    folder = Path(folder)
+    what = what or f"--templates {folder}"
+    if not folder.is_dir():
+        raise ConfigError(f"{what}: no such folder; give a folder of .j2 templates")
+    known = set(bundled_names())
+    for path in sorted(folder.iterdir()):
+        if path.suffix == ".j2" and path.name not in known:
+            raise ConfigError(f"{what}: {path.name} is not a quadgen template "
+                              f"(the bundled ones: {', '.join(sorted(known))})")
+    return folder
+
+
+def use_templates(folder: str | Path | None, what: str | None = None) -> None:
+    """Search `folder` before the bundled templates (None: the bundled ones only); check_templates
+    refuses a folder that cannot (`what` names where it was given)."""
     _OVERRIDE.clear()
     environment.cache_clear()
     if folder is None:
         return
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ConfigError(f"--templates {folder}: no such folder; give a folder of .j2 templates")
-    known = set(bundled_names())
-    for path in sorted(folder.iterdir()):
-        if path.suffix == ".j2" and path.name not in known:
-            raise ConfigError(f"--templates {folder}: {path.name} is not a quadgen template "
-                              f"(the bundled ones: {', '.join(sorted(known))})")
-    _OVERRIDE.append(folder)
+    _OVERRIDE.append(check_templates(folder, what))
 
 
 def override_digest() -> bytes:

@@ -235,6 +235,17 @@ def pulse_range(where: str, value: Any) -> tuple[int, int]:
     return lo, hi
 
 
+def templates_folder(where: str, value: Any) -> str:
+    """A folder of the user's templates, relative to the config file ("": the bundled ones only);
+    load_config resolves it and checks its templates."""
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a folder name in quotes, for example \"templates\", got {value!r}")
+    return value
+
+
+templates_folder.accepts = 'a folder, relative to the config file ("": the bundled templates only)'
+
+
 # section -> key -> validator. The gain tables "gains.<law>" are the registry's (gain_sections()).
 SCHEMA: dict[str, dict[str, Validator]] = {
     "quad": {**{key: positive for key in QUAD_KEYS}, "frame": frame_name},
@@ -271,6 +282,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "takeoff_thrust": unit_interval,
         "spool_time_s": between(0.05, 2.0, "s"),
     },
+    "emit": {"templates": templates_folder},
     "envelope": {
         "max_rate": positive,
         "max_pos_error": positive,
@@ -293,6 +305,7 @@ class Config:
     estimator: dict[str, Any]
     firmware: dict[str, Any]
     imu: dict[str, Any] = dataclasses.field(default_factory=lambda: {"rotation": "none"})
+    emit: dict[str, Any] = dataclasses.field(default_factory=lambda: {"templates": ""})  # templates: a checked absolute folder or ""
     source: str = "os4.toml (default)"
     frame: str = DEFAULT_FRAME   # [quad] frame: a key of quadgen.codegen.model.FRAMES
 
@@ -465,6 +478,12 @@ def load_config(path: str | Path | None = None) -> Config:
                 raise ConfigError(f"{origin}: [quad] is missing key {key!r}; every vehicle needs {', '.join(QUAD_KEYS)}")
         for name, body in user.items():
             merged.setdefault(name, {}).update(_validate_section(name, body, origin))
+        folder = user.get("emit", {}).get("templates")
+        if folder:  # relative to the config file; checked as --templates is
+            from quadgen.codegen.emit.render import check_templates
+            resolved = (path.parent / folder).resolve()
+            check_templates(resolved, f"{origin}: [emit] templates {folder!r} ({resolved})")
+            merged["emit"]["templates"] = str(resolved)
     _check_consistency(merged, origin)
     _check_estimator(merged, origin)
     _check_firmware(merged, origin)
@@ -480,6 +499,7 @@ def load_config(path: str | Path | None = None) -> Config:
         estimator=merged["estimator"],
         firmware=merged["firmware"],
         imu=merged["imu"],
+        emit=merged["emit"],
         source=str(path) if path is not None else origin,
         frame=frame,
     )

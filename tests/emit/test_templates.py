@@ -42,3 +42,44 @@ def test_bad_templates_are_one_line(tmp_path, capsys):
     assert len(err) == 1 and f"template {mine / 'qg_params.h.j2'}" in err[0] and "no_such_variable" in err[0]
     assert cli.main(["build", "--law", "smc", "--no-compile", "--out", str(out), "--templates", str(tmp_path / "none")]) == 2
     assert "no such folder" in capsys.readouterr().err
+
+
+def _config_with_templates(tmp_path, value: str):
+    """The bundled config with [emit] templates = value, written beside the test's folders."""
+    from quadgen.codegen.model.params import default_config_path
+    text = default_config_path().read_text()
+    assert text.count('templates = ""') == 1
+    path = tmp_path / "my.toml"
+    path.write_text(text.replace('templates = ""', f"templates = {value}"))
+    return path
+
+
+@pytest.mark.slow
+def test_the_configs_templates_folder_is_relative_to_it_and_yields_to_the_option(tmp_path, capsys, monkeypatch):
+    mine, other = tmp_path / "mine", tmp_path / "other"
+    for folder, note in ((mine, "mine"), (other, "other")):
+        folder.mkdir()
+        (folder / "qg_params.h.j2").write_text(f"/* {note} */\n" + (bundled_dir() / "qg_params.h.j2").read_text())
+    config = _config_with_templates(tmp_path, '"mine"')
+    monkeypatch.chdir(other)  # a relative folder is the config file's, not the working directory's
+    by_config = _build(tmp_path, "config", "--params", str(config))
+    assert (by_config / "qg_params.h").read_text().startswith("/* mine */\n")
+    by_option = _build(tmp_path, "option", "--params", str(config), "--templates", str(other))
+    assert (by_option / "qg_params.h").read_text().startswith("/* other */\n")
+    capsys.readouterr()
+
+
+@pytest.mark.parametrize("value, words", [
+    ('"none"', "no such folder"),
+    ('"mine"', "qg_parms.h.j2 is not a quadgen template"),
+    ("3", "expected a folder name in quotes"),
+])
+def test_a_bad_templates_key_is_one_line_and_writes_nothing(tmp_path, capsys, value, words):
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "qg_parms.h.j2").write_text("typo\n")
+    config = _config_with_templates(tmp_path, value)
+    out = tmp_path / "out"
+    assert cli.main(["build", "--law", "smc", "--no-compile", "--out", str(out), "--params", str(config)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "my.toml: [emit] templates" in err[0] and words in err[0], err
+    assert not out.exists()

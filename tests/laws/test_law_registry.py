@@ -171,13 +171,7 @@ def test_a_law_from_a_file_builds_both_back_ends_and_is_benched(tmp_path, exampl
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("numeric", [
-    "float",
-    pytest.param("fixed", marks=pytest.mark.xfail(strict=True, reason=(
-        "the fixed back end's budget for memory_next (0.5 % of an integrator's range, 0.01 a step) lets "
-        "this law's integrators be computed to ~5e-4 a step, more than their increment dt e: its fixed SIL "
-        "keeps offsets of 1.7 / 1.2 / 7.3 cm the integrators should remove"))),
-])
+@pytest.mark.parametrize("numeric", ["float", "fixed"])
 def test_a_law_from_a_file_passes_sil_within_the_builtin_laws_limits(tmp_path, example_law, numeric):
     from quadgen.codegen.laws import build_law
     from quadgen.codegen.sim.metrics import compute_metrics

@@ -12,17 +12,10 @@ from quadgen.codegen.sim.scenarios import make_scenario
 from quadgen.codegen.sim.sil import sil_flight
 from quadgen.codegen.sim import simulate
 
-# measured: the fixed pid's y RMS is 0.040 cm against the simulation's 0.046 cm (x, z within 2 %); its
-# rate integrators' stated step bound (1.7e-5) is the coarsest of the full steps' (README, Limits)
-KNOWN = {("pid", "fixed"): "fixed pid: y RMS 13 % off the simulation's (0.6 mm of 4.6 mm)"}
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("numeric", list(TOLERANCE))
 @pytest.mark.parametrize("name", LAWS)
-def test_sil_seed_rms_matches_sim(name, numeric, tmp_path, request):
-    if (name, numeric) in KNOWN:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=KNOWN[(name, numeric)]))
+def test_sil_seed_rms_matches_sim(name, numeric, tmp_path):
     law, scenario = build_law(name, load_config()), make_scenario("seed")
     sim = compute_metrics(simulate(law, scenario))
     sil = compute_metrics(sil_flight(law, numeric, scenario, tmp_path, sanitize=True))

@@ -24,13 +24,16 @@ from quadgen.codegen.emit.fixed.luts import check_table
 from quadgen.codegen.emit.fixed.qformat import frac_bits, shift
 from quadgen.codegen.emit.render import render
 from quadgen.codegen.emit.rewrite import reciprocal_fusions, table_fusions
-from quadgen.codegen.emit.walk import Op, Output, Program
+from quadgen.codegen.emit.walk import Const, Input, Op, Output, Program
+from quadgen.codegen.sim.scenarios import make_scenario
 
 FLOAT_OUT_REL = 2.0 ** -23  # int32 -> float conversion of an output (relative)
 UPGRADE_SHARE = 0.1          # ... of the products whose own truncation is at least this share of their error
 BUDGET = 0.005               # raise multiply precision until every bound is below this share of full scale
 DOWNGRADE_SLACK = 0.02       # ... and lower it again where an output's bound grows by at most this share
 PORTS = {"step": ["state", "reference", "memory"], "attitude": ["state", "attitude_reference", "memory"]}
+HORIZON = "seed"             # an integrator's error per step, summed over this scenario's steps, stays within
+                             # BUDGET of its full scale (see _limits)
 TABLE_FLASH = 40 * 1024      # bytes of the law's tables: lpm reads only the first 64 KB of flash, shared with
                              # the vectors, the estimator's tables (~16 KB) and other PROGMEM
 
@@ -41,6 +44,8 @@ class FixedLaw:
     fracs: dict[str, list[int]]
     bounds: dict[str, np.ndarray]        # "step"/"attitude": error bound per (command ++ memory_next)
     full_scale: np.ndarray               # command ++ memory full scale
+    limits: dict[str, np.ndarray]        # "step"/"attitude": the bound each output was held to (_limits)
+    integrators: dict[str, dict[int, tuple[float, float]]]  # "step"/"attitude": {memory element: increment range}
     report: str
 
 
@@ -163,16 +168,65 @@ def table_lines(tables) -> list[str]:
     return lines
 
 
+def integrators(prog: Program, ports: list[str]) -> dict[int, int]:
+    """{memory element i: the value of its increment} for the memory_next elements the function
+    computes as memory[i] + increment (or - increment), through clamps to constants: the elements
+    whose error is summed step after step."""
+    defs = {ins.out: ins for ins in prog.body if isinstance(ins, (Input, Op, Const))}
+    port = ports.index(api.MEMORY.key)
+    out = {}
+    for ins in prog.body:
+        if not (isinstance(ins, Output) and ins.port == 1):
+            continue
+        v = ins.arg
+        while isinstance(d := defs.get(v), Op) and (d.op == "assign" or d.op in ("fmin", "fmax") and any(
+                isinstance(defs.get(a), Const) for a in d.args)):
+            v = next(a for a in d.args if not isinstance(defs.get(a), Const))
+        d = defs.get(v)
+        if isinstance(d, Op) and d.op in ("add", "sub"):
+            own = [j for j, a in enumerate(d.args)
+                   if isinstance(defs.get(a), Input) and (defs[a].port, defs[a].elem) == (port, ins.elem)]
+            if own and (d.op == "add" or own == [0]):
+                out[ins.elem] = d.args[1 - own[0]]
+    return out
+
+
+def horizon_steps(law) -> int:
+    """The control steps of the HORIZON scenario at the law's rate."""
+    return max(1, round(make_scenario(HORIZON).duration / law.dt))
+
+
+def _limits(law, progs: dict[str, Program], full_scale: np.ndarray) -> dict[str, np.ndarray]:
+    """Each function's allowed bound per output (command ++ memory_next): BUDGET of its full scale,
+    except for an integrator (`integrators`): its error is added again at every step (a truncation
+    floors the same way each time), so its bound per step is BUDGET of the full scale shared among
+    the HORIZON scenario's steps (the 0.5 % of a +-2 integrator over 60,000 steps at 1 kHz:
+    1.7e-7 a step), plus the int32 -> float conversion the stated bound carries (the firmware keeps
+    the memory as integers between steps: not summed)."""
+    steps = horizon_steps(law)
+    out = {}
+    for key, prog in progs.items():
+        lim = BUDGET * full_scale.copy()
+        for elem in integrators(prog, PORTS[key]):
+            i = api.COMMAND.size + elem
+            per_step = BUDGET * full_scale[i] / steps
+            lim[i] = per_step + FLOAT_OUT_REL * (full_scale[i] + per_step)
+        out[key] = lim
+    return out
+
+
 def analyse(law, step: Program, attitude: Program):
     """Formats, precision levels and bounds: start with 16x16 products everywhere, raise the
-    precision of the products feeding any output whose bound exceeds BUDGET of its full scale,
-    lower again what is not needed (greedy), then solve for the cheapest allocation (_cheapest)."""
+    precision of the products feeding any output whose bound exceeds its limit (_limits: BUDGET of
+    its full scale, an integrator's per step), lower again what is not needed (greedy), then solve
+    for the cheapest allocation (_cheapest)."""
     rng = input_ranges(law)
     fracs = {k: [frac_bits(max(abs(a), abs(b))) for a, b in zip(*rng[k])] for k in rng}
     ports = PORTS
     progs = {"step": step, "attitude": attitude}
     fans = {k: _fan_in(p) for k, p in progs.items()}
     full_scale = np.concatenate(output_full_scale(law))
+    limits = _limits(law, progs, full_scale)
     levels: dict[str, dict[int, int]] = {"step": {}, "attitude": {}}
     thresholds = [0.5, 0.25, UPGRADE_SHARE]
     for _ in range(24):
@@ -189,7 +243,7 @@ def analyse(law, step: Program, attitude: Program):
             _, uerr = _store(em, 0, api.COMMAND.size, fracs["command"], "out0")
             _, merr = _store(em, 1, api.MEMORY.size, fracs["memory"], "out1")
             for i, bound in enumerate(uerr + merr):
-                if bound <= BUDGET * full_scale[i] and not em.failures:
+                if bound <= limits[key][i] and not em.failures:
                     continue
                 port, elem = (0, i) if i < api.COMMAND.size else (1, i - api.COMMAND.size)
                 for v in fans[key].get((port, elem), ()):
@@ -203,11 +257,11 @@ def analyse(law, step: Program, attitude: Program):
     for em in ems.values():
         if em.failures:
             raise EmitError(f"fixed point: {em.failures[0]} even with 32 x 32 products")
-    if _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale):
+    if _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, limits):
         bank = TableBank()
         ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k]) for k, p in progs.items()}
     narrows = {k: frozenset() for k in progs}
-    if _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_scale):
+    if _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, limits):
         bank = TableBank()
         ems = {k: _emit(law, p, ports[k], rng, fracs, bank, levels[k], narrows[k]) for k, p in progs.items()}
     return rng, fracs, bank, ems
@@ -232,10 +286,10 @@ def _short_savings(prog: Program, levels: dict[int, int], emitted) -> dict[int, 
     return {v: c for v, c in savings.items() if c > 0}
 
 
-def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_scale) -> bool:
+def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, limits) -> bool:
     """Replace each function's greedy levels by the cheapest allocation (allocation.cheapest: the
-    levels and the int16 signals, `narrows`) that keeps every output under BUDGET of its full
-    scale, or under its greedy bound if that was above, and in its format."""
+    levels and the int16 signals, `narrows`) that keeps every output under its limit (_limits),
+    or under its greedy bound if that was above, and in its format."""
     changed = False
     for key, prog in progs.items():
         seen: dict = {}  # the same allocation is asked for again (settling, comparisons): emitted once
@@ -247,7 +301,7 @@ def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, full_sc
                 seen[k] = (bounds, ok, estimate(em.lines))
             return seen[k]
         ref, _ = _bounds_and_fit(ems[key], fracs)
-        allow = np.maximum(BUDGET * full_scale, ref)
+        allow = np.maximum(limits[key], ref)
         products = sorted(ems[key].share)
         none: frozenset[int] = frozenset()
         best = cheapest(levels[key], products, emitted, allow) or (levels[key], none)
@@ -289,15 +343,15 @@ def _bounds_and_fit(em: FixedEmitter, fracs: dict) -> tuple[np.ndarray, bool]:
     return np.array(uerr + merr), fit
 
 
-def _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, full_scale) -> bool:
+def _downgrade(law, progs, ports, rng, fracs, levels, bank, ems, limits) -> bool:
     """The upgrade loop raises whole fan-ins, also of outputs whose bound is dominated by other
-    errors (it cannot get them under BUDGET). Take every raised product back down one level at a
-    time where that keeps each output under BUDGET of its full scale or, if it was above, within
+    errors (it cannot get them under their limit). Take every raised product back down one level at
+    a time where that keeps each output under its limit (_limits) or, if it was above, within
     DOWNGRADE_SLACK of its bound with all the upgrades, and every output in its format."""
     changed = False
     for key, prog in progs.items():
         ref, _ = _bounds_and_fit(ems[key], fracs)
-        allow = np.maximum(BUDGET * full_scale, ref * (1.0 + DOWNGRADE_SLACK))
+        allow = np.maximum(limits[key], ref * (1.0 + DOWNGRADE_SLACK))
         best = levels[key]
         # greedy in program order and in reverse (which products go first matters): keep the
         # result with fewer 16 x 16 products (each level is one)
@@ -526,6 +580,22 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
     tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
                "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.unique()]
     names = [*law.command_names, *(f"{m}_next" for m in law.memory_names)]
+    limits = _limits(law, {"step": step, "attitude": attitude}, full_scale)
+    steps = horizon_steps(law)
+    integ: dict[str, dict[int, tuple[float, float]]] = {}
+    integ_rows = []
+    for key, prog in (("step", step), ("attitude", attitude)):
+        integ[key] = {}
+        for elem, v in sorted(integrators(prog, PORTS[key]).items()):
+            inc = ems[key].sig.get(v)
+            lo, hi = (inc.lo, inc.hi) if inc is not None else (0.0, 0.0)
+            integ[key][elem] = (lo, hi)
+            i = api.COMMAND.size + elem
+            out = ems[key].outputs[(1, elem)]
+            integer = bounds[key][i] - FLOAT_OUT_REL * (out.mag + out.err)  # what the firmware sums
+            integ_rows.append({"fn": prog.name, "name": names[i], "lo": _g(lo), "hi": _g(hi),
+                               "limit": _g(limits[key][i]), "err": _g(bounds[key][i]),
+                               "summed": f"{100 * integer * steps / full_scale[i]:.3g} %"})
     outputs, signals = [], []
     for key, prog in (("step", step), ("attitude", attitude)):
         em = ems[key]
@@ -541,7 +611,8 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
                 signals.append({"fn": prog.name, "name": s.name, "op": s.op, "lo": _g(s.lo), "hi": _g(s.hi),
                                 "q": _q(s.frac), "err": _g(s.err)})
     report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
-                    signals=signals, budget=f"{100 * BUDGET:g} %")
+                    signals=signals, budget=f"{100 * BUDGET:g} %", integrators=integ_rows, horizon=HORIZON,
+                    steps=f"{steps:,}")
     table_bytes = sum(4 * len(t.entries) for _, t in bank.unique())
     if table_bytes > TABLE_FLASH:
         raise EmitError(f"fixed point: the tables take {table_bytes} bytes of flash, more than the {TABLE_FLASH} "
@@ -555,5 +626,5 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
             "preamble": preamble, "step_epilogue": ["qg_last_clamped = qg_clamped;", "qg_clamped = 0;"],
             "ctypes": ctypes, "frac_bits": {k: v for k, v in fracs.items()},
             "extra_files": {"qg_fixed.h": fixed_h, "qg_fixed_report.md": report},
-            "analysis": FixedLaw(fracs, bounds, full_scale, report)}
+            "analysis": FixedLaw(fracs, bounds, full_scale, limits, integ, report)}
 

@@ -37,7 +37,8 @@ def _code_digest() -> bytes:
 def _key(law, step, attitude, banner: str) -> str:
     envelope = ({k: (np.asarray(lo).tolist(), np.asarray(hi).tolist()) for k, (lo, hi) in cfixed.input_ranges(law).items()},
                 sorted(cfixed.difference_ranges(law).items()), [np.asarray(v).tolist() for v in cfixed.output_full_scale(law)],
-                [cfixed.BUDGET, cfixed.UPGRADE_SHARE, cfixed.DOWNGRADE_SLACK, cfixed.TABLE_FLASH, cfixed.FLOAT_OUT_REL])
+                [cfixed.BUDGET, cfixed.UPGRADE_SHARE, cfixed.DOWNGRADE_SLACK, cfixed.TABLE_FLASH, cfixed.FLOAT_OUT_REL,
+                 cfixed.horizon_steps(law)])
     parts = (_code_digest(), repr(step).encode(), repr(attitude).encode(), repr(envelope).encode(),
              repr((law.name, law.command_names, law.memory_names)).encode(), banner.encode())
     return hashlib.sha256(b"\0".join(parts)).hexdigest()[:24]

@@ -820,7 +820,7 @@ static inline __attribute__((always_inline)) int32_t qg_sat_shl(int32_t x, uint8
     return QG_SHL(x, n);
 }
 
-/* fake_step: integer only, 151 statements */
+/* fake_step: integer only, 152 statements */
 static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *in2, int32_t *out0, int32_t *out1)
 {
     const int32_t v4 = qg_sat_shl(in1[2] - in0[2], 8, 3145728L);
@@ -840,10 +840,11 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     out0[0] = v21;
     const int32_t v26 = qg_sat_shl(in1[0] - in0[0], 8, 3145728L);
     const int32_t v27 = v26;
-    const int32_t v30 = qg_mul(QG_HI15(in0[3]), 26214);
+    const int32_t v30 = qg_mul24(in0[3], 858993408L);
     const int32_t v31 = (qg_asr(v27, 1) - v30);
     const int32_t v33 = qg_asr((v31 + in1[8]), 1);
     const int32_t t5 = in1[3] - -843314208L;
+    const int32_t v35 = QG_SHL(qg_lut(qg_lut1_sin, qg_asr(t5, 4)), 7);
     const int32_t v37 = ((v33 < 0) ? -v33 : v33);
     const int32_t v38 = (v37 + 134217728L);
     int32_t qg_m6 = v38;
@@ -852,12 +853,12 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     if (qg_m6 < 536870912L) { qg_m6 = QG_SHL(qg_m6, 1); qg_k6 += 1; }
     const int32_t t7 = qg_m6 - 536870912L;
     const int32_t t8 = qg_shr_in(qg_lut(qg_lut2_recip, qg_asr(t7, 4)), (int8_t)(-3 - qg_k6), -6, -3);
-    const int32_t v39 = qg_mul(QG_HI15_SHL(qg_lut(qg_lut1_sin, qg_asr(t5, 4)), 7), QG_HI15(t8));
+    const int32_t v39 = qg_mul24(v35, t8);
     const int32_t t9 = in1[3] + 421657428L;
     const int32_t t10 = t9 - -843314208L;
     const int32_t v42 = qg_mul(QG_HI15_SHL(qg_lut(qg_lut1_sin, qg_asr(t10, 4)), 7), 20972);
     const int32_t v43 = QG_SHL((v39 + qg_asr(v42, 7)), 1);
-    const int32_t v44 = qg_mul(QG_HI15(v33), QG_HI15(v43));
+    const int32_t v44 = qg_mul24(v33, v43);
     const int32_t v47 = qg_sat_shl(in1[1] - in0[1], 8, 3145728L);
     const int32_t v48 = v47;
     const int32_t v50 = qg_mul(QG_HI15(in0[4]), 26214);
@@ -958,16 +959,16 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t v131 = ((t35 < t36) ? t35 : t36);
     out0[9] = qg_asr(v131, 1);
     out1[9] = qg_asr(v131, 1);
-    const int32_t v134 = qg_mul(QG_HI15(v26), 16777);
+    const int32_t v134 = qg_mulw(v26, 16777);
     const int32_t v135 = (in2[0] + qg_asr(v134, 9));
     out1[0] = v135;
-    const int32_t v137 = qg_mul(QG_HI15(v47), 16777);
+    const int32_t v137 = qg_mulw(v47, 16777);
     const int32_t v138 = (in2[1] + qg_asr(v137, 9));
     out1[1] = v138;
-    const int32_t v140 = qg_mul(QG_HI15(v4), 16777);
+    const int32_t v140 = qg_mulw(v4, 16777);
     const int32_t v141 = (in2[2] + qg_asr(v140, 9));
     out1[2] = v141;
-    const int32_t v143 = qg_mul(QG_HI15(v62), 16777);
+    const int32_t v143 = qg_mulw(v62, 16777);
     const int32_t v144 = (in2[3] + qg_asr(v143, 10));
     const int32_t t37 = v144;
     const int32_t t38 = -536870912L;
@@ -985,7 +986,7 @@ static void qg_eval_step(const int32_t *in0, const int32_t *in1, const int32_t *
     const int32_t t44 = 536870912L;
     const int32_t v153 = ((t43 < t44) ? t43 : t44);
     out1[4] = v153;
-    const int32_t v155 = qg_mul(QG_HI15(v101), 16777);
+    const int32_t v155 = qg_mulw(v101, 16777);
     const int32_t v156 = (in2[5] + qg_asr(v155, 8));
     const int32_t t45 = v156;
     const int32_t t46 = -536870912L;
@@ -1097,7 +1098,7 @@ static void qg_eval_attitude(const int32_t *restrict in0, const int32_t *restric
     const int32_t t31 = 536870912L;
     const int32_t v87 = ((t30 < t31) ? t30 : t31);
     in2[4] = v87;
-    const int32_t v89 = qg_mul(QG_HI15(v41), 16777);
+    const int32_t v89 = qg_mulw(v41, 16777);
     const int32_t v90 = (in2[5] + qg_asr(v89, 8));
     const int32_t t32 = v90;
     const int32_t t33 = -536870912L;
