@@ -23,7 +23,7 @@ from quadgen import __version__
 from quadgen.errors import ConfigError, EmitError
 
 from quadgen.codegen.emit import cfloat
-from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_lines, table_lines
+from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_file, runtime_lines, table_lines
 from quadgen.codegen.emit.cnames import c_identifier
 from quadgen.codegen.emit.fixed.ops import TOP_LEVEL, FixedEmitter, TableBank
 from quadgen.codegen.emit.fixed.qformat import frac_bits
@@ -189,7 +189,7 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
                    for i, (lo, hi) in enumerate(ranges)]
         ctx.update(body=em.lines + stores, preamble=table_lines(bank.unique()) + runtime_lines(), ctype="int32_t",
                    in_args=in_args, out_fracs=out_fracs)
-        files["qg_fixed.h"] = render("qg_fixed.h.j2", banner=banner)
+        files["qg_fixed.h"] = runtime_file("qg_fixed.h")
         rows = [{"name": f"{out_names[p]}[{e}]", "q": f"Q{31 - out_fracs[p][e]}.{out_fracs[p][e]}",
                  "bound": f"{bounds[p][e]:.4g}", "range": f"{scale[p][e]:.4g}",
                  "share": f"{100 * bounds[p][e] / scale[p][e]:.4f} %"}

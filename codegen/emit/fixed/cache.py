@@ -19,15 +19,15 @@ import numpy as np
 from quadgen.codegen.sim.native import cache_root
 from quadgen.codegen.emit.fixed import backend as cfixed
 
-# The whole emitter (its instruction walk, rewrites and ranges as well as the fixed back end) and
-# its templates: an edit to any of them invalidates the cached analysis.
+# The whole emitter (its instruction walk, rewrites and ranges as well as the fixed back end), its
+# templates and its verbatim runtime: an edit to any of them invalidates the cached analysis.
 _EMIT = Path(__file__).parent.parent
 
 
 def _code_digest() -> bytes:
     h = hashlib.sha256()
     for path in sorted(_EMIT.rglob("*")):
-        if path.suffix in (".py", ".j2") and "__pycache__" not in path.parts:
+        if path.suffix in (".py", ".j2", ".h", ".inc") and "__pycache__" not in path.parts:
             h.update(str(path.relative_to(_EMIT)).encode() + b"\0" + path.read_bytes())
     from quadgen.codegen.emit.render import override_digest
     h.update(override_digest())  # a user's templates (--templates) replace bundled ones

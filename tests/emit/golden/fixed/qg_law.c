@@ -734,6 +734,8 @@ static const int32_t qg_lut4_sqrt[1025] QG_ROM = {
     2978049L,
 };
 
+/* Copied verbatim by quadgen from its fixed-point runtime (quadgen/codegen/emit/fixed/runtime/qg_convert.inc):
+   the converters between float and the law's raw integers. Do not edit. */
 static uint8_t qg_clamped;      /* an input left its declared range (converters clamp) */
 static uint8_t qg_last_clamped; /* ... during the inputs of the last step */
 

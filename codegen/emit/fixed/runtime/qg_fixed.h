@@ -1,4 +1,4 @@
-/* {{ banner }} */
+/* Copied verbatim by quadgen from its fixed-point runtime (quadgen/codegen/emit/fixed/runtime/qg_fixed.h). Do not edit. */
 /* Integer helpers of the fixed-point law (16-bit multiplies, int32 results; no 64-bit, no division). */
 #ifndef QG_FIXED_H
 #define QG_FIXED_H
