@@ -9,9 +9,7 @@ an output's bound exceeds BUDGET of its range (as for the laws, without the cycl
 """
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +19,7 @@ import numpy as np
 
 from quadgen import __version__
 from quadgen.errors import ConfigError, EmitError
+from quadgen.usercode import failure, load_module
 
 from quadgen.codegen.emit import cfloat
 from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_file, runtime_lines, table_lines
@@ -51,22 +50,14 @@ def load_function(spec: str) -> ca.Function:
         path = Path(path_text)
         if not path.is_file():
             raise EmitError(f"{spec}: no such file {path}; give FILE.casadi or MODULE.py:NAME")
-        mod_name = f"quadgen_emit_{abs(hash(str(path.resolve())))}"
-        loader = importlib.util.spec_from_file_location(mod_name, path)
-        if loader is None or loader.loader is None:
-            raise EmitError(f"{spec}: {path} cannot be loaded as Python")
-        module = importlib.util.module_from_spec(loader)
-        sys.modules[mod_name] = module
+        module = load_module(path, "quadgen_emit", EmitError)
+        if not hasattr(module, attr):
+            raise EmitError(f"{spec}: {path} defines no {attr!r}")
+        obj = getattr(module, attr)
         try:
-            loader.loader.exec_module(module)
-            obj = getattr(module, attr)
             fn = obj if isinstance(obj, ca.Function) else obj()
-        except AttributeError:
-            raise EmitError(f"{spec}: {path} defines no {attr!r}") from None
-        except SyntaxError as exc:
-            raise EmitError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from None
-        except Exception as exc:  # noqa: BLE001 - the user's module failing is bad input
-            raise EmitError(f"{spec}: {type(exc).__name__}: {' '.join(str(exc).split())}") from None
+        except Exception as exc:  # noqa: BLE001 - the user's function failing is bad input
+            raise EmitError(failure(exc, path)) from None
     else:
         path = Path(spec)
         if not path.is_file():

@@ -8,8 +8,6 @@ must give finite outputs at hover. Every refusal is one line naming the law's fi
 from __future__ import annotations
 
 import contextlib
-import traceback
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -17,6 +15,7 @@ import numpy as np
 from quadgen.codegen import model
 from quadgen.codegen.laws.cascade import ATTITUDE_REFERENCE_NAMES, COMMAND_NAMES, MEMORY_NAMES, REFERENCE_NAMES
 from quadgen.errors import QuadgenError
+from quadgen.usercode import line_in, one_line
 
 SIGNATURES = {
     "step": ((("state", model.NX), ("reference", len(REFERENCE_NAMES)), ("memory", len(MEMORY_NAMES))),
@@ -30,16 +29,6 @@ SIGNATURES = {
 def _error(rec, message: str):
     from quadgen.codegen.laws.registry import LawError
     return LawError(f"{rec.origin}: law {rec.name}: {message}")
-
-
-def _user_line(exc: BaseException, origin: str) -> str:
-    path = Path(origin)
-    line = ""
-    if path.exists():
-        for frame in traceback.extract_tb(exc.__traceback__):
-            if Path(frame.filename).resolve() == path.resolve():
-                line = f" (line {frame.lineno})"
-    return line
 
 
 @contextlib.contextmanager
@@ -57,8 +46,9 @@ def about(rec):
     except QuadgenError as exc:
         raise _error(rec, " ".join(str(exc).split())) from None
     except Exception as exc:  # noqa: BLE001 - the user's builder failing is bad input, not a crash
-        raise _error(rec, f"building it failed{_user_line(exc, rec.origin)}: {type(exc).__name__}: "
-                          f"{' '.join(str(exc).split())}") from None
+        line = line_in(exc, rec.origin)
+        raise _error(rec, f"building it failed{'' if line is None else f' (line {line})'}: "
+                          f"{type(exc).__name__}: {one_line(exc)}") from None
 
 
 def _check_function(rec, fn, role: str) -> None:

@@ -17,18 +17,16 @@ a Python file defining `LAW = LawRecord(...)`).
 """
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
-import importlib.util
 import math
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from quadgen.codegen.model import params
 from quadgen.errors import ConfigError, QuadgenError
+from quadgen.usercode import load_module, one_line
 
 Validator = Callable[[str, Any], Any]
 ENTRY_POINT_GROUP = "quadgen.laws"
@@ -209,10 +207,6 @@ def register(record: LawRecord) -> LawRecord:
     return record
 
 
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
-
-
 def load_file(path: str | Path) -> LawRecord:
     """The record a user's Python file defines (LAW = LawRecord(...)), registered. LawError if broken."""
     path = Path(path)
@@ -221,25 +215,7 @@ def load_file(path: str | Path) -> LawRecord:
         return _FILES[key]
     if not path.is_file():
         raise LawError(f"--law {path}: no such file; give a law name ({', '.join(LAWS)}) or a Python file defining LAW")
-    digest = hashlib.sha256(str(key).encode()).hexdigest()[:12]
-    module_name = f"quadgen_law_{re.sub(r'[^0-9A-Za-z_]', '_', path.stem)}_{digest}"
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    if spec is None or spec.loader is None:
-        raise LawError(f"{path}: cannot be loaded as Python (give a .py file)")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[module_name] = module
-    try:
-        spec.loader.exec_module(module)
-    except SyntaxError as exc:
-        sys.modules.pop(module_name, None)
-        raise LawError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from None
-    except QuadgenError as exc:
-        sys.modules.pop(module_name, None)
-        raise LawError(f"{path}: {_one_line(exc)}") from None
-    except Exception as exc:  # noqa: BLE001 - any error in the user's module is one line about it
-        sys.modules.pop(module_name, None)
-        line = _user_line(exc, path)
-        raise LawError(f"{path}{line}: {type(exc).__name__}: {_one_line(exc)}") from None
+    module = load_module(path, "quadgen_law", LawError)
     record = getattr(module, "LAW", None)
     if record is None:
         raise LawError(f"{path}: defines no law: give LAW = LawRecord(name=..., schema=..., defaults=..., "
@@ -262,16 +238,6 @@ def _with_origin(record: LawRecord, origin: str) -> LawRecord:
     return replace(record, origin=origin)
 
 
-def _user_line(exc: BaseException, path: Path) -> str:
-    """':<line>' of the innermost frame in the user's file, if any."""
-    import traceback
-    line = ""
-    for frame in traceback.extract_tb(exc.__traceback__):
-        if Path(frame.filename).resolve() == path.resolve():
-            line = f":{frame.lineno}"
-    return line
-
-
 def _entry_points() -> None:
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         try:
@@ -284,7 +250,7 @@ def _entry_points() -> None:
         except LawError as exc:
             _BROKEN[ep.name] = str(exc)
         except Exception as exc:  # noqa: BLE001 - a broken plug-in must not break every command
-            _BROKEN[ep.name] = f"entry point {ep.name} ({ep.value}): {type(exc).__name__}: {_one_line(exc)}"
+            _BROKEN[ep.name] = f"entry point {ep.name} ({ep.value}): {type(exc).__name__}: {one_line(exc)}"
 
 
 def is_file_spec(spec: str) -> bool:
