@@ -32,15 +32,15 @@ def default_rates_text() -> str:
 BENCH_TRAVEL_DEG = 45.0
 # The steepest ground a PIL vehicle stands on before take-off (`quadgen pil --ground-slope`).
 GROUND_SLOPE_MAX_DEG = 30.0
-# The firmware's STATUSTEXTs of its start-up rate check (qg_platform.c's t_rate, t_rate_busy): the
+# The firmware's STATUSTEXTs of its start-up rate check (qg_schedule.c's t_rate, t_rate_busy): the
 # refusal (fault 128), and its second window repeating for a busy background; host tools name the
 # cause when the board will not arm.
 RATE_REFUSED_TEXT = "FAULT loop rate refused"
 RATE_BUSY_TEXT = "rate check: background busy (link?), repeating"
-# qg_platform.c's t_mount: at rest the accelerometer (turned by [imu] rotation) does not read
+# qg_schedule.c's t_mount: at rest the accelerometer (turned by [imu] rotation) does not read
 # gravity down the body z axis; the board never calibrates, so never arms
 MOUNT_TEXT = "imu mount: gravity not down, check [imu] rotation"
-# qg_platform.c's t_who_unknown, with the WHO_AM_I byte read: not one of the MPU family the
+# qg_schedule.c's t_who_unknown, with the WHO_AM_I byte read: not one of the MPU family the
 # driver knows (qg_imu_family); the board never arms
 WHO_UNKNOWN_TEXT = "imu WHO_AM_I 0x{:02X} unknown: not MPU-6050/6500/92x0"
 

@@ -32,7 +32,7 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
 PARAM_ID_LEN = 16                 # PARAM_VALUE.param_id: char[16], not terminated when full
-G_STD = 9.80665                   # the chip's m/s^2 per g (qg_platform.c's send_acc_offset)
+G_STD = 9.80665                   # the chip's m/s^2 per g (qg_calib.c's send_acc_offset)
 
 TYPES = {"REAL32": mavlink.MAV_PARAM_TYPE_REAL32, "UINT8": mavlink.MAV_PARAM_TYPE_UINT8,
          "UINT16": mavlink.MAV_PARAM_TYPE_UINT16}

@@ -18,7 +18,7 @@ from quadgen.errors import QuadgenError
 from quadgen.host.runlog import Link
 
 NAMES = ("acc_off_x", "acc_off_y", "acc_off_z")
-LEVEL_DONE_TEXT = "level calibrated"                   # the firmware's texts (qg_platform.c)
+LEVEL_DONE_TEXT = "level calibrated"                   # the firmware's texts (qg_schedule.c)
 STORED_TEXT = "level: acc_offset stored in EEPROM"
 RETRY_S = 0.3                                          # a refused calibration asked again after this
 ERASED_TEXT = "level: EEPROM record erased"

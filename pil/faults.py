@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-WATCHDOG_TEXT = "reset by watchdog"   # the firmware's boot text after a watchdog reset (qg_platform.c)
+WATCHDOG_TEXT = "reset by watchdog"   # the firmware's boot text after a watchdog reset (qg_schedule.c)
 DEADLINE_S = 0.020   # IMU faults and invalid law output: motors off within 20 ms
 WINDOW_S = 2.5       # how long each fault is watched
 CLEAR_S = 1.0        # when a fault with a clear action is lifted (then it is watched WINDOW_S more)
