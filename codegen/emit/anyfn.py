@@ -9,9 +9,7 @@ an output's bound exceeds BUDGET of its range (as for the laws, without the cycl
 """
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,9 +19,10 @@ import numpy as np
 
 from quadgen import __version__
 from quadgen.errors import ConfigError, EmitError
+from quadgen.usercode import failure, load_module
 
 from quadgen.codegen.emit import cfloat
-from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_lines, table_lines
+from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args, _input_raws, _store, runtime_file, runtime_lines, table_lines
 from quadgen.codegen.emit.cnames import c_identifier
 from quadgen.codegen.emit.fixed.ops import TOP_LEVEL, FixedEmitter, TableBank
 from quadgen.codegen.emit.fixed.qformat import frac_bits
@@ -51,22 +50,14 @@ def load_function(spec: str) -> ca.Function:
         path = Path(path_text)
         if not path.is_file():
             raise EmitError(f"{spec}: no such file {path}; give FILE.casadi or MODULE.py:NAME")
-        mod_name = f"quadgen_emit_{abs(hash(str(path.resolve())))}"
-        loader = importlib.util.spec_from_file_location(mod_name, path)
-        if loader is None or loader.loader is None:
-            raise EmitError(f"{spec}: {path} cannot be loaded as Python")
-        module = importlib.util.module_from_spec(loader)
-        sys.modules[mod_name] = module
+        module = load_module(path, "quadgen_emit", EmitError)
+        if not hasattr(module, attr):
+            raise EmitError(f"{spec}: {path} defines no {attr!r}")
+        obj = getattr(module, attr)
         try:
-            loader.loader.exec_module(module)
-            obj = getattr(module, attr)
             fn = obj if isinstance(obj, ca.Function) else obj()
-        except AttributeError:
-            raise EmitError(f"{spec}: {path} defines no {attr!r}") from None
-        except SyntaxError as exc:
-            raise EmitError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from None
-        except Exception as exc:  # noqa: BLE001 - the user's module failing is bad input
-            raise EmitError(f"{spec}: {type(exc).__name__}: {' '.join(str(exc).split())}") from None
+        except Exception as exc:  # noqa: BLE001 - the user's function failing is bad input
+            raise EmitError(failure(exc, path)) from None
     else:
         path = Path(spec)
         if not path.is_file():
@@ -189,7 +180,7 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
                    for i, (lo, hi) in enumerate(ranges)]
         ctx.update(body=em.lines + stores, preamble=table_lines(bank.unique()) + runtime_lines(), ctype="int32_t",
                    in_args=in_args, out_fracs=out_fracs)
-        files["qg_fixed.h"] = render("qg_fixed.h.j2", banner=banner)
+        files["qg_fixed.h"] = runtime_file("qg_fixed.h")
         rows = [{"name": f"{out_names[p]}[{e}]", "q": f"Q{31 - out_fracs[p][e]}.{out_fracs[p][e]}",
                  "bound": f"{bounds[p][e]:.4g}", "range": f"{scale[p][e]:.4g}",
                  "share": f"{100 * bounds[p][e] / scale[p][e]:.4f} %"}
