@@ -8,6 +8,7 @@ schema validates its section.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import math
@@ -338,6 +339,24 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
 
 
+_DEFAULTS_READ: dict[tuple, dict[str, Any]] = {}
+
+
+def _read_defaults(path: Path) -> dict[str, Any]:
+    """The bundled defaults, parsed once per version of the file (every load_config reads them;
+    a Monte Carlo or a mutation sweep loads thousands of configs); a copy each time, as the
+    validators may change what they are given."""
+    try:
+        st = path.stat()
+        key = (str(path), st.st_mtime_ns, st.st_size)
+    except OSError:
+        return _read_toml(path)
+    if key not in _DEFAULTS_READ:
+        _DEFAULTS_READ.clear()
+        _DEFAULTS_READ[key] = _read_toml(path)
+    return copy.deepcopy(_DEFAULTS_READ[key])
+
+
 def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, Any]]:
     """{"quad": {...}, "gains": {"smc": {...}}} -> {"quad": {...}, "gains.smc": {...}}."""
     sections: dict[str, dict[str, Any]] = {}
@@ -450,7 +469,7 @@ def load_config(path: str | Path | None = None) -> Config:
     """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
     default_path = default_config_path()
     merged = {name: _validate_section(name, body, default_path.name)
-              for name, body in _flatten_sections(_read_toml(default_path), default_path.name).items()}
+              for name, body in _flatten_sections(_read_defaults(default_path), default_path.name).items()}
     for name, rec in gain_sections().items():  # every law's defaults, from its registry record
         merged[name] = rec.gains()
     origin = "os4.toml (default)"

@@ -1,6 +1,7 @@
 """Bad input everywhere, config side: the loader over mutated TOML files (hypothesis) either loads
 or raises ConfigError naming the key; a sample of the bad files through `quadgen sim` exits 2 with
 one line on stderr, no traceback and no output files."""
+import copy
 import math
 import re
 import tomllib
@@ -17,6 +18,11 @@ def test_writer_round_trips_the_bundled_config():
     assert tomllib.loads(to_toml(BASE)) == BASE
 
 
+def _base_doc() -> dict:
+    """A fresh copy of the bundled config as a document to mutate (the writer round-trips it, above)."""
+    return copy.deepcopy(BASE)
+
+
 def _names(message: str, names, section) -> bool:
     return any(re.search(rf"(?<![\w.]){re.escape(n)}(?![\w])", message) for n in names) and (
         section is None or section in message)
@@ -25,7 +31,7 @@ def _names(message: str, names, section) -> bool:
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.sampled_from(PLACES), st.sampled_from(MUTATIONS)), min_size=1, max_size=2))
 def test_loader_loads_or_names_the_key(tmp_path_factory, mutations):
-    doc = tomllib.loads(to_toml(BASE))
+    doc = _base_doc()
     names, sections = [], []
     for place, how in mutations:
         try:
@@ -53,7 +59,7 @@ def test_every_single_mutation_loads_or_names_the_key(tmp_path):
     refused = loaded = 0
     for place in PLACES:
         for how in MUTATIONS:
-            doc = tomllib.loads(to_toml(BASE))
+            doc = _base_doc()
             names = mutate(doc, place, how)
             path.write_text(to_toml(doc))
             try:
@@ -89,7 +95,7 @@ CLI_SAMPLE = [
 @pytest.mark.parametrize("place,how", CLI_SAMPLE, ids=[f"{'.'.join(p[0])}.{p[1]}{list(p[2]) or ''}-{h}" for p, h in CLI_SAMPLE])
 def test_quadgen_sim_refuses_bad_configs(tmp_path, capsys, place, how):
     from quadgen import cli
-    doc = tomllib.loads(to_toml(BASE))
+    doc = _base_doc()
     names = mutate(doc, place, how)
     path = tmp_path / "params.toml"
     path.write_text(to_toml(doc))
@@ -107,7 +113,7 @@ def test_quadgen_sim_refuses_bad_configs(tmp_path, capsys, place, how):
 
 def test_console_script_refuses_a_bad_config(tmp_path):
     from conftest import run_cli
-    doc = tomllib.loads(to_toml(BASE))
+    doc = _base_doc()
     doc["quad"]["Izz"] = math.nan
     (tmp_path / "p.toml").write_text(to_toml(doc))
     result = run_cli("sim", "--params", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o"))
