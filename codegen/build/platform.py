@@ -70,16 +70,54 @@ def mavlink_xml() -> Path:
     raise ToolchainError(f"pymavlink at {root} has no bundled common.xml: reinstall pymavlink")
 
 
-def generate_mavlink(out: Path) -> Path:
-    """Run pymavlink's mavgen (C, wire protocol 2.0) into `out`; returns `out`. Never committed."""
-    out = Path(out)
-    if (out / "common" / "mavlink.h").exists():
-        return out
+def _run_mavgen(out: Path) -> Path:
     cmd = [sys.executable, "-m", "pymavlink.tools.mavgen", "--lang=C", "--wire-protocol=2.0",
            f"--output={out}", str(mavlink_xml())]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0 or not (out / "common" / "mavlink.h").exists():
         raise ToolchainError(f"mavgen failed: {' '.join(cmd)}\n{(done.stderr or done.stdout).strip()[-2000:]}")
+    return out
+
+
+def _mavgen_key() -> str:
+    """What mavgen's output depends on: the message definitions beside common.xml (it includes
+    others from that folder) and pymavlink's generator (its Python and the C library it copies)."""
+    import hashlib
+    xml = mavlink_xml()
+    generator = xml.parents[2] / "generator"
+    h = hashlib.sha256(b"C 2.0\0")
+    for path in sorted([*xml.parent.glob("*.xml"), *generator.glob("*.py"), *(generator / "C").rglob("*")]):
+        if path.is_file():
+            h.update(path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()[:24]
+
+
+def generate_mavlink(out: Path) -> Path:
+    """pymavlink's mavgen (C, wire protocol 2.0) into `out`; returns `out`. Never committed. The
+    output is generated once per version of its inputs (about 1 s of mavgen) into the user cache
+    and copied from there; QUADGEN_OBJ_CACHE=off runs mavgen every time."""
+    import os
+    import shutil
+    import tempfile
+    out = Path(out)
+    if (out / "common" / "mavlink.h").exists():
+        return out
+    if os.environ.get("QUADGEN_OBJ_CACHE", "") == "off":
+        return _run_mavgen(out)
+    from quadgen.cache import user_cache
+    cached = user_cache() / "mavlink" / _mavgen_key()
+    if not (cached / "common" / "mavlink.h").exists():
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        fresh = Path(tempfile.mkdtemp(dir=cached.parent))
+        try:
+            _run_mavgen(fresh)
+            try:
+                fresh.rename(cached)      # whole or not at all; a concurrent build may have won
+            except OSError:
+                pass
+        finally:
+            shutil.rmtree(fresh, ignore_errors=True)
+    shutil.copytree(cached, out, dirs_exist_ok=True)
     return out
 
 

@@ -52,3 +52,27 @@ def test_a_compile_error_is_still_reported(cache, tmp_path):
     with pytest.raises(avrbuild.ToolchainError, match="avr compile of bad.c failed"):
         avrbuild.compile_object(src, tmp_path / "bad.o", [tmp_path], werror=True)
     assert not cache.exists() or not any(cache.iterdir())
+
+
+def test_mavgen_runs_once_and_each_sketch_gets_its_whole_output(cache, tmp_path, monkeypatch):
+    """The MAVLink headers beside a sketch: generated once into the cache, then copied; each copy
+    is what mavgen writes (the cache switched off runs it into the folder itself) and is the
+    sketch's own."""
+    import filecmp
+    from quadgen.codegen.build import platform
+    runs = []
+    real = platform._run_mavgen
+    monkeypatch.setattr(platform, "_run_mavgen", lambda out: runs.append(out) or real(out))
+    a, b = platform.generate_mavlink(tmp_path / "a"), platform.generate_mavlink(tmp_path / "b")
+    assert len(runs) == 1 and len(list((cache.parent / "mavlink").iterdir())) == 1
+    monkeypatch.setenv("QUADGEN_OBJ_CACHE", "off")
+    own = platform.generate_mavlink(tmp_path / "own")
+    assert runs[-1] == own and len(runs) == 2
+    for copy in (a, b):
+        cmp = filecmp.dircmp(own, copy)
+        assert not (cmp.left_only or cmp.right_only or cmp.diff_files) and set(cmp.subdirs) == {"common", "standard", "minimal"}
+        for sub in cmp.subdirs.values():
+            assert not (sub.left_only or sub.right_only or sub.diff_files)
+        assert filecmp.cmp(own / "common" / "common.h", copy / "common" / "common.h", shallow=False)
+    (a / "common" / "mavlink.h").write_text("edited")
+    assert (b / "common" / "mavlink.h").read_text() != "edited"
