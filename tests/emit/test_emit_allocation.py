@@ -72,12 +72,55 @@ def test_a_gain_below_the_noise_keeps_the_greedy_allocation():
     assert cheapest({1: 2, 2: 0, 3: 1}, sorted(ERRORS), _emitted(), ALLOW) is None
 
 
-@pytest.fixture
-def fake(monkeypatch, tmp_path):
+def _synthetic_law():
     sys.path.insert(0, str(Path(__file__).parent))
     from synthetic_law import synthetic_law
-    monkeypatch.setenv("QUADGEN_CACHE", str(tmp_path))
     return synthetic_law(load_config())
+
+
+def _analyse_counted(law, cache, marks, results, i):
+    """In a process of its own: the law's fixed sources from `cache`, each analysis marked."""
+    import os
+    from quadgen.codegen.emit.fixed import backend as cfixed
+    from quadgen.codegen.emit import law_sources
+    os.environ["QUADGEN_CACHE"] = str(cache)
+    real = cfixed.context
+
+    def context(*args):
+        with open(marks, "a") as f:
+            f.write("analysed\n")
+        return real(*args)
+    cfixed.context = context
+    (results / f"{i}.txt").write_text(repr(law_sources(law, "fixed")))
+
+
+@pytest.fixture(scope="module")
+def first_analysis(tmp_path_factory):
+    """The synthetic law's first analysis, asked by two processes at once (as parallel builds or
+    test workers do) into an empty cache: (law, cache folder, marks file, the two results). The
+    tests below start from copies of this cache."""
+    import multiprocessing
+    law, root = _synthetic_law(), tmp_path_factory.mktemp("fixed_cache")
+    cache, marks, results = root / "cache", root / "marks.txt", root / "results"
+    results.mkdir()
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=_analyse_counted, args=(law, cache, marks, results, i)) for i in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(600)
+    assert [p.exitcode for p in procs] == [0, 0]
+    return law, cache, marks, [(results / f"{i}.txt").read_text() for i in range(2)]
+
+
+@pytest.fixture
+def fake(first_analysis, monkeypatch, tmp_path):
+    """The synthetic law with a cache of its own holding the first analysis."""
+    import shutil
+    law, cache = first_analysis[:2]
+    shutil.copytree(cache / "fixed", tmp_path / "fixed")
+    monkeypatch.setenv("QUADGEN_CACHE", str(tmp_path))
+    return law
 
 
 def _counting(monkeypatch):
@@ -92,29 +135,35 @@ def _counting(monkeypatch):
     return calls
 
 
-def test_the_analysis_is_cached_by_its_inputs(fake, monkeypatch, tmp_path):
+def test_two_processes_asking_at_once_analyse_once(first_analysis):
+    """One analyses and writes one entry, the other waits for it: the same sources from both."""
+    law, cache, marks, results = first_analysis
+    assert marks.read_text() == "analysed\n"
+    assert len(list((cache / "fixed").glob("*.pickle"))) == 1
+    assert results[0] == results[1]
+
+
+def test_the_analysis_is_cached_by_its_inputs(fake, first_analysis, monkeypatch, tmp_path):
     """The same law again: the same sources, without analysing; a changed budget: analysed anew."""
     from quadgen.codegen.emit.fixed import backend as cfixed
     from quadgen.codegen.emit import law_sources
     calls = _counting(monkeypatch)
     first = law_sources(fake, "fixed")
-    assert len(calls) == 1 and len(list((tmp_path / "fixed").iterdir())) == 1
-    assert law_sources(fake, "fixed") == first
-    assert len(calls) == 1
+    assert repr(first) == first_analysis[3][0] and calls == []
     monkeypatch.setattr(cfixed, "BUDGET", cfixed.BUDGET * 0.5)
     law_sources(fake, "fixed")
-    assert len(calls) == 2 and len(list((tmp_path / "fixed").iterdir())) == 2
+    assert len(calls) == 1 and len(list((tmp_path / "fixed").glob("*.pickle"))) == 2
 
 
-def test_an_unreadable_cache_entry_is_analysed_again(fake, monkeypatch, tmp_path):
+def test_an_unreadable_cache_entry_is_analysed_again(fake, first_analysis, monkeypatch, tmp_path):
     from quadgen.codegen.emit import law_sources
     calls = _counting(monkeypatch)
-    first = law_sources(fake, "fixed")
-    (entry,) = (tmp_path / "fixed").iterdir()
+    (entry,) = (tmp_path / "fixed").glob("*.pickle")
     entry.write_bytes(entry.read_bytes()[:100])  # cut short, as by a crash without the atomic write
-    assert law_sources(fake, "fixed") == first
-    assert len(calls) == 2
-    assert law_sources(fake, "fixed") == first and len(calls) == 2  # rewritten whole
+    first = law_sources(fake, "fixed")
+    assert repr(first) == first_analysis[3][0]
+    assert len(calls) == 1
+    assert law_sources(fake, "fixed") == first and len(calls) == 1  # rewritten whole
 
 
 @pytest.mark.usefixtures("three_levels")
@@ -144,3 +193,4 @@ def test_int16_values_over_the_bound_are_dropped_then_settled():
     in: bound 11) is taken."""
     penalty = lambda levels, narrow: 1.0 if len(narrow) == 2 else 0.0  # noqa: E731
     assert allocation._settle(dict(GREEDY), frozenset({10, 11}), [10, 11], _emitted(penalty), ALLOW) == frozenset({10})
+

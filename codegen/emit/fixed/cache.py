@@ -16,6 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+try:
+    import fcntl
+except ImportError:            # Windows: no lock, concurrent builds may analyse the same law twice
+    fcntl = None
+
 from quadgen.codegen.sim.native import cache_root
 from quadgen.codegen.emit.fixed import backend as cfixed
 
@@ -47,10 +52,33 @@ def context(law, step, attitude, banner: str) -> dict:
     """cfixed.context, from the cache when the same inputs were analysed before."""
     folder = cache_root() / "fixed"
     path = folder / f"{law.name}_{_key(law, step, attitude, banner)}.pickle"
+    ctx = _read(path)
+    if ctx is not None:
+        return ctx
+    # one process analyses, the others (parallel builds, test workers) wait for its entry; the
+    # kernel drops the lock of a process that dies
+    try:
+        if fcntl is None:
+            raise OSError("no file locks")
+        folder.mkdir(parents=True, exist_ok=True)
+        lock = open(path.with_suffix(".lock"), "a")
+    except OSError:
+        return _compute(path, law, step, attitude, banner)
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        ctx = _read(path)
+        return ctx if ctx is not None else _compute(path, law, step, attitude, banner)
+
+
+def _read(path: Path) -> dict | None:
     try:
         return pickle.loads(path.read_bytes())
     except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ValueError):
-        pass
+        return None
+
+
+def _compute(path: Path, law, step, attitude, banner: str) -> dict:
+    folder = path.parent
     ctx = cfixed.context(law, step, attitude, banner)
     try:
         folder.mkdir(parents=True, exist_ok=True)
