@@ -64,6 +64,8 @@ def firmware_macros(config: Config) -> list[tuple[str, str]]:
             ("QG_ESC_US_MIN", str(fw["esc_us"][0])),
             ("QG_ESC_US_MAX", str(fw["esc_us"][1])),
             ("QG_HEARTBEAT_TIMEOUT_MS", str(fw["heartbeat_timeout_ms"])),
+            ("QG_GCS_SYSIDS_N", str(len(fw["gcs_sysids"]))),
+            ("QG_GCS_SYSIDS", "{" + ", ".join(str(i) for i in fw["gcs_sysids"] or (0,)) + "}"),
             ("QG_ARM_LEVEL_DEG", float_literal(fw["arm_level_deg"], "[firmware] arm_level_deg")),
             ("QG_TILT_LIMIT_DEG", float_literal(fw["tilt_limit_deg"], "[firmware] tilt_limit_deg")),
             ("QG_BENCH_MODE", "1" if fw["mode"] == "bench" else "0"),

@@ -224,6 +224,29 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
     return check
 
 
+GCS_SYSIDS_MAX = 8          # the firmware's table (qg_telemetry.c): a few ground stations
+
+
+def gcs_sysids(where: str, value: Any) -> tuple[int, ...]:
+    """The MAVLink system ids whose commands, setpoints, position and heartbeats the board takes
+    (empty: any ground station's). Ids 2..255: 0 is the broadcast address, never a sender, and 1
+    is the board's own."""
+    if not isinstance(value, list) or len(value) > GCS_SYSIDS_MAX:
+        raise ConfigError(f"{where}: expected a list of at most {GCS_SYSIDS_MAX} system ids (2..255), [] for any "
+                          f"ground station, got {value!r}")
+    ids = tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
+    for i, v in enumerate(ids):
+        if not (v == int(v) and 2 <= v <= 255):
+            raise ConfigError(f"{where}[{i}]: must be a system id, a whole number within 2..255, got {v:g}")
+    ids = tuple(int(v) for v in ids)
+    if len(set(ids)) != len(ids):
+        raise ConfigError(f"{where}: each system id once, got {list(ids)}")
+    return ids
+
+
+gcs_sysids.accepts = f"a list of up to {GCS_SYSIDS_MAX} system ids, 2 to 255 ([]: any)"
+
+
 def pulse_range(where: str, value: Any) -> tuple[int, int]:
     """[min, max] ESC pulse in us: min at zero thrust (and disarmed), max at omega_max; both within one
     400 Hz PWM period (2500 us)."""
@@ -260,6 +283,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "thrust_expo": thrust_expo,
         "spin_min_us": whole_between(500, 2400, "us", off=True),
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
+        "gcs_sysids": gcs_sysids,
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
         "tilt_limit_deg": between(1.0, 80.0, "deg"),

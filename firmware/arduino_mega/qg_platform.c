@@ -245,6 +245,9 @@ static const uint16_t m_msgid[M_N] = {0 /* HEARTBEAT */, 30 /* ATTITUDE */, 83 /
                                       36 /* SERVO_OUTPUT_RAW */, 250 /* DEBUG_VECT */, 251, 251, 251 /* NAMED_VALUE_FLOAT */,
                                       1 /* SYS_STATUS */, 251, 32 /* LOCAL_POSITION_NED */, 85 /* POSITION_TARGET_LOCAL_NED */,
                                       251 /* NAMED_VALUE_FLOAT spool */};
+/* each stream's MAV_DATA_STREAM group (REQUEST_DATA_STREAM; docs/telemetry.md): 0 none (the heartbeat) */
+static const uint8_t m_group[M_N] = {0, 10 /* EXTRA1 */, 4 /* RAW_CONTROLLER */, 3 /* RC_CHANNELS */, 4, 4,
+                                     12 /* EXTRA3 */, 12, 2 /* EXTENDED_STATUS */, 12, 6 /* POSITION */, 4, 12};
 static uint32_t m_due[M_N];
 static volatile uint32_t oldest_due;     /* earliest m_due[], published for the tick's starvation count */
 uint32_t qg_tlm_cycles[M_N];             /* max cycles per message type (read by the PIL harness) */
@@ -1450,6 +1453,28 @@ int32_t qg_platform_get_interval(uint32_t msgid)
     for (m = 0; m < M_N; m++)
         if (m_msgid[m] == msgid)
             return m_period_ms[m] ? (int32_t)m_period_ms[m] * 1000L : -1;
+    return 0;
+}
+
+uint8_t qg_platform_set_stream(uint8_t group, uint16_t period_ms)
+{
+    uint8_t m;
+    uint16_t fastest = 0;                 /* the group's shortest default period; 0: no stream in it */
+    for (m = 0; m < M_N; m++)
+        if (m_group[m] && (group == 0 || m_group[m] == group) && (!fastest || m_default_ms[m] < fastest))
+            fastest = m_default_ms[m];
+    if (!fastest)
+        return 3;
+    if (period_ms && period_ms < fastest) {
+        qg_tlm_say_interval_refused();
+        return 2;
+    }
+    for (m = 0; m < M_N; m++)
+        if (m_group[m] && (group == 0 || m_group[m] == group)) {
+            m_period_ms[m] = period_ms && period_ms < m_default_ms[m] ? m_default_ms[m] : period_ms;
+            m_due[m] = rd32(&now_ms) + 1;
+        }
+    publish_oldest_due();
     return 0;
 }
 

@@ -54,6 +54,10 @@ uint8_t qg_platform_armed(void);
 uint8_t qg_platform_set_interval(uint32_t msgid, float interval_us);
 int32_t qg_platform_get_interval(uint32_t msgid);   /* us; -1 off; 0 not a stream of this board */
 uint8_t qg_platform_request_message(uint32_t msgid); /* MAV_CMD_REQUEST_MESSAGE of a stream; MAV_RESULT */
+/* REQUEST_DATA_STREAM: every stream of MAV_DATA_STREAM `group` (0: all but the heartbeat) every
+   period_ms (0: off), each held at its default where that is slower (the budget); refused (2, a
+   STATUSTEXT) when faster than every stream of the group may go, 3 for a group without streams */
+uint8_t qg_platform_set_stream(uint8_t group, uint16_t period_ms);
 
 #ifdef __cplusplus
 }

@@ -142,6 +142,13 @@
 #ifndef QG_MAV_COMPID
 #define QG_MAV_COMPID 1
 #endif
+/* [firmware] gcs_sysids: the ground stations whose commands, setpoints, position and heartbeats
+ * the board takes (QG_GCS_SYSIDS_N 0: any system's); the others may read (parameters, mission
+ * count), their commands are answered MAV_RESULT_DENIED */
+#ifndef QG_GCS_SYSIDS_N
+#define QG_GCS_SYSIDS_N 0
+#define QG_GCS_SYSIDS {0}
+#endif
 #ifndef QG_UART_BAUD
 #define QG_UART_BAUD 115200UL
 #endif

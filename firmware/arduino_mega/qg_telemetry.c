@@ -197,6 +197,7 @@ static const mavlink_msg_entry_t entries[] = {
     QG_ENTRY(MISSION_COUNT, 0, 0),
     QG_ENTRY(MISSION_ACK, 0, 0),
     QG_ENTRY(MESSAGE_INTERVAL, 0, 0),
+    QG_ENTRY(REQUEST_DATA_STREAM, 0, 0),
 };
 
 static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
@@ -383,6 +384,22 @@ static uint8_t command(const cmd_t *c)
 
 static void send_reply(void);
 
+/* [firmware] gcs_sysids (qg_platform_config.h): a sender the board takes commands and the like from */
+static uint8_t from_gcs(uint8_t sysid)
+{
+#if QG_GCS_SYSIDS_N
+    static const uint8_t ids[QG_GCS_SYSIDS_N] = QG_GCS_SYSIDS;
+    uint8_t i;
+    for (i = 0; i < QG_GCS_SYSIDS_N; i++)
+        if (ids[i] == sysid)
+            return 1;
+    return 0;
+#else
+    (void)sysid;
+    return 1;
+#endif
+}
+
 static void run_command(const mavlink_message_t *m, const cmd_t *c, uint8_t target_system, uint8_t target_component)
 {
     uint8_t r;
@@ -392,7 +409,9 @@ static void run_command(const mavlink_message_t *m, const cmd_t *c, uint8_t targ
     }
     qg_tlm.cmd_sysid = m->sysid;       /* the COMMAND_ACK goes back to the sender */
     qg_tlm.cmd_compid = m->compid;
-    r = command(c);
+    /* another ground station's: answered (the command protocol acknowledges every command
+       addressed to the board) with DENIED, which asks for no retry: the same sender's would fail */
+    r = from_gcs(m->sysid) ? command(c) : MAV_RESULT_DENIED;
     if (r != QG_ACK_LATER)
         qg_tlm_command_ack(c->command, r);
     if (reply_msgid != 0xFFFFFFFFUL)
@@ -486,6 +505,16 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         qg_tlm.rx_frames_foreign++;
         return;
     }
+    switch (m->msgid) {                /* what anyone may do: read, or command (answered DENIED) */
+    case MAVLINK_MSG_ID_COMMAND_LONG: case MAVLINK_MSG_ID_COMMAND_INT: case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: case MAVLINK_MSG_ID_MISSION_REQUEST_LIST:
+        break;
+    default:                           /* the rest moves or configures the board: its ground stations' only */
+        if (!from_gcs(m->sysid)) {
+            qg_tlm.rx_frames_foreign++;
+            return;
+        }
+    }
     switch (m->msgid) {
     case MAVLINK_MSG_ID_HEARTBEAT:
         /* any ground station's (a GCS's heartbeat, from any system id) keeps the link alive */
@@ -539,6 +568,18 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         mavlink_msg_param_set_decode(m, &ps);
         if (for_us(ps.target_system, ps.target_component))
             param_set(&ps);
+        break;
+    }
+    case MAVLINK_MSG_ID_REQUEST_DATA_STREAM: {
+        /* deprecated (SET_MESSAGE_INTERVAL's predecessor), still what MAVProxy and older ground
+           stations send: a group of streams at a rate in Hz, started (1) or stopped (0); no reply */
+        mavlink_request_data_stream_t r;
+        uint16_t hz;
+        mavlink_msg_request_data_stream_decode(m, &r);
+        if (!for_us(r.target_system, r.target_component) || r.start_stop > 1)
+            return;
+        hz = r.start_stop ? r.req_message_rate : 0;
+        qg_platform_set_stream(r.req_stream_id, hz == 0 ? 0 : hz >= 1000 ? 1 : (uint16_t)((1000U + hz / 2) / hz));
         break;
     }
     case MAVLINK_MSG_ID_MISSION_REQUEST_LIST: {

@@ -80,12 +80,15 @@ def _mavproxy_session(pty, n_params, step, budget, tmp_path) -> str:
         n = len(out)
         say("param fetch")
         assert until(rf"Received {n_params} parameters", 1.5, n)
+        # MAVProxy prints nothing for a set that succeeds (its param module only reports a failure,
+        # after three unanswered tries): a watch prints the board's PARAM_VALUE, a fetch reads back
         n = len(out)
+        say("param watch FW_ARM_LEVEL")
         say("param set FW_ARM_LEVEL 6.5")
-        until(r"FW_ARM_LEVEL", 0.5, n)
+        assert re.search(r"> FW_ARM_LEVEL=6\.50*$", until(r"> FW_ARM_LEVEL=", 0.5, n))
         n = len(out)
-        say("param show FW_ARM_LEVEL")
-        assert re.search(r"FW_ARM_LEVEL\s+6\.5\b", until(r"FW_ARM_LEVEL\s+\d", 0.5, n))
+        say("param fetch FW_ARM_LEVEL")
+        assert re.search(r"^FW_ARM_LEVEL = 6\.50*$", until(r"^FW_ARM_LEVEL = ", 0.5, n))
         for _ in range(budget // 6):       # past the rate check: armable
             step()
         n = len(out)

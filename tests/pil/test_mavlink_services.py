@@ -272,3 +272,97 @@ def test_heartbeat_status_params_and_commands(fw, tmp_path):
         assert board.last("SYS_STATUS").onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
     finally:
         board.close()
+
+
+def _rates(board, seconds=2.0):
+    """Messages a second on the wire over the next `seconds` of board time, by type (NAMED_VALUE_FLOAT
+    by its name)."""
+    from collections import Counter
+    n = len(board.link.messages)
+    board.run_for(seconds)
+    kinds = Counter(m.name if m.get_type() == "NAMED_VALUE_FLOAT" else m.get_type()
+                    for _, m in board.link.messages[n:])
+    return {k: v / seconds for k, v in kinds.items()}
+
+
+def test_request_data_stream_sets_a_group_in_hz_starts_and_stops_within_the_budget(fw):
+    """common.xml's REQUEST_DATA_STREAM: req_message_rate in Hz, start_stop 1 starts and 0 stops a
+    MAV_DATA_STREAM (the board's groups: docs/telemetry.md); measured as messages a second on the
+    wire. A group faster than any of its streams may go is refused; ALL leaves the heartbeat."""
+    from pymavlink.dialects.v20 import common as mavlink
+    board = _boot(fw)
+    gcs = Gcs(board)
+
+    def request(stream, hz, start=1):
+        gcs.send(mavlink.MAVLink_request_data_stream_message(1, 1, stream, hz, start))
+        board.run_for(0.1)
+    try:
+        before = _rates(board)
+        request(mavlink.MAV_DATA_STREAM_EXTRA1, 10)                  # ATTITUDE
+        r = _rates(board)
+        assert r["ATTITUDE"] == pytest.approx(10, abs=0.5)
+        assert r["SERVO_OUTPUT_RAW"] == pytest.approx(before["SERVO_OUTPUT_RAW"], abs=0.5)
+        request(mavlink.MAV_DATA_STREAM_RC_CHANNELS, 5, start=0)      # SERVO_OUTPUT_RAW stopped
+        r = _rates(board)
+        assert "SERVO_OUTPUT_RAW" not in r and r["ATTITUDE"] == pytest.approx(10, abs=0.5)
+        request(mavlink.MAV_DATA_STREAM_ALL, 2)
+        r = _rates(board, 3.0)
+        for kind in ("ATTITUDE", "SERVO_OUTPUT_RAW", "ATTITUDE_TARGET", "SYS_STATUS", "U1", "loop_us", "ovr"):
+            assert r[kind] == pytest.approx(2, abs=0.4), kind
+        # 1 Hz streams (one message more or less in the window): c_loop held at its budget, the
+        # heartbeat in no group
+        assert r["c_loop"] == pytest.approx(1, abs=0.34) and r["HEARTBEAT"] == pytest.approx(1, abs=0.34)
+        n = len(board.texts())
+        request(mavlink.MAV_DATA_STREAM_EXTRA1, 100)                 # beyond ATTITUDE's 50 Hz: refused
+        assert board.texts()[n:] and board.texts()[-1][1].startswith("interval: faster than the default")
+        assert _rates(board)["ATTITUDE"] == pytest.approx(2, abs=0.4)
+        request(mavlink.MAV_DATA_STREAM_ALL, 4, start=0)
+        assert set(_rates(board)) <= {"HEARTBEAT", "NAMED_VALUE_INT", "STATUSTEXT"}
+    finally:
+        board.close()
+
+
+@pytest.fixture(scope="module")
+def fw_one_gcs(tmp_path_factory):
+    import re
+    from quadgen.codegen.model.params import default_config_path
+    from quadgen.pil.driver import build_firmware
+    from pil_support import RATE_HZ, require_toolchain
+    require_toolchain()
+    out = tmp_path_factory.mktemp("fw_one_gcs")
+    quad = re.search(r"^\[quad\].*?(?=\n\[)", default_config_path().read_text(), re.S | re.M).group(0)
+    params = out / "one_gcs.toml"
+    params.write_text(f"{quad}\n[firmware]\ngcs_sysids = [{OTHER_GCS}]\n")
+    return build_firmware("smc", "float", str(params), RATE_HZ, out, gate=False)
+
+
+def test_configured_gcs_sysids_deny_another_stations_commands_and_ignore_its_heartbeat(fw_one_gcs):
+    """[firmware] gcs_sysids = [245]: system 255 (the driver's own link and a second Gcs) may read
+    parameters, its commands are answered MAV_RESULT_DENIED, its setpoints and heartbeats change
+    nothing; system 245 commands the board and keeps its link."""
+    from pymavlink.dialects.v20 import common as mavlink
+    board = _boot(fw_one_gcs)
+    ours, other = Gcs(board, sysid=OTHER_GCS), Gcs(board, sysid=255)
+    try:
+        assert other.param_read("FW_ARM_LEVEL").param_value == pytest.approx(5.0)
+        for gcs, result in ((other, mavlink.MAV_RESULT_DENIED), (ours, mavlink.MAV_RESULT_ACCEPTED)):
+            assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == result
+        assert other.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == mavlink.MAV_RESULT_DENIED
+        other.send(mavlink.MAVLink_request_data_stream_message(1, 1, mavlink.MAV_DATA_STREAM_ALL, 1, 0))
+        rc = mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+        board.run_for(1.2)
+        assert not board.armed() and board.last("ATTITUDE") is not None
+        assert not board.last("SYS_STATUS").onboard_control_sensors_health & rc    # 255's beats: not its link
+        n = len(board.link.messages)
+
+        def beat(b, last=[0.0]):
+            if b.t - last[0] >= 0.25:
+                ours.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                                            0, 0, 0, 3))
+                last[0] = b.t
+        board.on_step = beat
+        board.run_for(1.2)
+        assert len(_since(board, n, "ATTITUDE")) > 50                 # 255's stop request was ignored
+        assert board.last("SYS_STATUS").onboard_control_sensors_health & rc
+    finally:
+        board.close()
