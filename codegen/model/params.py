@@ -397,11 +397,20 @@ def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
     fw = cfg["firmware"]
     lo, hi = fw["esc_us"]
-    if fw["spin_min_us"] == 0:           # "off": thrust starts at the lowest pulse, whatever esc_us says
+    spin_min_set = fw["spin_min_us"] != 0
+    if not spin_min_set:                 # "off": thrust starts at the lowest pulse, whatever esc_us says
         fw["spin_min_us"] = lo
     if not lo <= fw["spin_min_us"] < hi:
         raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
-                          f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")
+                          f"esc_us [{lo}, {hi}): the pulse where thrust starts (ArduPilot's MOT_SPIN_MIN)")
+    # ArduPilot refuses to arm with MOT_SPIN_ARM above MOT_SPIN_MIN: ground idle is a spin below
+    # the thrust curve's start, so the spool's ramp from idle to the law's lowest thrust never
+    # drops the pulse. "off" models no dead band (the curve starts at esc_us min): idle's thrust
+    # is then bounded by the weight rule of _check_spool instead.
+    if spin_min_set and fw["idle_us"] > fw["spin_min_us"]:
+        raise ConfigError(f"{origin}: [firmware] idle_us ({fw['idle_us']}) must not be above spin_min_us "
+                          f"({fw['spin_min_us']}): ground idle spins below where thrust starts (ArduPilot's "
+                          "MOT_SPIN_ARM <= MOT_SPIN_MIN); lower idle_us or raise spin_min_us")
     lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
     if not tilt <= lim <= 1.5 * tilt:
         raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "

@@ -129,6 +129,9 @@ FIRMWARE_CASES = [
     ("idle_us = 999", r"\[firmware\] idle_us \(999\) must be between esc_us min \(1000\) and 1166 us"),
     ("idle_us = 1167", r"\[firmware\] idle_us \(1167\) must be between esc_us min \(1000\) and 1166 us"),
     ("esc_us = [1150, 1900]", r"\[firmware\] idle_us \(1100\) must be between esc_us min \(1150\) and 1274 us"),
+    # ArduPilot's MOT_SPIN_ARM <= MOT_SPIN_MIN: idle at or below a configured thrust start
+    ("spin_min_us = 1080", r"\[firmware\] idle_us \(1100\) must not be above spin_min_us \(1080\): ground idle spins "
+                           r"below where thrust starts \(ArduPilot's MOT_SPIN_ARM <= MOT_SPIN_MIN\)"),
     ("idle_us = 1100.5", r"\[firmware\] idle_us: must be a whole number of us within 500..2400, got 1100.5"),
     ("takeoff_thrust = 0.34", r"\[firmware\] takeoff_thrust \(0.34\) must be below the hover thrust \(0.3326 of full"),
     ("takeoff_thrust = 0", r"\[firmware\] takeoff_thrust: must be between 0 and 1 \(exclusive\), got 0"),
@@ -151,6 +154,19 @@ def test_idle_is_capped_at_a_fifth_of_the_esc_range_for_a_heavy_vehicle(tmp_path
     assert load_config(write(tmp_path, heavy + "[firmware]\nidle_us = 1200\n")).firmware["idle_us"] == 1200
     with pytest.raises(ConfigError, match=r"idle_us \(1201\) must be between esc_us min \(1000\) and 1200 us"):
         load_config(write(tmp_path, heavy + "[firmware]\nidle_us = 1201\n"))
+
+
+def test_idle_at_or_below_a_configured_spin_minimum(tmp_path):
+    """MOT_SPIN_ARM <= MOT_SPIN_MIN: idle 1100 with the thrust starting at 1100 loads, at 1099 it
+    is refused on the command line in one line, exit 2, nothing written; "off" (0) is no dead band."""
+    ok = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nspin_min_us = 1100\n")).firmware
+    assert (ok["idle_us"], ok["spin_min_us"]) == (1100, 1100)
+    assert load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nspin_min_us = 0\n")).firmware["spin_min_us"] == 1000
+    path, out = write(tmp_path, GOOD_QUAD + "[firmware]\nspin_min_us = 1099\n"), tmp_path / "out"
+    result = run_cli("sim", "--law", "smc", "--params", str(path), "--out", str(out))
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and "idle_us (1100) must not be above spin_min_us (1099)" in lines[0]
+    assert not out.exists()
 
 
 def test_estimator_defaults_reach_the_generated_params_header():
