@@ -4,17 +4,15 @@ at most QG_MOTOR_TEST_MAX_PCT of the ESC range, QG_MOTOR_TEST_MAX_MS long, refus
 by arming, a fault or a lost heartbeat)."""
 from __future__ import annotations
 
-import time
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
 from quadgen.codegen.build.platform import platform_default
+from quadgen.host.bringup import armed, command_answer, keep_up
 from quadgen.host.runlog import Link
 
 MAX_PERCENT = platform_default("QG_MOTOR_TEST_MAX_PCT")          # the firmware's own bounds
 MAX_SECONDS = platform_default("QG_MOTOR_TEST_MAX_MS") / 1000.0
-RETRY_S = 0.3                          # a calibrating board asked again after this (as level does)
 RESULTS = {1: "temporarily rejected (armed, or its gyro calibration not finished)",
            2: "denied (motor, throttle or time outside the firmware's bounds)", 3: "unsupported (an older firmware)"}
 
@@ -34,43 +32,13 @@ def motor_test_command(motor: int, percent: float, seconds: float) -> mavlink.MA
 def run_motor_test(link: Link, motor: int, percent: float, seconds: float, first: list,
                    timeout_s: float = 5.0) -> None:
     """`first`: the frames wait_heartbeat returned. Refuses an armed board before sending; waits
-    (bounded) for the COMMAND_ACK, then keeps the heartbeat up for the test's length. A disarmed
-    board that answers "temporarily rejected" is still calibrating its gyro (opening the port of a
-    stock MEGA resets it, so the first command lands in its calibration): asked again every
-    RETRY_S within timeout_s."""
-    armed = _armed(f.msg for f in first)
-    if armed:
+    (bounded) for the COMMAND_ACK, asking a calibrating board again (bringup.command_answer),
+    then keeps the heartbeat up for the test's length."""
+    if armed(f.msg for f in first):
         raise MotorTestError("the board is armed: disarm it before a motor test (nothing was sent)")
-    link.send(motor_test_command(motor, percent, seconds))
-    deadline, retry_at, refused = time.monotonic() + timeout_s, None, None
-    while time.monotonic() < deadline:
-        link.heartbeat()
-        if retry_at is not None and time.monotonic() >= retry_at and link.send(motor_test_command(motor, percent, seconds)):
-            retry_at = None
-        for f in link.read():
-            m = f.msg
-            armed = _armed([m], armed)
-            if m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_DO_MOTOR_TEST:
-                if m.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and not armed:
-                    refused, retry_at = m.result, time.monotonic() + RETRY_S
-                    continue
-                if m.result != mavlink.MAV_RESULT_ACCEPTED:
-                    raise MotorTestError(f"the board refused the motor test: {RESULTS.get(m.result, m.result)}")
-                end = time.monotonic() + seconds
-                while time.monotonic() < end:      # the board ends it on its own clock
-                    link.heartbeat()
-                    link.read()
-                    time.sleep(0.02)
-                return
-        time.sleep(0.01)
-    if refused is not None:
-        raise MotorTestError(f"the board refused the motor test for {timeout_s:g} s: {RESULTS[refused]}")
-    raise MotorTestError(f"no answer to the motor test in {timeout_s:g} s: is this quadgen firmware?")
-
-
-def _armed(msgs, armed: bool = False) -> bool:
-    """The armed flag of the last HEARTBEAT among msgs (else `armed` as it was)."""
-    for m in msgs:
-        if m.get_type() == "HEARTBEAT":
-            armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-    return armed
+    result = command_answer(link, motor_test_command(motor, percent, seconds), timeout_s)
+    if result is None:
+        raise MotorTestError(f"no answer to the motor test in {timeout_s:g} s: is this quadgen firmware?")
+    if result != mavlink.MAV_RESULT_ACCEPTED:
+        raise MotorTestError(f"the board refused the motor test: {RESULTS.get(result, result)}")
+    keep_up(link, seconds)                     # the board ends it on its own clock

@@ -15,7 +15,7 @@ from quadgen.errors import QuadgenError
 
 # Listed in the order `quadgen --help` shows them. A module that does not exist yet is skipped.
 COMMANDS = ("sim", "build", "sil", "pil", "flash", "telemetry", "experiment", "level", "param", "plot", "robust", "bench",
-            "frame", "motor-test", "emit")
+            "frame", "motor-test", "esc-calibrate", "imu-check", "emit")
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -32,6 +32,17 @@ def build(tmp_path_factory, law="smc", numeric="float", rate=RATE_HZ, name=None)
 
 
 
+def props_off_board(fw, **kw):
+    """A disarmed board, props off (no thrust on the rig), past its gyro calibration: bring-up."""
+    from quadgen.pil.driver import Board
+    board = Board(fw, bench=True, **kw)
+    board.props = False
+    board.send_setpoint(0.0, 0.0, 0.0, 0.0)
+    assert board.run_for(4.0, until=lambda b: any("calibrated" in s for _, s in b.texts()))
+    board.run_for(0.3)
+    return board
+
+
 def armed_board(fw, **kw):
     from quadgen.pil.driver import Board
     board = Board(fw, bench=True, **kw)
@@ -50,21 +61,29 @@ def arm_after_boot(board, boot_s: float = 2.5) -> list[str]:
     return [s for _, s in board.texts()]
 
 
-def cli_on_board(board, *args, seconds: float = 60.0):
+def cli_on_board(board, *args, seconds: float = 60.0, type_at=None):
     """`quadgen ARGS --port <the PIL board's pty>` as a user runs it, the board stepped (50 ms of
     board time at a go, at most `seconds`) until it exits: (exit code, stdout, stderr). The
-    driver stops reading the pty (the command does)."""
+    driver stops reading the pty (the command does). type_at = (when, predicate of the board):
+    a line (Enter) typed on the command's stdin once predicate(board) holds, `when` s of board
+    time later; otherwise its stdin is empty and open."""
     import os
     import subprocess
     import sys
     board.link.poll = lambda t: []
     cli = subprocess.Popen([sys.executable, "-m", "quadgen.cli", *args, "--port", board.harness.pty],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    t_end = board.t + seconds
+    t_end, typed_at = board.t + seconds, None
     try:
         while cli.poll() is None and board.t < t_end:
             board.run_for(0.05)
+            if type_at is not None and typed_at is None and type_at[1](board):
+                typed_at = board.t + type_at[0]
+            if typed_at is not None and board.t >= typed_at:
+                cli.stdin.write("\n")
+                cli.stdin.flush()
+                typed_at, type_at = None, None
         stdout, stderr = cli.communicate(timeout=30)
     finally:
         if cli.poll() is None:

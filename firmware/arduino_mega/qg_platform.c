@@ -19,6 +19,7 @@
 #include "qg_mav_gen.h"
 #include "qg_mavparam.h"
 #include "qg_motortest.h"
+#include "qg_esccal.h"
 #include "qg_spool.h"
 #include "qg_store.h"
 #include "qg_telemetry.h"
@@ -450,7 +451,7 @@ static uint8_t armable(void)
 {
     uint8_t ok = running && check_state == CK_DONE && qg_tlm_available && qg_tlm.thrust == 0.0f &&
                  !qg_estimator_beyond_limit(&est, &qg_settings.arm_level) && level_state != LV_MEASURING &&
-                 !(faults_active & DISARM_MASK);
+                 !(faults_active & DISARM_MASK) && qg_esccal_state(now_ms) == QG_ESCCAL_OFF;
     if (qg_settings.hb_timeout_ms)
         ok = ok && qg_tlm.hb_seen;
 #if !QG_BENCH_MODE
@@ -862,11 +863,13 @@ static void mix(void)
     if (!armed || !law_valid) {
         if (armed)
             disarm();
-        if (!armed && !(faults_active & DISARM_MASK) && qg_motortest_outputs(us, now_ms)) {
-            qg_esc_write_us(us);          /* a bring-up motor test: one motor, bounded */
+        if (!armed && !(faults_active & DISARM_MASK) &&
+            (qg_esccal_outputs(us, now_ms) || qg_motortest_outputs(us, now_ms))) {
+            qg_esc_write_us(us);          /* an ESC calibration, or a motor test: bounded */
             return;
         }
-        qg_motortest_stop();              /* a fault ends it */
+        qg_esccal_stop();                 /* a fault ends them */
+        qg_motortest_stop();
         qg_esc_off();
         return;
     }
@@ -1366,7 +1369,13 @@ static void tick(uint32_t tk)
         qg_tlm.motor_test_request = 0;
         queue_ack(CMD_DO_MOTOR_TEST, qg_motortest_start(qg_tlm.motor_test[0], qg_tlm.motor_test[1],
                                                         qg_tlm.motor_test[2], qg_tlm.motor_test[3],
-                                                        armed || !running, now_ms));
+                                                        armed || !running ||
+                                                        qg_esccal_state(now_ms) != QG_ESCCAL_OFF, now_ms));
+    }
+    if (qg_tlm.esc_cal_request) {
+        uint8_t confirm = qg_tlm.esc_cal_request == 2;
+        qg_tlm.esc_cal_request = 0;
+        queue_ack(CMD_PREFLIGHT_CALIBRATION, qg_esccal_request(confirm, armed || !running, now_ms));
     }
     update_faults();
     mix();

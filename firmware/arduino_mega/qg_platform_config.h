@@ -92,6 +92,13 @@
 #ifndef QG_MOTOR_TEST_MAX_MS
 #define QG_MOTOR_TEST_MAX_MS 5000UL   /* longest test */
 #endif
+/* ESC calibration (qg_esccal.c; quadgen esc-calibrate reads these too) */
+#ifndef QG_ESC_CAL_WAIT_MS
+#define QG_ESC_CAL_WAIT_MS 15000UL    /* the highest pulse waits this long for the confirmation */
+#endif
+#ifndef QG_ESC_CAL_LOW_MS
+#define QG_ESC_CAL_LOW_MS 3000UL      /* then the lowest pulse, held while the ESCs store it */
+#endif
 
 /* Safety ([firmware] tilt_limit_deg in qg_params.h) */
 #ifndef QG_TILT_LIMIT_DEG

@@ -307,6 +307,7 @@ static uint32_t sample_clock(void)
 typedef struct {
     uint16_t command;
     float p[7];                        /* param1..7 (COMMAND_INT's x, y as their integers) */
+    uint8_t confirmation;              /* COMMAND_LONG's: 0 a first transmission, else a confirmation */
 } cmd_t;
 
 /* after the COMMAND_ACK, a reply a command asked for (REQUEST_MESSAGE of a telemetry-answered message) */
@@ -342,9 +343,15 @@ static uint8_t command(const cmd_t *c)
         else if (p[0] == 0.0f) qg_tlm.arm_request = 2;
         else return MAV_RESULT_DENIED;
         return QG_ACK_LATER;
-    case MAV_CMD_PREFLIGHT_CALIBRATION:    /* param5 = 2: board level; nothing else is calibrated here */
-        if (p[4] == 2.0f && p[0] == 0.0f && p[1] == 0.0f && p[2] == 0.0f && p[3] == 0.0f && p[5] == 0.0f) {
+    case MAV_CMD_PREFLIGHT_CALIBRATION:    /* one sensor at a time: param5 = 2 board level, param7 = 1 ESCs */
+        if (p[0] != 0.0f || p[1] != 0.0f || p[2] != 0.0f || p[3] != 0.0f || p[5] != 0.0f)
+            return MAV_RESULT_UNSUPPORTED;
+        if (p[4] == 2.0f && p[6] == 0.0f) {
             qg_tlm.level_request = 1;
+            return QG_ACK_LATER;
+        }
+        if (p[4] == 0.0f && p[6] == 1.0f) {
+            qg_tlm.esc_cal_request = c->confirmation ? 2 : 1;
             return QG_ACK_LATER;
         }
         return MAV_RESULT_UNSUPPORTED;
@@ -505,6 +512,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         k.command = c.command;
         k.p[0] = c.param1; k.p[1] = c.param2; k.p[2] = c.param3; k.p[3] = c.param4;
         k.p[4] = c.param5; k.p[5] = c.param6; k.p[6] = c.param7;
+        k.confirmation = c.confirmation;
         run_command(m, &k, c.target_system, c.target_component);
         break;
     }
@@ -515,6 +523,7 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
         k.command = c.command;
         k.p[0] = c.param1; k.p[1] = c.param2; k.p[2] = c.param3; k.p[3] = c.param4;
         k.p[4] = (float)c.x; k.p[5] = (float)c.y; k.p[6] = c.z;
+        k.confirmation = 0;
         run_command(m, &k, c.target_system, c.target_component);
         break;
     }

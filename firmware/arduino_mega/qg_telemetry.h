@@ -13,6 +13,7 @@ typedef struct {
     uint8_t storage_request;      /* MAV_CMD_PREFLIGHT_STORAGE, param1 = 2: erase the EEPROM record */
     uint8_t motor_test_request;   /* MAV_CMD_DO_MOTOR_TEST: its params 1..4 in motor_test[] */
     float motor_test[4];          /* motor (1..4), throttle type, throttle, seconds */
+    uint8_t esc_cal_request;      /* MAV_CMD_PREFLIGHT_CALIBRATION, param7 = 1: 1 start, 2 confirm (qg_esccal.c) */
     uint8_t setpoint_new;
     float phi_d, theta_d, psi_d;  /* rad, from SET_ATTITUDE_TARGET */
     float thrust;                 /* 0..1 */

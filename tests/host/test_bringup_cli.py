@@ -27,3 +27,9 @@ def test_motor_test_without_props_off_is_refused_before_the_port():
     assert result.returncode == 2
     assert result.stderr.strip() == ("quadgen motor-test: error: a motor test spins a motor: take the propellers "
                                      "off and say so with --props-off")
+
+
+def test_esc_calibrate_without_props_off_is_refused_before_the_port():
+    result = run_cli("esc-calibrate", "--port", NO_PORT)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert "take the propellers off and say so with --props-off" in result.stderr

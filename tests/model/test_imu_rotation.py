@@ -40,7 +40,39 @@ ARDUPILOT = {
     "roll_270": lambda x, y, z: (x, z, -y),
     "pitch_90": lambda x, y, z: (z, y, -x),
     "pitch_270": lambda x, y, z: (-z, y, x),
+    "pitch_315": lambda x, y, z: (H * (x - z), y, H * (x + z)),
 }
+
+
+def _then(*names):
+    """ArduPilot's cases written as steps in its order (e.g. ROLL_90_YAW_45: the roll_90 lines,
+    then the yaw_45 lines)."""
+    def rotate(x, y, z):
+        v = (x, y, z)
+        for n in names:
+            v = ARDUPILOT[n](*v)
+        return v
+    return rotate
+
+
+ARDUPILOT.update({
+    "roll_90_yaw_45": _then("roll_90", "yaw_45"), "roll_90_yaw_90": _then("roll_90", "yaw_90"),
+    "roll_90_yaw_135": _then("roll_90", "yaw_135"), "roll_270_yaw_45": _then("roll_270", "yaw_45"),
+    "roll_270_yaw_90": _then("roll_270", "yaw_90"), "roll_270_yaw_135": _then("roll_270", "yaw_135"),
+    "pitch_180_yaw_90": _then("pitch_180", "yaw_90"), "pitch_180_yaw_270": _then("pitch_180", "yaw_270"),
+    "roll_90_pitch_90": _then("roll_90", "pitch_90"), "roll_180_pitch_90": _then("roll_180", "pitch_90"),
+    "roll_270_pitch_90": _then("roll_270", "pitch_90"), "roll_90_pitch_180": _then("roll_90", "pitch_180"),
+    "roll_270_pitch_180": _then("roll_270", "pitch_180"), "roll_90_pitch_270": _then("roll_90", "pitch_270"),
+    "roll_180_pitch_270": _then("roll_180", "pitch_270"), "roll_270_pitch_270": _then("roll_270", "pitch_270"),
+    "roll_90_pitch_180_yaw_90": _then("roll_90", "pitch_180", "yaw_90"),
+    "roll_90_yaw_270": _then("roll_90", "yaw_270"), "roll_90_pitch_315": _then("roll_90", "pitch_315"),
+})
+F = np.diag([1.0, -1.0, -1.0])      # ArduPilot's FRD axes <-> the model's (x forward, y left, z up)
+
+
+def ardupilot_model(name: str, counts: np.ndarray) -> np.ndarray:
+    """ArduPilot's rotation of each row of chip counts, in the model's body axes: F A(F v)."""
+    return np.array([F @ np.array(ARDUPILOT[name](*(F @ v))) for v in counts.astype(float)])
 
 
 @pytest.mark.parametrize("name", sorted(ARDUPILOT))
@@ -67,7 +99,9 @@ def test_yaw_90_in_words():
 
 def test_firmware_turns_the_counts_of_every_rotation(tmp_path):
     """qg_imu_mount.h with each rotation's macros (as qg_params.h gets them), compiled with gcc:
-    random chip counts come out as the rotation's body-frame counts within 1 LSB, saturated."""
+    random chip counts come out as ArduPilot's Vector3::rotate() of them (transcribed above, in
+    the model's axes) within 1 LSB, saturated, for all 40 rotations."""
+    assert sorted(ARDUPILOT) == sorted(imu.ROTATION_NAMES)
     from quadgen.codegen.emit.sketch import platform_dir
     if shutil.which("gcc") is None:
         pytest.skip("gcc not installed")
@@ -88,7 +122,7 @@ def test_firmware_turns_the_counts_of_every_rotation(tmp_path):
                         str(tmp_path / "main.c"), "-o", str(exe)], check=True)
         out = subprocess.run([str(exe)], input=stdin, capture_output=True, text=True, check=True).stdout
         got = np.array([[int(v) for v in line.split()] for line in out.splitlines()])
-        want = np.clip(np.round(counts @ imu.matrix(name).T), -32768, 32767)
+        want = np.clip(np.round(ardupilot_model(name, counts)), -32768, 32767)   # not imu.matrix: ArduPilot's code
         assert np.max(np.abs(got - want)) <= 1, name
 
 

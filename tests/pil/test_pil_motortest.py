@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from pil_support import build, cli_on_board, outputs_off
+from pil_support import build, cli_on_board, outputs_off, props_off_board
 from quadgen.codegen.model import FRAMES
 
 pytestmark = pytest.mark.slow
@@ -21,19 +21,9 @@ def acks(board):
     return [m.result for _, m in board.link.messages if m.get_type() == "COMMAND_ACK" and m.command == CMD]
 
 
-def calibrated(fw, **kw):
-    from quadgen.pil.driver import Board
-    board = Board(fw, bench=True, **kw)
-    board.props = False                                # the bring-up's props off: no thrust on the rig
-    board.send_setpoint(0.0, 0.0, 0.0, 0.0)
-    assert board.run_for(4.0, until=lambda b: any("calibrated" in s for _, s in b.texts()))
-    board.run_for(0.3)
-    return board
-
-
 def test_each_motor_moves_its_own_pin_only_and_stops_on_time(fw):
     from quadgen.host.motortest import motor_test_command
-    board = calibrated(fw)
+    board = props_off_board(fw)
     try:
         for rotor in FRAMES[fw.law.config.frame].rotors:
             n = len(acks(board))
@@ -50,7 +40,7 @@ def test_each_motor_moves_its_own_pin_only_and_stops_on_time(fw):
 def test_refused_armed_and_out_of_bounds(fw):
     from quadgen.host.motortest import motor_test_command
     from pymavlink.dialects.v20 import common as mavlink
-    board = calibrated(fw)
+    board = props_off_board(fw)
     try:
         for bad in (motor_test_command(5, 10.0, 1.0), motor_test_command(1, 31.0, 1.0), motor_test_command(1, 10.0, 6.0),
                     mavlink.MAVLink_command_long_message(1, 1, CMD, 0, 1.0, 1.0, 1500.0, 1.0, 1, 0, 0)):  # PWM type
@@ -77,7 +67,7 @@ def cli(board, *args):
 
 
 def test_quadgen_motor_test_spins_motor_3_on_its_pin(fw):
-    board = calibrated(fw)
+    board = props_off_board(fw)
     try:
         rc, out, err, seen = cli(board, "--motor", "3", "--throttle", "15", "--seconds", "1", "--props-off")
         assert rc == 0, err
@@ -95,7 +85,7 @@ def test_quadgen_motor_test_spins_motor_3_on_its_pin(fw):
 def test_quadgen_motor_test_refuses_an_armed_board_and_sends_nothing(fw):
     # auto-reset disabled (the 10 uF capacitor): on a stock board the command's own open would
     # reset the armed board, which comes back disarmed
-    board = calibrated(fw, auto_reset=False)
+    board = props_off_board(fw, auto_reset=False)
     try:
         board.props = True
         board.boot_and_arm()
