@@ -32,6 +32,8 @@
 #define QG_ESC_US_MIN 1000
 #define QG_ESC_US_MAX 2000
 #define QG_HEARTBEAT_TIMEOUT_MS 1500
+#define QG_GCS_SYSIDS_N 0
+#define QG_GCS_SYSIDS {0}
 #define QG_ARM_LEVEL_DEG 5.0f
 #define QG_TILT_LIMIT_DEG 40.0f
 #define QG_BENCH_MODE 1
