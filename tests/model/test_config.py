@@ -184,7 +184,8 @@ def test_firmware_keys_reach_the_generated_params_header(tmp_path):
     assert dict(firmware_macros(load_config())) == {
         "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
         "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_TILT_LIMIT_DEG": "40.0f", "QG_BENCH_MODE": "1",
-        "QG_POSITION_TIMEOUT_MS": "100", "QG_IDLE_US": "1100", "QG_TAKEOFF_THRUST": "0.05f", "QG_SPOOL_TIME_S": "0.5f"}
+        "QG_POSITION_TIMEOUT_MS": "100", "QG_IDLE_US": "1100", "QG_TAKEOFF_THRUST": "0.05f", "QG_SPOOL_TIME_S": "0.5f",
+        "QG_GCS_SYSIDS_N": "0", "QG_GCS_SYSIDS": "{0}"}
     cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"
                             'mode = "flight"\nposition_timeout_ms = 250\n'))
     macros = dict(firmware_macros(cfg))
