@@ -8,6 +8,7 @@ schema validates its section.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import math
@@ -224,6 +225,29 @@ def whole_between(lo: int, hi: int, unit: str, off: bool = False) -> Validator:
     return check
 
 
+GCS_SYSIDS_MAX = 8          # the firmware's table (qg_telemetry.c): a few ground stations
+
+
+def gcs_sysids(where: str, value: Any) -> tuple[int, ...]:
+    """The MAVLink system ids whose commands, setpoints, position and heartbeats the board takes
+    (empty: any ground station's). Ids 2..255: 0 is the broadcast address, never a sender, and 1
+    is the board's own."""
+    if not isinstance(value, list) or len(value) > GCS_SYSIDS_MAX:
+        raise ConfigError(f"{where}: expected a list of at most {GCS_SYSIDS_MAX} system ids (2..255), [] for any "
+                          f"ground station, got {value!r}")
+    ids = tuple(_number(f"{where}[{i}]", v) for i, v in enumerate(value))
+    for i, v in enumerate(ids):
+        if not (v == int(v) and 2 <= v <= 255):
+            raise ConfigError(f"{where}[{i}]: must be a system id, a whole number within 2..255, got {v:g}")
+    ids = tuple(int(v) for v in ids)
+    if len(set(ids)) != len(ids):
+        raise ConfigError(f"{where}: each system id once, got {list(ids)}")
+    return ids
+
+
+gcs_sysids.accepts = f"a list of up to {GCS_SYSIDS_MAX} system ids, 2 to 255 ([]: any)"
+
+
 def pulse_range(where: str, value: Any) -> tuple[int, int]:
     """[min, max] ESC pulse in us: min at zero thrust (and disarmed), max at omega_max; both within one
     400 Hz PWM period (2500 us)."""
@@ -271,6 +295,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "thrust_expo": thrust_expo,
         "spin_min_us": whole_between(500, 2400, "us", off=True),
         "heartbeat_timeout_ms": whole_between(100, 60000, "ms", off=True),
+        "gcs_sysids": gcs_sysids,
         "arm_level_deg": between(0.5, 30.0, "deg"),
         "mode": firmware_mode,
         "tilt_limit_deg": between(1.0, 80.0, "deg"),
@@ -351,6 +376,24 @@ def _read_toml(path: Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
 
 
+_DEFAULTS_READ: dict[tuple, dict[str, Any]] = {}
+
+
+def _read_defaults(path: Path) -> dict[str, Any]:
+    """The bundled defaults, parsed once per version of the file (every load_config reads them;
+    a Monte Carlo or a mutation sweep loads thousands of configs); a copy each time, as the
+    validators may change what they are given."""
+    try:
+        st = path.stat()
+        key = (str(path), st.st_mtime_ns, st.st_size)
+    except OSError:
+        return _read_toml(path)
+    if key not in _DEFAULTS_READ:
+        _DEFAULTS_READ.clear()
+        _DEFAULTS_READ[key] = _read_toml(path)
+    return copy.deepcopy(_DEFAULTS_READ[key])
+
+
 def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, Any]]:
     """{"quad": {...}, "gains": {"smc": {...}}} -> {"quad": {...}, "gains.smc": {...}}."""
     sections: dict[str, dict[str, Any]] = {}
@@ -410,11 +453,20 @@ def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
     fw = cfg["firmware"]
     lo, hi = fw["esc_us"]
-    if fw["spin_min_us"] == 0:           # "off": thrust starts at the lowest pulse, whatever esc_us says
+    spin_min_set = fw["spin_min_us"] != 0
+    if not spin_min_set:                 # "off": thrust starts at the lowest pulse, whatever esc_us says
         fw["spin_min_us"] = lo
     if not lo <= fw["spin_min_us"] < hi:
         raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
-                          f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")
+                          f"esc_us [{lo}, {hi}): the pulse where thrust starts (ArduPilot's MOT_SPIN_MIN)")
+    # ArduPilot refuses to arm with MOT_SPIN_ARM above MOT_SPIN_MIN: ground idle is a spin below
+    # the thrust curve's start, so the spool's ramp from idle to the law's lowest thrust never
+    # drops the pulse. "off" models no dead band (the curve starts at esc_us min): idle's thrust
+    # is then bounded by the weight rule of _check_spool instead.
+    if spin_min_set and fw["idle_us"] > fw["spin_min_us"]:
+        raise ConfigError(f"{origin}: [firmware] idle_us ({fw['idle_us']}) must not be above spin_min_us "
+                          f"({fw['spin_min_us']}): ground idle spins below where thrust starts (ArduPilot's "
+                          "MOT_SPIN_ARM <= MOT_SPIN_MIN); lower idle_us or raise spin_min_us")
     lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
     if not tilt <= lim <= 1.5 * tilt:
         raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "
@@ -463,7 +515,7 @@ def load_config(path: str | Path | None = None) -> Config:
     """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
     default_path = default_config_path()
     merged = {name: _validate_section(name, body, default_path.name)
-              for name, body in _flatten_sections(_read_toml(default_path), default_path.name).items()}
+              for name, body in _flatten_sections(_read_defaults(default_path), default_path.name).items()}
     for name, rec in gain_sections().items():  # every law's defaults, from its registry record
         merged[name] = rec.gains()
     origin = "os4.toml (default)"

@@ -4,6 +4,7 @@
 #include "qg_esc.h"
 #include "qg_loop.h"
 #include "qg_motortest.h"
+#include "qg_esccal.h"
 #include "qg_supervisor.h"
 
 qg_spool_t qg_spool;
@@ -32,11 +33,13 @@ void qg_mix(void)
     if (!qg_armed || !qg_law_valid) {
         if (qg_armed)
             qg_disarm();
-        if (!qg_armed && !(qg_faults_active & DISARM_MASK) && qg_motortest_outputs(us, qg_now_ms)) {
-            qg_esc_write_us(us);          /* a bring-up motor test: one motor, bounded */
+        if (!qg_armed && !(qg_faults_active & DISARM_MASK) &&
+            (qg_esccal_outputs(us, qg_now_ms) || qg_motortest_outputs(us, qg_now_ms))) {
+            qg_esc_write_us(us);          /* an ESC calibration, or a motor test: bounded */
             return;
         }
-        qg_motortest_stop();              /* a fault ends it */
+        qg_esccal_stop();                 /* a fault ends them */
+        qg_motortest_stop();
         qg_esc_off();
         return;
     }
