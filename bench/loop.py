@@ -14,14 +14,16 @@ RATES = (1000, 800, 500, 400, 250, 200)  # tried from the top: a refused rate co
 FLIGHT_RATES = (800, 640, 500, 400, 250, 200, 160, 125)   # flight mode: the full cascade every tick
 
 
-def loop_rows(laws, numerics, seconds: float = 10.0, rates=None, mode: str = "bench") -> list[dict]:
+def loop_rows(laws, numerics, seconds: float = 10.0, rates=None, mode: str = "bench", params=None) -> list[dict]:
+    """params: a configuration file (its [imu] rotation and ESC curve are flown: the rig's chip and
+    ESCs match it), else the bundled one."""
     rows = []
     rates = rates or (FLIGHT_RATES if mode == "flight" else RATES)
     with tempfile.TemporaryDirectory() as tmp:
         for law in laws:
             for numeric in numerics:
                 rate, tried = highest_rate_held(law, numeric, rates=rates, seconds=seconds,
-                                                out=Path(tmp) / f"{law}_{numeric}", mode=mode)
+                                                out=Path(tmp) / f"{law}_{numeric}", mode=mode, params=params)
                 held = tried[-1] if rate else None
                 rows.append({"law": law, "numeric": numeric, "mode": mode, "rate_hz": rate,
                              "refused": [b.rate_hz for b in tried if b.refused],

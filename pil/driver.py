@@ -1016,9 +1016,15 @@ def loop_budget(fw: BuiltFirmware, seconds: float = 10.0) -> LoopBudget:
     `seconds` after arming; the loop's cycle budget per part."""
     from collections import Counter
     import tempfile
+    from quadgen.codegen.model.esc import EscModel
     rate = float(fw.law.ctrl_rate)
-    flight_mode = fw.law.config.firmware["mode"] == "flight"
-    board = flight_board(fw) if flight_mode else Board(fw, bench=True)
+    cfg = fw.law.config
+    flight_mode = cfg.firmware["mode"] == "flight"
+    # the chip mounted and the ESCs curved as the configuration says: the firmware's rotation
+    # and thrust map are what the tick runs, and the rig flies on them
+    mount = cfg.imu["rotation"]
+    esc = EscModel(cfg.firmware["esc_us"], cfg.firmware["spin_min_us"], cfg.firmware["thrust_expo"])
+    board = flight_board(fw, imu_mount=mount, esc=esc) if flight_mode else Board(fw, bench=True, imu_mount=mount, esc=esc)
     try:
         try:
             board.boot_and_arm()

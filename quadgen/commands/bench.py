@@ -97,7 +97,7 @@ def run_other(args) -> int:
         from quadgen.bench.loop import format_loop_rows, loop_rows
         laws = selected_laws(args.law)
         numerics = ("float", "fixed") if args.numeric == "all" else (args.numeric,)
-        rows = loop_rows(laws, numerics, args.seconds, mode=args.mode)
+        rows = loop_rows(laws, numerics, args.seconds, mode=args.mode, params=args.params)
         print(json.dumps(rows, indent=2) if args.json else format_loop_rows(rows, args.seconds))
         return 0
     from quadgen.bench import robustness

@@ -76,3 +76,16 @@ def test_chip_bench_option_with_another_benchmark_is_one_line(capsys, flag):
     assert main(["bench", flag, "--loop"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{flag} is an option of the chip benchmark" in err
+
+
+def test_loop_bench_reads_params(tmp_path, capsys):
+    """--loop builds the firmware of --params (its rotation and ESC curve are flown): a bad file is
+    refused in one line before anything is built."""
+    import re
+    from quadgen.codegen.model.params import default_config_path
+    bad = tmp_path / "bad.toml"
+    bad.write_text(re.sub(r'^rotation = "none"', 'rotation = "yaw_30"', default_config_path().read_text(),
+                          count=1, flags=re.M))
+    assert main(["bench", "--loop", "--law", "smc", "--numeric", "fixed", "--params", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "unknown rotation 'yaw_30'" in err

@@ -68,7 +68,7 @@ def test_chip_registers_of_a_pose_follow_the_datasheet(fw_none):
         board.close()
 
 
-@pytest.mark.parametrize("rotation", ["yaw_180", "roll_180_yaw_45", "roll_90"])
+@pytest.mark.parametrize("rotation", ["yaw_180", "roll_180_yaw_45", "roll_90", "pitch_270"])
 def test_matching_rotation_flies_the_bench_step(tmp_path_factory, rotation):
     from quadgen.pil.driver import run_pil
     fw = firmware(tmp_path_factory, rotation)

@@ -55,6 +55,13 @@ def test_correct_mounting_passes_each_pose(fw):
             assert rc == 0 and f"{pose}: PASS" in out, (pose, out, err)
             board.on_step = hold(board, {})
             board.run_for(1.5)
+        # the live view, nose up: its pitch reads the pose's +25 degrees (the estimator settled)
+        board.on_step = hold(board, POSES["nose-up"][0])
+        board.run_for(2.0)
+        rc, out, err = cli_on_board(board, "imu-check", "--seconds", "2", "--no-reset", "--wait", "30")
+        rows = [r.split() for r in out.splitlines() if r.startswith("roll ")]
+        assert rc == 0 and rows, (out, err)
+        assert float(rows[-1][3]) == pytest.approx(25.0, abs=1.5) and abs(float(rows[-1][1])) < 1.5
     finally:
         board.close()
 
