@@ -19,10 +19,19 @@ def register(sub) -> None:
 
 
 def stdin_line():
-    """A non-blocking check for a line on stdin (Enter), for the wait at the highest pulse; a
-    closed stdin is no confirmation (the wait then runs out)."""
-    import select
+    """A non-blocking check for Enter on the console, for the wait at the highest pulse; a closed
+    stdin is no confirmation (the wait then runs out)."""
     import sys
+    if sys.platform == "win32":                # select() takes no console handle there
+        import msvcrt
+
+        def pressed() -> bool:
+            while msvcrt.kbhit():
+                if msvcrt.getwch() in "\r\n":
+                    return True
+            return False
+        return pressed
+    import select
 
     def ready() -> bool:
         return bool(select.select([sys.stdin], [], [], 0)[0]) and sys.stdin.readline() != ""
