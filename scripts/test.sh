@@ -10,4 +10,6 @@ args=()
 for a in "$@"; do
     if [ "$a" = "--quick" ]; then args+=(-m "not slow"); else args+=("$a"); fi
 done
-exec python -m pytest -q -p no:cacheprovider -n auto --dist loadfile "${args[@]}"
+# --dist loadgroup with tests/conftest.py: a module per worker unless its tests name their own groups,
+# longest first (--no-loadscope-reorder keeps that order)
+exec python -m pytest -q -p no:cacheprovider -n auto --dist loadgroup --no-loadscope-reorder "${args[@]}"

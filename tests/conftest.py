@@ -7,6 +7,37 @@ import pytest
 os.environ.setdefault("QUADGEN_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "quadgen-tests"))
 
 
+# Scheduling on workers (scripts/test.sh: pytest-xdist --dist loadgroup): a module is one unit of
+# work, so its module-scoped boards and builds are made once, unless its tests name a group of their
+# own (@pytest.mark.xdist_group: one booted board's tests, or one long flight) so that two workers
+# share a long file. Units start longest first, as estimated from the marks in seconds on one
+# core (@pytest.mark.long(minutes), slow, other): a long test left for the end would finish the run
+# alone.
+WEIGHT_SLOW, WEIGHT_OTHER = 20, 1
+_GROUP = pytest.StashKey[str]()
+
+
+def _weight(item) -> float:
+    long = item.get_closest_marker("long")
+    if long:
+        return 60.0 * (long.args[0] if long.args else 2)
+    return WEIGHT_SLOW if item.get_closest_marker("slow") else WEIGHT_OTHER
+
+
+@pytest.hookimpl(trylast=True)   # after pytest's own order (module-scoped parameters kept together)
+def pytest_collection_modifyitems(config, items):
+    groups: dict[str, float] = {}
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+        name = "_".join(sorted({str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+                                for m in item.iter_markers("xdist_group")}))
+        item.stash[_GROUP] = name
+        groups[name] = groups.get(name, 0) + _weight(item)
+    items.sort(key=lambda item: -groups[item.stash[_GROUP]])   # stable: each group's own order kept
+
+
+
 @pytest.fixture(scope="session")
 def config():
     from quadgen.codegen.model.params import load_config

@@ -336,6 +336,7 @@ UNCLAMPED_STEP = {"sec": 2, "rsqrt": 1, "sin": 2, "asin": 2, "rsqrt1msq": 1}
 UNCLAMPED_FULL_STEP = {"pid": {"sec": 2, "sin": 2}}
 
 
+@pytest.mark.slow          # a fresh analysis of the law (its emitters, not kept in the cache): 20-30 s
 @pytest.mark.parametrize("name", LAWS)
 def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_table(name):
     """A read without qg_span: the emitter's proven bounds of the stored raw x give x - lo_raw in

@@ -24,7 +24,7 @@ import pytest
 
 from pil_support import require_toolchain
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.long(1)]   # one served board for minutes of wall time
 
 STEP_DEG = 8.0
 BOOT_MATCH_S = 0.2       # the application's start after a host's open vs with no host

@@ -16,6 +16,9 @@ from quadgen.pil.faults import poison_law_memory
 pytestmark = pytest.mark.slow
 
 DEADLINE_S = 0.020
+# the watchdog and all-faults tests: a unit of work of their own on the test workers (each unit
+# builds the module's firmware once, from the build caches)
+RESETS = "pil-failsafes-resets"
 
 
 @pytest.fixture(scope="module")
@@ -74,6 +77,7 @@ def fw_fast(tmp_path_factory):
     return build(tmp_path_factory, numeric="fixed", rate=800.0)
 
 
+@pytest.mark.xdist_group("pil-failsafes-800hz")       # its own firmware: another worker may take it
 @pytest.mark.parametrize("name", ["imu_nack", "sda_held_low", "frozen_data", "whoami_mismatch"])
 def test_imu_fault_disarms_within_20ms_at_800hz(fw_fast, name):
     _fault_disarms_within_20ms(fw_fast, name, " at 800 Hz")
@@ -146,6 +150,7 @@ def test_garbage_flood_on_rx_is_ignored(fw):
         board.close()
 
 
+@pytest.mark.xdist_group(RESETS)
 def test_watchdog_reset_comes_back_disarmed(fw):
     board = armed_board(fw)
     n_texts = len(board.texts())
@@ -172,6 +177,7 @@ def test_watchdog_reset_comes_back_disarmed(fw):
         board.close()
 
 
+@pytest.mark.xdist_group(RESETS)
 def test_loop_never_hangs_under_every_fault_at_once(fw):
     """All bus faults and a flood together: the chip keeps its tick (heartbeats at 1 Hz)."""
     board = armed_board(fw)
@@ -193,6 +199,7 @@ def test_loop_never_hangs_under_every_fault_at_once(fw):
         board.close()
 
 
+@pytest.mark.xdist_group(RESETS)
 def test_lost_loop_tick_is_caught_by_the_real_watchdog(fw):
     """The loop timer's interrupt is switched off in SRAM (TIMSK1 = 0, as a corrupted register
     would): no more ticks, no more wdt_reset(); simavr's own watchdog (60 ms) resets the chip,

@@ -28,8 +28,12 @@ def _tlog_messages(path, kind):
 
 # every law and both back ends at least once; 25 s covers the acquisition, the settling time and
 # the thrust kick at 20 s; the full 60 s once
-@pytest.mark.parametrize("law, numeric, duration", [("smc", "fixed", 60.0), ("smc", "float", 25.0),
-                                                    ("backstepping", "fixed", 25.0), ("fl-lqi", "float", 25.0)])
+# (each flight its own unit of work on the test workers)
+SEED_FLIGHTS = [("smc", "fixed", 60.0), ("smc", "float", 25.0), ("backstepping", "fixed", 25.0), ("fl-lqi", "float", 25.0)]
+
+
+@pytest.mark.parametrize("law, numeric, duration", [pytest.param(*c, marks=[
+    pytest.mark.xdist_group(f"pil-seed-{c[0]}-{c[1]}-{c[2]:g}"), pytest.mark.long(c[2] / 20)]) for c in SEED_FLIGHTS])
 def test_seed_in_pil_tracks_like_sil(tmp_path, law, numeric, duration):
     """The 3-D RMS tracking error, over the whole flight (the 2 m acquisition of the spiral's
     start) and after the settling time (the spiral with the chapter's disturbances), is within 15 %

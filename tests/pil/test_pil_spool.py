@@ -23,7 +23,9 @@ CASES = [(law, numeric, "bench") for law in ("backstepping", "fl-lqi", "smc") fo
 CASES.append(("backstepping", "fixed", "flight"))
 
 
-@pytest.fixture(scope="module", params=CASES, ids=["-".join(c) for c in CASES])
+# one board per case, each its own unit of work on the test workers (its two tests share it)
+@pytest.fixture(scope="module", params=[pytest.param(c, id="-".join(c), marks=[
+    pytest.mark.xdist_group("spool-" + "-".join(c))]) for c in CASES])
 def grounded(request, tmp_path_factory):
     """One booted board per case, armed at zero thrust on the slope; the 10 s on the ground are
     recorded: (board, pulses [n, 4], memory snapshots, spool states seen)."""
@@ -57,6 +59,7 @@ def grounded(request, tmp_path_factory):
         board.close()
 
 
+@pytest.mark.long(1)      # the board's boot and its 10 s on the ground (the fixture)
 def test_armed_at_zero_thrust_the_outputs_stay_at_idle_on_a_slope(grounded):
     board, us, memory, states = grounded
     fw = board.law.config.firmware

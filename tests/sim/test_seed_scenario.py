@@ -19,6 +19,10 @@ def seed_flights(laws):
     return {name: simulate(law, scenario) for name, law in laws.items()}
 
 
+# the other frames' and scenarios' flights per law: a unit of work of their own on the test workers
+OTHER_FLIGHTS = "sim-seed-scenario-other-flights"
+
+
 @pytest.mark.parametrize("law_name", LAWS)
 def test_seed_goal_met(seed_flights, law_name):
     flight = seed_flights[law_name]
@@ -150,6 +154,7 @@ def test_sim_flies_the_seed_at_800_hz(laws):
     assert goal_failures(m) == [] and m["converge_time"] < 10.0
 
 
+@pytest.mark.xdist_group(OTHER_FLIGHTS)
 @pytest.mark.parametrize("law_name", LAWS)
 def test_heavier_frame_flies_the_seed_with_the_default_gains(law_name):
     from quadgen.codegen.laws import build_law
@@ -160,6 +165,7 @@ def test_heavier_frame_flies_the_seed_with_the_default_gains(law_name):
     assert goal_failures(compute_metrics(flight)) == []
 
 
+@pytest.mark.xdist_group(OTHER_FLIGHTS)
 @pytest.mark.parametrize("law_name", LAWS)
 def test_figure8_and_external_gusts_within_goal(laws, law_name):
     law = laws[law_name]

@@ -17,14 +17,24 @@ from quadgen.codegen.sim import simulate
 KNOWN = {("pid", "fixed"): "fixed pid: y RMS 13 % off the simulation's (0.6 mm of 4.6 mm)"}
 
 
+_SIM: dict[str, tuple] = {}
+
+
+def _law_and_sim(name):
+    """The law and the simulator's seed metrics, once per law (both back ends compare with them)."""
+    if name not in _SIM:
+        law = build_law(name, load_config())
+        _SIM[name] = law, compute_metrics(simulate(law, make_scenario("seed")))
+    return _SIM[name]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("numeric", list(TOLERANCE))
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xdist_group(f"sil-seed-{n}")) for n in LAWS])
 def test_sil_seed_rms_matches_sim(name, numeric, tmp_path, request):
     if (name, numeric) in KNOWN:
         request.applymarker(pytest.mark.xfail(strict=True, reason=KNOWN[(name, numeric)]))
-    law, scenario = build_law(name, load_config()), make_scenario("seed")
-    sim = compute_metrics(simulate(law, scenario))
+    (law, sim), scenario = _law_and_sim(name), make_scenario("seed")
     sil = compute_metrics(sil_flight(law, numeric, scenario, tmp_path, sanitize=True))
     for axis in "xyz":
         a, b = sim[f"rms_{axis}"], sil[f"rms_{axis}"]
