@@ -24,15 +24,15 @@ except ImportError:            # Windows: no lock, concurrent builds may analyse
 from quadgen.codegen.sim.native import cache_root
 from quadgen.codegen.emit.fixed import backend as cfixed
 
-# The whole emitter (its instruction walk, rewrites and ranges as well as the fixed back end) and
-# its templates: an edit to any of them invalidates the cached analysis.
+# The whole emitter (its instruction walk, rewrites and ranges as well as the fixed back end), its
+# templates and its verbatim runtime: an edit to any of them invalidates the cached analysis.
 _EMIT = Path(__file__).parent.parent
 
 
 def _code_digest() -> bytes:
     h = hashlib.sha256()
     for path in sorted(_EMIT.rglob("*")):
-        if path.suffix in (".py", ".j2") and "__pycache__" not in path.parts:
+        if path.suffix in (".py", ".j2", ".h", ".inc") and "__pycache__" not in path.parts:
             h.update(str(path.relative_to(_EMIT)).encode() + b"\0" + path.read_bytes())
     from quadgen.codegen.emit.render import override_digest
     h.update(override_digest())  # a user's templates (--templates) replace bundled ones
@@ -42,7 +42,8 @@ def _code_digest() -> bytes:
 def _key(law, step, attitude, banner: str) -> str:
     envelope = ({k: (np.asarray(lo).tolist(), np.asarray(hi).tolist()) for k, (lo, hi) in cfixed.input_ranges(law).items()},
                 sorted(cfixed.difference_ranges(law).items()), [np.asarray(v).tolist() for v in cfixed.output_full_scale(law)],
-                [cfixed.BUDGET, cfixed.UPGRADE_SHARE, cfixed.DOWNGRADE_SLACK, cfixed.TABLE_FLASH, cfixed.FLOAT_OUT_REL])
+                [cfixed.BUDGET, cfixed.UPGRADE_SHARE, cfixed.DOWNGRADE_SLACK, cfixed.TABLE_FLASH, cfixed.FLOAT_OUT_REL,
+                 cfixed.horizon_steps(law)])
     parts = (_code_digest(), repr(step).encode(), repr(attitude).encode(), repr(envelope).encode(),
              repr((law.name, law.command_names, law.memory_names)).encode(), banner.encode())
     return hashlib.sha256(b"\0".join(parts)).hexdigest()[:24]
