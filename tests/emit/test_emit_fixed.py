@@ -386,6 +386,7 @@ def test_a_table_read_of_an_input_drops_its_clamp_only_with_proven_raw_bounds(in
     assert len(em.unclamped) == (0 if clamped else 1)
 
 
+@pytest.mark.slow          # each rate its own analysis of the law (other constants): 20-40 s a case
 @pytest.mark.parametrize("rate", [500.0, 640.0])
 @pytest.mark.parametrize("name", LAWS)
 def test_fixed_c_compiles_for_the_avr_at_the_flight_rates(name, rate, tmp_path):
