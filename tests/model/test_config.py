@@ -134,6 +134,11 @@ FIRMWARE_CASES = [
     ("takeoff_thrust = 0", r"\[firmware\] takeoff_thrust: must be between 0 and 1 \(exclusive\), got 0"),
     ("spool_time_s = 0.01", r"\[firmware\] spool_time_s: must be between 0.05 and 2 s, got 0.01"),
     ("spool_time_s = inf", r"\[firmware\] spool_time_s: must be finite"),
+    ("gcs_sysids = 255", r"\[firmware\] gcs_sysids: expected a list of at most 8 system ids \(2..255\), \[\] for any"),
+    ("gcs_sysids = [255, 1]", r"\[firmware\] gcs_sysids\[1\]: must be a system id, a whole number within 2..255, got 1"),
+    ("gcs_sysids = [0]", r"\[firmware\] gcs_sysids\[0\]: must be a system id, a whole number within 2..255, got 0"),
+    ("gcs_sysids = [245, 245]", r"\[firmware\] gcs_sysids: each system id once, got \[245, 245\]"),
+    ("gcs_sysids = [2, 3, 4, 5, 6, 7, 8, 9, 10]", r"\[firmware\] gcs_sysids: expected a list of at most 8"),
 ]
 
 
@@ -167,10 +172,11 @@ def test_firmware_keys_reach_the_generated_params_header(tmp_path):
     from quadgen.codegen.emit.sources import firmware_macros
     assert dict(firmware_macros(load_config())) == {
         "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
-        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_TILT_LIMIT_DEG": "40.0f", "QG_BENCH_MODE": "1",
+        "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_GCS_SYSIDS_N": "0", "QG_GCS_SYSIDS": "{0}", "QG_ARM_LEVEL_DEG": "5.0f", "QG_TILT_LIMIT_DEG": "40.0f", "QG_BENCH_MODE": "1",
         "QG_POSITION_TIMEOUT_MS": "100", "QG_IDLE_US": "1100", "QG_TAKEOFF_THRUST": "0.05f", "QG_SPOOL_TIME_S": "0.5f"}
     cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"
-                            'mode = "flight"\nposition_timeout_ms = 250\n'))
+                            'mode = "flight"\nposition_timeout_ms = 250\ngcs_sysids = [255, 245]\n'))
     macros = dict(firmware_macros(cfg))
+    assert macros["QG_GCS_SYSIDS_N"] == "2" and macros["QG_GCS_SYSIDS"] == "{255, 245}"
     assert macros["QG_HEARTBEAT_TIMEOUT_MS"] == "0" and macros["QG_OUTER_RATE_HZ"] == "50UL"
     assert macros["QG_BENCH_MODE"] == "0" and macros["QG_POSITION_TIMEOUT_MS"] == "250"

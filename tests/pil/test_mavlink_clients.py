@@ -145,7 +145,8 @@ def _check_modes(text):
     from quadgen.codegen.build.services import CUSTOM_MODES
     assert "MAV Errors: 0" in text
     # modes: only the board's own (MAVProxy names unknown numbers Mode(N)); no ArduCopter name
-    shown = set(re.findall(r"(\S+)> ", text)) - {"MAV"}      # MAV>: its prompt before a heartbeat
+    # its prompt ("MAV>" before a heartbeat) may follow another line's text without a line break
+    shown = set(re.findall(r"(Mode\(\d+\)|[A-Z][A-Z_]*)> ", text)) - {"MAV"}
     assert shown and shown <= {f"Mode({v})" for v in CUSTOM_MODES.values()}, shown
     acm = set(mavutil.mode_mapping_acm.values())
     assert not {w for w in re.findall(r"\b[A-Z_]{3,}\b", text) if w in acm}
