@@ -8,6 +8,7 @@ schema validates its section.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import math
@@ -258,6 +259,17 @@ def pulse_range(where: str, value: Any) -> tuple[int, int]:
     return lo, hi
 
 
+def templates_folder(where: str, value: Any) -> str:
+    """A folder of the user's templates, relative to the config file ("": the bundled ones only);
+    load_config resolves it and checks its templates."""
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a folder name in quotes, for example \"templates\", got {value!r}")
+    return value
+
+
+templates_folder.accepts = 'a folder, relative to the config file ("": the bundled templates only)'
+
+
 # section -> key -> validator. The gain tables "gains.<law>" are the registry's (gain_sections()).
 SCHEMA: dict[str, dict[str, Validator]] = {
     "quad": {**{key: positive for key in QUAD_KEYS}, "frame": frame_name},
@@ -295,6 +307,7 @@ SCHEMA: dict[str, dict[str, Validator]] = {
         "takeoff_thrust": unit_interval,
         "spool_time_s": between(0.05, 2.0, "s"),
     },
+    "emit": {"templates": templates_folder},
     "envelope": {
         "max_rate": positive,
         "max_pos_error": positive,
@@ -317,6 +330,7 @@ class Config:
     estimator: dict[str, Any]
     firmware: dict[str, Any]
     imu: dict[str, Any] = dataclasses.field(default_factory=lambda: {"rotation": "none"})
+    emit: dict[str, Any] = dataclasses.field(default_factory=lambda: {"templates": ""})  # templates: a checked absolute folder or ""
     source: str = "os4.toml (default)"
     frame: str = DEFAULT_FRAME   # [quad] frame: a key of quadgen.codegen.model.FRAMES
 
@@ -360,6 +374,24 @@ def _read_toml(path: Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+
+
+_DEFAULTS_READ: dict[tuple, dict[str, Any]] = {}
+
+
+def _read_defaults(path: Path) -> dict[str, Any]:
+    """The bundled defaults, parsed once per version of the file (every load_config reads them;
+    a Monte Carlo or a mutation sweep loads thousands of configs); a copy each time, as the
+    validators may change what they are given."""
+    try:
+        st = path.stat()
+        key = (str(path), st.st_mtime_ns, st.st_size)
+    except OSError:
+        return _read_toml(path)
+    if key not in _DEFAULTS_READ:
+        _DEFAULTS_READ.clear()
+        _DEFAULTS_READ[key] = _read_toml(path)
+    return copy.deepcopy(_DEFAULTS_READ[key])
 
 
 def _flatten_sections(raw: dict[str, Any], origin: str) -> dict[str, dict[str, Any]]:
@@ -421,11 +453,20 @@ def _check_firmware(cfg: dict[str, dict[str, Any]], origin: str) -> None:
     # acquisition reaches 37 deg with backstepping) and within the estimator's range (1.5 x the clamp)
     fw = cfg["firmware"]
     lo, hi = fw["esc_us"]
-    if fw["spin_min_us"] == 0:           # "off": thrust starts at the lowest pulse, whatever esc_us says
+    spin_min_set = fw["spin_min_us"] != 0
+    if not spin_min_set:                 # "off": thrust starts at the lowest pulse, whatever esc_us says
         fw["spin_min_us"] = lo
     if not lo <= fw["spin_min_us"] < hi:
         raise ConfigError(f"{origin}: [firmware] spin_min_us ({fw['spin_min_us']}) must be inside the ESC range "
-                          f"esc_us [{lo}, {hi}): the pulse where the motors start turning (ArduPilot's MOT_SPIN_MIN)")
+                          f"esc_us [{lo}, {hi}): the pulse where thrust starts (ArduPilot's MOT_SPIN_MIN)")
+    # ArduPilot refuses to arm with MOT_SPIN_ARM above MOT_SPIN_MIN: ground idle is a spin below
+    # the thrust curve's start, so the spool's ramp from idle to the law's lowest thrust never
+    # drops the pulse. "off" models no dead band (the curve starts at esc_us min): idle's thrust
+    # is then bounded by the weight rule of _check_spool instead.
+    if spin_min_set and fw["idle_us"] > fw["spin_min_us"]:
+        raise ConfigError(f"{origin}: [firmware] idle_us ({fw['idle_us']}) must not be above spin_min_us "
+                          f"({fw['spin_min_us']}): ground idle spins below where thrust starts (ArduPilot's "
+                          "MOT_SPIN_ARM <= MOT_SPIN_MIN); lower idle_us or raise spin_min_us")
     lim, tilt = cfg["firmware"]["tilt_limit_deg"], cfg["controller"]["max_tilt_deg"]
     if not tilt <= lim <= 1.5 * tilt:
         raise ConfigError(f"{origin}: [firmware] tilt_limit_deg ({lim:g}) must be between [controller] max_tilt_deg "
@@ -474,7 +515,7 @@ def load_config(path: str | Path | None = None) -> Config:
     """Load the bundled defaults, overlaid by `path` if given. Raises ConfigError."""
     default_path = default_config_path()
     merged = {name: _validate_section(name, body, default_path.name)
-              for name, body in _flatten_sections(_read_toml(default_path), default_path.name).items()}
+              for name, body in _flatten_sections(_read_defaults(default_path), default_path.name).items()}
     for name, rec in gain_sections().items():  # every law's defaults, from its registry record
         merged[name] = rec.gains()
     origin = "os4.toml (default)"
@@ -489,6 +530,12 @@ def load_config(path: str | Path | None = None) -> Config:
                 raise ConfigError(f"{origin}: [quad] is missing key {key!r}; every vehicle needs {', '.join(QUAD_KEYS)}")
         for name, body in user.items():
             merged.setdefault(name, {}).update(_validate_section(name, body, origin))
+        folder = user.get("emit", {}).get("templates")
+        if folder:  # relative to the config file; checked as --templates is
+            from quadgen.codegen.emit.render import check_templates
+            resolved = (path.parent / folder).resolve()
+            check_templates(resolved, f"{origin}: [emit] templates {folder!r} ({resolved})")
+            merged["emit"]["templates"] = str(resolved)
     _check_consistency(merged, origin)
     _check_estimator(merged, origin)
     _check_firmware(merged, origin)
@@ -504,6 +551,7 @@ def load_config(path: str | Path | None = None) -> Config:
         estimator=merged["estimator"],
         firmware=merged["firmware"],
         imu=merged["imu"],
+        emit=merged["emit"],
         source=str(path) if path is not None else origin,
         frame=frame,
     )

@@ -8,6 +8,7 @@
 #include "qg_loop.h"
 #include "qg_mavparam.h"
 #include "qg_motortest.h"
+#include "qg_esccal.h"
 #include "qg_ratecheck.h"
 #include "qg_schedule.h"
 #include "qg_telemetry.h"
@@ -17,6 +18,7 @@
 
 #define CMD_ARM_DISARM 400          /* MAV_CMD_COMPONENT_ARM_DISARM */
 #define CMD_DO_MOTOR_TEST 209       /* one motor, disarmed, bounded (qg_motortest.c) */
+#define CMD_PREFLIGHT_CALIBRATION 241   /* param7 = 1: ESC calibration (qg_esccal.c) */
 
 uint8_t qg_armed;
 uint32_t qg_faults_active, qg_faults_latched, qg_faults_boot;
@@ -72,7 +74,7 @@ uint8_t qg_armable(void)
 {
     uint8_t ok = qg_running && qg_check_state == CK_DONE && qg_tlm_available && qg_tlm.thrust == 0.0f &&
                  !qg_estimator_beyond_limit(&qg_est, &qg_settings.arm_level) && qg_level_state != LV_MEASURING &&
-                 !(qg_faults_active & DISARM_MASK);
+                 !(qg_faults_active & DISARM_MASK) && qg_esccal_state(qg_now_ms) == QG_ESCCAL_OFF;
     if (qg_settings.hb_timeout_ms)
         ok = ok && qg_tlm.hb_seen;
 #if !QG_BENCH_MODE
@@ -125,7 +127,13 @@ void qg_supervisor_commands(void)
         qg_tlm.motor_test_request = 0;
         qg_queue_ack(CMD_DO_MOTOR_TEST, qg_motortest_start(qg_tlm.motor_test[0], qg_tlm.motor_test[1],
                                                            qg_tlm.motor_test[2], qg_tlm.motor_test[3],
-                                                           qg_armed || !qg_running, qg_now_ms));
+                                                           qg_armed || !qg_running ||
+                                                           qg_esccal_state(qg_now_ms) != QG_ESCCAL_OFF, qg_now_ms));
+    }
+    if (qg_tlm.esc_cal_request) {
+        uint8_t confirm = qg_tlm.esc_cal_request == 2;
+        qg_tlm.esc_cal_request = 0;
+        qg_queue_ack(CMD_PREFLIGHT_CALIBRATION, qg_esccal_request(confirm, qg_armed || !qg_running, qg_now_ms));
     }
 }
 
