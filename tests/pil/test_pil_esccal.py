@@ -61,6 +61,7 @@ def test_max_until_confirmed_then_min_and_disarmed(fw):
         board.close()
 
 
+@pytest.mark.long(1)      # the board's boot and its 15 s wait at the highest pulse
 def test_no_confirmation_is_min_after_the_wait_and_a_late_one_is_refused(fw):
     from quadgen.host.esccal import WAIT_S, esc_calibration_command
     lo, hi = fw.law.config.firmware["esc_us"]

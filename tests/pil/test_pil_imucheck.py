@@ -47,6 +47,7 @@ def check(board, pose):
     return cli_on_board(board, "imu-check", "--pose", pose, "--seconds", "10", "--no-reset", "--wait", "30")
 
 
+@pytest.mark.long(1)      # one board, four runs of the command
 def test_correct_mounting_passes_each_pose(fw):
     board = props_off_board(fw, auto_reset=False)
     try:
