@@ -42,11 +42,11 @@ def _board(fw, capture):
     return board
 
 
-def _board_frames(capture):
-    """The board's messages in its UART capture (every byte it sent), the scan's statistics, the
-    capture's length and where its last whole frame ends."""
+def _board_frames(capture, size=None):
+    """The board's messages in its UART capture (every byte it sent; its first `size` bytes), the
+    scan's statistics, the length read and where its last whole frame ends."""
     from quadgen.host.mavstream import scan_bytes
-    data = capture.read_bytes()
+    data = capture.read_bytes()[:size]
     frames, stats = scan_bytes(data)
     return [f.msg for f in frames], stats, len(data), (frames[-1].offset + len(frames[-1].raw) if frames else 0)
 
@@ -61,11 +61,12 @@ def _named(msgs, name, a, b):
     return [m.value for m in msgs[a:b] if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name]
 
 
-def _mavproxy_session(pty, n_params, step, budget, tmp_path, capture) -> str:
+def _mavproxy_session(pty, n_params, step, budget, tmp_path, capture) -> tuple[str, int]:
     """MAVProxy on `pty`: detect, fetch every parameter, set one and read it back, arm, disarm,
-    then on until the board's capture holds its overrun count after the disarm; `step()` lets the
-    board run a little, `budget` is how many steps a reply may take. Returns MAVProxy's output;
-    its telemetry log is tmp_path/mav.tlog."""
+    then on until the board's capture holds its overrun count after the disarm and three of its
+    longest-tick figures since the download; `step()` lets the board run a little, `budget` is how
+    many steps a reply may take. Returns MAVProxy's output and the capture's length when MAVProxy
+    stopped; its telemetry log is tmp_path/mav.tlog."""
     exe = os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
     if not os.path.exists(exe):
         pytest.skip("MAVProxy is not installed (pip install -e '.[test]')")
@@ -130,14 +131,16 @@ def _mavproxy_session(pty, n_params, step, budget, tmp_path, capture) -> str:
         until(r"MAV Errors: \d+", 0.4, n)
         for _ in range(budget):
             msgs = _board_frames(capture)[0]
-            if _named(msgs, "ovr", _session_span(msgs)[1], len(msgs)):
+            first, last = _session_span(msgs)
+            if _named(msgs, "ovr", last, len(msgs)) and len(_named(msgs, "loop_us", first, len(msgs))) >= 3:
                 break
             step()
     finally:
+        size = capture.stat().st_size if capture.exists() else 0
         mp.kill()
         mp.wait(timeout=30)
     assert not [ln for ln in out if "Failed to set" in ln]
-    return "\n".join(out)
+    return "\n".join(out), size
 
 
 def _check_modes(text):
@@ -152,10 +155,11 @@ def _check_modes(text):
     assert not {w for w in re.findall(r"\b[A-Z_]{3,}\b", text) if w in acm}
 
 
-def _check_link(tlog, capture, rate_hz):
+def _check_link(tlog, capture, size, rate_hz):
     """Both sides of the set from their own records: MAVProxy's PARAM_SET (its .tlog) and the
-    board's PARAM_VALUE (its UART capture); the board's own loop figures over the session: no
-    overrun, the longest tick (each 200 ms) within the start-up check's budget."""
+    board's PARAM_VALUE (its UART capture up to `size`, MAVProxy's end); the board's own loop
+    figures over the session: no overrun, the longest tick (each 200 ms) within the start-up
+    check's budget."""
     from pymavlink import mavutil
     from quadgen.codegen.build.platform import platform_default
     log = mavutil.mavlink_connection(str(tlog))
@@ -163,15 +167,15 @@ def _check_link(tlog, capture, rate_hz):
     while (m := log.recv_match(type="PARAM_SET")) is not None:
         sets.append((m.get_srcSystem(), m.param_id, m.param_value))
     assert sets and set(sets) == {(255, "FW_ARM_LEVEL", 6.5)}
-    msgs, stats, size, end = _board_frames(capture)
-    # every byte in a good frame but a frame the run's end cut (the serve's Ctrl-C comes at any byte)
+    msgs, stats, size, end = _board_frames(capture, size)
+    # every byte in a good frame but a frame cut where MAVProxy stopped
     assert stats.drops == 0 and stats.skipped_bytes == size - end and stats.bad <= 1
     answers = [m.param_value for m in msgs if m.get_type() == "PARAM_VALUE" and m.param_id == "FW_ARM_LEVEL"]
     assert 6.5 in answers and answers[-1] == 6.5
     # ovr counts every overrun since the boot: one value after the session covers all of it
     first, last = _session_span(msgs)
     assert _named(msgs, "ovr", last, len(msgs)) and set(_named(msgs, "ovr", 0, len(msgs))) == {0.0}
-    loop_us = _named(msgs, "loop_us", first, last)
+    loop_us = _named(msgs, "loop_us", first, len(msgs))
     assert len(loop_us) >= 3
     assert max(loop_us) <= platform_default("QG_LOOP_BUDGET_PCT") / 100 * 1e6 / rate_hz
 
@@ -181,12 +185,12 @@ def test_mavproxy_detects_downloads_sets_arms_and_disarms(fw, tmp_path):
     capture = tmp_path / "uart.raw"
     board = _board(fw, capture)
     try:
-        text = _mavproxy_session(board.harness.pty, len(param_table(fw.law)), lambda: board.run_for(0.05), 120,
-                                 tmp_path / "mavproxy", capture)
+        text, size = _mavproxy_session(board.harness.pty, len(param_table(fw.law)), lambda: board.run_for(0.05), 120,
+                                       tmp_path / "mavproxy", capture)
     finally:
         board.close()
     _check_modes(text)
-    _check_link(tmp_path / "mavproxy" / "mav.tlog", capture, fw.rate_hz)
+    _check_link(tmp_path / "mavproxy" / "mav.tlog", capture, size, fw.rate_hz)
 
 
 def test_mavproxy_against_quadgen_pil_serve(fw, tmp_path):
@@ -209,8 +213,9 @@ def test_mavproxy_against_quadgen_pil_serve(fw, tmp_path):
             time.sleep(0.1)
         assert any("application started" in ln for ln in err), err
         # the served board keeps the wall clock's pace at most: a reply may take 60 s of wall time
-        text = _mavproxy_session(pty, len(param_table(fw.law)), lambda: time.sleep(0.05), 1200,
-                                 tmp_path / "mavproxy", out / f"{fw.law.name}_float_serve.uart.raw")
+        capture = out / f"{fw.law.name}_float_serve.uart.raw"
+        text, size = _mavproxy_session(pty, len(param_table(fw.law)), lambda: time.sleep(0.05), 1200,
+                                       tmp_path / "mavproxy", capture)
         serve.send_signal(signal.SIGINT)
         facts_line = serve.stdout.read()
         assert serve.wait(timeout=120) == 0, err
@@ -221,7 +226,7 @@ def test_mavproxy_against_quadgen_pil_serve(fw, tmp_path):
     assert "Ctrl-C" in facts_line
     _check_modes(text)
     rate = float(next(re.search(r", ([0-9.]+) Hz\)", ln).group(1) for ln in err if ln.startswith("PIL board (")))
-    _check_link(tmp_path / "mavproxy" / "mav.tlog", out / f"{fw.law.name}_float_serve.uart.raw", rate)
+    _check_link(tmp_path / "mavproxy" / "mav.tlog", capture, size, rate)
 
 
 def test_mavutil_with_system_id_245_arms_and_disarms(fw, tmp_path):
