@@ -471,10 +471,10 @@ def test_24_bit_products_stay_within_the_bounds_the_emitter_states(tmp_path):
     import subprocess
     from fractions import Fraction
 
+    from quadgen.codegen.emit.fixed.backend import runtime_file
     from quadgen.codegen.emit.fixed.ops import MUL24_DROP
-    from quadgen.codegen.emit.render import render
 
-    (tmp_path / "qg_fixed.h").write_text(render("qg_fixed.h.j2", banner="test"))
+    (tmp_path / "qg_fixed.h").write_text(runtime_file("qg_fixed.h"))
     (tmp_path / "main.c").write_text(MUL24_MAIN)
     exe = _host_build([tmp_path / "main.c"], tmp_path)
     gen = np.random.default_rng(11)
@@ -523,8 +523,8 @@ def test_int16_signals_are_computed_in_16_bits_within_their_stated_bound(tmp_pat
     import casadi as ca
 
     from quadgen.codegen.emit.fixed.ops import FixedEmitter, TableBank
+    from quadgen.codegen.emit.fixed.backend import runtime_file
     from quadgen.codegen.emit.fixed.qformat import frac_bits
-    from quadgen.codegen.emit.render import render
     from quadgen.codegen.emit.walk import Op, Output, walk
 
     x = ca.SX.sym("x", 2)
@@ -543,7 +543,7 @@ def test_int16_signals_are_computed_in_16_bits_within_their_stated_bound(tmp_pat
     assert len(int16_lines) >= 5
     assert any(" ? " in ln for ln in short.lines if ln.startswith("const int16_t"))  # a clamp in 16 bits
     assert any("QG_ASR16(" in ln for ln in int16_lines)                             # an int16 add aligned
-    (tmp_path / "qg_fixed.h").write_text(render("qg_fixed.h.j2", banner="test"))
+    (tmp_path / "qg_fixed.h").write_text(runtime_file("qg_fixed.h"))
     body = "\n".join("        " + ln for ln in short.lines)
     (tmp_path / "main.c").write_text(INT16_MAIN.replace("@BODY@", body).replace("@OUT@", out.name))
     exe = _host_build([tmp_path / "main.c"], tmp_path)
