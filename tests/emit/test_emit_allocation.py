@@ -194,3 +194,14 @@ def test_int16_values_over_the_bound_are_dropped_then_settled():
     penalty = lambda levels, narrow: 1.0 if len(narrow) == 2 else 0.0  # noqa: E731
     assert allocation._settle(dict(GREEDY), frozenset({10, 11}), [10, 11], _emitted(penalty), ALLOW) == frozenset({10})
 
+
+
+def test_the_solver_cannot_write_into_a_commands_stdout():
+    """HiGHS writes some diagnostics from C++ to file descriptor 1, past sys.stdout, which broke
+    `quadgen bench --json`: while the solver runs, fd 1 is stderr; after it, stdout again."""
+    import subprocess
+    import sys
+    code = ("import os\nfrom quadgen.codegen.emit.fixed.allocation import _stdout_to_stderr\n"
+            "with _stdout_to_stderr():\n    os.write(1, b'solver says\\n')\nprint('json')\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and p.stdout == "json\n" and p.stderr == "solver says\n"

@@ -14,6 +14,9 @@ measured effect on the bounds and its estimated saving, the solution settled by 
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from typing import Callable
 
 import numpy as np
@@ -31,6 +34,22 @@ Emitted = Callable[[dict[int, int], frozenset[int]], "tuple[np.ndarray, bool, in
 SHORT = -1  # the choice "this value is an int16 signal" (FixedEmitter's `narrow`)
 SETTLE_PASSES = 8  # passes of single moves over the candidates at most (each ~85 emissions,
                    # ~0.8 s; the three laws settle in 2-4)
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr():
+    """HiGHS (inside scipy's milp) writes some diagnostics to the process's stdout from C++, past
+    sys.stdout: point file descriptor 1 at stderr meanwhile, so a command's stdout (`quadgen bench
+    --json`) stays its own."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allow: np.ndarray,
@@ -68,8 +87,9 @@ def cheapest(levels: dict[int, int], products: list[int], emitted: Emitted, allo
     start = None
     for margin in MARGINS:
         room = np.maximum(margin * allow - ref, 0.0)  # the greedy allocation stays a solution
-        res = milp(cycles, integrality=np.ones(len(choices)), bounds=Bounds(0, 1),
-                   constraints=[*constraints, LinearConstraint(effect, -np.inf, room)])
+        with _stdout_to_stderr():
+            res = milp(cycles, integrality=np.ones(len(choices)), bounds=Bounds(0, 1),
+                       constraints=[*constraints, LinearConstraint(effect, -np.inf, room)])
         if res.x is None or res.fun > -MIN_GAIN:
             break
         picked = [choices[j] for j in range(len(choices)) if res.x[j] > 0.5]
