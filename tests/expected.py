@@ -14,3 +14,14 @@ def second_order(t, zeta, wn, amp=1.0, gain=1.0, start=0.0):
     phi = math.acos(zeta)
     s = 1 - np.exp(-zeta * wn * t) / math.sqrt(1 - zeta**2) * np.sin(wd * t + phi)
     return start + amp * gain * s
+
+
+def crc8(data: bytes) -> int:
+    """CRC-8, polynomial x^8 + x^2 + x + 1 (0x07), initial 0, MSB first, no final XOR (the catalogue's
+    CRC-8/SMBUS, check value 0xF4): the EEPROM records' (avr-libc's _crc8_ccitt_update)."""
+    c = 0
+    for b in data:
+        c ^= b
+        for _ in range(8):
+            c = ((c << 1) ^ 0x07) & 0xFF if c & 0x80 else (c << 1) & 0xFF
+    return c

@@ -1,15 +1,11 @@
-/* The EEPROM records: the level calibration and the parameters. See qg_store.h. */
+/* The EEPROM records in the chip: the level calibration and the parameters. See qg_store.h;
+ * their bytes: qg_record.c. */
 #include "qg_store.h"
 
 #include <avr/eeprom.h>
 #include <string.h>
-#include <util/crc16.h>
 
-#define REC_MAGIC 0x51             /* 'Q': a new chip reads 0xFF */
-#define REC_VERSION 1
 #define REC_EE ((uint8_t *)QG_STORE_ADDR)
-#define PAR_MAGIC 0x50             /* 'P' */
-#define PAR_VERSION 1
 #define PAR_EE ((uint8_t *)QG_STORE_PARAM_ADDR)
 
 #define STEPS (QG_STORE_SIZE + 1)    /* the magic cleared, bytes 1.., the magic */
@@ -22,43 +18,16 @@ static uint8_t ee_step = IDLE;           /* the next step (read by name in the P
 static uint8_t par_image[QG_STORE_PARAM_SIZE];
 static uint8_t par_step = PAR_IDLE;      /* the parameter record's, after the level record's */
 
-/* CRC-8, polynomial 0x07, initial 0 (avr-libc's _crc8_ccitt_update) */
-static uint8_t crc8(const uint8_t *p, uint8_t n)
-{
-    uint8_t c = 0;
-    while (n--)
-        c = _crc8_ccitt_update(c, *p++);
-    return c;
-}
-
 uint8_t qg_store_load(int16_t off[3])
 {
-    uint8_t r[QG_STORE_SIZE], i;
-    int16_t v[3];
+    uint8_t r[QG_STORE_SIZE];
     eeprom_read_block(r, REC_EE, sizeof r);
-    if (r[0] != REC_MAGIC || r[1] != REC_VERSION || r[2] != QG_MPU_ACCEL_FS ||
-        crc8(r, QG_STORE_SIZE - 1) != r[QG_STORE_SIZE - 1])
-        return 0;
-    for (i = 0; i < 3; i++) {
-        v[i] = (int16_t)((uint16_t)r[3 + 2 * i] | ((uint16_t)r[4 + 2 * i] << 8));
-        if (v[i] > QG_LEVEL_MAX_COUNTS || v[i] < -QG_LEVEL_MAX_COUNTS)
-            return 0;
-    }
-    memcpy(off, v, sizeof v);
-    return 1;
+    return qg_level_record_read(r, off);
 }
 
 void qg_store_save(const int16_t off[3])
 {
-    uint8_t i;
-    image[0] = REC_MAGIC;
-    image[1] = REC_VERSION;
-    image[2] = QG_MPU_ACCEL_FS;
-    for (i = 0; i < 3; i++) {
-        image[3 + 2 * i] = (uint8_t)((uint16_t)off[i] & 0xFF);
-        image[4 + 2 * i] = (uint8_t)((uint16_t)off[i] >> 8);
-    }
-    image[QG_STORE_SIZE - 1] = crc8(image, QG_STORE_SIZE - 1);
+    qg_level_record(image, off);
     ee_step = 0;
 }
 
@@ -66,20 +35,12 @@ uint8_t qg_store_load_params(float v[QG_PW_STORED])
 {
     uint8_t r[QG_STORE_PARAM_SIZE];
     eeprom_read_block(r, PAR_EE, sizeof r);
-    if (r[0] != PAR_MAGIC || r[1] != PAR_VERSION || r[2] != QG_PARAM_LAYOUT ||
-        crc8(r, QG_STORE_PARAM_SIZE - 1) != r[QG_STORE_PARAM_SIZE - 1])
-        return 0;
-    memcpy(v, &r[3], QG_PW_STORED * sizeof(float));   /* AVR floats: IEEE 754, little-endian */
-    return 1;
+    return qg_param_record_read(r, v);
 }
 
 void qg_store_save_params(const float v[QG_PW_STORED])
 {
-    par_image[0] = PAR_MAGIC;
-    par_image[1] = PAR_VERSION;
-    par_image[2] = QG_PARAM_LAYOUT;
-    memcpy(&par_image[3], v, QG_PW_STORED * sizeof(float));
-    par_image[QG_STORE_PARAM_SIZE - 1] = crc8(par_image, QG_STORE_PARAM_SIZE - 1);
+    qg_param_record(par_image, v);
     par_step = 0;
 }
 

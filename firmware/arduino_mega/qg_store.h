@@ -9,15 +9,10 @@
 
 #include <stdint.h>
 
-#include "qg_platform_config.h"
-#include "qg_mav_gen.h"
+#include "qg_record.h"
 
 #define QG_STORE_ADDR 0            /* EEPROM byte address of the record */
-#define QG_STORE_SIZE 10           /* magic, version, full scale, x y z (int16 LE), CRC-8 */
 #define QG_STORE_PARAM_ADDR (QG_STORE_ADDR + QG_STORE_SIZE)   /* the parameter record, next to it */
-#define QG_STORE_PARAM_SIZE (3 + 4 * QG_PW_STORED + 1)   /* magic, version, layout, floats (LE), CRC-8 */
-/* the level calibration's limit: an offset beyond 1/8 g is a tilted rig, not a bias */
-#define QG_LEVEL_MAX_COUNTS (2048L >> QG_MPU_ACCEL_FS)
 
 enum { QG_STORE_IDLE, QG_STORE_WROTE, QG_STORE_DONE, QG_STORE_PARAM_DONE };
 

@@ -3,6 +3,7 @@
 #include "qg_platform_config.h"
 #include "qg_estimator.h"
 #include "qg_mav_gen.h"
+#include "qg_mavframe.h"
 #include "qg_mavparam.h"
 #include "qg_platform.h"
 
@@ -12,16 +13,14 @@
 #include <math.h>
 #include <string.h>
 #include <util/atomic.h>
-#include <util/crc16.h>
 
 qg_tlm_t qg_tlm;
 
 static volatile uint8_t tx_buf[QG_TX_RING];
 static volatile uint16_t tx_head, tx_tail;    /* head: next write (loop), tail: next send (ISR) */
-static volatile uint8_t rx_buf[QG_RX_RING];
-static volatile uint8_t rx_head, rx_tail;      /* head: next write (ISR); tail: the oldest byte kept */
-static uint8_t rx_scan;                        /* next byte to frame (background): tail..scan is the
-                                                  frame in progress, kept to rescan if it fails */
+volatile uint8_t qg_rx_buf[QG_RX_RING];   /* the RX ring (qg_mavframe.h) */
+volatile uint8_t qg_rx_head, qg_rx_tail;
+uint8_t qg_rx_scan;
 
 ISR(USART0_UDRE_vect)
 {
@@ -37,8 +36,8 @@ ISR(USART0_UDRE_vect)
  * the middle of a "frame" means the parser locked onto garbage (say a bogus start byte with
  * length 255 that would swallow the next real frames): it is reset at that byte. */
 unsigned long millis(void);               /* Arduino core (Timer0) */
-static volatile uint8_t rx_gap_at;       /* ring index of the first byte after a silence */
-static volatile uint8_t rx_gap;          /* ... not reached by the framer yet */
+volatile uint8_t qg_rx_gap_at;
+volatile uint8_t qg_rx_gap;
 static volatile uint32_t rx_last_ms;
 #if !QG_BENCH_MODE
 /* Flight mode: when each MAVLink v2 start byte (0xFD) arrived (the platform's clock), by its ring
@@ -52,37 +51,37 @@ static volatile uint32_t stx_clock[STX_SLOTS];
 ISR(USART0_RX_vect)
 {
     uint8_t b = UDR0;
-    uint8_t next = (uint8_t)((rx_head + 1) & (QG_RX_RING - 1));
+    uint8_t next = (uint8_t)((qg_rx_head + 1) & (QG_RX_RING - 1));
     uint32_t now = millis();
-    if (next == rx_tail) {
+    if (next == qg_rx_tail) {
         qg_tlm.rx_overflow++;
         return;
     }
     if (now - rx_last_ms >= QG_RX_GAP_MS) {
-        rx_gap_at = rx_head;
-        rx_gap = 1;
+        qg_rx_gap_at = qg_rx_head;
+        qg_rx_gap = 1;
     }
     rx_last_ms = now;
-    rx_buf[rx_head] = b;
+    qg_rx_buf[qg_rx_head] = b;
 #if !QG_BENCH_MODE
     if (b == 0xFD) {                      /* MAVLink v2 start marker */
         uint8_t k = stx_next;
-        stx_index[k] = rx_head;
+        stx_index[k] = qg_rx_head;
         stx_clock[k] = qg_tlm_clock();
         stx_next = (uint8_t)((k + 1) & (STX_SLOTS - 1));
     }
 #endif
-    rx_head = next;
+    qg_rx_head = next;
 }
 
 uint8_t qg_tlm_rx_pending(void)
 {
-    return rx_head != rx_scan;
+    return qg_rx_head != qg_rx_scan;
 }
 
 uint8_t qg_tlm_rx_due(void)
 {
-    uint8_t n = (uint8_t)((rx_head - rx_scan) & (QG_RX_RING - 1));
+    uint8_t n = (uint8_t)((qg_rx_head - qg_rx_scan) & (QG_RX_RING - 1));
     uint32_t last;
     if (n == 0)
         return 0;
@@ -129,17 +128,11 @@ static void uart_init(void)
     UCSR0B = (1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0);
 }
 
-#if defined(__has_include)
-#if __has_include("mavlink/common/mavlink.h")
-#define QG_HAVE_MAVLINK 1
-#endif
-#endif
-
 #ifndef QG_HAVE_MAVLINK
 #warning "MAVLink headers not generated (run quadgen.codegen.build.platform.prepare_sketch): no telemetry, arming impossible"
 const uint8_t qg_tlm_available = 0;
 void qg_tlm_init(void) { memset(&qg_tlm, 0, sizeof qg_tlm); uart_init(); }
-void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; rx_tail = rx_scan = rx_head; }
+void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms) { (void)max_bytes; (void)now_ms; qg_rx_tail = qg_rx_scan = qg_rx_head; }
 uint8_t qg_tlm_heartbeat(uint8_t a, uint32_t m, uint32_t f, uint32_t ms) { (void)a; (void)m; (void)f; (void)ms; return 0; }
 uint8_t qg_tlm_attitude(uint32_t ms, const float att[3], const float r[3]) { (void)ms; (void)att; (void)r; return 0; }
 void qg_tlm_say_interval_refused(void) {}
@@ -155,84 +148,9 @@ uint8_t qg_tlm_local_position(uint32_t ms, const float p[6]) { (void)ms; (void)p
 uint8_t qg_tlm_position_target(uint32_t ms, const float r[12]) { (void)ms; (void)r; return 0; }
 #else
 
-#define MAVLINK_COMM_NUM_BUFFERS 1
-#define MAVLINK_GET_MSG_ENTRY 1
-#define MAVLINK_NO_SIGNATURE_CHECK 1
-#define MAVLINK_NO_SIGN_PACKET 1
-#include "mavlink/mavlink_types.h"
-static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid);
-#include "mavlink/common/mavlink.h"
-
 const uint8_t qg_tlm_available = 1;
 
-/* Only the messages this firmware sends or accepts (the full common.xml table would cost
- * about 2 kB of RAM on the AVR). A frame of another id cannot be checked (its CRC_EXTRA is not
- * here): it is counted apart (rx_frames_unknown), not as a corrupt frame, and ignored. */
-#define QG_ENTRY(NAME, TS, TC) {MAVLINK_MSG_ID_##NAME, MAVLINK_MSG_ID_##NAME##_CRC, \
-    MAVLINK_MSG_ID_##NAME##_MIN_LEN, MAVLINK_MSG_ID_##NAME##_LEN, 0, TS, TC}
-static const mavlink_msg_entry_t entries[] = {
-    QG_ENTRY(HEARTBEAT, 0, 0),
-    QG_ENTRY(SYS_STATUS, 0, 0),
-    QG_ENTRY(ATTITUDE, 0, 0),
-    QG_ENTRY(SERVO_OUTPUT_RAW, 0, 0),
-    QG_ENTRY(COMMAND_LONG, 0, 0),
-    QG_ENTRY(COMMAND_ACK, 0, 0),
-    QG_ENTRY(SET_ATTITUDE_TARGET, 0, 0),
-    QG_ENTRY(ATTITUDE_TARGET, 0, 0),
-    QG_ENTRY(DEBUG_VECT, 0, 0),
-    QG_ENTRY(NAMED_VALUE_FLOAT, 0, 0),
-    QG_ENTRY(STATUSTEXT, 0, 0),
-    QG_ENTRY(LOCAL_POSITION_NED, 0, 0),
-    QG_ENTRY(SET_POSITION_TARGET_LOCAL_NED, 0, 0),
-    QG_ENTRY(POSITION_TARGET_LOCAL_NED, 0, 0),
-    QG_ENTRY(ATT_POS_MOCAP, 0, 0),
-    QG_ENTRY(NAMED_VALUE_INT, 0, 0),
-    QG_ENTRY(PARAM_REQUEST_READ, 0, 0),
-    QG_ENTRY(PARAM_REQUEST_LIST, 0, 0),
-    QG_ENTRY(PARAM_VALUE, 0, 0),
-    QG_ENTRY(PARAM_SET, 0, 0),
-    QG_ENTRY(COMMAND_INT, 0, 0),
-    QG_ENTRY(AUTOPILOT_VERSION, 0, 0),
-    QG_ENTRY(MISSION_REQUEST_LIST, 0, 0),
-    QG_ENTRY(MISSION_COUNT, 0, 0),
-    QG_ENTRY(MISSION_ACK, 0, 0),
-    QG_ENTRY(MESSAGE_INTERVAL, 0, 0),
-};
-
-static inline const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)
-{
-    uint8_t i;
-    for (i = 0; i < sizeof entries / sizeof entries[0]; i++)
-        if (entries[i].msgid == msgid)
-            return &entries[i];
-    return 0;
-}
-
 static mavlink_message_t msg;          /* outgoing, packed then serialised */
-static mavlink_message_t rx_msg;       /* incoming, filled by frame_byte() */
-
-/* Inbound framing (MAVLink v1 and v2), this firmware's own: pymavlink's mavlink_frame_char_buffer
- * costs ~450 cycles a byte on the AVR (a call per byte, its status bookkeeping), 13-21 % of the CPU
- * for a motion-capture feed in flight mode. Here a payload byte, nearly all of the traffic, is one
- * store and one CRC step (avr-libc's _crc_ccitt_update is MAVLink's X.25 CRC). A frame is good
- * with a message id of `entries`, a payload no longer than that message's, its CRC_EXTRA and a
- * good checksum (signatures are read, not checked). Unlike pymavlink's framer it resynchronises:
- * a frame that fails (bad checksum, unknown id, a length beyond the message's: a corrupted length
- * byte would otherwise swallow the frames after it) is rescanned from the byte after its start,
- * so one corrupted frame costs only itself. Unknown incompatibility flags drop a frame quietly. */
-enum { RX_IDLE, RX_LEN, RX_INCOMPAT, RX_COMPAT, RX_SEQ, RX_SYSID, RX_COMPID, RX_MSGID0, RX_MSGID1,
-       RX_MSGID2, RX_PAYLOAD, RX_CRC0, RX_CRC1, RX_SIGNATURE };
-enum { FRAME_NONE, FRAME_OK, FRAME_BAD, FRAME_DROP, FRAME_UNKNOWN };
-static struct {
-    uint8_t state, v1, idx, good, signature_left;
-    uint8_t start;                     /* ring index of the frame's start byte (its arrival stamp) */
-    uint8_t shadow_start, shadow_len;  /* the span an unknown-id frame claims: a "frame" found
-                                          failing inside it is that frame's payload, not corruption */
-    uint8_t hdr[3];                    /* seq, sysid, compid */
-    uint16_t crc;
-    uint32_t msgid;
-    const mavlink_msg_entry_t *entry;
-} rx;
 static uint8_t frame[MAVLINK_NUM_NON_PAYLOAD_BYTES + MAVLINK_MSG_ID_AUTOPILOT_VERSION_LEN];   /* the longest sent */
 
 static uint8_t send_msg(void)
@@ -244,9 +162,9 @@ static uint8_t send_msg(void)
 void qg_tlm_init(void)
 {
     memset(&qg_tlm, 0, sizeof qg_tlm);
-    rx.state = RX_IDLE;
+    qg_frame_reset();
     tx_head = tx_tail = 0;
-    rx_head = rx_tail = rx_scan = 0;
+    qg_rx_head = qg_rx_tail = qg_rx_scan = 0;
     uart_init();
 }
 
@@ -287,12 +205,12 @@ static void take_sample(float *dst, const float *v, uint8_t n, uint32_t *dst_clo
  * at the end of the byte: one byte time earlier) */
 static uint32_t sample_clock(void)
 {
-    uint8_t n = (uint8_t)((rx_scan - rx.start) & (QG_RX_RING - 1)), k;   /* bytes since the start byte */
+    uint8_t n = (uint8_t)((qg_rx_scan - qg_frame_start()) & (QG_RX_RING - 1)), k;   /* bytes since the start byte */
     uint32_t c = 0;
     uint8_t found = 0;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
         for (k = 0; k < STX_SLOTS; k++)
-            if (stx_index[k] == rx.start) {
+            if (stx_index[k] == qg_frame_start()) {
                 c = stx_clock[k];
                 found = 1;
             }
@@ -480,7 +398,7 @@ static uint8_t for_us(uint8_t target_system, uint8_t target_component)
     return 0;
 }
 
-static void handle(const mavlink_message_t *m, uint32_t now_ms)
+void qg_tlm_handle(const mavlink_message_t *m, uint32_t now_ms)
 {
     if (m->sysid == QG_MAV_SYSID) {    /* our own id: another vehicle, or an echo */
         qg_tlm.rx_frames_foreign++;
@@ -647,156 +565,6 @@ static void handle(const mavlink_message_t *m, uint32_t now_ms)
 #endif
     default:
         break;
-    }
-}
-
-/* the header is complete: the payload follows (or the checksum of an empty one), or FRAME_BAD
-   for an id we do not know or a payload longer than its message's */
-static uint8_t header_done(void)
-{
-    rx.entry = mavlink_get_msg_entry(rx.msgid);
-    if (!rx.entry)
-        return FRAME_UNKNOWN;
-    if (rx_msg.len > rx.entry->max_msg_len)
-        return FRAME_BAD;
-    rx_msg.msgid = rx.msgid;
-    rx_msg.seq = rx.hdr[0];
-    rx_msg.sysid = rx.hdr[1];
-    rx_msg.compid = rx.hdr[2];
-    rx.idx = 0;
-    rx.state = rx_msg.len ? RX_PAYLOAD : RX_CRC0;
-    return FRAME_NONE;
-}
-
-/* one byte of the inbound stream, at ring index `at`: FRAME_OK when rx_msg holds a good frame */
-static uint8_t frame_byte(uint8_t b, uint8_t at)
-{
-    if (rx.state == RX_PAYLOAD) {      /* the common case first */
-        _MAV_PAYLOAD_NON_CONST(&rx_msg)[rx.idx++] = (char)b;
-        rx.crc = _crc_ccitt_update(rx.crc, b);
-        if (rx.idx == rx_msg.len)
-            rx.state = RX_CRC0;
-        return FRAME_NONE;
-    }
-    if (rx.state == RX_IDLE) {
-        if (b == MAVLINK_STX || b == MAVLINK_STX_MAVLINK1) {
-            rx.v1 = b == MAVLINK_STX_MAVLINK1;
-            rx.start = at;
-            rx.crc = 0xFFFF;           /* the start byte is not in the checksum */
-            rx.state = RX_LEN;
-        }
-        return FRAME_NONE;
-    }
-    if (rx.state < RX_CRC0)            /* a header byte */
-        rx.crc = _crc_ccitt_update(rx.crc, b);
-    switch (rx.state) {
-    case RX_LEN:
-        rx_msg.len = b;
-        rx_msg.incompat_flags = 0;
-        rx.state = rx.v1 ? RX_SEQ : RX_INCOMPAT;
-        break;
-    case RX_INCOMPAT:
-        rx_msg.incompat_flags = b;
-        if (b & ~MAVLINK_IFLAG_MASK)   /* a feature we do not know */
-            return FRAME_DROP;
-        rx.state = RX_COMPAT;
-        break;
-    case RX_COMPAT:
-        rx.state = RX_SEQ;
-        break;
-    case RX_SEQ:
-    case RX_SYSID:
-    case RX_COMPID:                    /* in this order, as the header's bytes */
-        rx.hdr[rx.state - RX_SEQ] = b;
-        rx.state++;
-        break;
-    case RX_MSGID0:
-        rx.msgid = b;
-        if (rx.v1)                     /* a one-byte id */
-            return header_done();
-        rx.state = RX_MSGID1;
-        break;
-    case RX_MSGID1:
-        rx.msgid |= (uint32_t)b << 8;
-        rx.state = RX_MSGID2;
-        break;
-    case RX_MSGID2:
-        rx.msgid |= (uint32_t)b << 16;
-        return header_done();
-    case RX_CRC0:
-        rx.crc = _crc_ccitt_update(rx.crc, rx.entry->crc_extra);
-        rx.good = b == (uint8_t)rx.crc;
-        if (rx.idx < rx.entry->max_msg_len)   /* a v2 payload's trailing zeros are not sent */
-            memset(&_MAV_PAYLOAD_NON_CONST(&rx_msg)[rx.idx], 0, rx.entry->max_msg_len - rx.idx);
-        rx.state = RX_CRC1;
-        break;
-    case RX_CRC1:
-        rx.good = rx.good && b == (uint8_t)(rx.crc >> 8);
-        if (!rx.good)
-            return FRAME_BAD;          /* (a signed one too: its signature is rescanned) */
-        if (rx_msg.incompat_flags & MAVLINK_IFLAG_SIGNED) {
-            rx.signature_left = MAVLINK_SIGNATURE_BLOCK_LEN;   /* read, not checked */
-            rx.state = RX_SIGNATURE;
-            break;
-        }
-        return FRAME_OK;
-    case RX_SIGNATURE:
-        if (--rx.signature_left)
-            break;
-        return FRAME_OK;
-    default:
-        break;
-    }
-    return FRAME_NONE;
-}
-
-/* a frame ended (good or not) or was given up: the framer starts over at ring index `from`,
-   and the bytes before it are the ISR's again */
-static void restart_at(uint8_t from)
-{
-    rx.state = RX_IDLE;
-    rx_scan = from;
-    rx_tail = from;
-}
-
-void qg_tlm_poll_rx(uint8_t max_bytes, uint32_t now_ms)
-{
-    while (max_bytes-- && rx_scan != rx_head) {
-        uint8_t at = rx_scan, b = rx_buf[at], r;
-        if (rx_gap && at == rx_gap_at) {
-            rx_gap = 0;
-            if (rx.state != RX_IDLE) {     /* mid-frame after a silence: that frame was cut */
-                restart_at(at);
-                qg_tlm.rx_frames_bad++;
-            }
-        }
-        rx_scan = (uint8_t)((at + 1) & (QG_RX_RING - 1));
-        r = frame_byte(b, at);
-        if (r == FRAME_NONE) {
-            if (rx.state == RX_IDLE)
-                rx_tail = rx_scan;         /* not in a frame: nothing to keep */
-            continue;
-        }
-        if (r == FRAME_OK) {
-            rx.state = RX_IDLE;
-            rx_tail = rx_scan;
-            rx.shadow_len = 0;
-            qg_tlm.rx_frames_ok++;
-            handle(&rx_msg, now_ms);
-            continue;
-        }
-        if (r == FRAME_UNKNOWN) {
-            uint16_t n = (uint16_t)(rx.v1 ? 8 : 12) + rx_msg.len;   /* header, payload, checksum */
-            qg_tlm.rx_frames_unknown++;
-            rx.shadow_start = rx.start;
-            rx.shadow_len = (uint8_t)(n < QG_RX_RING - 1 ? n : QG_RX_RING - 1);
-        } else if (r == FRAME_BAD) {
-            if ((uint8_t)((rx.start - rx.shadow_start) & (QG_RX_RING - 1)) < rx.shadow_len)
-                qg_tlm.rx_frames_unknown++;
-            else
-                qg_tlm.rx_frames_bad++;
-        }
-        restart_at((uint8_t)((rx.start + 1) & (QG_RX_RING - 1)));   /* resynchronise */
     }
 }
 

@@ -4,12 +4,11 @@ the float and the fixed-point (raw w2) entry; the config's refusals."""
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
+from host_c import build, run
 from quadgen.codegen.model import esc
 from quadgen.codegen.model.params import default_config_path, load_config
 from quadgen.errors import ConfigError
@@ -32,18 +31,10 @@ int main(void) {
 
 def esc_map(tmp_path, fw: dict, w2: np.ndarray) -> np.ndarray:
     """(float map, fixed map) pulses of the compiled qg_esc_map.c for each w2."""
-    from quadgen.codegen.emit.sketch import platform_dir
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc not installed")
     macros = [("QG_PARAM_omega_max", f"{OMEGA_MAX}f"), ("QG_ESC_US_MIN", str(fw["esc_us"][0])),
               ("QG_ESC_US_MAX", str(fw["esc_us"][1])), *esc.c_macros(fw)]
-    (tmp_path / "qg_params.h").write_text("".join(f"#define {k} {v}\n" for k, v in macros))
-    (tmp_path / "main.c").write_text(MAIN.replace("FRAC", str(FRAC)))
-    exe = tmp_path / "map"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-I", str(tmp_path), "-I", str(platform_dir()),
-                    str(tmp_path / "main.c"), str(platform_dir() / "qg_esc_map.c"), "-o", str(exe)], check=True)
-    out = subprocess.run([str(exe)], input="".join(f"{float(v)!r}\n" for v in w2), capture_output=True, text=True,
-                         check=True).stdout
+    exe = build(tmp_path / "map", ["qg_esc_map.c"], MAIN.replace("FRAC", str(FRAC)), dict(macros))
+    out = run(exe, "".join(f"{float(v)!r}\n" for v in w2))
     return np.array([[int(v) for v in line.split()] for line in out.splitlines()])
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import ctypes
 import re
-import shutil
-import subprocess
 from importlib import resources
 
 import pytest
+
+from host_c import build
 
 SHUT_DOWN, GROUND_IDLE, SPOOLING_UP, UNLIMITED, SPOOLING_DOWN = range(5)   # ArduPilot's SpoolState order
 US_MIN, IDLE_US = 1000, 1100
@@ -22,12 +22,7 @@ class Spool(ctypes.Structure):
 
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc not installed")
-    src = resources.files("quadgen.firmware.arduino_mega")
-    out = tmp_path_factory.mktemp("spool") / "libspool.so"
-    subprocess.run(["gcc", "-shared", "-fPIC", "-O1", "-Wall", "-Werror", "-fsanitize=undefined",
-                    "-fno-sanitize-recover", "-o", str(out), str(src / "qg_spool.c")], check=True)
+    out = build(tmp_path_factory.mktemp("spool") / "libspool.so", ["qg_spool.c"], shared=True)
     lib = ctypes.CDLL(str(out))
     lib.qg_spool_update.restype = ctypes.c_uint8
     lib.qg_spool_update.argtypes = [ctypes.POINTER(Spool), ctypes.c_uint8, ctypes.c_uint8, ctypes.c_uint16]

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from expected import crc8
 from pil_support import build, require_toolchain
 
 pytestmark = pytest.mark.slow
@@ -159,16 +160,6 @@ EE_WRITE_S = 0.0034                 # the chip's (and the harness's) write time 
 EE_IDLE = RECORD + 2                # qg_store.c's ee_step once a write has ended (0..11: writing)
 STORED, LOADED, ERASED = ("level: acc_offset stored in EEPROM", "level: acc_offset from EEPROM",
                           "level: EEPROM record erased")
-
-
-def crc8(data: bytes) -> int:
-    """CRC-8, polynomial 0x07, initial 0: avr-libc's _crc8_ccitt_update."""
-    c = 0
-    for b in data:
-        c ^= b
-        for _ in range(8):
-            c = ((c << 1) ^ 0x07) & 0xFF if c & 0x80 else (c << 1) & 0xFF
-    return c
 
 
 def _acks(board, command):
