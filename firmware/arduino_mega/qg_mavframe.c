@@ -40,6 +40,7 @@ static const mavlink_msg_entry_t entries[] = {
     QG_ENTRY(MISSION_COUNT, 0, 0),
     QG_ENTRY(MISSION_ACK, 0, 0),
     QG_ENTRY(MESSAGE_INTERVAL, 0, 0),
+    QG_ENTRY(REQUEST_DATA_STREAM, 0, 0),
 };
 
 const mavlink_msg_entry_t *mavlink_get_msg_entry(uint32_t msgid)

@@ -92,6 +92,13 @@
 #ifndef QG_MOTOR_TEST_MAX_MS
 #define QG_MOTOR_TEST_MAX_MS 5000UL   /* longest test */
 #endif
+/* ESC calibration (qg_esccal.c; quadgen esc-calibrate reads these too) */
+#ifndef QG_ESC_CAL_WAIT_MS
+#define QG_ESC_CAL_WAIT_MS 15000UL    /* the highest pulse waits this long for the confirmation */
+#endif
+#ifndef QG_ESC_CAL_LOW_MS
+#define QG_ESC_CAL_LOW_MS 3000UL      /* then the lowest pulse, held while the ESCs store it */
+#endif
 
 /* Safety ([firmware] tilt_limit_deg in qg_params.h) */
 #ifndef QG_TILT_LIMIT_DEG
@@ -141,6 +148,13 @@
 #endif
 #ifndef QG_MAV_COMPID
 #define QG_MAV_COMPID 1
+#endif
+/* [firmware] gcs_sysids: the ground stations whose commands, setpoints, position and heartbeats
+ * the board takes (QG_GCS_SYSIDS_N 0: any system's); the others may read (parameters, mission
+ * count), their commands are answered MAV_RESULT_DENIED */
+#ifndef QG_GCS_SYSIDS_N
+#define QG_GCS_SYSIDS_N 0
+#define QG_GCS_SYSIDS {0}
 #endif
 #ifndef QG_UART_BAUD
 #define QG_UART_BAUD 115200UL

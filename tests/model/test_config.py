@@ -129,6 +129,9 @@ FIRMWARE_CASES = [
     ("idle_us = 999", r"\[firmware\] idle_us \(999\) must be between esc_us min \(1000\) and 1166 us"),
     ("idle_us = 1167", r"\[firmware\] idle_us \(1167\) must be between esc_us min \(1000\) and 1166 us"),
     ("esc_us = [1150, 1900]", r"\[firmware\] idle_us \(1100\) must be between esc_us min \(1150\) and 1274 us"),
+    # ArduPilot's MOT_SPIN_ARM <= MOT_SPIN_MIN: idle at or below a configured thrust start
+    ("spin_min_us = 1080", r"\[firmware\] idle_us \(1100\) must not be above spin_min_us \(1080\): ground idle spins "
+                           r"below where thrust starts \(ArduPilot's MOT_SPIN_ARM <= MOT_SPIN_MIN\)"),
     ("idle_us = 1100.5", r"\[firmware\] idle_us: must be a whole number of us within 500..2400, got 1100.5"),
     ("takeoff_thrust = 0.34", r"\[firmware\] takeoff_thrust \(0.34\) must be below the hover thrust \(0.3326 of full"),
     ("takeoff_thrust = 0", r"\[firmware\] takeoff_thrust: must be between 0 and 1 \(exclusive\), got 0"),
@@ -153,6 +156,19 @@ def test_idle_is_capped_at_a_fifth_of_the_esc_range_for_a_heavy_vehicle(tmp_path
         load_config(write(tmp_path, heavy + "[firmware]\nidle_us = 1201\n"))
 
 
+def test_idle_at_or_below_a_configured_spin_minimum(tmp_path):
+    """MOT_SPIN_ARM <= MOT_SPIN_MIN: idle 1100 with the thrust starting at 1100 loads, at 1099 it
+    is refused on the command line in one line, exit 2, nothing written; "off" (0) is no dead band."""
+    ok = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nspin_min_us = 1100\n")).firmware
+    assert (ok["idle_us"], ok["spin_min_us"]) == (1100, 1100)
+    assert load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nspin_min_us = 0\n")).firmware["spin_min_us"] == 1000
+    path, out = write(tmp_path, GOOD_QUAD + "[firmware]\nspin_min_us = 1099\n"), tmp_path / "out"
+    result = run_cli("sim", "--law", "smc", "--params", str(path), "--out", str(out))
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and "idle_us (1100) must not be above spin_min_us (1099)" in lines[0]
+    assert not out.exists()
+
+
 def test_estimator_defaults_reach_the_generated_params_header():
     from quadgen.codegen.emit.sources import estimator_macros
     cfg = load_config()
@@ -168,7 +184,8 @@ def test_firmware_keys_reach_the_generated_params_header(tmp_path):
     assert dict(firmware_macros(load_config())) == {
         "QG_OUTER_RATE_HZ": "100UL", "QG_ESC_US_MIN": "1000", "QG_ESC_US_MAX": "2000",
         "QG_HEARTBEAT_TIMEOUT_MS": "1500", "QG_ARM_LEVEL_DEG": "5.0f", "QG_TILT_LIMIT_DEG": "40.0f", "QG_BENCH_MODE": "1",
-        "QG_POSITION_TIMEOUT_MS": "100", "QG_IDLE_US": "1100", "QG_TAKEOFF_THRUST": "0.05f", "QG_SPOOL_TIME_S": "0.5f"}
+        "QG_POSITION_TIMEOUT_MS": "100", "QG_IDLE_US": "1100", "QG_TAKEOFF_THRUST": "0.05f", "QG_SPOOL_TIME_S": "0.5f",
+        "QG_GCS_SYSIDS_N": "0", "QG_GCS_SYSIDS": "{0}"}
     cfg = load_config(write(tmp_path, GOOD_QUAD + "[firmware]\nheartbeat_timeout_ms = 0\nouter_rate_hz = 50.0\n"
                             'mode = "flight"\nposition_timeout_ms = 250\n'))
     macros = dict(firmware_macros(cfg))
