@@ -28,7 +28,7 @@ static uint8_t check_retries;           /* second windows repeated for a busy ba
 
 uint8_t qg_ratecheck_step(uint32_t loop_cycles, uint8_t fresh, uint8_t calibrated, uint32_t overruns)
 {
-    if (qg_check_state == CK_DONE || !fresh)
+    if (qg_check_state >= CK_DONE || !fresh)
         return QG_RC_GOING;
     /* the second window opens two ticks after the calibration's last one, which may overrun
        once (its estimator reset) while disarmed: that is not the loop's steady state */
@@ -57,7 +57,7 @@ uint8_t qg_ratecheck_step(uint32_t loop_cycles, uint8_t fresh, uint8_t calibrate
             return check_retries++ == 0 ? QG_RC_BUSY : QG_RC_GOING;
         }
         if (slow || busy) {
-            qg_check_state = CK_DONE;
+            qg_check_state = CK_REFUSED;
             return QG_RC_REFUSED;
         }
     }

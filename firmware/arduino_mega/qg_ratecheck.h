@@ -1,11 +1,14 @@
 /* The start-up rate check (qg_ratecheck.c), stepped by the tick: two windows of full ticks, the
- * first from the first tick on, the second after the gyro calibration. Arming waits for both. */
+ * first from the first tick on, the second after the gyro calibration. Arming waits for both to
+ * pass (CK_DONE). A refusal ends in CK_REFUSED, not CK_DONE: its fault bit reaches the active
+ * faults only at the supervisor's next pass, and an arm request handled in between would
+ * otherwise see a finished check and no fault (measured: armed for 3 ms on a refused 200 Hz). */
 #ifndef QG_RATECHECK_H
 #define QG_RATECHECK_H
 
 #include <stdint.h>
 
-enum { CK_WAIT1, CK_WINDOW1, CK_WAIT2, CK_WINDOW2, CK_DONE };
+enum { CK_WAIT1, CK_WINDOW1, CK_WAIT2, CK_WINDOW2, CK_DONE, CK_REFUSED };
 extern uint8_t qg_check_state;            /* tick-written */
 /* a window is open: the disarmed tick does an armed tick's work, so that the check times it */
 #define CHECK_WINDOW() (qg_check_state == CK_WINDOW1 || qg_check_state == CK_WINDOW2)

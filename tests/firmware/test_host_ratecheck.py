@@ -19,7 +19,7 @@ WINDOW = max(10, math.ceil(0.150 * RATE_HZ))      # 150 ms of ticks
 BUDGET = platform_default("QG_LOOP_BUDGET_PCT") / 100.0
 IDLE_MIN = platform_default("QG_IDLE_MIN_PCT") / 100.0
 RETRIES = int(platform_default("QG_IDLE_RETRIES"))
-WAIT1, WINDOW1, WAIT2, WINDOW2, DONE = range(5)
+WAIT1, WINDOW1, WAIT2, WINDOW2, DONE, REFUSED_STATE = range(6)   # arming waits for DONE only
 GOING, BUSY, REFUSED = range(3)
 LONGEST_OK = int(0.99 * BUDGET * PERIOD / 1.1)     # +10 % just inside the budget
 LONGEST_SLOW = int(1.01 * BUDGET * PERIOD / 1.1)   # ... just outside
@@ -79,14 +79,14 @@ def test_one_tick_over_the_budget_refuses_when_the_window_closes(exe, window):
     ticks = [dict(loop=LONGEST_SLOW if n == slow_at else 1000, cal=int(n >= cal)) for n in range(1, 300)]
     got = check(exe, ticks)
     close = WINDOW if window == 1 else cal - 1 + 2 + WINDOW
-    assert [e for _, e in got].index(REFUSED) == close and got[close][0] == DONE
+    assert [e for _, e in got].index(REFUSED) == close and got[close][0] == REFUSED_STATE
     assert all(e == GOING for _, e in got[:close]) and all(e == GOING for _, e in got[close + 1:])
 
 
 def test_an_overrun_refuses_at_once(exe):
     ticks = [dict(ovr=int(n >= 7)) for n in range(1, 60)]      # the 7th tick missed one
     got = check(exe, ticks)
-    assert got[6] == (DONE, REFUSED) and got[5] == (WINDOW1, GOING)
+    assert got[6] == (REFUSED_STATE, REFUSED) and got[5] == (WINDOW1, GOING)
 
 
 def test_ticks_without_a_fresh_sample_do_not_count(exe):
@@ -104,7 +104,7 @@ def test_a_busy_background_repeats_the_second_window_then_refuses(exe):
     assert events.count(BUSY) == 1 and events.index(BUSY) == cal - 1 + 2 + WINDOW   # said once, at the first close
     # each repeat opens the tick after the last closed, and measures WINDOW ticks
     assert events.index(REFUSED) == cal - 1 + 2 + (RETRIES + 1) * WINDOW + RETRIES
-    assert got[events.index(REFUSED)][0] == DONE
+    assert got[events.index(REFUSED)][0] == REFUSED_STATE
 
 
 def test_a_busy_burst_that_ends_passes(exe):
