@@ -147,6 +147,20 @@ def failsafes(rec: dict) -> list[str]:
     return out
 
 
+def rotations(rec: dict) -> list[str]:
+    rows = [[r["rotation"], "yes" if r["armed"] else "no: " + r["error"],
+             f"{r['pitch_settled_deg']:.2f}" if r["armed"] else "-", f"{r['roll_max_deg']:.2f}" if r["armed"] else "-",
+             f"{r['overshoot_pct']:.1f}" if r["armed"] else "-", f"{r['rise_s']:.3f}" if r["armed"] else "-"]
+            for r in rec["data"]]
+    law = rec["data"][0]
+    out = ["## IMU mountings", "",
+           f"Each [imu] rotation built into the firmware ({law['law']}, {law['numeric']}) with the simulated "
+           "chip mounted the same way, flying the PIL bench pitch step of 10 deg "
+           f"({provenance(rec)}); settled: the mean pitch from 1.5 s after the step:", ""]
+    out += table(["rotation", "armed", "pitch settled deg", "max abs roll deg", "overshoot %", "rise s"], rows)
+    return out
+
+
 def render() -> str:
     step, attitude = load("chip_step"), load("chip_attitude")
     parts = [["# Performance", "",
@@ -157,7 +171,8 @@ def render() -> str:
               "the command that measures it and the record it comes from (bench/results/). README.md quotes "
               "these tables."],
              simulator(load("sim")), chip(step, attitude), profile(step, load("fixed_floor")),
-             loop(load("loop_bench"), load("loop_flight")), failsafes(load("failsafes"))]
+             loop(load("loop_bench"), load("loop_flight")), failsafes(load("failsafes")),
+             rotations(load("rotations"))]
     return "\n\n".join("\n".join(p) for p in parts) + "\n"
 
 
