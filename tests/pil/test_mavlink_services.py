@@ -76,6 +76,20 @@ class Gcs:
         return _wait(self.board, n, "PARAM_VALUE", 1.0)
 
 
+
+def _heartbeats_from(station, period: float = 0.25):
+    """A board step hook: `station` (anything with send()) sends a GCS HEARTBEAT every `period`
+    board seconds, as a ground station does while the board's own test link stays quiet."""
+    from pymavlink.dialects.v20 import common as mavlink
+    last = [-period]
+
+    def beat(b):
+        if b.t - last[0] >= period:
+            station.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                                           0, 0, 0, 3))
+            last[0] = b.t
+    return beat
+
 def _boot(fw, **kw):
     from quadgen.pil.driver import Board
     board = Board(fw, bench=True, **kw)
@@ -261,12 +275,7 @@ def test_heartbeat_status_params_and_commands(fw, tmp_path):
         assert gcs.param_read("FW_ARM_LEVEL").param_value == 7.5
         board.send_heartbeats = False
 
-        def beat(b, last=[0.0]):
-            if b.t - last[0] >= 0.25:
-                gcs.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
-                                                           0, 0, 0, 3))
-                last[0] = b.t
-        board.on_step = beat
+        board.on_step = _heartbeats_from(gcs)
         board.run_for(2.0)
         assert not board.faults() & 64
         assert board.last("SYS_STATUS").onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
@@ -355,12 +364,7 @@ def test_configured_gcs_sysids_deny_another_stations_commands_and_ignore_its_hea
         assert not board.last("SYS_STATUS").onboard_control_sensors_health & rc    # 255's beats: not its link
         n = len(board.link.messages)
 
-        def beat(b, last=[0.0]):
-            if b.t - last[0] >= 0.25:
-                ours.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
-                                                            0, 0, 0, 3))
-                last[0] = b.t
-        board.on_step = beat
+        board.on_step = _heartbeats_from(ours)
         board.run_for(1.2)
         assert len(_since(board, n, "ATTITUDE")) > 50                 # 255's stop request was ignored
         assert board.last("SYS_STATUS").onboard_control_sensors_health & rc
