@@ -16,7 +16,6 @@
 #define R_PWR_MGMT_1 0x6B
 #define R_WHO_AM_I 0x75
 
-static uint8_t last_raw[14];
 static uint8_t who_accepted;            /* the WHO_AM_I the set-up accepted (0: none) */
 
 uint8_t qg_imu_family(uint8_t who)
@@ -103,7 +102,6 @@ qg_twi_status_t qg_imu_init(uint16_t rate_hz, uint8_t *whoami)
         back[3] != ((QG_MPU_ACCEL_FS & 3) << 3) || (n == 5 && back[4] != (QG_MPU_DLPF & 7)))
         return QG_TWI_ERROR;
     wait_ms(20);                                 /* first samples through the DLPF */
-    memset(last_raw, 0, sizeof last_raw);
     who_accepted = *whoami;
     return QG_TWI_OK;
 }
@@ -147,13 +145,6 @@ qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who)
     if (who_mode && who_st == QG_TWI_OK)
         *who = who_byte;
     return QG_TWI_OK;
-}
-
-uint8_t qg_imu_same_as_last(const qg_imu_sample_t *s)
-{
-    uint8_t same = memcmp(s->raw, last_raw, 14) == 0;
-    memcpy(last_raw, s->raw, 14);
-    return same;
 }
 
 uint8_t qg_imu_gravity_down(const qg_imu_sample_t *s)

@@ -1,5 +1,5 @@
 /* MPU-6050 / MPU-6500 family driver on qg_twi: configuration (polled), the loop's 14-byte burst from ACCEL_XOUT_H
- * (0x3B) on TWI interrupts, the gyro's scale for the configured range, frozen-data detection. */
+ * (0x3B) on TWI interrupts, the gyro's scale for the configured range (frozen data: qg_imuhealth.c). */
 #ifndef QG_IMU_H
 #define QG_IMU_H
 
@@ -38,7 +38,6 @@ void qg_imu_request_whoami(void);
 qg_twi_status_t qg_imu_collect(qg_imu_sample_t *s, int16_t *who);
 float qg_imu_gyro_scale(void);                        /* rad/s per gyro LSB (QG_MPU_GYRO_FS) */
 qg_twi_status_t qg_imu_whoami(uint8_t *who);
-uint8_t qg_imu_same_as_last(const qg_imu_sample_t *s); /* bit-identical to the previous read */
 /* the sample's (body-frame) accelerometer has gravity down the body z axis, within 60 degrees:
  * a board at rest that fails it has its chip mounted otherwise than [imu] rotation says */
 uint8_t qg_imu_gravity_down(const qg_imu_sample_t *s);

@@ -1,5 +1,6 @@
 /* The IMU's sequencing: see qg_imuseq.h. */
 #include "qg_imuseq.h"
+#include "qg_imuhealth.h"
 #include "qg_loop.h"
 #include "qg_schedule.h"
 #include "qg_twi.h"
@@ -7,16 +8,13 @@
 #include <avr/interrupt.h>
 #include <util/atomic.h>
 
-#define IMU_FAIL_N (ticks_for_ms(QG_IMU_FAULT_MS) ? ticks_for_ms(QG_IMU_FAULT_MS) : 1)
-#define IMU_FROZEN_N (ticks_for_ms(QG_IMU_FROZEN_MS) > 2 ? ticks_for_ms(QG_IMU_FROZEN_MS) : 3)
 #define WHOAMI_DIV (ticks_for_ms(QG_WHOAMI_PERIOD_MS) ? ticks_for_ms(QG_WHOAMI_PERIOD_MS) : 1)
 #define WHOAMI_CYC (2UL * 4UL * 9UL * (F_CPU / (QG_TWI_HZ)))   /* its 4 bytes on the wire, twice */
 
 qg_imu_sample_t qg_imu_sample;
 uint8_t qg_imu_fresh;
-static uint16_t imu_fail_n, frozen_n, whoami_bad_n, whoami_div;
-static uint8_t imu_last_err;
-static uint16_t imu_errors;
+static qg_imuhealth_t health;            /* the fault counts (qg_imuhealth.c) */
+static uint16_t whoami_div;
 static uint8_t whoami_next;               /* this period's WHO_AM_I read is due */
 static volatile uint8_t whoami_bg;        /* ... and left to the background (see qg_imuseq_job()) */
 static volatile uint8_t burst_started;    /* compare B came in this period */
@@ -32,15 +30,8 @@ void qg_imuseq_init(void)
         if (st == QG_TWI_OK)
             break;
     }
-    if (st != QG_TWI_OK) {
-        if (st == QG_TWI_ERROR && !qg_imu_family(who)) {
-            whoami_bad_n = 2;
-            qg_say_who_unknown(who);
-        } else {
-            imu_fail_n = IMU_FAIL_N;
-            imu_last_err = (uint8_t)st;
-        }
-    }
+    if (st != QG_TWI_OK && qg_imuhealth_setup_failed(&health, st, !qg_imu_family(who)))
+        qg_say_who_unknown(who);
 }
 
 /* compare B, IMU_LEAD_CYC before the tick: the burst runs on TWI interrupts from here */
@@ -56,24 +47,9 @@ void qg_imuseq_read(void)
     int16_t who;
     qg_twi_status_t st = qg_imu_collect(&qg_imu_sample, &who);
     burst_started = 0;
-    qg_imu_fresh = 0;
-    if (st == QG_TWI_OK) {
-        imu_fail_n = 0;
-        if (qg_imu_same_as_last(&qg_imu_sample)) {
-            if (frozen_n < 0xFFFF) frozen_n++;
-        } else {
-            frozen_n = 0;
-        }
-        qg_imu_fresh = frozen_n < IMU_FROZEN_N;
-        if (who >= 0)
-            whoami_bad_n = who == qg_imu_who_accepted() ? 0 : (uint16_t)(whoami_bad_n + 1);
-    } else {
-        imu_last_err = (uint8_t)st;
-        imu_errors++;
-        if (imu_fail_n < 0xFFFF) imu_fail_n++;
-        if (st == QG_TWI_BUS_STUCK)
-            qg_twi_recover();             /* here, not in compare B: it takes ~100 us */
-    }
+    qg_imu_fresh = qg_imuhealth_period(&health, st, &qg_imu_sample, who, qg_imu_who_accepted());
+    if (st == QG_TWI_BUS_STUCK)
+        qg_twi_recover();                 /* here, not in compare B: it takes ~100 us */
     whoami_next = 0;
     if (++whoami_div >= WHOAMI_DIV) {     /* from the start: the rate check sees its bus load */
         whoami_div = 0;
@@ -83,15 +59,7 @@ void qg_imuseq_read(void)
 
 void qg_imuseq_tick_done(void) { whoami_bg = whoami_next; }
 
-uint32_t qg_imuseq_faults(void)
-{
-    uint32_t a = 0;
-    if (imu_fail_n >= IMU_FAIL_N)
-        a |= imu_last_err == QG_TWI_NACK ? QG_FAULT_IMU_NACK : QG_FAULT_IMU_TIMEOUT;
-    if (frozen_n >= IMU_FROZEN_N) a |= QG_FAULT_IMU_FROZEN;
-    if (whoami_bad_n >= 2) a |= QG_FAULT_WHOAMI;
-    return a;
-}
+uint32_t qg_imuseq_faults(void) { return qg_imuhealth_faults(&health); }
 
 uint8_t qg_imuseq_job(void)
 {

@@ -1,6 +1,6 @@
 /* The IMU's sequencing (qg_imuseq.c): the burst Timer1's compare B starts ahead of each tick, the
- * sample the tick collects, the periodic WHO_AM_I read (in the background), and the bus's fault
- * counts (timeout/NACK, frozen data, WHO_AM_I mismatch). */
+ * sample the tick collects, the periodic WHO_AM_I read (in the background); each period's outcome
+ * goes to the fault counts of qg_imuhealth.c (timeout/NACK, frozen data, WHO_AM_I mismatch). */
 #ifndef QG_IMUSEQ_H
 #define QG_IMUSEQ_H
 
