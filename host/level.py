@@ -8,6 +8,7 @@ which every later boot applies over the config's acc_offset; MAV_CMD_PREFLIGHT_S
 param1 = 2 erases it (`erase_level`). See docs/telemetry.md."""
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import time
@@ -15,12 +16,12 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from quadgen.errors import QuadgenError
+from quadgen.host.bringup import armed, command_answer
 from quadgen.host.runlog import Link
 
 NAMES = ("acc_off_x", "acc_off_y", "acc_off_z")
 LEVEL_DONE_TEXT = "level calibrated"                   # the firmware's texts (qg_schedule.c)
 STORED_TEXT = "level: acc_offset stored in EEPROM"
-RETRY_S = 0.3                                          # a refused calibration asked again after this
 ERASED_TEXT = "level: EEPROM record erased"
 
 
@@ -44,29 +45,27 @@ def measure_level(link: Link, timeout_s: float = 5.0) -> tuple[float, float, flo
     text (a board whose EEPROM holds a record also sends its stored values after its boot).
 
     Opening the port has just reset a MEGA, so its gyro calibration (~1 s after its boot) may
-    still run: a refusal from a disarmed board is asked again every RETRY_S within timeout_s."""
-    link.send(level_command())
+    still run: a refusal from a disarmed board is asked again (bringup.command_answer) within
+    timeout_s, which bounds the answer and the measurement together."""
+    deadline = time.monotonic() + timeout_s
+    seen: list = []
+    result = command_answer(link, level_command(), timeout_s, seen=seen)
+    if result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+        if armed(seen):
+            raise LevelError("the board refused the level calibration: it is armed; disarm, try again")
+        raise LevelError(f"the board kept refusing the level calibration for {timeout_s:g} s (its gyro "
+                         "calibration not finished: keep the rig still): try again")
+    if result not in (None, mavlink.MAV_RESULT_ACCEPTED):
+        raise LevelError(f"the board refused the level calibration (result {result}): is this quadgen firmware?")
     got: dict[str, float] = {}
-    armed, retry_at = False, None
-    for m in link.messages(timeout_s):
+    for m in itertools.chain(seen, link.messages(deadline - time.monotonic())):
         kind = m.get_type()
-        if kind == "HEARTBEAT":
-            armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-        if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION and m.result != 0:
-            if armed:
-                raise LevelError("the board refused the level calibration: it is armed; disarm, try again")
-            retry_at = time.monotonic() + RETRY_S
-        if retry_at is not None and time.monotonic() >= retry_at and link.send(level_command()):
-            retry_at = None
         if kind == "STATUSTEXT" and m.text.startswith("level calibration:"):
             raise LevelError(f"the board says \"{m.text}\": keep the rig level and still, try again")
         if kind == "NAMED_VALUE_FLOAT" and m.name in NAMES:
             got[m.name] = float(m.value)
         if kind == "STATUSTEXT" and m.text.startswith(LEVEL_DONE_TEXT) and len(got) == 3:
             return tuple(got[n] for n in NAMES)  # type: ignore[return-value]
-    if retry_at is not None:
-        raise LevelError(f"the board kept refusing the level calibration for {timeout_s:g} s (its gyro "
-                         "calibration not finished: keep the rig still): try again")
     raise LevelError(f"no level calibration result from the board in {timeout_s:g} s "
                      f"(got {sorted(got) or 'nothing'}): is this quadgen firmware?")
 
@@ -79,20 +78,21 @@ def wait_stored(link: Link, timeout_s: float = 2.0) -> bool:
 
 def erase_level(link: Link, timeout_s: float = 3.0) -> None:
     """MAV_CMD_PREFLIGHT_STORAGE, param1 = 2: the board erases its stored offset (the config's
-    acc_offset applies from its next reset). Waits (bounded) for the COMMAND_ACK and the text
-    that the erase is written; refused while armed."""
-    link.send(erase_command())
-    accepted = False
-    for m in link.messages(timeout_s):
-        kind = m.get_type()
-        if kind == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_STORAGE:
-            if m.result != 0:
-                raise LevelError(f"the board refused to erase its stored level calibration (result {m.result}: "
-                                 "armed, or a firmware without it): disarm, try again")
-            accepted = True
-        if accepted and kind == "STATUSTEXT" and m.text.startswith(ERASED_TEXT):
-            return
-    raise LevelError(f"the board did not {'finish the erase' if accepted else 'answer the erase command'} "
+    acc_offset applies from its next reset). Waits (bounded, bringup.command_answer) for the
+    COMMAND_ACK and the text that the erase is written; refused while armed."""
+    deadline = time.monotonic() + timeout_s
+    seen: list = []
+    result = command_answer(link, erase_command(), timeout_s, seen=seen)
+    if result is not None and result != mavlink.MAV_RESULT_ACCEPTED:
+        raise LevelError(f"the board refused to erase its stored level calibration (result {result}: "
+                         "armed, or a firmware without it): disarm, try again")
+    if result is not None:
+        ack = max(i for i, m in enumerate(seen)          # the text comes after the answer
+                  if m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_PREFLIGHT_STORAGE)
+        for m in itertools.chain(seen[ack + 1:], link.messages(deadline - time.monotonic())):
+            if m.get_type() == "STATUSTEXT" and m.text.startswith(ERASED_TEXT):
+                return
+    raise LevelError(f"the board did not {'finish the erase' if result is not None else 'answer the erase command'} "
                      f"in {timeout_s:g} s: is this quadgen firmware with the EEPROM record?")
 
 

@@ -12,6 +12,7 @@ import select
 import threading
 import time
 import tty
+from contextlib import contextmanager
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -66,6 +67,28 @@ class PtyPeer:
                 os.close(fd)
             except OSError:
                 pass
+
+
+@contextmanager
+def running(script):
+    """start(**kw) -> a PtyPeer whose script(peer, **kw) runs in a thread; every peer started is
+    stopped and closed at the end."""
+    peers = []
+
+    def start(**kw):
+        p = PtyPeer()
+        th = threading.Thread(target=script, args=(p,), kwargs=kw, daemon=True)
+        th.start()
+        peers.append((p, th))
+        return p
+
+    try:
+        yield start
+    finally:
+        for p, th in peers:
+            p.stop.set()
+            th.join(5)
+            p.close()
 
 
 def bench_script(peer: PtyPeer, rate_hz: float = 50.0, duration: float = 30.0, boot_delay: float = 0.3,

@@ -10,32 +10,19 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
 
 from quadgen.cli import main
 from quadgen.host.experiment import Profile
-from host_peer import PtyPeer, bench_script
+from host_peer import bench_script, running
 
 
 @pytest.fixture
 def bench():
-    peers = []
-
-    def start(**kw):
-        p = PtyPeer()
-        th = threading.Thread(target=bench_script, args=(p,), kwargs=kw, daemon=True)
-        th.start()
-        peers.append((p, th))
-        return p
-
-    yield start
-    for p, th in peers:
-        p.stop.set()
-        th.join(5)
-        p.close()
+    with running(bench_script) as start:
+        yield start
 
 
 def rows_of(path):
