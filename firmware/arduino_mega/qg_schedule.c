@@ -284,35 +284,49 @@ uint8_t qg_schedule_job(uint32_t now, uint32_t c0, uint32_t b0)
     return 1;
 }
 
+/* stream m at period ms (0: off), its next frame at the scheduler's next pass */
+static void set_period(uint8_t m, uint16_t ms)
+{
+    m_period_ms[m] = ms;
+    m_due[m] = qg_rd32(&qg_now_ms) + 1;
+}
+
+/* the period SET_MESSAGE_INTERVAL's interval_us (checked: -1, 0 or 1 ms..60 s) asks of stream m:
+   0 its default, -1 off, else the interval rounded to ms */
+static uint16_t interval_ms(uint8_t m, float interval_us)
+{
+    return interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 : (uint16_t)(interval_us / 1000.0f + 0.5f);
+}
+
 /* the streams' periods: the defaults are what the loop's budget is measured with (the start-up
    rate check, `quadgen bench --loop`) and fit the 115200-baud link, so a stream may go slower
-   (up to 60 s) or off, not faster; the heartbeat is never off (ground stations time the link by it) */
+   (up to 60 s) or off, not faster; the heartbeat is never off (ground stations time the link by it).
+   A message may be several streams (NAMED_VALUE_FLOAT): each is checked, then all are set. */
 uint8_t qg_platform_set_interval(uint32_t msgid, float interval_us)
 {
-    uint8_t m, found = 0;
-    uint32_t ms;
+    uint8_t m, apply, found = 0;
     if (!(interval_us == -1.0f || interval_us == 0.0f || (interval_us >= 1000.0f && interval_us <= 60e6f)))
         return 2;                         /* MAV_RESULT_DENIED: not an interval */
-    for (m = 0; m < M_N; m++) {
-        if (m_msgid[m] != msgid)
-            continue;
-        found = 1;
-        if (interval_us == -1.0f && m == M_HB)
-            return 2;
-        ms = interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 : (uint32_t)(interval_us / 1000.0f + 0.5f);
-        if (ms && ms < m_default_ms[m]) {
-            qg_tlm_say_interval_refused();
-            return 2;
+    for (apply = 0; apply < 2; apply++) {
+        for (m = 0; m < M_N; m++) {
+            uint16_t ms;
+            if (m_msgid[m] != msgid)
+                continue;
+            ms = interval_ms(m, interval_us);
+            if (apply) {
+                set_period(m, ms);
+                continue;
+            }
+            found = 1;
+            if (interval_us == -1.0f && m == M_HB)
+                return 2;
+            if (ms && ms < m_default_ms[m]) {
+                qg_tlm_say_interval_refused();
+                return 2;
+            }
         }
-    }
-    if (!found)
-        return 3;                         /* MAV_RESULT_UNSUPPORTED: not a stream of this board */
-    for (m = 0; m < M_N; m++) {
-        if (m_msgid[m] != msgid)
-            continue;
-        m_period_ms[m] = (uint16_t)(interval_us == 0.0f ? m_default_ms[m] : interval_us < 0.0f ? 0 :
-                                    (uint32_t)(interval_us / 1000.0f + 0.5f));
-        m_due[m] = qg_rd32(&qg_now_ms) + 1;
+        if (!found)
+            return 3;                     /* MAV_RESULT_UNSUPPORTED: not a stream of this board */
     }
     publish_oldest_due();
     return 0;                             /* MAV_RESULT_ACCEPTED */
@@ -327,24 +341,28 @@ int32_t qg_platform_get_interval(uint32_t msgid)
     return 0;
 }
 
+/* a group's streams (0: every stream in one) at period_ms, each at most as fast as its default;
+   refused below the group's fastest default */
 uint8_t qg_platform_set_stream(uint8_t group, uint16_t period_ms)
 {
-    uint8_t m;
+    uint8_t m, apply;
     uint16_t fastest = 0;                 /* the group's shortest default period; 0: no stream in it */
-    for (m = 0; m < M_N; m++)
-        if (m_group[m] && (group == 0 || m_group[m] == group) && (!fastest || m_default_ms[m] < fastest))
-            fastest = m_default_ms[m];
-    if (!fastest)
-        return 3;
-    if (period_ms && period_ms < fastest) {
-        qg_tlm_say_interval_refused();
-        return 2;
-    }
-    for (m = 0; m < M_N; m++)
-        if (m_group[m] && (group == 0 || m_group[m] == group)) {
-            m_period_ms[m] = period_ms && period_ms < m_default_ms[m] ? m_default_ms[m] : period_ms;
-            m_due[m] = qg_rd32(&qg_now_ms) + 1;
+    for (apply = 0; apply < 2; apply++) {
+        for (m = 0; m < M_N; m++) {
+            if (!m_group[m] || (group != 0 && m_group[m] != group))
+                continue;
+            if (apply)
+                set_period(m, period_ms && period_ms < m_default_ms[m] ? m_default_ms[m] : period_ms);
+            else if (!fastest || m_default_ms[m] < fastest)
+                fastest = m_default_ms[m];
         }
+        if (!fastest)
+            return 3;
+        if (!apply && period_ms && period_ms < fastest) {
+            qg_tlm_say_interval_refused();
+            return 2;
+        }
+    }
     publish_oldest_due();
     return 0;
 }

@@ -250,6 +250,17 @@ def test_heartbeat_status_params_and_commands(fw, tmp_path):
         assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 30, 5000) == mavlink.MAV_RESULT_DENIED
         assert board.texts()[-1][1].startswith("interval: faster than the default")
         assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 30, 0) == mavlink.MAV_RESULT_ACCEPTED
+        # the heartbeat is never off; an id that is no stream is unsupported; NAMED_VALUE_FLOAT is all
+        # of its names, and 100 ms is faster than "loop_us"'s 5 Hz: refused, and none of them changed
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, -1) == mavlink.MAV_RESULT_DENIED
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_VFR_HUD,
+                           100000) == mavlink.MAV_RESULT_UNSUPPORTED
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+                           100000) == mavlink.MAV_RESULT_DENIED
+        n = len(board.link.messages)
+        board.run_for(1.0)
+        assert len([m for m in _since(board, n, "NAMED_VALUE_FLOAT") if m.name == "U1"]) == pytest.approx(25, abs=1)
+        assert len(_since(board, n, "HEARTBEAT")) >= 1
         n = len(board.link.messages)
         assert gcs.command(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, 30) == mavlink.MAV_RESULT_ACCEPTED
         assert _wait(board, n, "MESSAGE_INTERVAL", 0.5).interval_us == 20000
