@@ -52,6 +52,7 @@
 #include "sim_hex.h"
 #include "sim_io.h"
 #include "avr_eeprom.h"
+#include "avr_extint.h"
 #include "avr_ioport.h"
 #include "avr_uart.h"
 #include "avr_watchdog.h"
@@ -67,6 +68,7 @@
 #define MCUSR_EXTRF (1 << 1)
 #define MCUSR_WDRF (1 << 3)
 #define A_EECR 0x3F
+#define A_EIMSK 0x3D                 /* external interrupt mask: 0x1D (0x3D) in the datasheet */
 #define EECR_EEPE 0x02
 #define EECR_EEMPE 0x04
 #define EE_WRITE_US 3400                  /* a byte's erase + write: 26,368 cycles of the 8 MHz RC oscillator */
@@ -210,6 +212,19 @@ static void watchdog_timeout(void)
     chip_reset(MCUSR_WDRF);
 }
 
+/* simavr polls a pin whose INTn is in low-level mode every cycle while the pin is low, through
+   a walk of every peripheral (strict level triggering: on by default and again after every
+   reset), whether the interrupt is enabled or not. With ISC at its reset value (low level) that
+   is the low part of every ESC pulse on PE4/PE5 (INT4/INT5): three quarters of the harness's
+   time (a 15 s bench flight: 30 s of CPU with it, 8 s without). Only an enabled interrupt can be triggered by the polling, so it is kept on only while
+   EIMSK enables one (the firmware enables none); checked at every step, after any reset. */
+static void level_trigger_polling(void)
+{
+    uint8_t strict = avr->data[A_EIMSK] != 0;
+    for (uint8_t i = 0; i < 8; i++)
+        avr_extint_set_strict_lvl_trig(avr, i, strict);
+}
+
 static void do_step(char *args)
 {
     double us, v[6];
@@ -223,6 +238,7 @@ static void do_step(char *args)
     }
     avr_cycle_count_t target = avr->cycle + (avr_cycle_count_t)(us * (F_CPU_HZ / 1e6) + 0.5);
     int state = avr->state;
+    level_trigger_polling();
     while (avr->cycle < target) {
         state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed)

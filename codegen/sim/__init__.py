@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from quadgen.codegen import model
-from quadgen.codegen.sim.native import NativeFunction, compile_function
+from quadgen.codegen.sim.native import NativeFunction
 from quadgen.codegen.laws import Law
 from quadgen.codegen.model.params import QUAD_KEYS, control_rate
 from quadgen.codegen.sim.scenarios import Scenario
@@ -204,11 +204,12 @@ class PlantStepper:
     """The true plant advanced one controller period at a time (for controllers outside CasADi)."""
 
     def __init__(self, ctrl_rate: float, plant_params: np.ndarray, bench: bool = False, *, frame: str):
-        self.tick = compile_function(plant_tick_function(ctrl_rate, frame, bench))
+        # called once a step (PIL: 1,000 times a simulated second): through C, not casadi.DM
+        self.tick = NativeFunction(plant_tick_function(ctrl_rate, frame, bench))
         self.params = np.asarray(plant_params, dtype=float)
 
     def advance(self, xp: np.ndarray, w2: np.ndarray, disturbance: np.ndarray) -> np.ndarray:
-        return np.asarray(self.tick(xp, w2, disturbance, self.params)).ravel()
+        return self.tick(xp, w2, disturbance, self.params)[0].ravel()
 
 
 Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (state, reference) -> command[10]

@@ -34,11 +34,6 @@ def cache_dir() -> Path:
     return path
 
 
-def compile_function(fn: ca.Function) -> ca.Function:
-    """Return a native (external) version of `fn`, building it once per distinct C source."""
-    return ca.external(fn.name(), str(build_library(fn)))
-
-
 def build_library(fn: ca.Function) -> Path:
     """Generate C for `fn` with CasADi, build it with gcc once per distinct source; the path."""
     compiler = shutil.which("gcc") or shutil.which("cc")
