@@ -239,7 +239,9 @@ class Harness:
         return answer
 
     def step(self, us: float, acc, gyro) -> Pwm:
-        a = self.request("step %.1f %.6f %.6f %.6f %.7f %.7f %.7f" % (us, *acc, *gyro))
+        # as Python floats: %-formatting numpy scalars costs five times as much, same text
+        a = self.request("step %.1f %.6f %.6f %.6f %.7f %.7f %.7f" % (us, *np.asarray(acc, dtype=float).tolist(),
+                                                                      *np.asarray(gyro, dtype=float).tolist()))
         parts = a.split()
         if parts[0] != "pwm":
             raise PilError(f"unexpected harness answer {a!r}")

@@ -209,7 +209,7 @@ class PlantStepper:
         self.params = np.asarray(plant_params, dtype=float)
 
     def advance(self, xp: np.ndarray, w2: np.ndarray, disturbance: np.ndarray) -> np.ndarray:
-        return self.tick(xp, w2, disturbance, self.params)[0].ravel()
+        return self.tick.step(xp, w2, disturbance, self.params)[0].ravel()
 
 
 Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (state, reference) -> command[10]

@@ -85,6 +85,25 @@ class NativeFunction:
         self.res = (ctypes.c_void_p * max(n_res, 1))()
         self.entry = getattr(self.lib, self.name)
         self.entry.restype = ctypes.c_int
+        self._iw, self._w = self.iw.ctypes.data_as(ctypes.c_void_p), self.w.ctypes.data_as(ctypes.c_void_p)
+        self._in = self._out = None
+
+    def step(self, *inputs) -> list[np.ndarray]:
+        """The same evaluation for a call made thousands of times with small inputs (a plant
+        step): inputs copied into buffers kept from call to call, pointers set once; the outputs
+        are new arrays, as from __call__."""
+        if self._in is None:
+            self._in = [np.zeros((cols, rows)) for rows, cols in self.in_shapes]
+            self._out = [np.zeros((cols, rows)) for rows, cols in self.out_shapes]
+            for i, buf in enumerate(self._in):
+                self.arg[i] = buf.ctypes.data
+            for i, buf in enumerate(self._out):
+                self.res[i] = buf.ctypes.data
+        for buf, value in zip(self._in, inputs):
+            buf.flat[:] = value
+        if self.entry(self.arg, self.res, self._iw, self._w, 0) != 0:
+            raise RuntimeError(f"{self.name}: native evaluation failed")
+        return [out.copy() for out in self._out]
 
     def __call__(self, *inputs) -> list[np.ndarray]:
         keep = []
@@ -97,8 +116,7 @@ class NativeFunction:
         outputs = [np.empty((cols, rows)) for rows, cols in self.out_shapes]  # column-major view
         for i, out in enumerate(outputs):
             self.res[i] = out.ctypes.data
-        status = self.entry(self.arg, self.res, self.iw.ctypes.data_as(ctypes.c_void_p),
-                            self.w.ctypes.data_as(ctypes.c_void_p), 0)
+        status = self.entry(self.arg, self.res, self._iw, self._w, 0)
         if status != 0:
             raise RuntimeError(f"{self.name}: native evaluation failed (status {status})")
         return outputs
