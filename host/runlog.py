@@ -274,6 +274,7 @@ class Link:
         self._gap = 0.0                     # running mean of the wall time between the board's frames
         self.silences = 0                   # times the board went silent after it was heard
         self.log = log or (lambda text: print(text, file=sys.stderr))
+        self._pending: list = []            # frames read but not yet handed out by messages()
 
     def read(self) -> list:
         import serial
@@ -285,6 +286,8 @@ class Link:
             raise SerialPortError(f"lost the port {self.port} ({exc}): check the cable") from None
         frames = self.scanner.feed(data, stamp=time.time()) if data else []
         now = time.monotonic()
+        if self._pending:                   # a messages() reader stopped inside a batch: its rest first
+            frames, self._pending = self._pending + frames, []
         if frames:
             if self.heard:                  # how far apart the board's frames come (a slow PIL board)
                 self._gap = 0.9 * self._gap + 0.1 * (now - self._heard_at)
@@ -348,10 +351,16 @@ class Link:
     def messages(self, timeout_s: float):
         """The board's messages for at most timeout_s (heartbeats sent meanwhile)."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.heartbeat()
-            for f in self.read():
-                yield f.msg
+        while True:
+            if not self._pending:
+                if time.monotonic() >= deadline:
+                    return
+                self.heartbeat()
+                self._pending = self.read()
+                continue
+            # handed out one at a time, so a reader that stops after an answer (an ACK) leaves the
+            # frames after it to the next read, not lost with the rest of the batch
+            yield self._pending.pop(0).msg
 
     def close(self) -> None:
         try:
