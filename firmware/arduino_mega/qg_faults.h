@@ -1,7 +1,8 @@
-/* The supervisor's fault decisions (qg_faults.c), as functions of their inputs: the fault word
- * now (qg_platform_config.h's QG_FAULT_* bits), one supervisor pass's bookkeeping (latching,
- * the faults to name, disarming) and the arming predicate. The glue that reads the board's state,
- * says the texts and queues the ACKs is qg_supervisor.c.
+/* The supervisor's fault decisions (this header, inline: the tick's; qg_faults.c: arming), as
+ * functions of their inputs: the fault word now (qg_platform_config.h's QG_FAULT_* bits), one
+ * supervisor pass's bookkeeping (latching, the faults to name, disarming) and the arming
+ * predicate. The glue that reads the board's state, says the texts and queues the ACKs is
+ * qg_supervisor.c.
  *
  * Pure C (no AVR headers): the tick calls it on the chip, the unit tests compile it for the host. */
 #ifndef QG_FAULTS_H
@@ -44,11 +45,44 @@ typedef struct {
     uint8_t have_target;          /* flight mode: a trajectory target was received */
 } qg_arm_inputs_t;
 
-uint32_t qg_faults_now(const qg_fault_inputs_t *in);   /* the active fault word */
+/* The tick's every pass (the active word, its bookkeeping, the disarm) is inline: out of line,
+   with its input struct built and passed, the longest tick grew by ~400 cycles (fixed
+   backstepping, flight mode, 640 Hz) and the background fell short of its idle share at the
+   start-up rate check. */
+
+/* the active fault word */
+static inline uint32_t qg_faults_now(const qg_fault_inputs_t *in)
+{
+    uint32_t a = in->boot | in->imu;
+    if (in->running && in->tilted)
+        a |= QG_FAULT_TILT;
+    if (!in->law_valid) a |= QG_FAULT_LAW_INVALID;
+    /* unsigned differences: right across the wrap of the millisecond count */
+    if (in->hb_timeout_ms && in->hb_seen && (uint32_t)(in->now_ms - in->hb_last_ms) > in->hb_timeout_ms)
+        a |= QG_FAULT_HEARTBEAT;
+#if !QG_BENCH_MODE
+    if (!in->have_fix || (uint32_t)(in->now_ms - in->fix_ms) > QG_POSITION_TIMEOUT_MS)
+        a |= QG_FAULT_POSITION_LOST;
+#endif
+    return a;
+}
+
 /* one supervisor pass with the active word a: latched |= a; returns the bits to name, the ones
    not active at the previous pass (a fault that clears and comes back is named again) */
-uint32_t qg_faults_pass(uint32_t a, uint32_t *latched, uint32_t *reported);
-uint8_t qg_faults_disarm(uint8_t armed, uint32_t a);   /* armed and a fault that disarms: disarm */
+static inline uint32_t qg_faults_pass(uint32_t a, uint32_t *latched, uint32_t *reported)
+{
+    uint32_t fresh = a & ~*reported;
+    *latched |= a;
+    *reported = a;
+    return fresh;
+}
+
+/* armed and a fault that disarms: disarm */
+static inline uint8_t qg_faults_disarm(uint8_t armed, uint32_t a)
+{
+    return armed && (a & DISARM_MASK);
+}
+
 uint8_t qg_faults_armable(const qg_arm_inputs_t *in);  /* arming would be accepted */
 /* an arming request: 1 when accepted, and then the latched word starts again from the active one */
 uint8_t qg_faults_arm(const qg_arm_inputs_t *in, uint32_t *latched);

@@ -73,30 +73,38 @@ void qg_queue_ack(uint16_t command, uint8_t result)
     ack_pending = (uint8_t)(result + 1);
 }
 
-static void arm_inputs(qg_arm_inputs_t *in)
+/* the arming predicate's inputs. It is an AND: the cheap ones first, the costly ones (the level
+   and thrust compares, float in a float build; the ESC calibration's clock) taken as met and read
+   only when the rest holds, so that the snapshot's interrupts-off read (qg_schedule.c) stays
+   short while arming cannot be accepted: the start-up rate check times the ticks it delays.
+   Returns the cheap ones' verdict. */
+static uint8_t arm_inputs(qg_arm_inputs_t *in)
 {
     in->active = qg_faults_active;
     in->hb_timeout_ms = qg_settings.hb_timeout_ms;
     in->running = qg_running;
     in->rate_checked = qg_check_state == CK_DONE;
     in->tlm_available = qg_tlm_available;
-    in->thrust_zero = qg_tlm.thrust == 0.0f;
-    in->level = !qg_estimator_beyond_limit(&qg_est, &qg_settings.arm_level);
     in->level_measuring = qg_level_state == LV_MEASURING;
-    in->esccal_off = qg_esccal_state(qg_now_ms) == QG_ESCCAL_OFF;
     in->hb_seen = qg_tlm.hb_seen;
 #if !QG_BENCH_MODE
     in->have_target = qg_have_target;
 #else
     in->have_target = 0;                      /* bench mode needs none */
 #endif
+    in->thrust_zero = in->level = in->esccal_off = 1;
+    if (!qg_faults_armable(in))
+        return 0;
+    in->thrust_zero = qg_tlm.thrust == 0.0f;
+    in->level = !qg_estimator_beyond_limit(&qg_est, &qg_settings.arm_level);
+    in->esccal_off = qg_esccal_state(qg_now_ms) == QG_ESCCAL_OFF;
+    return 1;
 }
 
 uint8_t qg_armable(void)
 {
     qg_arm_inputs_t in;
-    arm_inputs(&in);
-    return qg_faults_armable(&in);
+    return arm_inputs(&in) && qg_faults_armable(&in);
 }
 
 static void handle_arm_request(void)
@@ -116,8 +124,7 @@ static void handle_arm_request(void)
     }
     {
         qg_arm_inputs_t in;
-        arm_inputs(&in);
-        if (qg_faults_arm(&in, &qg_faults_latched)) {
+        if (arm_inputs(&in) && qg_faults_arm(&in, &qg_faults_latched)) {
             qg_law_init(&qg_platform_memory);
             qg_law_valid = 1;
             qg_setpoint_on_arm();

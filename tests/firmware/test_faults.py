@@ -42,6 +42,10 @@ def layout_c(name: str, struct) -> str:
 HEADER_C = ('#include "qg_faults.h"\n#include <stddef.h>\n'
             "const unsigned long qg_test_disarm_mask = DISARM_MASK, qg_test_n_faults = QG_N_FAULTS,\n"
             "    qg_test_position_timeout_ms = QG_POSITION_TIMEOUT_MS;\n"
+            # the tick's inline decisions, out of line for ctypes
+            "uint32_t qg_test_faults_now(const qg_fault_inputs_t *in) { return qg_faults_now(in); }\n"
+            "uint32_t qg_test_faults_pass(uint32_t a, uint32_t *l, uint32_t *r) { return qg_faults_pass(a, l, r); }\n"
+            "uint8_t qg_test_faults_disarm(uint8_t armed, uint32_t a) { return qg_faults_disarm(armed, a); }\n"
             + layout_c("qg_fault_inputs_t", FaultInputs) + layout_c("qg_arm_inputs_t", ArmInputs))
 
 
@@ -62,12 +66,12 @@ def lib(request, tmp_path_factory):
     out = build(tmp_path_factory.mktemp(f"faults_{mode}") / "libfaults.so", ["qg_faults.c"], HEADER_C,
                 {"QG_BENCH_MODE": "1" if mode == "bench" else "0"}, shared=True)
     lib = ctypes.CDLL(str(out))
-    lib.qg_faults_now.restype = ctypes.c_uint32
-    lib.qg_faults_now.argtypes = [ctypes.POINTER(FaultInputs)]
-    lib.qg_faults_pass.restype = ctypes.c_uint32
-    lib.qg_faults_pass.argtypes = [ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32)]
-    lib.qg_faults_disarm.restype = ctypes.c_uint8
-    lib.qg_faults_disarm.argtypes = [ctypes.c_uint8, ctypes.c_uint32]
+    lib.qg_test_faults_now.restype = ctypes.c_uint32
+    lib.qg_test_faults_now.argtypes = [ctypes.POINTER(FaultInputs)]
+    lib.qg_test_faults_pass.restype = ctypes.c_uint32
+    lib.qg_test_faults_pass.argtypes = [ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32)]
+    lib.qg_test_faults_disarm.restype = ctypes.c_uint8
+    lib.qg_test_faults_disarm.argtypes = [ctypes.c_uint8, ctypes.c_uint32]
     lib.qg_faults_armable.restype = ctypes.c_uint8
     lib.qg_faults_armable.argtypes = [ctypes.POINTER(ArmInputs)]
     lib.qg_faults_arm.restype = ctypes.c_uint8
@@ -82,7 +86,7 @@ def faults(lib, **kw) -> int:
     fresh fix (flight mode), at a clock away from zero; `kw` changes inputs."""
     now = kw.pop("now_ms", 100_000)
     inputs = dict(now_ms=now, hb_last_ms=now, fix_ms=now, running=1, law_valid=1, have_fix=1) | kw
-    return lib.qg_faults_now(ctypes.byref(FaultInputs(**inputs)))
+    return lib.qg_test_faults_now(ctypes.byref(FaultInputs(**inputs)))
 
 
 GOOD_ARM = dict(running=1, rate_checked=1, tlm_available=1, thrust_zero=1, level=1, esccal_off=1, hb_seen=1,
@@ -182,7 +186,7 @@ class Pass:
 
     def __call__(self, active: int) -> tuple[int, int]:
         """(the bits named this pass, the latched word after it)"""
-        named = self.lib.qg_faults_pass(active, ctypes.byref(self.latched), ctypes.byref(self.reported))
+        named = self.lib.qg_test_faults_pass(active, ctypes.byref(self.latched), ctypes.byref(self.reported))
         return named, self.latched.value
 
 
@@ -206,10 +210,10 @@ def test_disarm_when_armed_and_a_fault_that_disarms_is_active(lib):
     mask = lib.const("disarm_mask")
     for i in range(lib.const("n_faults")):
         bit = 1 << i
-        assert lib.qg_faults_disarm(1, bit) == bool(bit & mask), bit
-        assert lib.qg_faults_disarm(0, bit) == 0, bit
-    assert lib.qg_faults_disarm(1, 0) == 0
-    assert lib.qg_faults_disarm(1, WATCHDOG | TILT) == 1
+        assert lib.qg_test_faults_disarm(1, bit) == bool(bit & mask), bit
+        assert lib.qg_test_faults_disarm(0, bit) == 0, bit
+    assert lib.qg_test_faults_disarm(1, 0) == 0
+    assert lib.qg_test_faults_disarm(1, WATCHDOG | TILT) == 1
 
 
 def test_a_board_ready_arms(lib):
