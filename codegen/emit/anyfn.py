@@ -26,6 +26,7 @@ from quadgen.codegen.emit.fixed.backend import BUDGET, _fan_in, _from_float_args
 from quadgen.codegen.emit.cnames import c_identifier
 from quadgen.codegen.emit.fixed.ops import TOP_LEVEL, FixedEmitter, TableBank
 from quadgen.codegen.emit.fixed.qformat import frac_bits
+from quadgen.codegen.emit.fixed.stmt import c_expr, c_lines
 from quadgen.codegen.emit.render import render
 from quadgen.codegen.emit.rewrite import reciprocal_fusions, strength_reduce, table_fusions
 from quadgen.codegen.emit.walk import Program, walk
@@ -178,14 +179,14 @@ def emit(fn: ca.Function, ranges, numeric: str, prefix: str, source: str) -> Emi
         in_fracs = [fracs[f"in{i}"] for i in range(len(ranges))]
         in_args = [[_from_float_args(lo[k], hi[k], fracs[f"in{i}"][k], f"{in_names[i]}[{k}]") for k in range(len(lo))]
                    for i, (lo, hi) in enumerate(ranges)]
-        ctx.update(body=em.lines + stores, preamble=table_lines(bank.unique()) + runtime_lines(), ctype="int32_t",
+        ctx.update(body=c_lines(em.stmts + stores), preamble=table_lines(bank.unique()) + runtime_lines(), ctype="int32_t",
                    in_args=in_args, out_fracs=out_fracs)
         files["qg_fixed.h"] = runtime_file("qg_fixed.h")
         rows = [{"name": f"{out_names[p]}[{e}]", "q": f"Q{31 - out_fracs[p][e]}.{out_fracs[p][e]}",
                  "bound": f"{bounds[p][e]:.4g}", "range": f"{scale[p][e]:.4g}",
                  "share": f"{100 * bounds[p][e] / scale[p][e]:.4f} %"}
                 for p in range(len(out_sizes)) for e in range(out_sizes[p])]
-        sig_rows = [{"name": s.name, "op": s.op, "lo": f"{s.lo:.4g}", "hi": f"{s.hi:.4g}",
+        sig_rows = [{"name": c_expr(s.name), "op": s.op, "lo": f"{s.lo:.4g}", "hi": f"{s.hi:.4g}",
                      "q": f"Q{31 - s.frac}.{s.frac}", "err": f"{s.err:.4g}"} for s in em.sig.values() if s.const is None]
         files[f"{prefix}_report.md"] = render("emit_report.md.j2", banner=banner, fname=fn.name(), outputs=rows,
                                               signals=sig_rows, budget=f"{100 * BUDGET:g} %")

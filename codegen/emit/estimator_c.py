@@ -25,6 +25,7 @@ from quadgen.codegen.emit.cnames import float_literal
 from quadgen.codegen.emit.fixed.ops import LUT_TARGET, TOP_LEVEL, FixedEmitter, TableBank
 from quadgen.codegen.emit.fixed.luts import Table, make_table
 from quadgen.codegen.emit.fixed.qformat import frac_bits, shift
+from quadgen.codegen.emit.fixed.stmt import Assign, Elem, c_lines
 from quadgen.codegen.emit.render import render
 from quadgen.codegen.emit.rewrite import strength_reduce
 from quadgen.codegen.emit.walk import Op, walk
@@ -118,12 +119,12 @@ def _emit_fixed(est: Estimator, level: int, banks: list[TableBank], fr: dict) ->
                     target[elem] = own
                     raise _Refit()
                 expr, t = shift(s.name, s.frac, f)
-                lines.append(f"out{port}[{elem}] = {expr};")
+                lines.append(Assign(Elem(f"out{port}", elem), expr))
                 pf.append(f)
                 pe.append(s.err + t)
             fracs.append(pf)
             errs.append(np.array(pe))
-        ems[key], outs[key], bounds[key], codes[key] = em, fracs, errs, em.lines + lines
+        ems[key], outs[key], bounds[key], codes[key] = em, fracs, errs, c_lines(em.stmts + lines)
     return ems, outs, bounds, codes
 
 

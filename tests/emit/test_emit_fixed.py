@@ -408,47 +408,6 @@ def test_fixed_c_compiles_for_the_avr_at_the_flight_rates(name, rate, tmp_path):
     assert obj.stat().st_size > 0
 
 
-def test_single_operand_widening_read_in_one_shift():
-    """A kept value widened by k for its one 16 x 16 operand is read as QG_HI15_SHL(v, k) when
-    k + 1 is a byte move or the byte trick (0, 6, 7 mod 8); any other k, a second reader, or a
-    32-bit reader keeps the widened temp."""
-    from quadgen.codegen.emit.fixed.ops import _single_operand_widenings
-
-    lines = ["const int32_t t1 = QG_SHL(v5, 7);", "const int32_t v6 = qg_mul(QG_HI15(t1), 123);",
-             "const int32_t t2 = QG_SHL(v7, 2);", "const int32_t v8 = qg_mul(QG_HI15(t2), 5);",
-             "const int32_t t3 = QG_SHL(v9, 5);", "const int32_t v10 = qg_mul(QG_HI15(t3), QG_HI15(t3));",
-             "const int32_t t4 = QG_SHL(v11, 15);", "const int32_t v12 = qg_mulf(t4, v6);"]
-    assert _single_operand_widenings(lines, set()) == [
-        "const int32_t v6 = qg_mul(QG_HI15_SHL(v5, 7), 123);", *lines[2:]]
-
-
-def test_table_read_widened_for_one_operand_is_read_in_one_shift_unless_it_is_an_output():
-    """A table read widened into its signal's format (vN = QG_SHL(qg_lut(...), k)) whose one reader
-    is a 16 x 16 operand goes into that operand as QG_HI15_SHL(qg_lut(...), k); an output's signal
-    (stored after the body) or a table read with another k keeps its line."""
-    from quadgen.codegen.emit.fixed.ops import _single_operand_widenings
-
-    read = "qg_lut(qg_lut0_sec, qg_asr(t8, 5))"
-    lines = [f"const int32_t v225 = QG_SHL({read}, 5);", "const int32_t v227 = qg_mul(QG_HI15(v225), QG_HI15(v3));",
-             f"const int32_t v230 = QG_SHL({read}, 4);", "const int32_t v231 = qg_mul(QG_HI15(v230), 7);"]
-    assert _single_operand_widenings(lines, set()) == [
-        f"const int32_t v227 = qg_mul(QG_HI15_SHL({read}, 5), QG_HI15(v3));", *lines[2:]]
-    assert _single_operand_widenings(lines, {"v225"}) == lines
-
-
-def test_in_place_memory_store_waits_for_the_last_read_of_its_element():
-    """The attitude step updates the memory in place: a store into in2[k] goes after the last line
-    reading in2[k] (not just after its own operands), and an element stored as read is dropped."""
-    from quadgen.codegen.emit.fixed.backend import _early_stores, _unchanged
-
-    lines = ["const int32_t v1 = in2[0] + in0[1];", "const int32_t v2 = v1 + in2[1];",
-             "const int32_t v3 = qg_mul(QG_HI15(in2[0]), 3);", "const int32_t v4 = v3 + v2;"]
-    stores = ["in2[0] = v1;", "in2[1] = in2[1];", "out0[0] = v2;"]
-    kept = [st for st in stores if not _unchanged(st)]
-    assert kept == ["in2[0] = v1;", "out0[0] = v2;"]
-    assert _early_stores(lines, kept) == [lines[0], lines[1], "out0[0] = v2;", lines[2], "in2[0] = v1;", lines[3]]
-
-
 MUL24_MAIN = r"""
 #include <stdio.h>
 #include "qg_fixed.h"

@@ -7,7 +7,6 @@ functions share the command/memory formats and the tables.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from quadgen.codegen.emit.envelope import difference_ranges, input_ranges, outpu
 from quadgen.codegen.emit.fixed.ops import SHORT_READERS, TOP_LEVEL, FixedEmitter, TableBank
 from quadgen.codegen.emit.fixed.luts import check_table
 from quadgen.codegen.emit.fixed.qformat import frac_bits, shift
+from quadgen.codegen.emit.fixed.stmt import Assign, Elem, Lit, Name, Stmt, assigned, c_expr, c_lines, nodes, stmt_nodes
 from quadgen.codegen.emit.render import render
 from quadgen.codegen.emit.rewrite import reciprocal_fusions, table_fusions
 from quadgen.codegen.emit.walk import Const, Input, Op, Output, Program
@@ -90,18 +90,18 @@ def _input_raws(ports: list[str], rng: dict, fracs: dict) -> dict[tuple[int, int
     return out
 
 
-def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str) -> tuple[list[str], list[float]]:
+def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str) -> tuple[list[Assign], list[float]]:
     lines, errs = [], []
     for elem in range(size):
         sig = em.outputs.get((port, elem))
         if sig is None or sig.const is not None:
             value = 0.0 if sig is None else sig.const
             raw = int(round(value * 2.0 ** fracs[elem]))
-            lines.append(f"{target}[{elem}] = {int_literal(raw, 32)};")
+            lines.append(Assign(Elem(target, elem), Lit(raw, 32)))
             errs.append(abs(value - raw * 2.0 ** -fracs[elem]))
             continue
         expr, t = shift(sig.name, sig.frac, fracs[elem])
-        lines.append(f"{target}[{elem}] = {expr};")
+        lines.append(Assign(Elem(target, elem), expr))
         errs.append(sig.err + t + FLOAT_OUT_REL * (sig.mag + sig.err))
     return lines, errs
 
@@ -114,32 +114,32 @@ def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str
 MEMORY_IN_PLACE = {"qg_eval_attitude"}
 
 
-def _unchanged(store: str) -> bool:
+def _unchanged(store: Assign) -> bool:
     """A memory element stored as it was read (in2[k] = in2[k];): nothing to do in place."""
-    target, rhs = store.rstrip(";").split(" = ", 1)
-    return target == rhs
+    return store.dest == store.expr
 
 
-def _early_stores(lines: list[str], stores: list[str]) -> list[str]:
-    """Each output store right after the last line assigning a name it reads, and a store into
-    the memory (updated in place) also after the last line reading that element: the value leaves
-    the registers there instead of being kept, or spilled to the stack, until the end (measured:
-    2-4 % fewer cycles per step on the AVR)."""
-    last: dict[str, int] = {}
-    for i, line in enumerate(lines):
-        for name in re.findall(r"\b(\w+) = ", line):
+def _early_stores(stmts: list[Stmt], stores: list[Assign]) -> list[Stmt]:
+    """Each output store right after the last statement assigning a name it reads, and a store
+    into the memory (updated in place) also after the last statement reading that element: the
+    value leaves the registers there instead of being kept, or spilled to the stack, until the end
+    (measured: 2-4 % fewer cycles per step on the AVR)."""
+    last: dict[str | Elem, int] = {}
+    for i, st in enumerate(stmts):
+        for name in assigned(st):
             last[name] = i
-        for elem in re.findall(r"\bin2\[\d+\]", line):
-            last[elem] = i
-    after: dict[int, list[str]] = {}
+        for n in stmt_nodes(st):
+            if isinstance(n, Elem) and n.array == "in2":
+                last[n] = i
+    after: dict[int, list[Assign]] = {}
     for st in stores:
-        target, rhs = st.split(" = ", 1)
-        reads = [n for n in re.findall(r"\b\w+\b", rhs) if n in last] + ([target] if target in last else [])
+        reads = [n.id for n in nodes(st.expr) if isinstance(n, Name) and n.id in last]
+        reads += [st.dest] if st.dest in last else []
         at = max((last[n] for n in reads), default=-1)
         after.setdefault(at, []).append(st)
-    out = []
-    for i, line in enumerate(lines):
-        out.append(line)
+    out: list[Stmt] = []
+    for i, st in enumerate(stmts):
+        out.append(st)
         out.extend(after.get(i, []))
     return out + after.get(-1, [])  # copies of inputs: last
 
@@ -495,9 +495,9 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
                   ["const int32_t *in0", "const int32_t *in1", "const int32_t *in2", "int32_t *out0", "int32_t *out1"])
         functions.append({
             "name": cname, "params": params,
-            "doc": f"{prog.name}: integer only, {len(em.lines)} statements"
+            "doc": f"{prog.name}: integer only, {len(em.stmts)} statements"
                    + ("; the memory in2 updated in place, each element after its last read" if in_place else ""),
-            "body": _early_stores(em.lines, ucode + [m for m in mcode if not _unchanged(m)])})
+            "body": c_lines(_early_stores(em.stmts, ucode + [m for m in mcode if not _unchanged(m)]))})
     full_scale = np.concatenate(output_full_scale(law))
     tables = [{"name": n, "func": t.func, "lo": _g(t.lo), "hi": _g(t.hi), "cells": t.cells, "frac": t.frac,
                "bound": _g(t.method_error), "measured": _g(check_table(t))} for n, t in bank.unique()]
@@ -530,7 +530,7 @@ def context(law, step: Program, attitude: Program, banner: str) -> dict:
                             "share": f"{100 * bounds[key][i] / full_scale[i]:.4f} %"})
         for s in em.sig.values():
             if s.const is None:
-                signals.append({"fn": prog.name, "name": s.name, "op": s.op, "lo": _g(s.lo), "hi": _g(s.hi),
+                signals.append({"fn": prog.name, "name": c_expr(s.name), "op": s.op, "lo": _g(s.lo), "hi": _g(s.hi),
                                 "q": _q(s.frac), "err": _g(s.err)})
     report = render("qg_fixed_report.md.j2", banner=banner, law=law.name, tables=tables, outputs=outputs,
                     signals=signals, budget=f"{100 * BUDGET:g} %", integrators=integ_rows, horizon=HORIZON,

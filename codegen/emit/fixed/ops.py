@@ -15,16 +15,16 @@ operands (eight 8 x 8 products; a constant factor rounded to its 24-bit form), 3
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 from quadgen.errors import EmitError
 
-from quadgen.codegen.emit.cnames import int_literal
 from quadgen.codegen.emit.fixed.luts import MAX_BITS, Table, make_table, max_abs, span_bits
-from quadgen.codegen.emit.fixed.qformat import (OPERAND_SHIFT, SHORT_HEADROOM_BITS, Short, const_raw, frac_bits, int16_const, lsb, narrow,
+from quadgen.codegen.emit.fixed.qformat import (OPERAND_SHIFT, SHORT_HEADROOM_BITS, const_raw, frac_bits, int16_const, lsb, narrow,
                       shift, shift16, short_frac)
+from quadgen.codegen.emit.fixed.stmt import (Assign, BinOp, Call, Cast, Elem, Expr, If, Let, Lit, Name, Neg, Paren, Select,
+                                             Shift, Stmt, as_short, as_wide, c_lines, rebuild_stmt, stmt_nodes)
 from quadgen.codegen.emit.ranges import Interval, op_range
 from quadgen.codegen.emit.walk import Const, Input, Op, Output, Program
 
@@ -54,7 +54,7 @@ TABLE_DOMAIN = {"asin": (-1.0, 1.0), "sqrt1msq": (-1.0, 1.0), "rsqrt1msq": (-1.0
 
 @dataclass
 class Sig:
-    name: str          # C expression of the raw int32 value
+    name: Expr         # the raw's C expression (a name, an input's element, a negation)
     frac: int
     lo: float
     hi: float
@@ -121,11 +121,11 @@ def _csd(n: int) -> list[tuple[int, int]]:
     return out
 
 
-def _mulk(name: str, k32: int) -> str:
+def _mulk(name: Expr, k32: int) -> Expr:
     """qg_mulf(name, k32) of a constant k32 (|k32| < 2^30) with its halves split at generation time."""
     kh = ((k32 << 1) & 0xFFFFFFFF) >> 16
     kh = kh - (1 << 16) if kh >= 1 << 15 else kh
-    return f"qg_mulk({name}, {kh}, {k32 & 0x7FFF})"
+    return Call("qg_mulk", (name, Lit(kh), Lit(k32 & 0x7FFF)))
 
 
 def _shift_raws(raws: tuple[int, int] | None, f_from: int, f_to: int) -> tuple[int, int] | None:
@@ -156,37 +156,46 @@ def _same_sign(a: Sig, b: Sig, sign: int) -> bool:
     return (a.lo >= 0 and bl >= 0) or (a.hi <= 0 and bh <= 0)
 
 
-# a widened temp of a kept value, or a table read widened into its signal's format
-_WIDENED = re.compile(r"\s*const int32_t ([tv]\d+) = QG_SHL\((\w+|qg_lut\(\w+, [^;]*\)), (\d+)\);$")
+def _widening(s: Stmt) -> Shift | None:
+    """The shift of a widened temp of a kept value, or of a table read widened into its signal's
+    format (`const int32_t tN = QG_SHL(v, k);`, `vN = QG_SHL(qg_lut(...), k)`), else None."""
+    if not (isinstance(s, Let) and s.const and s.ctype == "int32_t" and isinstance(s.expr, Shift) and s.expr.kind == "shl"):
+        return None
+    x = s.expr.operand
+    return s.expr if isinstance(x, Name) or isinstance(x, Call) and x.fn == "qg_lut" else None
 
 
-def _single_operand_widenings(lines: list[str], stored: set[str]) -> list[str]:
+def _single_operand_widenings(stmts: list[Stmt], stored: set[Expr]) -> list[Stmt]:
     """A kept value or a table read widened (`tN = QG_SHL(v, k)`, `vN = QG_SHL(qg_lut(...), k)`)
     for one 16 x 16 operand only (`QG_HI15(tN)`, its one reader; not an output, `stored`): the
     operand taken from v in one shift of k + 1 (QG_HI15_SHL), and no tN. Only where k + 1 is byte
     moves or qg_shl's byte trick (0, 6, 7 mod 8): for other k the one longer run of single steps
     measured slower than gcc's own shift of QG_HI15 after QG_SHL. (The table reads: 1/cos of roll
     and pitch and 1/sqrt(1 - y^2), 29-47 cycles a full step.)"""
-    text = "\n".join(lines)
+    reads: dict[str, int] = {}
+    hi15: set[str] = set()
+    for st in stmts:
+        for n in stmt_nodes(st):
+            if isinstance(n, Name):
+                reads[n.id] = reads.get(n.id, 0) + 1
+            elif isinstance(n, Call) and n.fn == "QG_HI15" and isinstance(n.args[0], Name):
+                hi15.add(n.args[0].id)
     rewrite = {}
-    for line in lines:
-        m = _WIDENED.match(line)
-        if (m and (int(m.group(3)) + 1) % 8 in (0, 6, 7) and len(re.findall(rf"\b{m.group(1)}\b", text)) == 2
-                and f"QG_HI15({m.group(1)})" in text and m.group(1) not in stored):
-            rewrite[m.group(1)] = f"QG_HI15_SHL({m.group(2)}, {m.group(3)})"
-    out = []
-    for line in lines:
-        m = _WIDENED.match(line)
-        if m and m.group(1) in rewrite:
-            continue
-        for t, expr in rewrite.items():
-            line = line.replace(f"QG_HI15({t})", expr)
-        out.append(line)
-    return out
+    for st in stmts:
+        w = _widening(st)
+        if (w is not None and (w.n + 1) % 8 in (0, 6, 7) and reads.get(st.dest) == 1 and st.dest in hi15
+                and Name(st.dest) not in stored):
+            rewrite[st.dest] = Call("QG_HI15_SHL", (w.operand, Lit(w.n)))
+
+    def into(e: Expr) -> Expr:
+        if isinstance(e, Call) and e.fn == "QG_HI15" and isinstance(e.args[0], Name) and e.args[0].id in rewrite:
+            return rewrite[e.args[0].id]
+        return e
+    return [rebuild_stmt(st, into) for st in stmts if not (isinstance(st, Let) and st.dest in rewrite)]
 
 
 class FixedEmitter:
-    """Translate one Program; `lines` is the C body, `outputs` {(port, elem): Sig}."""
+    """Translate one Program; `stmts` is the body (stmt.py), `outputs` {(port, elem): Sig}."""
 
     def __init__(self, prog: Program, in_ranges: list[tuple], in_fracs: list[list[int]], bank: TableBank,
                  levels: dict[int, int] | None = None, diffs: dict[tuple, float] | None = None,
@@ -212,7 +221,7 @@ class FixedEmitter:
         self.unclamped: list[tuple[Table, tuple[int, int], int, int]] = []  # (table, raw bounds, lo raw, n)
         self.levels = levels or {}
         self.sig: dict[int, Sig] = {}
-        self.lines: list[str] = []
+        self.stmts: list[Stmt] = []
         self.outputs: dict[tuple[int, int], Sig] = {}
         self.tmp = 0
         self.failures: list[str] = []
@@ -224,14 +233,19 @@ class FixedEmitter:
         self.shortened: dict[str, Sig] = {}  # an int32 signal's C name -> the same value as an int16
         self.out_short = False  # the instruction being translated defines an int16 signal
 
+    @property
+    def lines(self) -> list[str]:
+        """The body as C."""
+        return c_lines(self.stmts)
+
     # --- helpers -------------------------------------------------------------------------
     def where(self, ins) -> str:
         return f"{self.prog.name} v{getattr(ins, 'out', '?')}"
 
-    def define(self, out: int, expr: str, frac: int, rng: Interval, alpha: float, beta: float, op: str) -> Sig:
-        """v<out> = expr (raw at frac; an int16 expression if a `Short`). A value in `narrow` is
-        stored as an int16 at the finest format its raw fits with SHORT_HEADROOM_BITS (the
-        truncation added to its bound); any other is an int32 (a Short one widened exactly)."""
+    def define(self, out: int, expr: Expr, frac: int, rng: Interval, alpha: float, beta: float, op: str) -> Sig:
+        """v<out> = expr (raw at frac; an int16 expression if flagged `short`). A value in `narrow`
+        is stored as an int16 at the finest format its raw fits with SHORT_HEADROOM_BITS (the
+        truncation added to its bound); any other is an int32 (a short one widened exactly)."""
         name = f"v{out}"
         short = out in self.narrow
         if short:
@@ -239,10 +253,10 @@ class FixedEmitter:
             f16 = short_frac(mag, alpha + beta * mag, frac)
             expr, t = narrow(expr, frac, f16)
             frac, alpha = f16, alpha + t
-        elif isinstance(expr, Short):
-            expr = str(expr)
-        self.lines.append(f"const {'int16_t' if short else 'int32_t'} {name} = {expr};")
-        s = Sig(name, frac, rng[0], rng[1], alpha, beta, op=op, short=short)
+        else:
+            expr = as_wide(expr)
+        self.stmts.append(Let(name, "int16_t" if short else "int32_t", expr))
+        s = Sig(Name(name), frac, rng[0], rng[1], alpha, beta, op=op, short=short)
         self.sig[out] = s
         return s
 
@@ -271,21 +285,21 @@ class FixedEmitter:
         return self.shortened[s.name]
 
     @staticmethod
-    def same_width(a: Sig, expr: str) -> str:
+    def same_width(a: Sig, expr: Expr) -> Expr:
         """expr built from a's raw alone (its sign or selection): as wide as a."""
-        return Short(expr) if a.short else expr
+        return as_short(expr) if a.short else expr
 
-    def temp(self, expr: str, ctype: str = "int32_t") -> str:
+    def temp(self, expr: Expr, ctype: str = "int32_t") -> Name:
         self.tmp += 1
         name = f"t{self.tmp}"
-        self.lines.append(f"const {ctype} {name} = {expr};")
-        return name
+        self.stmts.append(Let(name, ctype, expr))
+        return Name(name)
 
     @staticmethod
     def out_frac(mag: float, err: float) -> int:
         return frac_bits(mag + err + 1e-300)
 
-    def finish(self, ins, rng, expr: str, f_from: int, alpha: float, beta: float, op: str) -> Sig:
+    def finish(self, ins, rng, expr: Expr, f_from: int, alpha: float, beta: float, op: str) -> Sig:
         """Re-format `expr` (raw at f_from) to the result's own format and define the signal. A
         product whose format is finer than its natural one stays natural (a left shift adds no
         information): adds and stores align it anyway, and `fine` shifts it once where an operand
@@ -308,7 +322,7 @@ class FixedEmitter:
         if s.full is None or s.const is not None:
             return s
         if s.name not in self.widened:
-            name = self.temp(f"QG_SHL({s.name}, {s.full - s.frac})")
+            name = self.temp(Shift("shl", s.name, s.full - s.frac))
             self.widened[s.name] = Sig(name, s.full, s.lo, s.hi, s.alpha, s.beta, op=s.op, stored_lo=s.stored_lo,
                                        raws=_shift_raws(s.raws, s.frac, s.full))
         return self.widened[s.name]
@@ -327,17 +341,17 @@ class FixedEmitter:
                 f = self.in_fracs[ins.port][ins.elem]
                 rng = (float(lo[ins.elem]), float(hi[ins.elem]))
                 if self.direct_inputs:
-                    sig = self.sig[ins.out] = Sig(f"in{ins.port}[{ins.elem}]", f, *rng, lsb(f), 0.0, op="input")
+                    sig = self.sig[ins.out] = Sig(Elem(f"in{ins.port}", ins.elem), f, *rng, lsb(f), 0.0, op="input")
                 else:
-                    sig = self.define(ins.out, f"in{ins.port}[{ins.elem}]", f, rng, lsb(f), 0.0, "input")
+                    sig = self.define(ins.out, Elem(f"in{ins.port}", ins.elem), f, rng, lsb(f), 0.0, "input")
                 sig.src = (ins.port, ins.elem)
             elif isinstance(ins, Const):
-                self.sig[ins.out] = Sig("", 0, ins.value, ins.value, const=ins.value, op="const")
+                self.sig[ins.out] = Sig(Name(""), 0, ins.value, ins.value, const=ins.value, op="const")
             elif isinstance(ins, Op):
                 self.op(ins)
             elif isinstance(ins, Output):
                 self.outputs[(ins.port, ins.elem)] = self.sig[ins.arg]
-        self.lines = _single_operand_widenings(self.lines, {s.name for s in self.outputs.values()})
+        self.stmts = _single_operand_widenings(self.stmts, {s.name for s in self.outputs.values()})
         return self
 
     def op(self, ins: Op) -> None:
@@ -363,7 +377,7 @@ class FixedEmitter:
     def _add(self, ins, rng, a: Sig, b: Sig, sign: int, op: str) -> None:
         if a.const is not None:
             if sign < 0:  # k - b = (-b) + k
-                nb = Sig(f"(-{b.name})", b.frac, -b.hi, -b.lo, b.alpha, b.beta, short=b.short)
+                nb = Sig(Paren(Neg(b.name)), b.frac, -b.hi, -b.lo, b.alpha, b.beta, short=b.short)
                 self._add(ins, rng, nb, a, +1, op)
                 return
             a, b = b, a
@@ -379,13 +393,13 @@ class FixedEmitter:
                 f_w = min(a.frac, frac_bits(k, SHORT_HEADROOM_BITS))
                 kraw, kerr = const_raw(k, f_w, 16)
                 ea, ta = shift16(a.name, a.frac, f_w)
-                self.define(ins.out, Short(f"({ea} + {kraw})"), f_w, rng, alpha + kerr + ta, beta, op)
+                self.define(ins.out, Paren(BinOp("+", ea, Lit(kraw)), short=True), f_w, rng, alpha + kerr + ta, beta, op)
                 return
             f_c = self.out_frac(mag, alpha + beta * mag + lsb(a.frac))
             f_w = min(a.frac, frac_bits(k))  # |a|, |k| < 2^30 there: the sum fits int32
             kraw, kerr = const_raw(k, f_w, 32)
             ea, ta = shift(a.name, a.frac, f_w)
-            self.finish_sum(ins, rng, f"({ea} + {int_literal(kraw, 32)})", f_w, f_c, alpha + kerr + ta, beta, op)
+            self.finish_sum(ins, rng, Paren(BinOp("+", ea, Lit(kraw, 32))), f_w, f_c, alpha + kerr + ta, beta, op)
             return
         declared = self.diffs.get((a.src, b.src)) if sign < 0 and a.src and b.src else None
         if declared is not None:  # a declared difference range: saturate where inputs leave it
@@ -399,19 +413,20 @@ class FixedEmitter:
         if a.short:  # both: in 16 bits, re-formatted by define
             ea, ta = shift16(a.name, a.frac, f_w)
             eb, tb = shift16(b.name, b.frac, f_w)
-            expr = Short(f"({ea} {'+' if sign > 0 else '-'} {eb})")
+            expr = Paren(BinOp("+" if sign > 0 else "-", ea, eb), short=True)
             self.define(ins.out, expr, f_w, rng, alpha + ta + tb, beta, op)
             return
         f_c = self.out_frac(mag, alpha + beta * mag + lsb(min(a.frac, b.frac)))
         ea, ta = shift(a.name, a.frac, f_w)
         eb, tb = shift(b.name, b.frac, f_w)
         if declared is not None and f_c > f_w:
-            expr = f"qg_sat_shl({ea} {'+' if sign > 0 else '-'} {eb}, {f_c - f_w}, {int_literal(round(declared * 2.0 ** f_w), 32)})"
+            expr = Call("qg_sat_shl", (BinOp("+" if sign > 0 else "-", ea, eb), Lit(f_c - f_w),
+                                       Lit(round(declared * 2.0 ** f_w), 32)))
             self.define(ins.out, expr, f_c, rng, alpha + ta + tb, beta, op)
             return
-        self.finish_sum(ins, rng, f"({ea} {'+' if sign > 0 else '-'} {eb})", f_w, f_c, alpha + ta + tb, beta, op)
+        self.finish_sum(ins, rng, Paren(BinOp("+" if sign > 0 else "-", ea, eb)), f_w, f_c, alpha + ta + tb, beta, op)
 
-    def finish_sum(self, ins, rng, expr: str, f_w: int, f_c: int, alpha: float, beta: float, op: str) -> None:
+    def finish_sum(self, ins, rng, expr: Expr, f_w: int, f_c: int, alpha: float, beta: float, op: str) -> None:
         """A sum (raw at f_w) defined at its format f_c, or narrowed by define in one shift."""
         if not self.out_short:
             expr, tc = shift(expr, f_w, f_c)
@@ -425,7 +440,7 @@ class FixedEmitter:
         self._add(ins, rng, a, b, -1, "sub")
 
     def op_neg(self, ins, rng, a):
-        self.keep(self.define(ins.out, self.same_width(a, f"(-{a.name})"), a.frac, rng, a.alpha, a.beta, "neg"), a)
+        self.keep(self.define(ins.out, self.same_width(a, Paren(Neg(a.name))), a.frac, rng, a.alpha, a.beta, "neg"), a)
 
     def op_assign(self, ins, rng, a):
         self.keep(self.define(ins.out, self.same_width(a, a.name), a.frac, rng, a.alpha, a.beta, "assign"), a)
@@ -435,12 +450,12 @@ class FixedEmitter:
         self.finish(ins, rng, self.same_width(a, a.name), a.frac - 1, 2 * a.alpha, a.beta, "twice")
 
     # products ------------------------------------------------------------------------------
-    def _operand(self, s: Sig) -> tuple[str, int, float]:
+    def _operand(self, s: Sig) -> tuple[Expr, int, float]:
         if s.short:
             return s.name, s.frac, 0.0
-        return f"QG_HI15({s.name})", s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
+        return Call("QG_HI15", (s.name,)), s.frac - OPERAND_SHIFT, lsb(s.frac - OPERAND_SHIFT)
 
-    def _shift_add(self, a: Sig, k: float) -> tuple[str, int, float, float] | None:
+    def _shift_add(self, a: Sig, k: float) -> tuple[Expr, int, float, float] | None:
         """a*k as a sum of at most SHIFT_ADD_TERMS shifted copies of a (canonical signed digits of k
         rounded to 32 bits): cheaper than any multiply on the AVR and at least as precise."""
         g = frac_bits(k)
@@ -465,14 +480,14 @@ class FixedEmitter:
             t, cut = (shift16 if a.short else shift)(a.name, a.frac, a.frac - sh)
             trunc += cut > 0
             terms.append((d if k > 0 else -d, t))
-        expr = ("-" if terms[0][0] < 0 else "") + terms[0][1]
+        expr = Neg(terms[0][1]) if terms[0][0] < 0 else terms[0][1]
         for d, t in terms[1:]:
-            expr += f" {'+' if d > 0 else '-'} {t}"
+            expr = BinOp("+" if d > 0 else "-", expr, t)
         alpha = kq * a.alpha + trunc * lsb(f_w)
         beta = kq / abs(k) * a.beta + kerr / abs(k)
-        return self.same_width(a, f"({expr})"), f_w, alpha, beta
+        return self.same_width(a, Paren(expr)), f_w, alpha, beta
 
-    def product(self, a: Sig, b: Sig, level: int) -> tuple[str, int, float, float]:
+    def product(self, a: Sig, b: Sig, level: int) -> tuple[Expr, int, float, float]:
         """a*b: (expr, frac, alpha, beta) incl. propagation of both operands' errors."""
         if a.const is not None:
             a, b = b, a
@@ -483,7 +498,7 @@ class FixedEmitter:
                 self.last_share = 0.0
                 if a.short and not self.out_short:
                     a = self.wide(a)
-                return self.same_width(a, a.name if k > 0 else f"(-{a.name})"), a.frac - (e - 1), abs(k) * a.alpha, a.beta
+                return self.same_width(a, a.name if k > 0 else Paren(Neg(a.name))), a.frac - (e - 1), abs(k) * a.alpha, a.beta
         # an int16 operand is read directly: by any product of two signals (16 bits of it are
         # exact), by a constant's 16-bit product (level 0 or 1) and by an int16 shift-add
         direct = b.const is None or level <= 1
@@ -497,42 +512,42 @@ class FixedEmitter:
             k16, g, kerr = int16_const(k)
             if level == 0 or a.short:
                 x, fx, tx = self._operand(a)
-                return f"qg_mul({x}, {k16})", fx + g, abs(k) * (a.alpha + tx), a.beta + kerr / abs(k)
+                return Call("qg_mul", (x, Lit(k16))), fx + g, abs(k) * (a.alpha + tx), a.beta + kerr / abs(k)
             if level == 1:
                 fr = a.frac + g - OPERAND_SHIFT
-                return f"qg_mulw({a.name}, {k16})", fr, abs(k) * a.alpha + lsb(fr), a.beta + kerr / abs(k)
+                return Call("qg_mulw", (a.name, Lit(k16))), fr, abs(k) * a.alpha + lsb(fr), a.beta + kerr / abs(k)
             g32 = frac_bits(k)
             fr = a.frac + g32 - 30
             k24 = int(round(k * 2.0 ** (g32 - 7))) << 7  # k's 24-bit form: its bits 7..30 exact
             if level == 2 and abs(k24) < 2 ** 30:
                 # qg_mul24: a up to MUL24_DROP raw units below its 24-bit form, the product 3 units
                 kq = abs(k24) * 2.0 ** -g32
-                return (f"qg_mul24({a.name}, {int_literal(k24, 32)})", fr, kq * (a.alpha + MUL24_DROP * lsb(a.frac))
+                return (Call("qg_mul24", (a.name, Lit(k24, 32))), fr, kq * (a.alpha + MUL24_DROP * lsb(a.frac))
                         + 3 * lsb(fr), kq / abs(k) * a.beta + abs(k - k24 * 2.0 ** -g32) / abs(k))
             k32, kerr32 = const_raw(k, g32, 32)
-            return f"{_mulk(a.name, k32)}", fr, abs(k) * a.alpha + MULK_UNITS * lsb(fr), a.beta + kerr32 / abs(k)
+            return _mulk(a.name, k32), fr, abs(k) * a.alpha + MULK_UNITS * lsb(fr), a.beta + kerr32 / abs(k)
         if level == 0 or (a.short and b.short):
             xa, fa, qa = self._operand(a)
             xb, fb, qb = self._operand(b)
-            expr, fp, qp = f"qg_mul({xa}, {xb})", fa + fb, 0.0
+            expr, fp, qp = Call("qg_mul", (xa, xb)), fa + fb, 0.0
         elif a.short or b.short:  # the int32 one's 32 bits times the int16: exact but for the low half
             w, x = (b, a) if a.short else (a, b)
             fp = w.frac + x.frac - OPERAND_SHIFT
-            expr, qa, qb, qp = f"qg_mulw({w.name}, {x.name})", 0.0, 0.0, lsb(fp)
+            expr, qa, qb, qp = Call("qg_mulw", (w.name, x.name)), 0.0, 0.0, lsb(fp)
         elif level == 1:  # keep 32 bits of the operand whose truncation would cost more
             if a.mag * lsb(b.frac - OPERAND_SHIFT) >= b.mag * lsb(a.frac - OPERAND_SHIFT):
                 xa, fa, qa = self._operand(a)
-                expr, fp, qb = f"qg_mulw({b.name}, {xa})", b.frac + fa - OPERAND_SHIFT, 0.0
+                expr, fp, qb = Call("qg_mulw", (b.name, xa)), b.frac + fa - OPERAND_SHIFT, 0.0
             else:
                 xb, fb, qb = self._operand(b)
-                expr, fp, qa = f"qg_mulw({a.name}, {xb})", a.frac + fb - OPERAND_SHIFT, 0.0
+                expr, fp, qa = Call("qg_mulw", (a.name, xb)), a.frac + fb - OPERAND_SHIFT, 0.0
             qp = lsb(fp)
         elif level == 2:  # 24-bit operands (each up to MUL24_DROP raw units below), at most 3 units below
             fp = a.frac + b.frac - 30
-            expr, qa, qb, qp = f"qg_mul24({a.name}, {b.name})", MUL24_DROP * lsb(a.frac), MUL24_DROP * lsb(b.frac), 3 * lsb(fp)
+            expr, qa, qb, qp = Call("qg_mul24", (a.name, b.name)), MUL24_DROP * lsb(a.frac), MUL24_DROP * lsb(b.frac), 3 * lsb(fp)
         else:
             fp = a.frac + b.frac - 30
-            expr, qa, qb, qp = f"qg_mulf({a.name}, {b.name})", 0.0, 0.0, MULK_UNITS * lsb(fp)
+            expr, qa, qb, qp = Call("qg_mulf", (a.name, b.name)), 0.0, 0.0, MULK_UNITS * lsb(fp)
         alpha, beta = self._propagate(a, b, qa, qb, qp)
         ideal_a, ideal_b = self._propagate(a, b, 0.0, 0.0, 0.0)
         mc = a.mag * b.mag
@@ -563,15 +578,15 @@ class FixedEmitter:
         a = a if a.short else self.fine(a)
         if level == 0 or a.short:
             x, fx, q = self._operand(a)
-            expr, fp, qp = f"qg_mul({x}, {x})", 2 * fx, 0.0
+            expr, fp, qp = Call("qg_mul", (x, x)), 2 * fx, 0.0
         elif level == 1:
             x, fx, q = self._operand(a)
-            expr, fp, qp = f"qg_mulw({a.name}, {x})", a.frac + fx - OPERAND_SHIFT, 0.0
+            expr, fp, qp = Call("qg_mulw", (a.name, x)), a.frac + fx - OPERAND_SHIFT, 0.0
             q, qp = q / 2, lsb(a.frac + fx - OPERAND_SHIFT)  # one of the two factors is truncated
         elif level == 2:
-            expr, fp, q, qp = f"qg_sq24({a.name})", 2 * a.frac - 30, MUL24_DROP * lsb(a.frac), 2 * lsb(2 * a.frac - 30)
+            expr, fp, q, qp = Call("qg_sq24", (a.name,)), 2 * a.frac - 30, MUL24_DROP * lsb(a.frac), 2 * lsb(2 * a.frac - 30)
         else:
-            expr, fp, q, qp = f"qg_sqf({a.name})", 2 * a.frac - 30, 0.0, 3 * lsb(2 * a.frac - 30)
+            expr, fp, q, qp = Call("qg_sqf", (a.name,)), 2 * a.frac - 30, 0.0, 3 * lsb(2 * a.frac - 30)
         def sq_error(A: float, qp: float) -> tuple[float, float]:
             # 2|a|A <= A (s + |a|^2 / s) = A s + (A / s)|c|: tangent at |a| = s
             s = max(a.min_abs(), min(1.0, a.mag))
@@ -603,14 +618,14 @@ class FixedEmitter:
         ea, ta = sh(a.name, a.frac, f_w)
         if b.const is not None:
             k, kerr = const_raw(b.const, f_w, bits)
-            eb, tb = int_literal(k, bits), kerr
+            eb, tb = Lit(k, bits), kerr
         else:
             eb, tb = sh(b.name, b.frac, f_w)
         x, y = self.temp(ea, ctype), self.temp(eb, ctype)
         cmp = "<" if op == "fmin" else ">"
         natural = f_c > f_w and not self.out_short  # kept at f_w (a left shift adds no information): `fine` widens it where needed
         f_out = f_w if natural or self.out_short else f_c  # (define narrows it in one shift)
-        expr, tc = sh(f"(({x} {cmp} {y}) ? {x} : {y})", f_w, f_out)
+        expr, tc = sh(Paren(Select(Paren(BinOp(cmp, x, y)), x, y)), f_w, f_out)
         out = self.define(ins.out, expr, f_out, rng, alpha + max(ta, tb) + tc, beta, op)
         if natural:
             out.full = f_c
@@ -633,18 +648,19 @@ class FixedEmitter:
         self._minmax(ins, rng, a, b, "fmax")
 
     def op_fabs(self, ins, rng, a):
-        self.keep(self.define(ins.out, f"(({a.name} < 0) ? -{a.name} : {a.name})", a.frac, rng, a.alpha, a.beta,
+        self.keep(self.define(ins.out, Paren(Select(Paren(BinOp("<", a.name, Lit(0))), Neg(a.name), a.name)), a.frac, rng, a.alpha, a.beta,
                               "fabs"), a)
 
-    def _normalise(self, expr: str, steps: list[int]) -> tuple[str, str, int]:
+    def _normalise(self, expr: Expr, steps: list[int]) -> tuple[Name, Name, int]:
         """m = expr shifted left by k, the sum of the steps s whose threshold 2^(30 - s) m is below
         (in order): (m's name, k's name, the largest k)."""
         self.tmp += 1
-        m, k = f"qg_m{self.tmp}", f"qg_k{self.tmp}"
-        self.lines.append(f"int32_t {m} = {expr};")
-        self.lines.append(f"int8_t {k} = 0;")
+        m, k = Name(f"qg_m{self.tmp}"), Name(f"qg_k{self.tmp}")
+        self.stmts.append(Let(m.id, "int32_t", expr, const=False))
+        self.stmts.append(Let(k.id, "int8_t", Lit(0), const=False))
         for s in steps:
-            self.lines.append(f"if ({m} < {int_literal(1 << (30 - s), 32)}) {{ {m} = QG_SHL({m}, {s}); {k} += {s}; }}")
+            self.stmts.append(If(BinOp("<", m, Lit(1 << (30 - s), 32)),
+                                 (Assign(m, Shift("shl", m, s)), Assign(k, Lit(s), "+="))))
         return m, k, sum(steps)
 
     # sqrt ----------------------------------------------------------------------------------
@@ -668,13 +684,14 @@ class FixedEmitter:
             f_c = self.out_frac(mag, alpha + beta * mag + 2.0 ** -20)
             # sqrt x = sqrt(M) 2^((30 - fe - k)/2): raw at f_c = lut >> (k/2 + tf - f_c - (30 - fe)/2)
             c = tf - f_c - (30 - fe) // 2
-            expr = f"qg_shr_in({texpr}, (int8_t)(({k} >> 1) + {c}), {c}, {c + ksum // 2})"
+            expr = Call("qg_shr_in", (texpr, Cast("int8_t", Paren(BinOp("+", Paren(BinOp(">>", k, Lit(1))), Lit(c)))),
+                                      Lit(c), Lit(c + ksum // 2)))
             self.define(ins.out, expr, f_c, rng, alpha + lsb(f_c), beta, "sqrt")
             return
         alpha, beta = math.sqrt(A + a.beta * a.mag), 0.0
-        self.finish(ins, rng, f"qg_isqrt({ea})", fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
+        self.finish(ins, rng, Call("qg_isqrt", (ea,)), fe // 2, alpha + lsb(fe // 2), beta, "sqrt")
 
-    def _even_mantissa(self, func: str, expr: str, raw_min: float) -> tuple[str, int, float, str, int]:
+    def _even_mantissa(self, func: str, expr: Expr, raw_min: float) -> tuple[Expr, int, float, Name, int]:
         """func(M) of expr's raw (at an even format, at least raw_min) normalised into [2^28, 2^30)
         by even constant shifts, M in [0.25, 1) read from func's table: (table expr, its frac, its
         error, the shift's name, the largest shift)."""
@@ -705,7 +722,8 @@ class FixedEmitter:
         f_c = self.out_frac(mag, beta * mag + 2.0 ** -20)
         # 1/sqrt x = 1/sqrt(M) 2^((k + fe - 30)/2): raw at f_c = lut >> (c - k/2)
         c = tf - f_c + (30 - fe) // 2
-        expr = f"qg_shr_in({texpr}, (int8_t)({c} - ({k} >> 1)), {c - ksum // 2}, {c})"
+        expr = Call("qg_shr_in", (texpr, Cast("int8_t", Paren(BinOp("-", Lit(c), Paren(BinOp(">>", k, Lit(1)))))),
+                                  Lit(c - ksum // 2), Lit(c)))
         self.define(ins.out, expr, f_c, rng, lsb(f_c), beta, "rsqrt")
 
     def _direct_sqrt(self, ins, rng, a: Sig, lo: float) -> bool:
@@ -760,7 +778,7 @@ class FixedEmitter:
         return lo
 
     def lookup(self, func: str, a: Sig, lo: float, hi: float, bits: int | None = None,
-               raws: tuple[int, int] | None = None) -> tuple[str, int, float, Table]:
+               raws: tuple[int, int] | None = None) -> tuple[Expr, int, float, Table]:
         """func(a) from a table over [lo, hi] (of 2^bits cells if given): (expr, frac, absolute error
         incl. a's error, table). The index is clamped into the table unless a's raw (bounds `raws`,
         else raw_bounds) provably stays inside it."""
@@ -773,17 +791,17 @@ class FixedEmitter:
         lo_raw, _ = const_raw(t.lo, a.frac, 32)
         n, bits = t.span_bits, t.bits
         if free_lo is None:
-            d = self.temp(f"qg_span({a.name} - {int_literal(lo_raw, 32)}, {int_literal((1 << n) - 1, 32)})")
+            d = self.temp(Call("qg_span", (BinOp("-", a.name, Lit(lo_raw, 32)), Lit((1 << n) - 1, 32))))
         else:
             self.unclamped.append((t, raws, lo_raw, n))  # the table as read here (a shared array's
             # entries may be read at several input formats)
-            d = self.temp(f"{a.name} - {int_literal(lo_raw, 32)}")
+            d = self.temp(BinOp("-", a.name, Lit(lo_raw, 32)))
         # one shift puts the cell index in the high half and the 16-bit fraction in the low half
         cell, _ = shift(d, n - bits - 16, 0)
         err = t.method_error + t.slope * (a.err + lsb(a.frac))  # lo rounded to the input grid
-        return f"qg_lut({name}, {cell})", t.frac, err, t
+        return Call("qg_lut", (Name(name), cell)), t.frac, err, t
 
-    def _quadrant_trig(self, a: Sig, func: str) -> tuple[str, int, float] | None:
+    def _quadrant_trig(self, a: Sig, func: str) -> tuple[Expr, int, float] | None:
         """sin or cos of a wide angle range by quadrant: u = 2a/pi (+1 for cos) + 4, one quarter-wave
         table sin(pi/2 r) on r in [0, 1) read at the fraction of u (mirrored in odd quadrants,
         negated in quadrants 2 and 3). The table is shared by every sin and cos of the law."""
@@ -799,14 +817,15 @@ class FixedEmitter:
         mask = (1 << fu) - 1
         if a.name not in self.quadrant_base:  # 2a/pi once per angle: sin and cos of it differ by the offset
             self.quadrant_base[a.name] = self.temp(_mulk(a.name, k32))
-        u = self.temp(f"{self.quadrant_base[a.name]} + {int_literal(int(off) << fu, 32)}")
-        q = self.temp(f"(uint8_t)qg_asr({u}, {fu})", "uint8_t")
-        r = self.temp(f"({q} & 1u) ? {int_literal(mask, 32)} - ({u} & {int_literal(mask, 32)}) : ({u} & {int_literal(mask, 32)})")
+        u = self.temp(BinOp("+", self.quadrant_base[a.name], Lit(int(off) << fu, 32)))
+        q = self.temp(Cast("uint8_t", Shift("asr", u, fu)), "uint8_t")
+        low = Paren(BinOp("&", u, Lit(mask, 32)))
+        r = self.temp(Select(Paren(BinOp("&", q, Lit(1, suffix="u"))), BinOp("-", Lit(mask, 32), low), low))
         texpr, tf, terr, _ = self.lookup("qsin", Sig(r, fu, 0.0, 1.0), 0.0, 1.0, raws=(0, mask))  # masked
         y = self.temp(texpr)
-        return f"(({q} & 2u) ? -{y} : {y})", tf, terr + math.pi / 2 * u_err
+        return Paren(Select(Paren(BinOp("&", q, Lit(2, suffix="u"))), Neg(y), y)), tf, terr + math.pi / 2 * u_err
 
-    def _shared_sin(self, a: Sig, func: str) -> tuple[str, int, float] | None:
+    def _shared_sin(self, a: Sig, func: str) -> tuple[Expr, int, float] | None:
         """sin or cos of a wide angle range from one sin table on [lo, hi + pi/2], read at a (sin)
         or at a + pi/2 (cos): sin and cos of an angle share the table, and neither needs the
         quadrant method's product and mirroring. None if a + pi/2 would not fit its raw."""
@@ -817,7 +836,7 @@ class FixedEmitter:
         if raws is None or raws[1] + off >= 2 ** 31 or (hi + a.err) * 2.0 ** a.frac >= 2.0 ** 31:
             return None
         if func == "cos":
-            x = self.temp(f"{a.name} + {int_literal(off, 32)}")
+            x = self.temp(BinOp("+", a.name, Lit(off, 32)))
             a = Sig(x, a.frac, a.lo + math.pi / 2, hi, a.alpha + off_err, a.beta)
             raws = (raws[0] + off, raws[1] + off)
         expr, fr, err, _ = self.lookup("sin", a, lo, hi, raws=raws)
@@ -864,17 +883,17 @@ class FixedEmitter:
             e_lo = lo / 2
         raw_min = (lo - e_lo) * 2.0 ** b.frac
         kmax = max(0, math.ceil(29 - math.log2(raw_min)))
-        m, k, ksum = self._normalise(f"{'-' if neg else ''}{b.name}", [s for s in (16, 8, 4, 2, 1) if s <= kmax])
+        m, k, ksum = self._normalise(Neg(b.name) if neg else b.name, [s for s in (16, 8, 4, 2, 1) if s <= kmax])
         mant = Sig(m, 30, 0.5, 1.0)  # normalised: its raw in [2^29, 2^30)
         expr, rfrac, terr, t = self.lookup("recip", mant, 0.5, 1.0, raws=(1 << 29, (1 << 30) - 1))
         f_r = self.out_frac(1.0 / lo, 0.0)
         # 1/b = (1/M) 2^(frac_b + k - 30): raw at f_r = R >> (rfrac + 30 - frac_b - f_r - k)
         c = rfrac + 30 - b.frac - f_r
-        r = self.temp(f"qg_shr_in({expr}, (int8_t)({c} - {k}), {c - ksum}, {c})")
+        r = self.temp(Call("qg_shr_in", (expr, Cast("int8_t", Paren(BinOp("-", Lit(c), k))), Lit(c - ksum), Lit(c))))
         rel_tab = terr  # absolute error on 1/M, and 1/M >= 1
         g = b.alpha / (lo - e_lo) + b.beta / (1.0 - b.alpha / lo - b.beta)  # relative error of 1/b~ vs 1/b
         beta = g + rel_tab * (1.0 + g)
-        return Sig(f"(-{r})" if neg else r, f_r, -1.0 / lo if neg else 1.0 / hi, -1.0 / hi if neg else 1.0 / lo,
+        return Sig(Paren(Neg(r)) if neg else r, f_r, -1.0 / lo if neg else 1.0 / hi, -1.0 / hi if neg else 1.0 / lo,
                    lsb(f_r), beta)
 
     def op_inv(self, ins, rng, a):
@@ -896,11 +915,11 @@ class FixedEmitter:
     # comparisons and selection (discontinuous: a flip of the condition costs the whole jump) ----
     def _compare(self, ins, rng, a: Sig, b: Sig, cmp: str) -> None:
         f_w = min(x.frac if x.const is None else frac_bits(x.const) for x in (a, b))
-        ea = shift(a.name, a.frac, f_w)[0] if a.const is None else int_literal(const_raw(a.const, f_w, 32)[0], 32)
-        eb = shift(b.name, b.frac, f_w)[0] if b.const is None else int_literal(const_raw(b.const, f_w, 32)[0], 32)
+        ea = shift(a.name, a.frac, f_w)[0] if a.const is None else Lit(const_raw(a.const, f_w, 32)[0], 32)
+        eb = shift(b.name, b.frac, f_w)[0] if b.const is None else Lit(const_raw(b.const, f_w, 32)[0], 32)
         one = 1 << 29
         sure = (a.hi + a.err < b.lo - b.err) or (a.lo - a.err > b.hi + b.err)
-        self.define(ins.out, f"(({ea} {cmp} {eb}) ? {one}L : 0L)", 29, rng, 0.0 if sure else 1.0, 0.0, ins.op)
+        self.define(ins.out, Paren(Select(Paren(BinOp(cmp, ea, eb)), Lit(one, 32), Lit(0, 32))), 29, rng, 0.0 if sure else 1.0, 0.0, ins.op)
 
     def op_lt(self, ins, rng, a, b):
         self._compare(ins, rng, a, b, "<")
@@ -909,14 +928,14 @@ class FixedEmitter:
         self._compare(ins, rng, a, b, "<=")
 
     def op_not(self, ins, rng, a):
-        self.define(ins.out, f"(({a.name} == 0) ? {1 << 29}L : 0L)", 29, rng, 1.0 if a.err > 0 else 0.0, 0.0, "not")
+        self.define(ins.out, Paren(Select(Paren(BinOp("==", a.name, Lit(0))), Lit(1 << 29, 32), Lit(0, 32))), 29, rng, 1.0 if a.err > 0 else 0.0, 0.0, "not")
 
     def op_if_else_zero(self, ins, rng, c, x):
         if x.const is not None:
             raw, _ = const_raw(x.const, frac_bits(x.const), 32)
-            self.define(ins.out, f"(({c.name} != 0) ? {int_literal(raw, 32)} : 0L)", frac_bits(x.const), rng,
+            self.define(ins.out, Paren(Select(Paren(BinOp("!=", c.name, Lit(0))), Lit(raw, 32), Lit(0, 32))), frac_bits(x.const), rng,
                         abs(x.const) if c.err > 0 else 0.0, 0.0, "if_else_zero")
             return
         flip = x.mag if c.err > 0 else 0.0
-        self.keep(self.define(ins.out, f"(({c.name} != 0) ? {x.name} : 0L)", x.frac, rng, x.err + flip, 0.0,
+        self.keep(self.define(ins.out, Paren(Select(Paren(BinOp("!=", c.name, Lit(0))), x.name, Lit(0, 32))), x.frac, rng, x.err + flip, 0.0,
                               "if_else_zero"), x)

@@ -10,17 +10,14 @@ import math
 
 from quadgen.errors import EmitError
 
+from quadgen.codegen.emit.fixed.stmt import Call, Cast, Expr, Shift, as_short
+
 HEADROOM_BITS = 30          # |raw| < 2^30
 MARGIN = 1.0 + 2.0 ** -6    # ranges are widened by this before choosing a format
 OPERAND_SHIFT = 15          # int16 operand = raw >> 15 (|operand| < 2^15)
 SHORT_HEADROOM_BITS = 14    # an int16 signal (FixedEmitter's `narrow` set): |raw| < 2^14, so that the
-                            # sum of two aligned ones still fits int16 (and AVR's 16-bit int)
-
-
-class Short(str):
-    """A C expression whose value is an int16 raw (shifts on it are 16-bit: QG_ASR16 / QG_SHL16).
-    Any other string is an int32 expression; formatting a Short into a larger one gives a plain
-    str, which is right: C promotes the int16 value exactly."""
+                            # sum of two aligned ones still fits int16 (and AVR's 16-bit int);
+                            # its expressions are flagged `short` (stmt.Expr)
 
 
 def frac_bits(magnitude: float, limit_bits: int = HEADROOM_BITS) -> int:
@@ -45,19 +42,21 @@ def fits(magnitude: float, frac: int, bits: int = 31) -> bool:
     return magnitude * 2.0 ** frac < 2.0 ** bits
 
 
-def shift(expr: str, f_from: int, f_to: int, asr: str = "qg_asr", shl: str = "QG_SHL") -> tuple[str, float]:
-    """`expr` (raw at f_from) re-expressed at f_to, and the truncation error bound it adds."""
+def shift(expr: Expr, f_from: int, f_to: int, bits: int = 32) -> tuple[Expr, float]:
+    """`expr` (raw at f_from) re-expressed at f_to (a `bits`-wide shift), and the truncation error
+    bound it adds."""
     if f_to == f_from:
         return expr, 0.0
-    if f_to < f_from:
-        return f"{asr}({expr}, {f_from - f_to})", lsb(f_to)
-    return f"{shl}({expr}, {f_to - f_from})", 0.0
+    kind = "asr" if f_to < f_from else "shl"
+    if bits == 16:
+        kind += "16"
+    return Shift(kind, expr, abs(f_from - f_to), short=bits == 16), lsb(f_to) if f_to < f_from else 0.0
 
 
-def shift16(expr: str, f_from: int, f_to: int) -> tuple[Short, float]:
+def shift16(expr: Expr, f_from: int, f_to: int) -> tuple[Expr, float]:
     """`shift` of an int16 expression, in 16 bits (the result's raw must fit: the caller's format)."""
-    out, t = shift(expr, f_from, f_to, "QG_ASR16", "QG_SHL16")
-    return Short(out), t
+    out, t = shift(expr, f_from, f_to, 16)
+    return as_short(out), t
 
 
 def short_frac(mag: float, err: float, frac: int) -> int:
@@ -65,14 +64,14 @@ def short_frac(mag: float, err: float, frac: int) -> int:
     return frac_bits(mag + err + lsb(frac), SHORT_HEADROOM_BITS)
 
 
-def narrow(expr: str, f_from: int, f_to: int) -> tuple[Short, float]:
+def narrow(expr: Expr, f_from: int, f_to: int) -> tuple[Expr, float]:
     """An int32 (or int16) expression at f_from as an int16 raw at f_to (which it must fit)."""
-    if isinstance(expr, Short):
+    if expr.short:
         return shift16(expr, f_from, f_to)
     if f_from - f_to == OPERAND_SHIFT:
-        return Short(f"QG_HI15({expr})"), lsb(f_to)
+        return Call("QG_HI15", (expr,), short=True), lsb(f_to)
     wide, t = shift(expr, f_from, f_to)
-    return Short(f"(int16_t){wide}"), t
+    return Cast("int16_t", wide, short=True), t
 
 
 def const_raw(value: float, frac: int, bits: int) -> tuple[int, float]:
