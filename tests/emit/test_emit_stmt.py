@@ -2,6 +2,7 @@
 hand-built statements, spelled out by hand from C's syntax; the passes on small hand-built lists."""
 from __future__ import annotations
 
+from quadgen.codegen.emit.fixed import cost
 from quadgen.codegen.emit.fixed.backend import _early_stores, _unchanged
 from quadgen.codegen.emit.fixed.ops import _single_operand_widenings
 from quadgen.codegen.emit.fixed.stmt import (Assign, BinOp, Call, Cast, Elem, If, Let, Lit, Name, Neg, Paren, Select, Shift,
@@ -104,3 +105,47 @@ def test_store_of_an_input_copy_goes_last_and_a_normalised_variable_counts_as_as
     assert c_lines(_early_stores(stmts, stores)) == [
         "int32_t qg_m2 = v1;", "if (qg_m2 < 536870912L) { qg_m2 = QG_SHL(qg_m2, 1); }", "out0[1] = qg_m2;",
         "const int32_t v3 = (-v1);", "out0[0] = QG_SHL(in1[2], 3);"]
+
+
+def test_cost_counts_helpers_shifts_and_adds_on_the_tree():
+    """Two qg_mulk calls (70 each), a shift by 9 (one byte move, 2 cycles, and one single step, 4)
+    and an int32 add (4): 150 cycles."""
+    k1 = Call("qg_mulk", (V("v1"), Lit(12), Lit(34)))
+    k2 = Call("qg_mulk", (V("v2"), Lit(-5), Lit(6)))
+    stmts = [let("v3", Shift("asr", k1, 9)), let("v4", Paren(BinOp("+", V("v3"), k2)))]
+    assert cost.estimate(stmts) == 2 * 70 + (2 + 4) + 4
+
+
+def test_cost_of_adds_and_selects_follows_the_width_of_their_statement():
+    """In a statement defining an int16 value an add is 2 cycles and a select 5; in an int32 one
+    4 and 8. A 16-bit shift by 3 is three 2-cycle steps; by 10 a byte move (3) and two steps."""
+    body = Paren(Select(Paren(BinOp("<", V("t1"), V("t2"))), Paren(BinOp("-", V("t1"), Lit(3))), V("t2")))
+    assert cost.estimate([let("v1", body, "int16_t")]) == 2 + 5
+    assert cost.estimate([let("v1", body)]) == 4 + 8
+    assert cost.estimate([let("v2", Shift("asr16", V("v1"), 3), "int16_t")]) == 3 * 2
+    assert cost.estimate([let("v2", Shift("shl16", V("v1"), 10), "int16_t")]) == 3 + 2 * 2
+
+
+def test_cost_of_a_shift_inside_parenthesised_sums():
+    """The counting the weights were fitted with: a shift of a parenthesised sum of shifts is not
+    counted (its inner shifts are: by 2, 8 cycles; by 8, one byte move of 2), nor a shift of the
+    same width inside the operand of a counted one (by 6: a byte move the other way and two steps
+    back, 14 cycles); one of another width is."""
+    sums = Shift("asr", Paren(BinOp("+", Shift("asr", V("a"), 2), Shift("shl", V("b"), 8))), 3)
+    assert cost.estimate([let("v1", sums)]) == 8 + 2 + 4
+    assert cost.estimate([let("v2", Shift("shl", Shift("asr", V("a"), 2), 6))]) == 14
+    assert cost.estimate([let("v3", Shift("shl16", Cast("int16_t", Shift("asr", V("a"), 2)), 1), "int16_t")]) == 2 + 8
+
+
+def test_cost_never_reads_the_printed_text(monkeypatch):
+    """The estimate of a list is the same whatever the printer makes of it: printed with extra
+    spaces (which moved the text-matching estimate), the text changes and the cost does not."""
+    from quadgen.codegen.emit.fixed import stmt
+
+    stmts = [let("v3", Shift("asr", Call("qg_mulk", (V("v1"), Lit(1), Lit(2))), 9)),
+             let("v4", Paren(Select(Paren(BinOp("<", V("v3"), Lit(0))), Neg(V("v3")), BinOp("+", V("v3"), Lit(1)))))]
+    before, text = cost.estimate(stmts), c_lines(stmts)
+    printed = stmt.c_expr
+    monkeypatch.setattr(stmt, "c_expr", lambda e: "  " + printed(e).replace(", ", " ,  ").replace(" ? ", "  ?  ") + " ")
+    assert c_lines(stmts) != text
+    assert cost.estimate(stmts) == before == 70 + (2 + 4) + 8 + 4

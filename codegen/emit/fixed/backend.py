@@ -299,7 +299,7 @@ def _cheapest(law, progs, ports, rng, fracs, levels, narrows, bank, ems, limits)
             k = (tuple(sorted(lv.items())), narrow)
             if k not in seen:
                 em, bounds, ok = _trial(law, prog, ports[key], rng, fracs, bank, lv, narrow)
-                seen[k] = (bounds, ok, estimate(em.lines))
+                seen[k] = (bounds, ok, estimate(em.stmts))
             return seen[k]
         ref, _ = _bounds_and_fit(ems[key], fracs)
         allow = np.maximum(limits[key], ref)

@@ -1,4 +1,6 @@
-"""A static estimate of the AVR cycles of fixed-point C lines (FixedEmitter.lines).
+"""A static estimate of the AVR cycles of a fixed-point statement list (FixedEmitter.stmts),
+counted on the tree: helper calls by name, constant shifts by kind and count, adds and selects by
+the width of the statement they are in.
 
 Only used to choose between allocations that all meet the error bounds (allocation.cheapest):
 it needs the right order, not exact counts. Weights from the simavr PC profile of the smc step
@@ -6,16 +8,13 @@ it needs the right order, not exact counts. Weights from the simavr PC profile o
 """
 from __future__ import annotations
 
-import re
+from quadgen.codegen.emit.fixed.stmt import BinOp, Call, Cast, Expr, Let, Lit, Paren, Select, Shift, Stmt, children, exprs
 
-HELPER_CYCLES = {"qg_mulk(": 70, "qg_mulf(": 80, "qg_sqf(": 63, "qg_mul24(": 71, "qg_sq24(": 49, "qg_mulw(": 58, "qg_mul(": 22, "qg_lut(": 55,
-                 "qg_span(": 12, "qg_sat_shl(": 10, "qg_shr_in(": 20}
+HELPER_CYCLES = {"qg_mulk": 70, "qg_mulf": 80, "qg_sqf": 63, "qg_mul24": 71, "qg_sq24": 49, "qg_mulw": 58, "qg_mul": 22,
+                 "qg_lut": 55, "qg_span": 12, "qg_sat_shl": 10, "qg_shr_in": 20}
 ADD_CYCLES = 4     # an int32 add or subtract
 SELECT_CYCLES = 8  # an int32 compare and select
-ADD16_CYCLES, SELECT16_CYCLES = 2, 5  # ... in a line defining an int16 signal (or temp)
-_SHIFT = re.compile(r"(?:qg_asr|QG_SHL)\((?:[^()]|\([^()]*\))*?, (\d+)\)")
-_SHIFT16 = re.compile(r"(?:QG_ASR16|QG_SHL16)\((?:[^()]|\([^()]*\))*?, (\d+)\)")
-_ADD = re.compile(r"[\w\])] [+-] ")
+ADD16_CYCLES, SELECT16_CYCLES = 2, 5  # ... in a statement defining an int16 signal (or temp)
 
 
 def shift_cycles(n: int) -> int:
@@ -33,12 +32,46 @@ def shift16_cycles(n: int) -> int:
     return 2 * n if n < 8 else 3 + 2 * (n - 8)
 
 
-def estimate(lines: list[str]) -> int:
-    text = "\n".join(lines)
-    cycles = sum(w * text.count(name) for name, w in HELPER_CYCLES.items())
-    cycles += sum(shift_cycles(int(m.group(1))) for m in _SHIFT.finditer(text))
-    cycles += sum(shift16_cycles(int(m.group(1))) for m in _SHIFT16.finditer(text))
-    short = "\n".join(line for line in lines if line.lstrip().startswith("const int16_t"))
-    adds16, selects16 = len(_ADD.findall(short)), short.count(" ? ")
-    cycles += ADD_CYCLES * (len(_ADD.findall(text)) - adds16) + SELECT_CYCLES * (text.count(" ? ") - selects16)
-    return cycles + ADD16_CYCLES * adds16 + SELECT16_CYCLES * selects16
+def _min_literal(e: Lit) -> bool:
+    """The most negative value of its width: spelled as a subtraction, `(-2147483647L - 1)`."""
+    return e.bits > 0 and e.value == -(1 << (e.bits - 1))
+
+
+def _nesting(e: Expr) -> int:
+    """How deep parentheses nest in e as printed (calls, shifts, casts and explicit ones)."""
+    inner = max((_nesting(c) for c in children(e)), default=0)
+    if isinstance(e, (Call, Shift, Paren)):
+        return 1 + inner
+    if isinstance(e, Cast):
+        return max(1, inner)
+    if isinstance(e, Lit):
+        return 1 if _min_literal(e) else 0
+    return inner
+
+
+# The weights were fitted with this count of shifts, and the allocations chosen with it: a shift
+# whose operand nests parentheses more than one deep (a shift of a parenthesised sum of shifts) is
+# not counted, nor a shift of the same width inside the operand of one that is.
+SHIFT_OPERAND_NESTING = 1
+
+
+def _cycles(e: Expr, short: bool, counted: frozenset[bool]) -> int:
+    c = 0
+    if isinstance(e, Call):
+        c = HELPER_CYCLES.get(e.fn, 0)
+    elif isinstance(e, BinOp) and e.op in ("+", "-") or isinstance(e, Lit) and _min_literal(e):
+        c = ADD16_CYCLES if short else ADD_CYCLES
+    elif isinstance(e, Select):
+        c = SELECT16_CYCLES if short else SELECT_CYCLES
+    elif isinstance(e, Shift) and e.wide not in counted and _nesting(e.operand) <= SHIFT_OPERAND_NESTING:
+        c = shift_cycles(e.n) if e.wide else shift16_cycles(e.n)
+        counted = counted | {e.wide}
+    return c + sum(_cycles(x, short, counted) for x in children(e))
+
+
+def estimate(stmts: list[Stmt]) -> int:
+    total = 0
+    for s in stmts:
+        short = isinstance(s, Let) and s.const and s.ctype == "int16_t"
+        total += sum(_cycles(e, short, frozenset()) for e in exprs(s))
+    return total
