@@ -7,6 +7,7 @@ import numpy as np
 
 from quadgen.codegen.build import host as hostbuild
 from quadgen.codegen.emit.envelope import sample
+from quadgen.codegen.emit.fixed.stmt import Call, stmt_nodes
 from quadgen.codegen.sim.sil import build_host_controller
 
 N_POINTS = 10_000
@@ -47,6 +48,11 @@ static void emit(uint32_t w)
 static void emit(uint32_t w) { printf("%lu\n", (unsigned long)w); }
 #endif
 """
+
+
+def calls(em, fn: str) -> int:
+    """How many calls of the helper `fn` a FixedEmitter's statements make."""
+    return sum(isinstance(n, Call) and n.fn == fn for st in em.stmts for n in stmt_nodes(st))
 
 
 def _host_build(sources, include):

@@ -7,7 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emit_helpers import PULSES_C, _host_build, avr_and_host_words, compare
+from emit_helpers import PULSES_C, _host_build, avr_and_host_words, calls, compare
+from quadgen.codegen.emit.fixed.stmt import c_expr
 from quadgen.codegen.emit.sources import fixed_analysis
 from quadgen.codegen.laws import LAWS, build_law
 from quadgen.codegen.model.params import load_config
@@ -342,8 +343,6 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
     """A read without qg_span: the emitter's proven bounds of the stored raw x give x - lo_raw in
     [0, 2^n - 1] for the table it reads (lo_raw and n recomputed here from the table itself), and
     every other read keeps its clamp."""
-    import re
-
     from quadgen.codegen.emit.fixed import backend as cfixed
     from quadgen.codegen.emit.fixed.qformat import const_raw
     from quadgen.codegen.emit.rewrite import strength_reduce
@@ -353,8 +352,7 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
     progs = cfixed.fixed_programs(law, *(strength_reduce(walk(f)) for f in (law.step, law.attitude_step)))
     _, _, bank, ems = cfixed.analyse(law, *progs)
     for key, em in ems.items():
-        reads = sum(len(re.findall(r"qg_lut\(", ln)) for ln in em.lines)
-        clamps = sum(len(re.findall(r"qg_span\(", ln)) for ln in em.lines)
+        reads, clamps = calls(em, "qg_lut"), calls(em, "qg_span")
         assert clamps + len(em.unclamped) == reads
         for t, (lo, hi), lo_raw, n in em.unclamped:
             assert (const_raw(t.lo, t.in_frac, 32)[0], t.span_bits) == (lo_raw, n)
@@ -382,7 +380,7 @@ def test_a_table_read_of_an_input_drops_its_clamp_only_with_proven_raw_bounds(in
     prog = walk(ca.Function("asin", [x], [ca.asin(x)]))
     em = FixedEmitter(prog, [(np.array([0.25]), np.array([0.75]))], [[30]], TableBank(),
                       input_raws=input_raws).run()
-    assert any("qg_span(" in ln for ln in em.lines) == clamped
+    assert (calls(em, "qg_span") > 0) == clamped
     assert len(em.unclamped) == (0 if clamped else 1)
 
 
@@ -504,7 +502,7 @@ def test_int16_signals_are_computed_in_16_bits_within_their_stated_bound(tmp_pat
     assert any("QG_ASR16(" in ln for ln in int16_lines)                             # an int16 add aligned
     (tmp_path / "qg_fixed.h").write_text(runtime_file("qg_fixed.h"))
     body = "\n".join("        " + ln for ln in short.lines)
-    (tmp_path / "main.c").write_text(INT16_MAIN.replace("@BODY@", body).replace("@OUT@", out.name))
+    (tmp_path / "main.c").write_text(INT16_MAIN.replace("@BODY@", body).replace("@OUT@", c_expr(out.name)))
     exe = _host_build([tmp_path / "main.c"], tmp_path)
     gen = np.random.default_rng(5)
     pts = np.vstack([gen.uniform(-1.0, 1.0, (4000, 2)), [[1, 1], [1, -1], [-1, 1], [-1, -1], [0, 0]]])

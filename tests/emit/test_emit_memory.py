@@ -13,6 +13,7 @@ import pytest
 
 from quadgen.codegen.build import host as hostbuild
 
+from emit_helpers import calls
 from quadgen.codegen import model
 from quadgen.codegen.emit.fixed.ops import DIRECT_SQRT_BITS, FixedEmitter, TableBank
 from quadgen.codegen.emit.fixed.qformat import frac_bits
@@ -65,10 +66,9 @@ def test_a_root_of_a_memory_element_reads_the_direct_table():
     """An input is exact for the bounds, so its root takes the normalised-mantissa path (a variable
     shift); given the error its writer (the law's own memory_next, within 0.5 % of 350^2) may have
     left, the direct table's error is far below it and the root reads that table alone."""
-    exact = "\n".join(_root_of_input(None).lines)
     written = _root_of_input({(0, 0): 0.005 * 350.0 ** 2})
-    assert "qg_shr_in(" in exact
-    assert "qg_shr_in(" not in "\n".join(written.lines)
+    assert calls(_root_of_input(None), "qg_shr_in") > 0
+    assert calls(written, "qg_shr_in") == 0
     (table,) = written.bank.unique()
     assert (table[1].func, table[1].cells) == ("sqrt", 1 << DIRECT_SQRT_BITS)
     (out,) = written.outputs.values()

@@ -91,19 +91,19 @@ def _input_raws(ports: list[str], rng: dict, fracs: dict) -> dict[tuple[int, int
 
 
 def _store(em: FixedEmitter, port: int, size: int, fracs: list[int], target: str) -> tuple[list[Assign], list[float]]:
-    lines, errs = [], []
+    stores, errs = [], []
     for elem in range(size):
         sig = em.outputs.get((port, elem))
         if sig is None or sig.const is not None:
             value = 0.0 if sig is None else sig.const
             raw = int(round(value * 2.0 ** fracs[elem]))
-            lines.append(Assign(Elem(target, elem), Lit(raw, 32)))
+            stores.append(Assign(Elem(target, elem), Lit(raw, 32)))
             errs.append(abs(value - raw * 2.0 ** -fracs[elem]))
             continue
         expr, t = shift(sig.name, sig.frac, fracs[elem])
-        lines.append(Assign(Elem(target, elem), expr))
+        stores.append(Assign(Elem(target, elem), expr))
         errs.append(sig.err + t + FLOAT_OUT_REL * (sig.mag + sig.err))
-    return lines, errs
+    return stores, errs
 
 
 # The functions that update the memory in place, with restrict pointers (the callers' vectors are

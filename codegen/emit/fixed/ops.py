@@ -1,4 +1,4 @@
-"""Fixed-point code and error bound of each instruction (one Program -> integer-only C lines).
+"""Fixed-point code and error bound of each instruction (one Program -> integer-only statements, stmt.py).
 
 Every signal carries its C name (an int32 raw), its Q format (fractional bits), the interval of
 its exact value (range analysis) and an affine error bound |stored - exact| <= alpha + beta*|exact|
