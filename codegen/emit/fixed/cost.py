@@ -56,17 +56,20 @@ SHIFT_OPERAND_NESTING = 1
 
 
 def _cycles(e: Expr, short: bool, counted: frozenset[bool]) -> int:
+    t = type(e)
     c = 0
-    if isinstance(e, Call):
+    if t is Call:
         c = HELPER_CYCLES.get(e.fn, 0)
-    elif isinstance(e, BinOp) and e.op in ("+", "-") or isinstance(e, Lit) and _min_literal(e):
+    elif t is BinOp and e.op in ("+", "-") or t is Lit and _min_literal(e):
         c = ADD16_CYCLES if short else ADD_CYCLES
-    elif isinstance(e, Select):
+    elif t is Select:
         c = SELECT16_CYCLES if short else SELECT_CYCLES
-    elif isinstance(e, Shift) and e.wide not in counted and _nesting(e.operand) <= SHIFT_OPERAND_NESTING:
+    elif t is Shift and e.wide not in counted and _nesting(e.operand) <= SHIFT_OPERAND_NESTING:
         c = shift_cycles(e.n) if e.wide else shift16_cycles(e.n)
         counted = counted | {e.wide}
-    return c + sum(_cycles(x, short, counted) for x in children(e))
+    for x in children(e):
+        c += _cycles(x, short, counted)
+    return c
 
 
 def estimate(stmts: list[Stmt]) -> int:

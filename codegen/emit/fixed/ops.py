@@ -173,13 +173,13 @@ def _single_operand_widenings(stmts: list[Stmt], stored: set[Expr]) -> list[Stmt
     measured slower than gcc's own shift of QG_HI15 after QG_SHL. (The table reads: 1/cos of roll
     and pitch and 1/sqrt(1 - y^2), 29-47 cycles a full step.)"""
     reads: dict[str, int] = {}
-    hi15: set[str] = set()
-    for st in stmts:
+    hi15: dict[str, int] = {}  # a name read as a 16 x 16 operand -> the statement reading it so
+    for i, st in enumerate(stmts):
         for n in stmt_nodes(st):
             if isinstance(n, Name):
                 reads[n.id] = reads.get(n.id, 0) + 1
             elif isinstance(n, Call) and n.fn == "QG_HI15" and isinstance(n.args[0], Name):
-                hi15.add(n.args[0].id)
+                hi15[n.args[0].id] = i
     rewrite = {}
     for st in stmts:
         w = _widening(st)
@@ -187,11 +187,16 @@ def _single_operand_widenings(stmts: list[Stmt], stored: set[Expr]) -> list[Stmt
                 and Name(st.dest) not in stored):
             rewrite[st.dest] = Call("QG_HI15_SHL", (w.operand, Lit(w.n)))
 
+    if not rewrite:
+        return stmts
+
     def into(e: Expr) -> Expr:
         if isinstance(e, Call) and e.fn == "QG_HI15" and isinstance(e.args[0], Name) and e.args[0].id in rewrite:
             return rewrite[e.args[0].id]
         return e
-    return [rebuild_stmt(st, into) for st in stmts if not (isinstance(st, Let) and st.dest in rewrite)]
+    readers = {hi15[t] for t in rewrite}
+    return [rebuild_stmt(st, into) if i in readers else st for i, st in enumerate(stmts)
+            if not (isinstance(st, Let) and st.dest in rewrite)]
 
 
 class FixedEmitter:
@@ -227,10 +232,10 @@ class FixedEmitter:
         self.failures: list[str] = []
         self.share: dict[int, float] = {}  # products: share of their error due to their own truncation
         self.last_share = 0.0
-        self.quadrant_base: dict[str, str] = {}  # angle's C name -> temp holding 2 angle / pi
-        self.widened: dict[str, Sig] = {}  # a kept product's C name -> the same value at its finer format
+        self.quadrant_base: dict[Expr, Name] = {}  # angle's C name -> temp holding 2 angle / pi
+        self.widened: dict[Expr, Sig] = {}  # a kept product's C name -> the same value at its finer format
         self.narrow = narrow
-        self.shortened: dict[str, Sig] = {}  # an int32 signal's C name -> the same value as an int16
+        self.shortened: dict[Expr, Sig] = {}  # an int32 signal's C name -> the same value as an int16
         self.out_short = False  # the instruction being translated defines an int16 signal
 
     @property

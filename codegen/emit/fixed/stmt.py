@@ -133,25 +133,22 @@ def as_wide(e: Expr) -> Expr:
     return replace(e, short=False) if e.short else e
 
 
+_CHILDREN = {Call: lambda e: e.args, Shift: lambda e: (e.operand,), BinOp: lambda e: (e.a, e.b), Neg: lambda e: (e.x,),
+             Paren: lambda e: (e.x,), Cast: lambda e: (e.x,), Select: lambda e: (e.cond, e.a, e.b)}
+
+
 def children(e: Expr) -> tuple[Expr, ...]:
-    if isinstance(e, Call):
-        return e.args
-    if isinstance(e, Shift):
-        return (e.operand,)
-    if isinstance(e, BinOp):
-        return (e.a, e.b)
-    if isinstance(e, (Neg, Paren, Cast)):
-        return (e.x,)
-    if isinstance(e, Select):
-        return (e.cond, e.a, e.b)
-    return ()
+    kids = _CHILDREN.get(type(e))
+    return kids(e) if kids else ()
 
 
 def nodes(e: Expr) -> Iterator[Expr]:
     """Every node of e, e first (depth first, left to right)."""
-    yield e
-    for c in children(e):
-        yield from nodes(c)
+    stack = [e]
+    while stack:
+        n = stack.pop()
+        yield n
+        stack.extend(reversed(children(n)))
 
 
 def exprs(s: Stmt) -> tuple[Expr, ...]:
@@ -178,17 +175,24 @@ def assigned(s: Stmt) -> list[str]:
 
 
 def rebuild(e: Expr, f) -> Expr:
-    """e with f applied bottom up (f returns the node to put in place of the one it is given)."""
+    """e with f applied bottom up (f returns the node to put in place of the one it is given;
+    a subtree f leaves alone is kept as it is)."""
     if isinstance(e, Call):
-        e = replace(e, args=tuple(rebuild(a, f) for a in e.args))
+        args = tuple(rebuild(a, f) for a in e.args)
+        if any(x is not y for x, y in zip(args, e.args)):
+            e = replace(e, args=args)
     elif isinstance(e, Shift):
-        e = replace(e, operand=rebuild(e.operand, f))
+        x = rebuild(e.operand, f)
+        e = e if x is e.operand else replace(e, operand=x)
     elif isinstance(e, BinOp):
-        e = replace(e, a=rebuild(e.a, f), b=rebuild(e.b, f))
+        a, b = rebuild(e.a, f), rebuild(e.b, f)
+        e = e if a is e.a and b is e.b else replace(e, a=a, b=b)
     elif isinstance(e, (Neg, Paren, Cast)):
-        e = replace(e, x=rebuild(e.x, f))
+        x = rebuild(e.x, f)
+        e = e if x is e.x else replace(e, x=x)
     elif isinstance(e, Select):
-        e = replace(e, cond=rebuild(e.cond, f), a=rebuild(e.a, f), b=rebuild(e.b, f))
+        c, a, b = rebuild(e.cond, f), rebuild(e.a, f), rebuild(e.b, f)
+        e = e if c is e.cond and a is e.a and b is e.b else replace(e, cond=c, a=a, b=b)
     return f(e)
 
 
