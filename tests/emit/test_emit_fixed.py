@@ -14,14 +14,26 @@ from quadgen.codegen.laws import LAWS, build_law
 from quadgen.codegen.model.params import load_config
 
 
+# 5-11 s a law: every law in the whole suite, smc alone in the quick tier
+LAWS_ONE_QUICK = [pytest.param(name, marks=() if name == "smc" else pytest.mark.slow) for name in LAWS]
+
+
+class _Analysed(dict):
+    """(law, fixed analysis) by law name, analysed when first asked (the quick tier asks for one)."""
+
+    def __missing__(self, name):
+        law = build_law(name, load_config())
+        self[name] = (law, fixed_analysis(law))
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def analysed():
-    cfg = load_config()
-    return {name: (law := build_law(name, cfg), fixed_analysis(law)) for name in LAWS}
+    return _Analysed()
 
 
 @pytest.mark.parametrize("attitude", [False, True], ids=["step", "attitude_step"])
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", LAWS_ONE_QUICK)
 def test_fixed_c_within_stated_bound(analysed, name, attitude, tmp_path):
     law, fx = analysed[name]
     c, ref, valid = compare(law, "fixed", tmp_path, attitude)
@@ -112,7 +124,7 @@ int main(void)
 """
 
 
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", LAWS_ONE_QUICK)
 def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     """The AVR-only parts of qg_fixed.h (inline-asm multiply, shift steps) compute exactly what the
     host build (whose bounds the tests above check) computes: raw outputs of both step functions at
@@ -252,7 +264,7 @@ int main(void)
 """
 
 
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", LAWS_ONE_QUICK)
 def test_integer_converters_bit_identical_to_float_ones(analysed, name, tmp_path):
     """The converters work on the IEEE-754 bits with integer operations only; they give exactly what
     the float converters gave ((int32_t)(s + (s >= 0 ? 0.5f : -0.5f)) of s = v * 2^f clamped to the

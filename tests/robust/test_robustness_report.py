@@ -1,7 +1,10 @@
 """The bad-input sections of `quadgen bench --robust`: each counts what it tried and what held."""
+import pytest
+
 from quadgen.bench import robustness
 
 
+@pytest.mark.slow   # the bench's pass over every mutation; the quick tier has the loader's own (test_robust_config.py)
 def test_every_config_mutation_loads_or_is_refused_in_one_line(tmp_path):
     count, refused = robustness.config_mutations(tmp_path)
     assert count.tried > 1500 and count.lost == 0, count.notes[:5]
