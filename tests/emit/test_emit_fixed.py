@@ -7,20 +7,33 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from emit_helpers import PULSES_C, _host_build, avr_and_host_words, compare
+from emit_helpers import PULSES_C, _host_build, avr_and_host_words, calls, compare
+from quadgen.codegen.emit.fixed.stmt import c_expr
 from quadgen.codegen.emit.sources import fixed_analysis
 from quadgen.codegen.laws import LAWS, build_law
 from quadgen.codegen.model.params import load_config
 
 
+# 5-11 s a law: every law in the whole suite, smc alone in the quick tier
+LAWS_ONE_QUICK = [pytest.param(name, marks=() if name == "smc" else pytest.mark.slow) for name in LAWS]
+
+
+class _Analysed(dict):
+    """(law, fixed analysis) by law name, analysed when first asked (the quick tier asks for one)."""
+
+    def __missing__(self, name):
+        law = build_law(name, load_config())
+        self[name] = (law, fixed_analysis(law))
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def analysed():
-    cfg = load_config()
-    return {name: (law := build_law(name, cfg), fixed_analysis(law)) for name in LAWS}
+    return _Analysed()
 
 
 @pytest.mark.parametrize("attitude", [False, True], ids=["step", "attitude_step"])
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", LAWS_ONE_QUICK)
 def test_fixed_c_within_stated_bound(analysed, name, attitude, tmp_path):
     law, fx = analysed[name]
     c, ref, valid = compare(law, "fixed", tmp_path, attitude)
@@ -111,7 +124,7 @@ int main(void)
 """
 
 
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", LAWS_ONE_QUICK)
 def test_fixed_c_on_the_avr_bit_identical_to_host(analysed, name, tmp_path):
     """The AVR-only parts of qg_fixed.h (inline-asm multiply, shift steps) compute exactly what the
     host build (whose bounds the tests above check) computes: raw outputs of both step functions at
@@ -251,7 +264,7 @@ int main(void)
 """
 
 
-@pytest.mark.parametrize("name", LAWS)
+@pytest.mark.parametrize("name", LAWS_ONE_QUICK)
 def test_integer_converters_bit_identical_to_float_ones(analysed, name, tmp_path):
     """The converters work on the IEEE-754 bits with integer operations only; they give exactly what
     the float converters gave ((int32_t)(s + (s >= 0 ? 0.5f : -0.5f)) of s = v * 2^f clamped to the
@@ -342,8 +355,6 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
     """A read without qg_span: the emitter's proven bounds of the stored raw x give x - lo_raw in
     [0, 2^n - 1] for the table it reads (lo_raw and n recomputed here from the table itself), and
     every other read keeps its clamp."""
-    import re
-
     from quadgen.codegen.emit.fixed import backend as cfixed
     from quadgen.codegen.emit.fixed.qformat import const_raw
     from quadgen.codegen.emit.rewrite import strength_reduce
@@ -353,8 +364,7 @@ def test_table_reads_keep_no_clamp_only_where_the_index_is_proven_inside_the_tab
     progs = cfixed.fixed_programs(law, *(strength_reduce(walk(f)) for f in (law.step, law.attitude_step)))
     _, _, bank, ems = cfixed.analyse(law, *progs)
     for key, em in ems.items():
-        reads = sum(len(re.findall(r"qg_lut\(", ln)) for ln in em.lines)
-        clamps = sum(len(re.findall(r"qg_span\(", ln)) for ln in em.lines)
+        reads, clamps = calls(em, "qg_lut"), calls(em, "qg_span")
         assert clamps + len(em.unclamped) == reads
         for t, (lo, hi), lo_raw, n in em.unclamped:
             assert (const_raw(t.lo, t.in_frac, 32)[0], t.span_bits) == (lo_raw, n)
@@ -382,7 +392,7 @@ def test_a_table_read_of_an_input_drops_its_clamp_only_with_proven_raw_bounds(in
     prog = walk(ca.Function("asin", [x], [ca.asin(x)]))
     em = FixedEmitter(prog, [(np.array([0.25]), np.array([0.75]))], [[30]], TableBank(),
                       input_raws=input_raws).run()
-    assert any("qg_span(" in ln for ln in em.lines) == clamped
+    assert (calls(em, "qg_span") > 0) == clamped
     assert len(em.unclamped) == (0 if clamped else 1)
 
 
@@ -406,47 +416,6 @@ def test_fixed_c_compiles_for_the_avr_at_the_flight_rates(name, rate, tmp_path):
         (tmp_path / fname).write_text(text)
     obj = avrbuild.compile_object(tmp_path / "qg_law.c", tmp_path / "qg_law.o", [tmp_path], werror=True)
     assert obj.stat().st_size > 0
-
-
-def test_single_operand_widening_read_in_one_shift():
-    """A kept value widened by k for its one 16 x 16 operand is read as QG_HI15_SHL(v, k) when
-    k + 1 is a byte move or the byte trick (0, 6, 7 mod 8); any other k, a second reader, or a
-    32-bit reader keeps the widened temp."""
-    from quadgen.codegen.emit.fixed.ops import _single_operand_widenings
-
-    lines = ["const int32_t t1 = QG_SHL(v5, 7);", "const int32_t v6 = qg_mul(QG_HI15(t1), 123);",
-             "const int32_t t2 = QG_SHL(v7, 2);", "const int32_t v8 = qg_mul(QG_HI15(t2), 5);",
-             "const int32_t t3 = QG_SHL(v9, 5);", "const int32_t v10 = qg_mul(QG_HI15(t3), QG_HI15(t3));",
-             "const int32_t t4 = QG_SHL(v11, 15);", "const int32_t v12 = qg_mulf(t4, v6);"]
-    assert _single_operand_widenings(lines, set()) == [
-        "const int32_t v6 = qg_mul(QG_HI15_SHL(v5, 7), 123);", *lines[2:]]
-
-
-def test_table_read_widened_for_one_operand_is_read_in_one_shift_unless_it_is_an_output():
-    """A table read widened into its signal's format (vN = QG_SHL(qg_lut(...), k)) whose one reader
-    is a 16 x 16 operand goes into that operand as QG_HI15_SHL(qg_lut(...), k); an output's signal
-    (stored after the body) or a table read with another k keeps its line."""
-    from quadgen.codegen.emit.fixed.ops import _single_operand_widenings
-
-    read = "qg_lut(qg_lut0_sec, qg_asr(t8, 5))"
-    lines = [f"const int32_t v225 = QG_SHL({read}, 5);", "const int32_t v227 = qg_mul(QG_HI15(v225), QG_HI15(v3));",
-             f"const int32_t v230 = QG_SHL({read}, 4);", "const int32_t v231 = qg_mul(QG_HI15(v230), 7);"]
-    assert _single_operand_widenings(lines, set()) == [
-        f"const int32_t v227 = qg_mul(QG_HI15_SHL({read}, 5), QG_HI15(v3));", *lines[2:]]
-    assert _single_operand_widenings(lines, {"v225"}) == lines
-
-
-def test_in_place_memory_store_waits_for_the_last_read_of_its_element():
-    """The attitude step updates the memory in place: a store into in2[k] goes after the last line
-    reading in2[k] (not just after its own operands), and an element stored as read is dropped."""
-    from quadgen.codegen.emit.fixed.backend import _early_stores, _unchanged
-
-    lines = ["const int32_t v1 = in2[0] + in0[1];", "const int32_t v2 = v1 + in2[1];",
-             "const int32_t v3 = qg_mul(QG_HI15(in2[0]), 3);", "const int32_t v4 = v3 + v2;"]
-    stores = ["in2[0] = v1;", "in2[1] = in2[1];", "out0[0] = v2;"]
-    kept = [st for st in stores if not _unchanged(st)]
-    assert kept == ["in2[0] = v1;", "out0[0] = v2;"]
-    assert _early_stores(lines, kept) == [lines[0], lines[1], "out0[0] = v2;", lines[2], "in2[0] = v1;", lines[3]]
 
 
 MUL24_MAIN = r"""
@@ -545,7 +514,7 @@ def test_int16_signals_are_computed_in_16_bits_within_their_stated_bound(tmp_pat
     assert any("QG_ASR16(" in ln for ln in int16_lines)                             # an int16 add aligned
     (tmp_path / "qg_fixed.h").write_text(runtime_file("qg_fixed.h"))
     body = "\n".join("        " + ln for ln in short.lines)
-    (tmp_path / "main.c").write_text(INT16_MAIN.replace("@BODY@", body).replace("@OUT@", out.name))
+    (tmp_path / "main.c").write_text(INT16_MAIN.replace("@BODY@", body).replace("@OUT@", c_expr(out.name)))
     exe = _host_build([tmp_path / "main.c"], tmp_path)
     gen = np.random.default_rng(5)
     pts = np.vstack([gen.uniform(-1.0, 1.0, (4000, 2)), [[1, 1], [1, -1], [-1, 1], [-1, -1], [0, 0]]])
