@@ -45,7 +45,8 @@ void qg_supervisor_update(void)
     in.hb_last_ms = qg_tlm.hb_last_ms;
     in.hb_timeout_ms = qg_settings.hb_timeout_ms;
     in.running = qg_running;
-    in.tilted = qg_estimator_beyond_limit(&qg_est, &qg_settings.tilt);
+    /* compared only while running: float in a float build, and the first rate check times these ticks */
+    in.tilted = qg_running && qg_estimator_beyond_limit(&qg_est, &qg_settings.tilt);
     in.law_valid = qg_law_valid;
     in.hb_seen = qg_tlm.hb_seen;
 #if !QG_BENCH_MODE
