@@ -36,35 +36,28 @@ void qg_disarm(void)
 
 void qg_supervisor_update(void)
 {
-    qg_fault_inputs_t in;
-    uint32_t a, fresh;
+    uint32_t a = qg_faults_boot | qg_imuseq_faults();
     uint8_t i;
-    in.boot = qg_faults_boot;
-    in.imu = qg_imuseq_faults();
-    in.now_ms = qg_now_ms;
-    in.hb_last_ms = qg_tlm.hb_last_ms;
-    in.hb_timeout_ms = qg_settings.hb_timeout_ms;
-    in.running = qg_running;
-    /* compared only while running: float in a float build, and the first rate check times these ticks */
-    in.tilted = qg_running && qg_estimator_beyond_limit(&qg_est, &qg_settings.tilt);
-    in.law_valid = qg_law_valid;
-    in.hb_seen = qg_tlm.hb_seen;
+    if (qg_running && qg_estimator_beyond_limit(&qg_est, &qg_settings.tilt))
+        a |= QG_FAULT_TILT;
+    if (!qg_law_valid) a |= QG_FAULT_LAW_INVALID;
+    if (qg_settings.hb_timeout_ms && qg_tlm.hb_seen && (qg_now_ms - qg_tlm.hb_last_ms) > qg_settings.hb_timeout_ms)
+        a |= QG_FAULT_HEARTBEAT;
 #if !QG_BENCH_MODE
-    in.fix_ms = qg_fix_ms;
-    in.have_fix = qg_have_fix;
-#else
-    in.fix_ms = 0;                            /* no host position in bench mode */
-    in.have_fix = 0;
+    if (!qg_have_fix || (qg_now_ms - qg_fix_ms) > QG_POSITION_TIMEOUT_MS)
+        a |= QG_FAULT_POSITION_LOST;
 #endif
-    a = qg_faults_now(&in);
     qg_faults_active = a;
-    fresh = qg_faults_pass(a, &qg_faults_latched, &faults_reported);
-    if (fresh) {                              /* a new fault: name it once */
-        for (i = 0; i < QG_N_FAULTS; i++)
-            if (fresh & (1UL << i))
+    qg_faults_latched |= a;
+    if (a & ~faults_reported) {               /* a new fault: name it once */
+        for (i = 0; i < QG_N_FAULTS; i++) {
+            uint32_t bit = 1UL << i;
+            if ((a & bit) && !(faults_reported & bit))
                 qg_say(i);
+        }
     }
-    if (qg_faults_disarm(qg_armed, a))
+    faults_reported = a;
+    if (qg_armed && (a & DISARM_MASK))
         qg_disarm();
 }
 
@@ -74,38 +67,20 @@ void qg_queue_ack(uint16_t command, uint8_t result)
     ack_pending = (uint8_t)(result + 1);
 }
 
-/* the arming predicate's inputs. It is an AND: the cheap ones first, the costly ones (the level
-   and thrust compares, float in a float build; the ESC calibration's clock) taken as met and read
-   only when the rest holds, so that the snapshot's interrupts-off read (qg_schedule.c) stays
-   short while arming cannot be accepted: the start-up rate check times the ticks it delays.
-   Returns the cheap ones' verdict. */
-static uint8_t arm_inputs(qg_arm_inputs_t *in)
-{
-    in->active = qg_faults_active;
-    in->hb_timeout_ms = qg_settings.hb_timeout_ms;
-    in->running = qg_running;
-    in->rate_checked = qg_check_state == CK_DONE;
-    in->tlm_available = qg_tlm_available;
-    in->level_measuring = qg_level_state == LV_MEASURING;
-    in->hb_seen = qg_tlm.hb_seen;
-#if !QG_BENCH_MODE
-    in->have_target = qg_have_target;
-#else
-    in->have_target = 0;                      /* bench mode needs none */
-#endif
-    in->thrust_zero = in->level = in->esccal_off = 1;
-    if (!qg_faults_armable(in))
-        return 0;
-    in->thrust_zero = qg_tlm.thrust == 0.0f;
-    in->level = !qg_estimator_beyond_limit(&qg_est, &qg_settings.arm_level);
-    in->esccal_off = qg_esccal_state(qg_now_ms) == QG_ESCCAL_OFF;
-    return 1;
-}
-
+/* calibrated, the rate check passed, level, thrust 0, no level calibration under way, no fault
+   that disarms, a ground station's heartbeat (unless its timeout is off), flight mode: a
+   trajectory point */
 uint8_t qg_armable(void)
 {
-    qg_arm_inputs_t in;
-    return arm_inputs(&in) && qg_faults_armable(&in);
+    uint8_t ok = qg_running && qg_check_state == CK_DONE && qg_tlm_available && qg_tlm.thrust == 0.0f &&
+                 !qg_estimator_beyond_limit(&qg_est, &qg_settings.arm_level) && qg_level_state != LV_MEASURING &&
+                 !(qg_faults_active & DISARM_MASK) && qg_esccal_state(qg_now_ms) == QG_ESCCAL_OFF;
+    if (qg_settings.hb_timeout_ms)
+        ok = ok && qg_tlm.hb_seen;
+#if !QG_BENCH_MODE
+    ok = ok && qg_have_target;            /* a fix too: no fix is fault 512 */
+#endif
+    return ok;
 }
 
 static void handle_arm_request(void)
@@ -124,8 +99,8 @@ static void handle_arm_request(void)
         return;
     }
     {
-        qg_arm_inputs_t in;
-        if (arm_inputs(&in) && qg_faults_arm(&in, &qg_faults_latched)) {
+        if (qg_armable()) {
+            qg_faults_latched = qg_faults_active;
             qg_law_init(&qg_platform_memory);
             qg_law_valid = 1;
             qg_setpoint_on_arm();

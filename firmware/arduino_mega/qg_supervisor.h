@@ -1,15 +1,17 @@
-/* Arming and fault supervision (qg_supervisor.c; its decisions, pure, in qg_faults.c): the faults'
- * bits (qg_platform_config.h's QG_FAULT_*) from the IMU, the estimator, the law, the host's heartbeat and position; arming and
+/* Arming and fault supervision (qg_supervisor.c): the faults' bits (qg_platform_config.h's
+ * QG_FAULT_*) from the IMU, the estimator, the law, the host's heartbeat and position; arming and
  * disarming on MAV_CMD_COMPONENT_ARM_DISARM; the commands the tick takes from the parser and the
  * COMMAND_ACKs it leaves to the background. Every fault that disarms turns the motors off. */
 #ifndef QG_SUPERVISOR_H
 #define QG_SUPERVISOR_H
 
-#include "qg_faults.h"
 #include "qg_platform_config.h"
 
 #include <stdint.h>
 
+#define DISARM_MASK (QG_FAULT_IMU_TIMEOUT | QG_FAULT_IMU_NACK | QG_FAULT_WHOAMI | QG_FAULT_IMU_FROZEN | \
+                     QG_FAULT_TILT | QG_FAULT_LAW_INVALID | QG_FAULT_HEARTBEAT | QG_FAULT_RATE_REFUSED | \
+                     QG_FAULT_POSITION_LOST)
 #define RESULT_ACCEPTED 0           /* MAV_RESULT_ACCEPTED */
 #define RESULT_REJECTED 1           /* MAV_RESULT_TEMPORARILY_REJECTED */
 
