@@ -38,6 +38,17 @@ def pytest_collection_modifyitems(config, items):
 
 
 
+@pytest.fixture(autouse=True)
+def _signals_left_as_found():
+    """A test leaves Ctrl-C as it found it: an ignored or blocked SIGINT is inherited by every
+    process the worker starts afterwards (a later test's Ctrl-C would never arrive)."""
+    import signal
+    before = signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    yield
+    after = signal.getsignal(signal.SIGINT), signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    assert after == before, f"SIGINT handler/mask changed by this test: {before} -> {after}"
+
+
 @pytest.fixture(scope="session")
 def config():
     from quadgen.codegen.model.params import load_config
@@ -59,6 +70,14 @@ def example_law(tmp_path_factory):
     path = tmp_path_factory.mktemp("user_law") / "my_law.py"
     shutil.copyfile(Path(__file__).parent.parent / "docs" / "examples" / "my_law.py", path)
     return path
+
+
+def sigint_default():
+    """preexec_fn of a child a test will Ctrl-C: SIGINT at its default whatever the run's own (a
+    run started in the background by a non-interactive shell ignores SIGINT, and an ignored signal
+    is inherited across exec, so the child would never see the Ctrl-C)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def run_cli(*args, cwd=None, timeout=600):

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from pil_support import require_toolchain
+from conftest import sigint_default
 
 pytestmark = [pytest.mark.slow, pytest.mark.long(1)]   # one served board for minutes of wall time
 
@@ -39,7 +40,7 @@ class Served:
         self.out = out
         self.proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "pil", "--serve", "--law", "smc",
                                       "--duration", "600", "--out", str(out)], stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, env=ENV)
+                                     stderr=subprocess.PIPE, text=True, env=ENV, preexec_fn=sigint_default)
         self.pty = self.proc.stdout.readline().strip()
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)

@@ -17,6 +17,7 @@ import pytest
 from quadgen.cli import main
 from quadgen.host.experiment import Profile
 from host_peer import bench_script, running
+from conftest import sigint_default
 
 
 @pytest.fixture
@@ -111,7 +112,7 @@ def test_ctrl_c_disarms(bench, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "experiment", "pitch-step", "--amplitude", "8",
                              "--hold", "20", "--port", peer.port, "--out", str(out), "--wait", "5"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"), preexec_fn=sigint_default)
     try:
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline and not peer.armed:

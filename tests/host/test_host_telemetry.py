@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from quadgen.cli import main
 from quadgen.host.runlog import COLUMNS
 from host_peer import PtyPeer, pack, quat
+from conftest import sigint_default
 
 N_ATT = 150  # ATTITUDE frames the scripted board sends (50 Hz -> 3 s)
 
@@ -190,7 +191,7 @@ def test_ctrl_c_ends_cleanly_with_valid_files(peer, tmp_path):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "telemetry", "--port", peer.port,
                              "--out", str(out), "--wait", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+                            text=True, env=env, preexec_fn=sigint_default)
     th = start_when_listening(proc, peer, n_att=2000, junk=False)
     try:
         # the .part file is flushed while recording (at least once a second)

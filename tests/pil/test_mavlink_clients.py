@@ -20,6 +20,7 @@ import time
 import pytest
 
 from pil_support import build
+from conftest import sigint_default
 
 pytestmark = pytest.mark.slow
 
@@ -202,7 +203,7 @@ def test_mavproxy_against_quadgen_pil_serve(fw, tmp_path):
     serve = subprocess.Popen([sys.executable, "-m", "quadgen.cli", "pil", "--serve", "--law", fw.law.name,
                               "--numeric", "float", "--no-auto-reset", "--duration", "900", "--out", str(out)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                             env=dict(os.environ, PYTHONUNBUFFERED="1"), preexec_fn=sigint_default)
     err: list[str] = []
     threading.Thread(target=lambda: err.extend(serve.stderr), daemon=True).start()
     try:

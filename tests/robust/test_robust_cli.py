@@ -5,7 +5,7 @@ import sys
 import pytest
 
 from quadgen import cli
-from conftest import run_cli
+from conftest import run_cli, sigint_default
 
 BAD = [
     (["--runs", "-1"], "--runs must be >= 1, got -1"),
@@ -113,7 +113,7 @@ def test_ctrl_c_stops_the_pool_cleanly_and_the_rerun_resumes(tmp_path):
     out = tmp_path / "o"
     argv = [sys.executable, "-m", "quadgen.cli", "robust", "--law", "smc", "--runs", "40", "--duration", "12",
             "--workers", "2", "--out", str(out)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=sigint_default)
     runs = out / "runs.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (runs.exists() and len(runs.read_text().splitlines()) >= 3):
