@@ -216,8 +216,9 @@ static void watchdog_timeout(void)
    a walk of every peripheral (strict level triggering: on by default and again after every
    reset), whether the interrupt is enabled or not. With ISC at its reset value (low level) that
    is the low part of every ESC pulse on PE4/PE5 (INT4/INT5): three quarters of the harness's
-   time (a 15 s bench flight: 30 s of CPU with it, 8 s without). Only an enabled interrupt can be triggered by the polling, so it is kept on only while
-   EIMSK enables one (the firmware enables none); checked at every step, after any reset. */
+   time (a 15 s bench flight: 30 s of CPU with it, 8 s without). Only an enabled interrupt can
+   be triggered by the polling, so it is kept on only while EIMSK enables one (the firmware
+   enables none); checked at every step, after any reset. */
 static void level_trigger_polling(void)
 {
     uint8_t strict = avr->data[A_EIMSK] != 0;

@@ -304,30 +304,27 @@ static uint16_t interval_ms(uint8_t m, float interval_us)
    A message may be several streams (NAMED_VALUE_FLOAT): each is checked, then all are set. */
 uint8_t qg_platform_set_interval(uint32_t msgid, float interval_us)
 {
-    uint8_t m, apply, found = 0;
+    uint8_t m, found = 0;
     if (!(interval_us == -1.0f || interval_us == 0.0f || (interval_us >= 1000.0f && interval_us <= 60e6f)))
         return 2;                         /* MAV_RESULT_DENIED: not an interval */
-    for (apply = 0; apply < 2; apply++) {
-        for (m = 0; m < M_N; m++) {
-            uint16_t ms;
-            if (m_msgid[m] != msgid)
-                continue;
-            ms = interval_ms(m, interval_us);
-            if (apply) {
-                set_period(m, ms);
-                continue;
-            }
-            found = 1;
-            if (interval_us == -1.0f && m == M_HB)
-                return 2;
-            if (ms && ms < m_default_ms[m]) {
-                qg_tlm_say_interval_refused();
-                return 2;
-            }
+    for (m = 0; m < M_N; m++) {
+        uint16_t ms;
+        if (m_msgid[m] != msgid)
+            continue;
+        found = 1;
+        if (interval_us == -1.0f && m == M_HB)
+            return 2;
+        ms = interval_ms(m, interval_us);
+        if (ms && ms < m_default_ms[m]) {
+            qg_tlm_say_interval_refused();
+            return 2;
         }
-        if (!found)
-            return 3;                     /* MAV_RESULT_UNSUPPORTED: not a stream of this board */
     }
+    if (!found)
+        return 3;                         /* MAV_RESULT_UNSUPPORTED: not a stream of this board */
+    for (m = 0; m < M_N; m++)
+        if (m_msgid[m] == msgid)
+            set_period(m, interval_ms(m, interval_us));
     publish_oldest_due();
     return 0;                             /* MAV_RESULT_ACCEPTED */
 }
@@ -341,28 +338,30 @@ int32_t qg_platform_get_interval(uint32_t msgid)
     return 0;
 }
 
+/* stream m is in a REQUEST_DATA_STREAM group (0: in any) */
+static uint8_t in_group(uint8_t m, uint8_t group)
+{
+    return m_group[m] && (group == 0 || m_group[m] == group);
+}
+
 /* a group's streams (0: every stream in one) at period_ms, each at most as fast as its default;
    refused below the group's fastest default */
 uint8_t qg_platform_set_stream(uint8_t group, uint16_t period_ms)
 {
-    uint8_t m, apply;
+    uint8_t m;
     uint16_t fastest = 0;                 /* the group's shortest default period; 0: no stream in it */
-    for (apply = 0; apply < 2; apply++) {
-        for (m = 0; m < M_N; m++) {
-            if (!m_group[m] || (group != 0 && m_group[m] != group))
-                continue;
-            if (apply)
-                set_period(m, period_ms && period_ms < m_default_ms[m] ? m_default_ms[m] : period_ms);
-            else if (!fastest || m_default_ms[m] < fastest)
-                fastest = m_default_ms[m];
-        }
-        if (!fastest)
-            return 3;
-        if (!apply && period_ms && period_ms < fastest) {
-            qg_tlm_say_interval_refused();
-            return 2;
-        }
+    for (m = 0; m < M_N; m++)
+        if (in_group(m, group) && (!fastest || m_default_ms[m] < fastest))
+            fastest = m_default_ms[m];
+    if (!fastest)
+        return 3;
+    if (period_ms && period_ms < fastest) {
+        qg_tlm_say_interval_refused();
+        return 2;
     }
+    for (m = 0; m < M_N; m++)
+        if (in_group(m, group))
+            set_period(m, period_ms && period_ms < m_default_ms[m] ? m_default_ms[m] : period_ms);
     publish_oldest_due();
     return 0;
 }
